@@ -1,0 +1,1 @@
+"""llmscaffold.backends: LLM access through LiteLLM, the embedded local model, fakes."""

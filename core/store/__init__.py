@@ -1,0 +1,1 @@
+"""The run store: SQLite (WAL), named append-only migrations."""

@@ -1,0 +1,330 @@
+"""Shared domain types: the ground floor every part of llmscaffold builds on.
+
+Only pydantic, numpy-free and fast to import. Every other folder may import this module;
+it imports nothing of the project.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from enum import Enum
+from typing import Any, Literal, Sequence
+
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+
+Shape = Literal["cube", "sphere"]
+Position = Literal["top", "next", "front"]
+POSITIONS: tuple[Position, ...] = ("top", "next", "front")
+SHAPES: tuple[Shape, ...] = ("cube", "sphere")
+
+# Colour names are the object identifiers in prompts; the first five are the authors' order.
+COLORS: tuple[str, ...] = (
+    "red", "green", "blue", "purple", "black",
+    "orange", "brown", "light green", "dark green", "yellow",
+    "pink", "gray", "white", "cyan", "magenta", "navy",
+)
+
+# Table geometry, as in the authors' world: a static box whose top is at z = 0.40 m.
+TABLE_TOP_Z = 0.40
+TABLE_X = (0.2, 1.6)
+TABLE_Y = (-1.0, 1.0)
+# Where objects spawn at reset, and how far apart (centre to centre) they must be.
+SPAWN_X = (0.5, 1.0)
+SPAWN_Y = (-0.5, 0.5)
+DEFAULT_SIZE = 0.05  # cube edge / sphere diameter in metres
+DEFAULT_MASS = 0.1
+DEFAULT_DISPLACEMENT = 0.15  # next = +y, front = +x of the target, metres
+
+# Sentence fragments of the paper's prompts, per position.
+POSITION_PHRASE: dict[str, str] = {"top": "on top of", "next": "next to", "front": "in front of"}
+
+
+class UserError(ValueError):
+    """Bad input from a user: the CLI prints the message in one line and exits with code 2."""
+
+
+class _Frozen(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+
+class ObjectSpec(_Frozen):
+    """One object on the table: its shape, its colour (the id in prompts) and size."""
+
+    shape: Shape
+    """cube or sphere."""
+    color: str
+    """Colour name, unique within a scene; the identifier used in prompts."""
+    size: float = DEFAULT_SIZE
+    """Cube edge length or sphere diameter, metres."""
+    mass: float = DEFAULT_MASS
+    """Mass in kg."""
+
+    @field_validator("color")
+    @classmethod
+    def _color_known(cls, v: str) -> str:
+        if v not in COLORS:
+            raise ValueError(f"unknown colour {v!r}; known colours: {', '.join(COLORS)}")
+        return v
+
+    @field_validator("size", "mass")
+    @classmethod
+    def _positive(cls, v: float) -> float:
+        if not (math.isfinite(v) and v > 0):
+            raise ValueError(f"must be a positive finite number, got {v}")
+        return v
+
+    @property
+    def name(self) -> str:
+        """'red cube', as the prompts say it."""
+        return f"{self.color} {self.shape}"
+
+
+def make_objects(shapes: Sequence[str], size: float = DEFAULT_SIZE) -> tuple[ObjectSpec, ...]:
+    """Objects with colours by creation order (red, green, blue, ...), one per shape given."""
+    if len(shapes) > len(COLORS):
+        raise UserError(f"at most {len(COLORS)} objects are supported, got {len(shapes)}")
+    out = []
+    for shape, color in zip(shapes, COLORS):
+        if shape not in SHAPES:
+            raise UserError(f"unknown shape {shape!r}; use one of: {', '.join(SHAPES)}")
+        out.append(ObjectSpec(shape=shape, color=color, size=size))  # type: ignore[arg-type]
+    return tuple(out)
+
+
+def parse_object_counts(text: str, size: float = DEFAULT_SIZE) -> tuple[ObjectSpec, ...]:
+    """Objects from '4 cubes + 1 sphere', '4cube,1sphere' or 'cube,cube,sphere'."""
+    shapes: list[str] = []
+    for part in text.replace("+", ",").split(","):
+        part = part.strip().lower()
+        if not part:
+            continue
+        count_txt = ""
+        while part and part[0].isdigit():
+            count_txt, part = count_txt + part[0], part[1:]
+        name = part.strip().rstrip("s")
+        count = int(count_txt) if count_txt else 1
+        if name not in SHAPES:
+            raise UserError(
+                f"cannot read objects {text!r}: unknown shape {name!r}; "
+                "write e.g. '4 cubes + 1 sphere' or 'cube,cube,sphere'"
+            )
+        shapes += [name] * count
+    if len(shapes) < 2:
+        raise UserError(f"objects {text!r}: need at least two objects")
+    return make_objects(shapes, size)
+
+
+class Pose(_Frozen):
+    """A rigid pose: position (x, y, z) in metres, orientation as a quaternion (x, y, z, w)."""
+
+    position: tuple[float, float, float]
+    """World position of the object's centre, metres."""
+    orientation: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 1.0)
+    """Quaternion (x, y, z, w), PyBullet's order."""
+
+    @field_validator("position", "orientation")
+    @classmethod
+    def _finite(cls, v: tuple[float, ...]) -> tuple[float, ...]:
+        if not all(math.isfinite(c) for c in v):
+            raise ValueError(f"pose components must be finite numbers, got {list(v)}")
+        return v
+
+    @classmethod
+    def from_list(cls, values: Sequence[float]) -> "Pose":
+        """From [x, y, z] or [x, y, z, qx, qy, qz, qw]."""
+        vals = [float(v) for v in values]
+        if len(vals) == 3:
+            return cls(position=tuple(vals))  # type: ignore[arg-type]
+        if len(vals) == 7:
+            return cls(position=tuple(vals[:3]), orientation=tuple(vals[3:]))  # type: ignore[arg-type]
+        raise UserError(f"a pose is [x, y, z] or [x, y, z, qx, qy, qz, qw]; got {len(vals)} numbers")
+
+    def to_list(self) -> list[float]:
+        """[x, y, z, qx, qy, qz, qw]."""
+        return [*self.position, *self.orientation]
+
+
+def _round(v: float) -> float:
+    # 0.1 mm / 1e-4 quaternion resolution: far below what relations depend on, and
+    # coarse enough that float noise from a rebuild does not change the hash.
+    r = round(v, 4)
+    return 0.0 if r == 0 else r
+
+
+class SceneState(_Frozen):
+    """An immutable scene: the objects and where each one is, with a content hash."""
+
+    objects: tuple[ObjectSpec, ...]
+    """The objects, in their canonical (creation) order; indices refer to this order."""
+    poses: tuple[Pose, ...]
+    """One pose per object, same order."""
+
+    @model_validator(mode="after")
+    def _consistent(self) -> "SceneState":
+        if len(self.objects) != len(self.poses):
+            raise ValueError(f"{len(self.objects)} objects but {len(self.poses)} poses")
+        colors = [o.color for o in self.objects]
+        if len(set(colors)) != len(colors):
+            raise ValueError(f"colours must be unique within a scene, got {colors}")
+        return self
+
+    @property
+    def state_id(self) -> str:
+        """Stable content hash (16 hex chars) of objects and rounded poses."""
+        payload = {
+            "objects": [[o.shape, o.color, round(o.size, 6), round(o.mass, 6)] for o in self.objects],
+            "poses": [[_round(c) for c in p.to_list()] for p in self.poses],
+        }
+        blob = json.dumps(payload, separators=(",", ":"), sort_keys=True).encode()
+        return hashlib.sha256(blob).hexdigest()[:16]
+
+    def to_minimal(self) -> dict[str, Any]:
+        """The minimal JSON form: {"objects": [...], "poses": [[x, y, z, qx, qy, qz, qw], ...]}."""
+        return {
+            "objects": [o.model_dump() for o in self.objects],
+            "poses": [p.to_list() for p in self.poses],
+        }
+
+    @classmethod
+    def from_minimal(cls, data: Any) -> "SceneState":
+        """Parse the minimal JSON form (poses as lists or as Pose dicts); raises UserError."""
+        if not isinstance(data, dict) or "objects" not in data or "poses" not in data:
+            raise UserError('a state is a JSON object with "objects" and "poses"')
+        try:
+            objects = tuple(ObjectSpec.model_validate(o) for o in data["objects"])
+            poses = tuple(
+                Pose.from_list(p) if isinstance(p, (list, tuple)) else Pose.model_validate(p)
+                for p in data["poses"]
+            )
+            return cls(objects=objects, poses=poses)
+        except (TypeError, ValueError) as exc:
+            if isinstance(exc, UserError):
+                raise
+            raise UserError(f"invalid state: {_short_error(exc)}") from None
+
+    def names(self) -> list[str]:
+        """Object names ('red cube', ...) in canonical order."""
+        return [o.name for o in self.objects]
+
+
+def _short_error(exc: Exception) -> str:
+    errors = getattr(exc, "errors", None)
+    if callable(errors):
+        try:
+            first = errors()[0]
+            loc = ".".join(str(p) for p in first.get("loc", ()))
+            return f"{loc}: {first.get('msg')}" if loc else str(first.get("msg"))
+        except Exception:  # pragma: no cover - fall back to the plain text
+            pass
+    return str(exc).splitlines()[0]
+
+
+class Action(_Frozen):
+    """Pick the top of the source's stack and place it top / next / front of the target."""
+
+    source: int
+    """Index of the grasped object (the top of its stack is what the gripper takes)."""
+    target: int
+    """Index of the reference object."""
+    position: Position
+    """top: stack on the target; next: +displacement in y; front: +displacement in x."""
+
+    @model_validator(mode="after")
+    def _valid(self) -> "Action":
+        if self.source < 0 or self.target < 0:
+            raise ValueError("object indices must be >= 0")
+        if self.source == self.target:
+            raise ValueError("source and target must be different objects")
+        return self
+
+    def check(self, n_objects: int) -> None:
+        """Raise UserError if an index is out of range for a scene of n objects."""
+        for label, idx in (("source", self.source), ("target", self.target)):
+            if idx >= n_objects:
+                raise UserError(f"action {label} index {idx} is out of range for {n_objects} objects")
+
+    def sentence(self, objects: Sequence[ObjectSpec]) -> str:
+        """'Put the green cube on top of the red cube', as in the paper's prompts."""
+        self.check(len(objects))
+        src, tgt = objects[self.source].name, objects[self.target].name
+        return f"Put the {src} {POSITION_PHRASE[self.position]} the {tgt}"
+
+
+class OutcomeStatus(str, Enum):
+    """How an executed action ended."""
+
+    ok = "ok"
+    unreachable = "unreachable"  # IK could not reach the grasp or release pose
+    grasp_failed = "grasp_failed"  # the gripper closed on nothing
+    dropped = "dropped"  # the object slipped out during transfer
+    off_table = "off_table"  # something ended below the table top or outside it
+    invalid = "invalid"  # the action itself was malformed for this scene
+
+
+class Outcome(_Frozen):
+    """The result of executing one action: a status and the settled next state."""
+
+    status: OutcomeStatus
+    """ok, or why the action did not do what was asked."""
+    state_after: SceneState
+    """The settled scene after the action (equal to the state before on early failure)."""
+    moved: tuple[int, ...] = ()
+    """Indices of objects whose pose changed by more than 1 cm."""
+    fell: bool = False
+    """True if something that was placed did not stay where it was released (toppled, rolled)."""
+    sim_steps: int = 0
+    """Physics steps simulated (0 in symbolic mode)."""
+    wall_s: float = 0.0
+    """Wall-clock seconds spent executing."""
+    mode: Literal["arm", "kinematic", "symbolic"] = "kinematic"
+    """Which execution fidelity produced this outcome."""
+    detail: str = ""
+    """Human-readable note (why it failed)."""
+
+
+class Relation(_Frozen):
+    """A spatial relation between two objects, as the prompt states it."""
+
+    kind: Literal["on", "next", "front"]
+    """on: subject rests on object; next: subject is ~+15 cm in y; front: ~+15 cm in x."""
+    subject: int
+    """Index of the subject object."""
+    object: int
+    """Index of the reference object."""
+
+    def sentence(self, objects: Sequence[ObjectSpec]) -> str:
+        """'the green cube is stacked on the red cube.' (the released code's wording)."""
+        s, o = objects[self.subject].name, objects[self.object].name
+        verb = {"on": "is stacked on", "next": "is next to", "front": "is in front of"}[self.kind]
+        return f"the {s} {verb} the {o}."
+
+
+class Choice(_Frozen):
+    """What a model selected: the 1-based candidate number and its reasoning."""
+
+    index: int = Field(ge=1)
+    """1-based number of the selected candidate action."""
+    reasoning: str = ""
+    """The model's explanation (text inside <reasoning>, or all other text)."""
+
+
+class WorldConfig(_Frozen):
+    """What a world holds and how its actions displace objects."""
+
+    objects: tuple[ObjectSpec, ...] = Field(default_factory=lambda: make_objects(["cube"] * 5))
+    """Objects to spawn, in canonical order."""
+    displacement: float = DEFAULT_DISPLACEMENT
+    """Offset of next (+y) and front (+x) placements, metres."""
+    min_spacing: float = 0.15
+    """Minimum centre distance between objects at spawn, metres."""
+
+    @model_validator(mode="after")
+    def _unique(self) -> "WorldConfig":
+        colors = [o.color for o in self.objects]
+        if len(set(colors)) != len(colors):
+            raise ValueError(f"colours must be unique, got {colors}")
+        if len(self.objects) < 2:
+            raise ValueError("a world needs at least two objects")
+        return self

@@ -1,0 +1,1 @@
+"""llmscaffold.evals: paper experiments, frozen-state benchmarks, metrics, plots, reports."""

@@ -1,0 +1,1 @@
+"""Curated frozen-state suites (JSONL, versioned ids)."""

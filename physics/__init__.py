@@ -1,0 +1,1 @@
+"""llmscaffold.physics: the PyBullet tabletop world (UR10, gripper, cubes and spheres)."""

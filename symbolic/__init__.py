@@ -1,0 +1,1 @@
+"""llmscaffold.symbolic: scene graph, relations, towers, the fast symbolic effect model."""

@@ -1,0 +1,32 @@
+"""Test isolation: every test runs in its own temporary working directory, without network."""
+
+from __future__ import annotations
+
+import os
+
+import pytest
+
+os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
+
+
+def pytest_addoption(parser: pytest.Parser) -> None:
+    parser.addoption("--runslow", action="store_true", default=False, help="also run tests marked slow")
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    if config.getoption("--runslow") or os.environ.get("LLMSCAFFOLD_SLOW") == "1":
+        return
+    skip = pytest.mark.skip(reason="slow: run with --runslow (scripts/test.sh does)")
+    for item in items:
+        if "slow" in item.keywords:
+            item.add_marker(skip)
+
+
+@pytest.fixture(autouse=True)
+def _isolated_home(tmp_path, monkeypatch):
+    """Point the project home and the working directory at tmp_path; strip API keys."""
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("LLMSCAFFOLD_HOME", str(tmp_path))
+    for key in ("OPENAI_API_KEY", "ANTHROPIC_API_KEY", "GEMINI_API_KEY", "MISTRAL_API_KEY"):
+        monkeypatch.delenv(key, raising=False)
+    yield

@@ -1,0 +1,25 @@
+"""The CLI starts fast: --help imports none of the heavy libraries."""
+
+import subprocess
+import sys
+import time
+
+
+def test_help_is_fast_and_light():
+    code = (
+        "import sys, time; t=time.perf_counter();"
+        "from llmscaffold.core.cli.main import build_parser; build_parser().format_help();"
+        "heavy=[m for m in ('pybullet','litellm','llama_cpp','matplotlib','networkx') if m in sys.modules];"
+        "print(heavy, time.perf_counter()-t)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    heavy, seconds = out.rsplit(" ", 1)
+    assert heavy.strip() == "[]"
+    assert float(seconds) < 1.0
+
+
+def test_cli_help_exit_zero():
+    t = time.perf_counter()
+    r = subprocess.run([sys.executable, "-m", "llmscaffold.core.cli.main", "--help"], capture_output=True, text=True)
+    assert r.returncode == 0 and "llmscaffold" in r.stdout
+    assert time.perf_counter() - t < 5
