@@ -1,0 +1,109 @@
+"""Typed records that flow between policies, the session runner, the store and evals."""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from llmscaffold.core.types import Action, Choice, OutcomeStatus, Relation, SceneState
+
+
+class ModelCall(BaseModel):
+    """One call to a model, as recorded in the store (never an API key)."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    model: str
+    """Model name as the user gave it (e.g. gpt-3.5-turbo, local/smollm2)."""
+    prompt_tokens: int = 0
+    """Tokens in the prompt."""
+    completion_tokens: int = 0
+    """Tokens generated."""
+    cost_usd: float = 0.0
+    """Cost in US dollars (LiteLLM's completion_cost; 0 for local models)."""
+    latency_s: float = 0.0
+    """Wall seconds the call took (0 when served from the cache)."""
+    cached: bool = False
+    """True if served from our response cache."""
+    sample_index: int = 0
+    """Which of K samples this was (temperature > 0)."""
+    error: str | None = None
+    """Why the call failed, if it did."""
+
+
+class Observation(BaseModel):
+    """What a policy sees at one step."""
+
+    model_config = ConfigDict(extra="forbid", arbitrary_types_allowed=True)
+
+    state: SceneState
+    """The current scene."""
+    history: list[Action] = Field(default_factory=list)
+    """Actions executed earlier in this session, oldest first."""
+    step: int = 0
+    """0-based step index within the session."""
+    seed: int = 0
+    """Seed for this step's randomness (candidates, random choices), derived from the session seed."""
+
+
+class Decision(BaseModel):
+    """What a policy chose, and everything needed to audit the choice."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    action: Action | None
+    """The chosen action; None if the policy could not choose (e.g. every parse failed)."""
+    candidates: list[Action] = Field(default_factory=list)
+    """The numbered candidate actions offered (empty for policies that need none)."""
+    messages: list[dict[str, Any]] | None = None
+    """The prompt messages sent (LLM policy only)."""
+    raw_response: str | None = None
+    """The model's raw answer (the last one, if it re-asked)."""
+    choice: Choice | None = None
+    """The parsed choice."""
+    parse_error: str | None = None
+    """Why the last answer could not be parsed, if it could not."""
+    attempts: int = 1
+    """How many times the model was asked for this step (re-asks after parse failures)."""
+    calls: list[ModelCall] = Field(default_factory=list)
+    """Every model call made for this step."""
+    policy_s: float = 0.0
+    """Wall seconds spent choosing."""
+
+
+class StepRecord(BaseModel):
+    """One executed step of a session: the full audit trail, as stored."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    run_id: str
+    """Id of the run this step belongs to."""
+    session_index: int
+    """0-based session number within the run."""
+    step: int
+    """0-based step number within the session."""
+    state_before: SceneState
+    """Scene before the action."""
+    relations_before: list[Relation]
+    """Relations derived from state_before."""
+    height_before: int
+    """Tallest tower before the action."""
+    decision: Decision
+    """What the policy chose and why."""
+    status: OutcomeStatus
+    """Outcome status of executing the action."""
+    state_after: SceneState
+    """Settled scene after the action."""
+    relations_after: list[Relation]
+    """Relations derived from state_after."""
+    height_after: int
+    """Tallest tower standing after the action."""
+    fell: bool = False
+    """True if the placed object did not stay where released."""
+    moved: list[int] = Field(default_factory=list)
+    """Objects whose pose changed."""
+    mode: Literal["arm", "kinematic", "symbolic"] = "kinematic"
+    """Execution fidelity used."""
+    exec_s: float = 0.0
+    """Wall seconds spent executing the action."""
