@@ -1,1 +1,6 @@
 """The run store: SQLite (WAL), named append-only migrations."""
+
+from llmscaffold.core.store.migrations import MIGRATIONS  # noqa: F401
+from llmscaffold.core.store.store import (  # noqa: F401
+    DEFAULT_DB, RunInfo, RunStore, SessionInfo, config_hash,
+)

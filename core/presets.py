@@ -1,0 +1,131 @@
+"""The paper's experiments as named presets, each with where it comes from and what was reported."""
+
+from __future__ import annotations
+
+from pydantic import BaseModel, ConfigDict
+
+from llmscaffold.core.config import ExperimentConfig
+from llmscaffold.core.types import UserError, parse_object_counts
+
+# The released code samples top twice as often as next (2/3 vs 1/3). It never samples front,
+# so for the three-position experiments we keep top at twice the weight of each other position.
+_TWO = {"top": 2.0, "next": 1.0}
+_THREE = {"top": 2.0, "next": 1.0, "front": 1.0}
+
+
+class Provenance(BaseModel):
+    """Where a preset comes from in the paper, and the outcome the paper reports."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    section: str
+    """Paper section."""
+    figure: str
+    """Figure showing the result."""
+    reported: str
+    """The reported outcome, from the paper's text."""
+    compare_with: tuple[str, ...] = ()
+    """Other presets (or policies) the paper compares this one with."""
+
+
+class Preset(BaseModel):
+    """A named experiment: its config and provenance."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    config: ExperimentConfig
+    """The run config (policy llm, gpt-3.5-turbo, temperature 0, 40 sessions of 10 steps)."""
+    summary: str
+    """One line: objects, positions, prompt."""
+    provenance: Provenance
+    """Paper section, figure and reported outcome."""
+
+    @property
+    def name(self) -> str:
+        """The preset's name (exp1 ...)."""
+        return self.config.name
+
+
+def _preset(name: str, objects: str, positions: tuple[str, ...], variant: str, summary: str, **prov: object) -> Preset:
+    weights = _TWO if len(positions) == 2 else _THREE
+    cfg = ExperimentConfig(
+        name=name, objects=parse_object_counts(objects), positions=positions,  # type: ignore[arg-type]
+        position_weights=weights, variant=variant, policy="llm", model="gpt-3.5-turbo",
+        steps=10, sessions=40, seed=0, temperature=0.0, mode="kinematic",
+    )
+    return Preset(config=cfg, summary=summary, provenance=Provenance(**prov))  # type: ignore[arg-type]
+
+
+_SEC_A = "III-A Comparisons with the baseline exploration strategy"
+PRESETS: dict[str, Preset] = {
+    p.name: p
+    for p in (
+        _preset(
+            "exp1", "4 cubes", ("top", "next"), "interesting", "4 cubes; top, next; interesting prompt",
+            section=_SEC_A, figure="Fig. 2a",
+            reported="LLM-scaffolded exploration reaches the tallest tower (4) much earlier than random",
+            compare_with=("random",),
+        ),
+        _preset(
+            "exp2", "5 cubes", ("top", "next"), "interesting", "5 cubes; top, next; interesting prompt",
+            section=_SEC_A, figure="Fig. 2b",
+            reported="LLM higher and sooner; random reaches the tallest tower (5) in only 1 of 40 sessions",
+            compare_with=("random",),
+        ),
+        _preset(
+            "exp3", "5 cubes", ("top", "next", "front"), "interesting",
+            "5 cubes; top, next, front; interesting prompt",
+            section=_SEC_A, figure="Fig. 2c",
+            reported="random never reaches 5; the LLM builds a 5-tower in 8 of 40 sessions",
+            compare_with=("random",),
+        ),
+        _preset(
+            "exp4", "5 cubes", ("top", "next"), "novel", "5 cubes; top, next; novel prompt (vs interesting)",
+            section="III-B Effects of different prompts", figure="Fig. 3",
+            reported="'novel' gives notably lower towers than 'interesting' (the model avoids repeating stacking)",
+            compare_with=("exp2",),
+        ),
+        _preset(
+            "exp5", "4 cubes + 1 sphere", ("top", "next", "front"), "interesting",
+            "4 cubes + 1 sphere; top, next, front; interesting prompt",
+            section="III-C Exploiting LLM's affordance knowledge", figure="Fig. 4, Fig. 5",
+            reported="random never reaches 5; the LLM reaches 5 once; lower average height than exp3 "
+            "(GPT-3.5 tries to stack cubes on the sphere)",
+            compare_with=("random", "exp3"),
+        ),
+        _preset(
+            "exp6a", "5 cubes", ("top", "next", "front"), "tower", "5 cubes; top, next, front; tower prompt",
+            section="III-D Forcing GPT to use affordance", figure="Fig. 6",
+            reported="tall towers in most sessions when asked to build the highest possible tower",
+            compare_with=("exp6b",),
+        ),
+        _preset(
+            "exp6b", "4 cubes + 1 sphere", ("top", "next", "front"), "tower",
+            "4 cubes + 1 sphere; top, next, front; tower prompt",
+            section="III-D Forcing GPT to use affordance", figure="Fig. 6",
+            reported="a clear drop against exp6a: GPT-3.5 puts the sphere mid-tower and stacks cubes on it",
+            compare_with=("exp6a",),
+        ),
+    )
+}
+
+
+def get_preset(name: str) -> Preset:
+    """The preset of that name; UserError listing the known ones."""
+    try:
+        return PRESETS[name]
+    except KeyError:
+        raise UserError(f"unknown preset {name!r}; known presets: {', '.join(PRESETS)} (see `llmscaffold experiments`)") from None
+
+
+def preset_table() -> list[dict[str, object]]:
+    """The presets as JSON-ready rows (name, summary, key config fields, provenance)."""
+    rows = []
+    for p in PRESETS.values():
+        c = p.config
+        rows.append({
+            "name": p.name, "summary": p.summary, "objects": c.objects_text(), "positions": list(c.positions),
+            "position_weights": c.weights(), "variant": c.variant, "policy": c.policy, "model": c.model,
+            "sessions": c.sessions, "steps": c.steps, "provenance": p.provenance.model_dump(mode="json"),
+        })
+    return rows

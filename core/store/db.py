@@ -1,0 +1,50 @@
+"""Opening the SQLite file: WAL journal, busy timeout, foreign keys, explicit transactions."""
+
+from __future__ import annotations
+
+import sqlite3
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Iterator
+
+from llmscaffold.core.types import UserError
+
+BUSY_TIMEOUT_MS = 30_000
+
+
+def connect(path: str | Path) -> sqlite3.Connection:
+    """A connection in autocommit mode (we issue BEGIN/COMMIT ourselves), WAL, foreign keys on."""
+    p = Path(path)
+    if p.is_dir():
+        raise UserError(f"--db {p} is a directory; give a file path such as {p / 'llmscaffold.db'}")
+    if not p.parent.exists():
+        raise UserError(f"--db {p}: folder {p.parent} does not exist; create it or choose another path")
+    if p.exists() and p.stat().st_size > 0:
+        with open(p, "rb") as fh:
+            if fh.read(16) != b"SQLite format 3\x00":
+                raise UserError(f"--db {p} is not an SQLite database; choose another path")
+    try:
+        conn = sqlite3.connect(
+            str(p), timeout=BUSY_TIMEOUT_MS / 1000, isolation_level=None, check_same_thread=False
+        )
+        conn.execute(f"PRAGMA busy_timeout = {BUSY_TIMEOUT_MS}")
+        conn.execute("PRAGMA journal_mode = WAL")
+        conn.execute("PRAGMA foreign_keys = ON")
+        # NORMAL is durable across application crashes in WAL mode (only an OS crash can
+        # lose the last commits), and much faster than FULL for one commit per step.
+        conn.execute("PRAGMA synchronous = NORMAL")
+    except sqlite3.DatabaseError as exc:
+        raise UserError(f"cannot open --db {p}: {exc}") from None
+    return conn
+
+
+@contextmanager
+def transaction(conn: sqlite3.Connection, immediate: bool = True) -> Iterator[sqlite3.Connection]:
+    """BEGIN (IMMEDIATE, so writers queue on the busy timeout rather than deadlock) ... COMMIT."""
+    conn.execute("BEGIN IMMEDIATE" if immediate else "BEGIN")
+    try:
+        yield conn
+    except BaseException:
+        conn.execute("ROLLBACK")
+        raise
+    conn.execute("COMMIT")
