@@ -47,6 +47,21 @@ class Observation(BaseModel):
     """Seed for this step's randomness (candidates, random choices), derived from the session seed."""
 
 
+class ParseFailure(BaseModel):
+    """One answer that selected no valid candidate, kept for the audit trail."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    attempt: int
+    """1-based attempt number within the step."""
+    raw_response: str
+    """The model's raw answer."""
+    parse_error: str
+    """Why it could not be parsed."""
+    candidates: list[Action] = Field(default_factory=list)
+    """The candidates that attempt offered."""
+
+
 class Decision(BaseModel):
     """What a policy chose, and everything needed to audit the choice."""
 
@@ -70,6 +85,10 @@ class Decision(BaseModel):
     """Every model call made for this step."""
     policy_s: float = 0.0
     """Wall seconds spent choosing."""
+    failures: list[ParseFailure] = Field(default_factory=list)
+    """Every answer of this step that could not be parsed, oldest first."""
+    fallback: str | None = None
+    """How the action was chosen when no answer could be parsed (e.g. 'random'), else None."""
 
 
 class StepRecord(BaseModel):

@@ -1,0 +1,187 @@
+"""The random action sampler and the candidate actions offered to a model each step.
+
+The sampler is the released code's: source uniform, target uniform among the others, position
+by weights (top 2/3, next 1/3 with two positions; equal weights by default otherwise, since
+the released code never drew `front`). Candidate modes: `paper` (k draws with replacement,
+duplicates and no-ops possible), `unique` (k distinct), `no_noop` (k distinct, none predicted
+to change nothing by the symbolic effect model), `all` (every action).
+"""
+
+from __future__ import annotations
+
+from typing import Any, Literal, Sequence
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from llmscaffold.core.types import POSITIONS, Action, Position, SceneState, UserError
+
+CandidateMode = Literal["paper", "unique", "no_noop", "all"]
+CANDIDATE_MODES: tuple[str, ...] = ("paper", "unique", "no_noop", "all")
+
+PAPER_WEIGHTS: dict[str, float] = {"top": 2.0, "next": 1.0}
+"""The released code's position weights (front was never drawn there)."""
+
+
+def default_weights(positions: Sequence[str]) -> dict[str, float]:
+    """Top 2 : next 1 for the paper's two positions; equal weights for any other set."""
+    if tuple(positions) in (("top", "next"), ("next", "top")):
+        return dict(PAPER_WEIGHTS)
+    return {p: 1.0 for p in positions}
+
+
+def parse_weights(text: str) -> dict[str, float]:
+    """'top=2,next=1' -> {'top': 2.0, 'next': 1.0}; raises UserError."""
+    out: dict[str, float] = {}
+    for part in text.split(","):
+        part = part.strip()
+        if not part:
+            continue
+        name, sep, value = part.partition("=")
+        name = name.strip()
+        try:
+            out[name] = float(value) if sep else float("nan")
+        except ValueError:
+            out[name] = float("nan")
+        if not sep or name not in POSITIONS or not np.isfinite(out[name]) or out[name] < 0:
+            raise UserError(f"cannot read position weights {text!r}; write e.g. 'top=2,next=1'")
+    if not out:
+        raise UserError(f"cannot read position weights {text!r}; write e.g. 'top=2,next=1'")
+    return out
+
+
+@dataclass(frozen=True)
+class ActionSampler:
+    """Random actions: uniform source, uniform target != source, position by weights."""
+
+    positions: tuple[Position, ...] = ("top", "next")
+    """Positions that can be drawn, in the order actions are enumerated."""
+    weights: dict[str, float] | None = None
+    """Relative weight per position; None: default_weights(positions)."""
+
+    def __post_init__(self) -> None:
+        # a plain dataclass, so bad input surfaces as UserError (pydantic would wrap it)
+        object.__setattr__(self, "positions", tuple(self.positions))
+        bad = [p for p in self.positions if p not in POSITIONS]
+        if bad:
+            raise UserError(f"unknown position(s) {bad}; use top, next or front")
+        if not self.positions or len(set(self.positions)) != len(self.positions):
+            raise UserError(f"positions must be distinct and non-empty, got {list(self.positions)}")
+        if self.weights is not None:
+            extra = set(self.weights) - set(self.positions)
+            if extra:
+                raise UserError(f"weights given for positions not in use: {sorted(extra)}; "
+                                f"positions are {list(self.positions)}")
+            missing = [p for p in self.positions if p not in self.weights]
+            if missing:
+                raise UserError(f"no weight given for position(s) {missing}; give one per position, "
+                                "e.g. 'top=1,next=1,front=1'")
+            w = [self.weights[p] for p in self.positions]
+            if any(not np.isfinite(x) or x < 0 for x in w) or sum(w) <= 0:
+                raise UserError(f"position weights must be >= 0 with a positive sum, got {self.weights}")
+            object.__setattr__(self, "weights", {p: float(self.weights.get(p, 0.0)) for p in self.positions})
+
+    def __hash__(self) -> int:
+        return hash((self.positions, tuple(sorted((self.weights or {}).items()))))
+
+    def position_probs(self) -> dict[str, float]:
+        """Probability of each position (weights normalised)."""
+        w = self.weights if self.weights is not None else default_weights(self.positions)
+        raw = [float(w.get(p, 0.0)) for p in self.positions]
+        total = sum(raw)
+        return {p: x / total for p, x in zip(self.positions, raw)}
+
+    def sample(self, rng: np.random.Generator, n_objects: int) -> Action:
+        """One random action for a scene of n objects."""
+        _check_n(n_objects)
+        source = int(rng.integers(n_objects))
+        target = int(rng.integers(n_objects - 1))
+        if target >= source:
+            target += 1
+        probs = list(self.position_probs().values())
+        position = self.positions[int(rng.choice(len(self.positions), p=probs))]
+        return Action(source=source, target=target, position=position)
+
+    def all_actions(self, n_objects: int) -> list[Action]:
+        """Every action with a position this sampler can draw (any weight), in a fixed order."""
+        _check_n(n_objects)
+        return [
+            Action(source=s, target=t, position=p)
+            for s in range(n_objects) for t in range(n_objects) if s != t for p in self.positions
+        ]
+
+    def n_actions(self, n_objects: int) -> int:
+        """How many actions exist: n (n - 1) x positions (60 for 5 objects and 3 positions)."""
+        _check_n(n_objects)
+        return n_objects * (n_objects - 1) * len(self.positions)
+
+    def probabilities(self, n_objects: int) -> dict[Action, float]:
+        """The exact probability of drawing each action (sums to 1)."""
+        pair = 1.0 / (n_objects * (n_objects - 1))
+        probs = self.position_probs()
+        return {a: pair * probs[a.position] for a in self.all_actions(n_objects)}
+
+
+def _check_n(n_objects: int) -> None:
+    if n_objects < 2:
+        raise UserError(f"actions need at least two objects, got {n_objects}")
+
+
+def make_candidates(
+    rng: np.random.Generator,
+    state: SceneState,
+    sampler: ActionSampler,
+    k: int = 10,
+    mode: str = "paper",
+    effect_model: Any = None,
+) -> list[Action]:
+    """The numbered candidates for one step (see the module docstring for the modes).
+
+    `unique` and `no_noop` draw without replacement with the sampler's probabilities, and give
+    fewer than k when fewer actions qualify. `effect_model` (default symbolic.EffectModel())
+    decides what a no-op is.
+    """
+    n = len(state.objects)
+    if mode not in CANDIDATE_MODES:
+        raise UserError(f"unknown candidate mode {mode!r}; use one of: {', '.join(CANDIDATE_MODES)}")
+    if mode != "all" and (not isinstance(k, int) or k < 1):
+        raise UserError(f"the number of candidates must be a positive integer, got {k!r}")
+    if mode == "paper":
+        return [sampler.sample(rng, n) for _ in range(k)]
+    probs = sampler.probabilities(n)
+    if mode == "all":
+        return list(probs)
+    pool = [a for a, p in probs.items() if p > 0]
+    if mode == "no_noop":
+        if effect_model is None:
+            from llmscaffold.symbolic import EffectModel
+
+            effect_model = EffectModel()
+        useful = [a for a in pool if not effect_model.predict(state, a).noop]
+        # if every action is predicted a no-op (degenerate scene) offer the unique draw instead
+        pool = useful or pool
+    return _draw_without_replacement(rng, pool, [probs[a] for a in pool], k)
+
+
+def _draw_without_replacement(rng: np.random.Generator, pool: list[Action], weights: list[float],
+                              k: int) -> list[Action]:
+    p = np.asarray(weights, dtype=float)
+    p = p / p.sum()
+    size = min(k, len(pool))
+    picks = rng.choice(len(pool), size=size, replace=False, p=p)
+    return [pool[int(i)] for i in picks]
+
+
+def order_candidates(rng: np.random.Generator, candidates: Sequence[Action], order: str) -> list[Action]:
+    """Reorder candidates for order-bias studies: sampled (as drawn), shuffled, reversed, sorted."""
+    cands = list(candidates)
+    if order == "sampled":
+        return cands
+    if order == "reversed":
+        return cands[::-1]
+    if order == "sorted":
+        return sorted(cands, key=lambda a: (a.source, a.target, POSITIONS.index(a.position)))
+    if order == "shuffled":
+        return [cands[int(i)] for i in rng.permutation(len(cands))]
+    raise UserError(f"unknown candidate order {order!r}; use sampled, shuffled, reversed or sorted")

@@ -1,0 +1,200 @@
+"""Reading a model's answer into a Choice: free text ("Selected action is : 10") or JSON.
+
+Free text: the last "Selected action is" mention wins and its whole number is read (the
+released code read only the first digit, so 10 became 1). Markdown emphasis, code fences and
+headings are ignored. Without such a mention, an unambiguous "I choose action 3" / "Action 3"
+/ a bare number is accepted. Out-of-range numbers and refusals raise ParseError.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from typing import Any, Sequence
+
+from llmscaffold.core.types import Choice
+
+
+class ParseError(ValueError):
+    """The answer selects no valid candidate; the message says why."""
+
+
+_WORDS = {
+    "one": 1, "two": 2, "three": 3, "four": 4, "five": 5, "six": 6, "seven": 7, "eight": 8,
+    "nine": 9, "ten": 10, "eleven": 11, "twelve": 12, "thirteen": 13, "fourteen": 14,
+    "fifteen": 15, "sixteen": 16, "seventeen": 17, "eighteen": 18, "nineteen": 19, "twenty": 20,
+}
+# a number word only counts at the end of its line ("is three."), so "is one that ..." is no 3
+_NUM = r"(\d+(?![\d.,]\d)|(?:" + "|".join(_WORDS) + r")(?=\s*[.)\]>!]*\s*$))"
+# what may sit between the key phrase and the number: 'is', ':', '=', '#', brackets, 'action'
+_SEP = r"(?:\s*(?:is|was|=|:|-|#|<|\[|\(|number|no\.|action|option|choice)\s*)*\s*"
+_SELECTED = re.compile(r"selected\s+action\b" + _SEP + _NUM, re.IGNORECASE | re.MULTILINE)
+_SELECTED_KEY = re.compile(r"selected\s+action\b\s*(?:is\b|was\b|:|=)", re.IGNORECASE)
+_CHOOSE = re.compile(
+    r"\b(?:i\s+(?:would\s+|will\s+)?(?:choose|select|pick|go\s+with)|my\s+(?:choice|answer|selection)"
+    r"|answer|choice|selection)\b" + _SEP + _NUM,
+    re.IGNORECASE | re.MULTILINE,
+)
+_ACTION = re.compile(r"\b(?:action|option)\s*(?:number\s*|no\.\s*|#\s*)?" + _NUM,
+                     re.IGNORECASE | re.MULTILINE)
+_BARE = re.compile(r"^\s*[\(\[<#]?\s*(\d+)\s*[\)\]>.]?\s*$")
+_REASONING = re.compile(r"<reasoning>(.*?)(?:</reasoning>|$)", re.IGNORECASE | re.DOTALL)
+_FENCE = re.compile(r"```[a-zA-Z]*")
+_REFUSAL = re.compile(
+    r"\b(?:none\s+of\s+(?:the|these)|i\s+(?:can(?:'|no)t|cannot|am\s+unable|won't|will\s+not)"
+    r"|i'm\s+(?:sorry|unable)|as\s+an\s+ai|unable\s+to\s+(?:choose|select|determine))",
+    re.IGNORECASE,
+)
+
+
+def _clean(text: str) -> str:
+    # emphasis and code markers wrap the key phrase in markdown answers ("**Selected action**: 3")
+    text = _FENCE.sub(" ", text)
+    text = re.sub(r"[*`_~]", "", text)
+    return re.sub(r"^\s*#+\s*", "", text, flags=re.MULTILINE)
+
+
+def _to_int(tok: str) -> int:
+    return int(tok) if tok.isdigit() else _WORDS[tok.lower()]
+
+
+def _checked(number: int, n_candidates: int, where: str) -> int:
+    if not 1 <= number <= n_candidates:
+        raise ParseError(f"{where} selects action {number}, outside 1..{n_candidates}")
+    return number
+
+
+def extract_reasoning(text: str, selected_span: tuple[int, int] | None = None) -> str:
+    """Text inside <reasoning>...</reasoning>; else the answer without its selection line."""
+    m = _REASONING.search(text)
+    if m:
+        body = m.group(1)
+        closed = m.group(0).lower().endswith("</reasoning>")
+        cut = None if closed else _SELECTED_KEY.search(body)
+        return (body[: cut.start()] if cut else body).strip()
+    if selected_span is not None:
+        start = text.rfind("\n", 0, selected_span[0]) + 1
+        end = text.find("\n", selected_span[1])
+        text = text[:start] + (text[end:] if end >= 0 else "")
+    return text.strip()
+
+
+def _reasoning(original: str, clean: str, span: tuple[int, int] | None) -> str:
+    # tags are read from the original text, so the reasoning keeps its markdown
+    if _REASONING.search(original):
+        return extract_reasoning(original)
+    return extract_reasoning(clean, span)
+
+
+def parse_choice(text: str | None, n_candidates: int, sentences: Sequence[str] | None = None) -> Choice:
+    """The 1-based selection in a free-text answer; raises ParseError with the reason.
+
+    `sentences` (the candidates' sentences, optional) lets an answer that names the action
+    ("Selected action is : Put the red cube on top of the blue cube") be read too.
+    """
+    if n_candidates < 1:
+        raise ValueError("n_candidates must be >= 1")
+    if text is None or not text.strip():
+        raise ParseError("the answer is empty")
+    clean = _clean(text)
+    hits = list(_SELECTED.finditer(clean))
+    keys = list(_SELECTED_KEY.finditer(clean))
+    if keys and (not hits or keys[-1].start() > hits[-1].start()):
+        # the final "Selected action is" carries no number: maybe a sentence, else nothing
+        tail = clean[keys[-1].end():].split("\n", 1)[0]
+        named = _match_sentence(tail, sentences)
+        if named is not None:
+            span = (keys[-1].start(), keys[-1].end())
+            return Choice(index=named, reasoning=_reasoning(text, clean, span))
+        raise ParseError(f"'Selected action is' is not followed by a number: {tail.strip()[:60]!r}")
+    if hits:
+        m = hits[-1]
+        index = _checked(_to_int(m.group(1)), n_candidates, "'Selected action is'")
+        return Choice(index=index, reasoning=_reasoning(text, clean, m.span()))
+    return _fallback(text, clean, n_candidates)
+
+
+def _match_sentence(tail: str, sentences: Sequence[str] | None) -> int | None:
+    if not sentences:
+        return None
+    norm = re.sub(r"[^a-z ]", "", tail.lower()).strip()
+    found = [i for i, s in enumerate(sentences, 1) if re.sub(r"[^a-z ]", "", s.lower()).strip() == norm]
+    return found[0] if len(found) == 1 else None
+
+
+def _fallback(text: str, clean: str, n_candidates: int) -> Choice:
+    bare = _BARE.match(clean)
+    if bare:
+        return Choice(index=_checked(_to_int(bare.group(1)), n_candidates, "the answer"), reasoning="")
+    chosen = list(_CHOOSE.finditer(clean))
+    if chosen:
+        m = chosen[-1]
+        index = _checked(_to_int(m.group(1)), n_candidates, "the answer")
+        return Choice(index=index, reasoning=_reasoning(text, clean, m.span()))
+    if _REFUSAL.search(clean):
+        raise ParseError("the answer refuses to select an action")
+    mentions = list(_ACTION.finditer(clean))
+    numbers = {_to_int(m.group(1)) for m in mentions}
+    if len(numbers) == 1:
+        m = mentions[-1]
+        index = _checked(numbers.pop(), n_candidates, "the answer")
+        return Choice(index=index, reasoning=_reasoning(text, clean, m.span()))
+    if len(numbers) > 1:
+        raise ParseError(f"the answer mentions several actions ({', '.join(map(str, sorted(numbers)))}) "
+                         "and says 'Selected action is' for none")
+    raise ParseError("the answer has no 'Selected action is : <number>'")
+
+
+def choice_schema(n_candidates: int | None = None) -> dict[str, Any]:
+    """JSON schema of the structured answer {"reasoning": str, "selected_action": int}."""
+    selected: dict[str, Any] = {"type": "integer", "minimum": 1}
+    if n_candidates is not None:
+        selected["maximum"] = int(n_candidates)
+    return {
+        "type": "object",
+        "properties": {"reasoning": {"type": "string"}, "selected_action": selected},
+        "required": ["reasoning", "selected_action"],
+        "additionalProperties": False,
+    }
+
+
+CHOICE_SCHEMA: dict[str, Any] = choice_schema()
+"""The structured-answer schema without an upper bound (see choice_schema for one)."""
+
+
+def parse_structured(text: str | dict | None, n_candidates: int) -> Choice:
+    """A JSON answer {"reasoning": str, "selected_action": int} as a Choice; raises ParseError."""
+    if n_candidates < 1:
+        raise ValueError("n_candidates must be >= 1")
+    data: Any = text
+    if data is None or (isinstance(data, str) and not data.strip()):
+        raise ParseError("the answer is empty")
+    if isinstance(data, str):
+        body = data.strip()
+        fenced = re.search(r"```(?:json)?\s*(.*?)```", body, re.DOTALL | re.IGNORECASE)
+        if fenced:
+            body = fenced.group(1).strip()
+        start, end = body.find("{"), body.rfind("}")
+        if start < 0 or end < start:
+            raise ParseError("the answer holds no JSON object")
+        try:
+            data = json.loads(body[start : end + 1])
+        except json.JSONDecodeError as exc:
+            raise ParseError(f"the answer is not valid JSON: {exc.msg}") from None
+    if not isinstance(data, dict):
+        raise ParseError("the JSON answer is not an object")
+    if "selected_action" not in data:
+        raise ParseError("the JSON answer has no 'selected_action'")
+    raw = data["selected_action"]
+    if isinstance(raw, bool):
+        raise ParseError(f"'selected_action' is not a whole number: {raw!r}")
+    if isinstance(raw, float) and raw.is_integer():
+        raw = int(raw)
+    if isinstance(raw, str) and raw.strip().isdigit():
+        raw = int(raw.strip())
+    if not isinstance(raw, int):
+        raise ParseError(f"'selected_action' is not a whole number: {raw!r}")
+    reasoning = data.get("reasoning", "")
+    if not isinstance(reasoning, str):
+        reasoning = json.dumps(reasoning)
+    return Choice(index=_checked(raw, n_candidates, "'selected_action'"), reasoning=reasoning.strip())
