@@ -1,0 +1,183 @@
+"""LLMClient: cache, per-model concurrency limit, retries with backoff, concurrent fan-out."""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from concurrent.futures import ThreadPoolExecutor
+from typing import Any, Iterable, Mapping
+
+from pydantic import ValidationError
+
+from llmscaffold.backends.cache import ResponseCache, public_params
+from llmscaffold.backends.registry import get_backend
+from llmscaffold.backends.types import Backend, BackendError, Completion, Request, TransientBackendError
+
+log = logging.getLogger("llmscaffold.backends")
+
+_ROLES = {"system", "user", "assistant"}
+
+
+def _check_messages(model: str, messages: Any) -> list[dict[str, Any]]:
+    if not isinstance(messages, list) or not messages:
+        raise BackendError(f"model {model!r}: messages must be a non-empty list of "
+                           '{"role": ..., "content": ...} dicts', model=model)
+    for i, m in enumerate(messages):
+        if not isinstance(m, Mapping) or m.get("role") not in _ROLES or not isinstance(m.get("content"), str):
+            raise BackendError(f"model {model!r}: message {i} must be a dict with role in "
+                               f"{sorted(_ROLES)} and string content, got {m!r:.80}", model=model)
+    return [dict(m) for m in messages]
+
+
+class LLMClient:
+    """Completes chats with one model: cached, rate-limited, retried, thread-safe."""
+
+    def __init__(self, model: str, cache: ResponseCache | None = None, max_concurrency: int = 8,
+                 retries: int = 3, backoff_s: float = 0.5, max_backoff_s: float = 30.0,
+                 backend: Backend | None = None, **options: Any) -> None:
+        if max_concurrency < 1:
+            raise BackendError(f"model {model!r}: max_concurrency must be >= 1, got {max_concurrency}", model=model)
+        if retries < 0:
+            raise BackendError(f"model {model!r}: retries must be >= 0, got {retries}", model=model)
+        self.model = model
+        """The model name as the user gave it."""
+        self.backend: Backend = backend if backend is not None else get_backend(model, **options)
+        """The backend answering (built from the registry unless given)."""
+        self.cache = cache
+        """Our response cache (None: every call goes to the model)."""
+        self.max_concurrency = int(max_concurrency)
+        """At most this many calls to this model in flight at once, across threads."""
+        self.retries = int(retries)
+        """Retries after a transient fault (rate limit, timeout, server error, connection)."""
+        self.backoff_s = float(backoff_s)
+        """First retry delay; doubles each retry."""
+        self.max_backoff_s = float(max_backoff_s)
+        """Cap on one retry delay."""
+        # What identifies the answering model beyond its name (api_base, a GGUF path, a mock
+        # answer) belongs in the cache key; credentials and transport settings never do.
+        self._identity = public_params(options)
+        self._sem = threading.BoundedSemaphore(self.max_concurrency)
+        self._in_flight = 0
+        self._peak = 0
+        self._count_lock = threading.Lock()
+
+    @property
+    def prefers_structured(self) -> bool:
+        """Whether to ask this model for JSON-schema output rather than free text."""
+        return bool(getattr(self.backend, "prefers_structured", False))
+
+    @property
+    def peak_concurrency(self) -> int:
+        """The most calls this client has had in flight at once (for tests and benchmarks)."""
+        return self._peak
+
+    def complete(self, messages: list[dict[str, Any]], temperature: float = 0.0, max_tokens: int = 256,
+                 sample_index: int = 0, json_schema: dict[str, Any] | None = None) -> Completion:
+        """One completion (from the cache when present); raises BackendError when it fails."""
+        try:
+            req = Request(messages=messages, temperature=temperature, max_tokens=max_tokens,
+                          sample_index=sample_index, json_schema=json_schema)
+        except ValidationError as exc:
+            first = exc.errors()[0]
+            raise BackendError(f"model {self.model!r}: bad request: {'.'.join(map(str, first['loc']))}: "
+                               f"{first['msg']}", model=self.model) from None
+        return self._complete(req)
+
+    def complete_many(self, requests: Iterable[Request | Mapping[str, Any]],
+                      return_errors: bool = False) -> list[Completion]:
+        """Many completions concurrently (up to max_concurrency), in the order given.
+
+        A failed request raises its BackendError once all have finished, unless return_errors,
+        in which case it comes back as a Completion with error set and text ''.
+        """
+        reqs = [r if isinstance(r, Request) else self._request(r) for r in requests]
+        if not reqs:
+            return []
+        results: list[Completion | None] = [None] * len(reqs)
+        errors: list[BackendError | None] = [None] * len(reqs)
+
+        def run(i: int) -> None:
+            try:
+                results[i] = self._complete(reqs[i])
+            except BackendError as exc:
+                errors[i] = exc
+                results[i] = exc.completion or Completion(text="", model=self.model, error=str(exc),
+                                                          sample_index=reqs[i].sample_index)
+
+        workers = min(self.max_concurrency, len(reqs))
+        if workers == 1:
+            for i in range(len(reqs)):
+                run(i)
+        else:
+            with ThreadPoolExecutor(max_workers=workers, thread_name_prefix="llm") as pool:
+                list(pool.map(run, range(len(reqs))))
+        if not return_errors:
+            for exc in errors:
+                if exc is not None:
+                    raise exc
+        return [r for r in results if r is not None]
+
+    def _request(self, data: Mapping[str, Any]) -> Request:
+        try:
+            return Request.model_validate(dict(data))
+        except ValidationError as exc:
+            first = exc.errors()[0]
+            raise BackendError(f"model {self.model!r}: bad request: {'.'.join(map(str, first['loc']))}: "
+                               f"{first['msg']}", model=self.model) from None
+
+    def _complete(self, req: Request) -> Completion:
+        messages = _check_messages(self.model, req.messages)
+        params: dict[str, Any] = {"temperature": req.temperature, "max_tokens": req.max_tokens}
+        if req.json_schema is not None:
+            params["json_schema"] = req.json_schema
+        key_params = {**self._identity, **params}
+        if self.cache is not None:
+            hit = self.cache.get(self.model, messages, key_params, req.sample_index)
+            if hit is not None:
+                return hit
+        result = self._call(messages, {**params, "sample_index": req.sample_index})
+        result = result.model_copy(update={"sample_index": req.sample_index, "model": self.model, "cached": False})
+        if self.cache is not None:
+            self.cache.put(self.model, messages, key_params, req.sample_index, result)
+        return result
+
+    def _call(self, messages: list[dict[str, Any]], params: dict[str, Any]) -> Completion:
+        start = time.perf_counter()
+        attempt = 0
+        while True:
+            attempt += 1
+            try:
+                with self._sem:
+                    self._enter()
+                    try:
+                        out = self.backend.complete(messages, params)
+                    finally:
+                        self._leave()
+                return out.model_copy(update={"latency_s": time.perf_counter() - start, "attempts": attempt})
+            except TransientBackendError as exc:
+                if attempt > self.retries:
+                    raise self._failed(f"{exc} (gave up after {attempt} tries)", start, attempt,
+                                       params["sample_index"]) from None
+                delay = min(self.max_backoff_s, self.backoff_s * 2 ** (attempt - 1))
+                log.warning("model %s: %s; retry %d/%d in %.2fs", self.model, exc, attempt, self.retries, delay)
+                time.sleep(delay)
+            except BackendError as exc:
+                raise self._failed(str(exc), start, attempt, params["sample_index"]) from None
+            except Exception as exc:  # a third-party backend's bug still becomes one clear line
+                raise self._failed(f"model {self.model!r} failed: {type(exc).__name__}: {exc}",
+                                   start, attempt, params["sample_index"]) from None
+
+    def _failed(self, message: str, start: float, attempts: int, sample_index: int) -> BackendError:
+        record = Completion(text="", model=self.model, latency_s=time.perf_counter() - start,
+                            sample_index=sample_index, error=message, attempts=attempts)
+        return BackendError(message, model=self.model, completion=record)
+
+    def _enter(self) -> None:
+        with self._count_lock:
+            self._in_flight += 1
+            self._peak = max(self._peak, self._in_flight)
+
+    def _leave(self) -> None:
+        with self._count_lock:
+            self._in_flight -= 1

@@ -1,0 +1,161 @@
+"""The LiteLLM backend: any LiteLLM model string (gpt-4o, anthropic/..., openai/<name> + api_base)."""
+
+from __future__ import annotations
+
+import os
+import time
+from typing import Any
+
+from llmscaffold.backends.types import BackendError, Completion, TransientBackendError
+
+_HINT = "or use --model local/smollm2"
+# Env names validate_environment lists that have working defaults (ollama on localhost).
+_OPTIONAL_ENV_SUFFIXES = ("_API_BASE", "_BASE_URL", "_HOST")
+# Options that are ours, not LiteLLM's.
+_OWN_OPTIONS = {"structured"}
+
+
+def load_litellm() -> Any:
+    """Import litellm offline and quiet (its cost map from the package, no banner prints)."""
+    os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
+    import litellm
+
+    litellm.suppress_debug_info = True
+    return litellm
+
+
+class LiteLLMBackend:
+    """Completes through litellm.completion; maps its faults to transient or clear errors."""
+
+    def __init__(self, model: str, structured: bool = False, **options: Any) -> None:
+        litellm = load_litellm()
+        self.model = model
+        """The LiteLLM model string."""
+        self.prefers_structured = bool(structured)
+        self._options = dict(options)
+        try:
+            litellm.get_llm_provider(model=model, api_base=options.get("api_base"))
+        except Exception:
+            raise BackendError(
+                f"unknown model {model!r}: give a LiteLLM model string (gpt-4o, anthropic/<name>, "
+                f"ollama_chat/<name>, openai/<name> with api_base) {_HINT}, scripted or echo",
+                model=model,
+            ) from None
+        self._check_keys()
+
+    def _check_keys(self) -> None:
+        opts = self._options
+        if "mock_response" in opts:
+            return
+        if self.model.startswith("openai/") and opts.get("api_base") and "api_key" not in opts \
+                and not os.environ.get("OPENAI_API_KEY"):
+            # Local OpenAI-compatible servers (llama.cpp, vLLM, LM Studio) take any key, but
+            # the OpenAI client refuses to start without one.
+            opts["api_key"] = "no-key-required"
+        if "api_key" in opts:
+            return
+        report = load_litellm().validate_environment(model=self.model, api_base=opts.get("api_base"))
+        missing = [k for k in report.get("missing_keys", []) if not k.endswith(_OPTIONAL_ENV_SUFFIXES)]
+        if missing:
+            names = " and ".join(missing)
+            verb = "is" if len(missing) == 1 else "are"
+            raise BackendError(f"model {self.model!r}: {names} {verb} not set: export it {_HINT}", model=self.model)
+
+    def complete(self, messages: list[dict[str, Any]], params: dict[str, Any]) -> Completion:
+        """One litellm.completion call (no retries here: the client retries)."""
+        litellm = load_litellm()
+        kwargs: dict[str, Any] = {k: v for k, v in self._options.items() if k not in _OWN_OPTIONS}
+        kwargs.setdefault("timeout", 60.0)
+        schema = params.get("json_schema")
+        if schema is not None:
+            kwargs["response_format"] = {
+                "type": "json_schema",
+                "json_schema": {"name": "answer", "schema": schema},
+            }
+            # Providers without structured output get plain text; the caller parses either.
+            kwargs["drop_params"] = True
+        start = time.perf_counter()
+        try:
+            resp = litellm.completion(
+                model=self.model, messages=messages,
+                temperature=params.get("temperature", 0.0), max_tokens=params.get("max_tokens", 256),
+                num_retries=0, max_retries=0, **kwargs,
+            )
+        except Exception as exc:  # every LiteLLM fault becomes transient or a clear BackendError
+            raise self._translate(exc) from None
+        latency = time.perf_counter() - start
+        try:
+            choice = resp.choices[0]
+            text = choice.message.content
+        except (AttributeError, IndexError, TypeError):
+            text = None
+        if not isinstance(text, str):
+            raise BackendError(f"model {self.model!r} answered without any text: check the server "
+                               f"at {self._options.get('api_base', 'its default address')}", model=self.model)
+        usage = getattr(resp, "usage", None)
+        return Completion(
+            text=text, model=self.model,
+            prompt_tokens=int(getattr(usage, "prompt_tokens", 0) or 0),
+            completion_tokens=int(getattr(usage, "completion_tokens", 0) or 0),
+            cost_usd=_cost(litellm, resp), latency_s=latency,
+            finish_reason=getattr(choice, "finish_reason", None),
+        )
+
+    def _translate(self, exc: Exception) -> Exception:
+        litellm = load_litellm()
+        msg = _scrub(str(exc).splitlines()[0] if str(exc) else type(exc).__name__, self._options)
+        where = self._options.get("api_base")
+        if isinstance(exc, litellm.AuthenticationError):
+            env = _key_env(self.model)
+            return BackendError(f"model {self.model!r}: the API key was refused; check {env} {_HINT}", model=self.model)
+        if isinstance(exc, litellm.RateLimitError):
+            return TransientBackendError(f"model {self.model!r} is rate limited: {msg}", kind="rate_limit")
+        if isinstance(exc, litellm.Timeout):
+            return TransientBackendError(f"model {self.model!r} timed out: {msg}", kind="timeout")
+        if "Connection error" in msg or isinstance(exc, litellm.APIConnectionError):
+            return TransientBackendError(
+                f"model {self.model!r}: cannot reach the server at {where or 'its default address'}: "
+                f"is it running? set api_base {_HINT}", kind="connection")
+        if "Expecting value" in msg or "Received response" in msg:
+            return TransientBackendError(
+                f"model {self.model!r}: the server at {where or 'its default address'} answered garbage "
+                f"(not an OpenAI-style JSON answer): check api_base points at a chat-completions server",
+                kind="server")
+        status = getattr(exc, "status_code", None)
+        if isinstance(exc, (litellm.InternalServerError, litellm.ServiceUnavailableError,
+                            litellm.BadGatewayError)) or (isinstance(status, int) and status >= 500):
+            return TransientBackendError(f"model {self.model!r}: server error: {msg}", kind="server")
+        if isinstance(exc, litellm.NotFoundError):
+            return BackendError(f"model {self.model!r} was not found by its provider: check the name ({msg})",
+                                model=self.model)
+        if isinstance(exc, litellm.ContextWindowExceededError):
+            return BackendError(f"model {self.model!r}: the prompt is longer than its context window; "
+                                "shorten the history or use a larger model", model=self.model)
+        return BackendError(f"model {self.model!r} failed: {msg}", model=self.model)
+
+
+def _cost(litellm: Any, resp: Any) -> float:
+    try:
+        return float(litellm.completion_cost(completion_response=resp) or 0.0)
+    except Exception:  # models without a price (local servers, custom names) cost nothing here
+        return 0.0
+
+
+def _key_env(model: str) -> str:
+    try:
+        missing = load_litellm().validate_environment(model=model).get("missing_keys") or []
+    except Exception:
+        missing = []
+    keys = [k for k in missing if not k.endswith(_OPTIONAL_ENV_SUFFIXES)]
+    return " / ".join(keys) if keys else "the provider's API key variable"
+
+
+def _scrub(text: str, options: dict[str, Any]) -> str:
+    # Provider error strings sometimes echo the key back; never let one into a message.
+    for name, value in options.items():
+        if isinstance(value, str) and len(value) >= 6 and "key" in name.lower():
+            text = text.replace(value, "***")
+    for name, value in os.environ.items():
+        if value and len(value) >= 8 and name.endswith(("_API_KEY", "_TOKEN", "_SECRET")):
+            text = text.replace(value, "***")
+    return text

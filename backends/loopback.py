@@ -1,0 +1,171 @@
+"""A small OpenAI-compatible chat server on 127.0.0.1, for tests, demos and benchmarks.
+
+It answers `POST /v1/chat/completions` (and `/chat/completions`) with canned replies after a
+configurable artificial latency, and can be told to fail: answer HTTP 500 for the first N
+requests, answer garbage, or hang past the client's timeout. Only loopback traffic: it binds
+127.0.0.1 on a free port. Reach it through LiteLLM as `openai/<any name>` with
+`api_base=server.url` and any api_key.
+"""
+
+from __future__ import annotations
+
+import json
+import socket
+import threading
+import time
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+from typing import Any, Callable, Literal
+
+Mode = Literal["ok", "garbage", "error", "hang"]
+Reply = str | Callable[[list[dict[str, Any]]], str]
+
+
+class LoopbackServer:
+    """An OpenAI-compatible chat-completions server in a background thread (context manager)."""
+
+    def __init__(
+        self,
+        reply: Reply = "Selected action is : 1",
+        latency_s: float = 0.0,
+        mode: Mode = "ok",
+        fail_first: int = 0,
+        fail_status: int = 500,
+    ) -> None:
+        self.reply = reply
+        """The answer text, or a function of the request's messages returning it."""
+        self.latency_s = latency_s
+        """Seconds to wait before answering each request (simulates a remote model)."""
+        self.mode = mode
+        """ok: valid answers; garbage: 200 with a non-JSON body; error: always fail_status;
+        hang: sleep far longer than any sane client timeout."""
+        self.fail_first = fail_first
+        """Answer fail_status to this many requests first, then behave as mode says."""
+        self.fail_status = fail_status
+        """HTTP status of injected failures (500 server error, 429 rate limit, ...)."""
+        self.requests: list[dict[str, Any]] = []
+        """Bodies of the requests received, in arrival order."""
+        self._lock = threading.Lock()
+        self._stopped = threading.Event()
+        self._httpd: ThreadingHTTPServer | None = None
+        self._thread: threading.Thread | None = None
+
+    @property
+    def port(self) -> int:
+        """The port bound (after start)."""
+        if self._httpd is None:
+            raise RuntimeError("LoopbackServer is not started")
+        return self._httpd.server_address[1]
+
+    @property
+    def url(self) -> str:
+        """The api_base to give LiteLLM: http://127.0.0.1:<port>/v1."""
+        return f"http://127.0.0.1:{self.port}/v1"
+
+    def start(self) -> "LoopbackServer":
+        """Bind a free loopback port and serve in a daemon thread."""
+        server = self
+        self._stopped.clear()
+
+        class Handler(BaseHTTPRequestHandler):
+            protocol_version = "HTTP/1.1"
+
+            def setup(self) -> None:
+                super().setup()
+                # Headers and body go out in two writes; without TCP_NODELAY, Nagle plus the
+                # client's delayed ACK adds ~40 ms to every keep-alive answer.
+                self.connection.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+
+            def log_message(self, *args: Any) -> None:  # keep test and bench output clean
+                pass
+
+            def do_POST(self) -> None:  # noqa: N802 - http.server's naming
+                length = int(self.headers.get("Content-Length") or 0)
+                raw = self.rfile.read(length) if length else b""
+                server._handle(self, raw)
+
+            def do_GET(self) -> None:  # noqa: N802
+                if self.path.rstrip("/").endswith("/models"):
+                    _send(self, 200, {"object": "list", "data": [{"id": "loopback", "object": "model"}]})
+                else:
+                    _send(self, 404, {"error": {"message": "not found"}})
+
+        httpd = ThreadingHTTPServer(("127.0.0.1", 0), Handler)
+        httpd.daemon_threads = True
+        self._httpd = httpd
+        self._thread = threading.Thread(target=httpd.serve_forever, name="loopback-llm", daemon=True)
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        """Stop serving and free the port."""
+        self._stopped.set()  # wakes hanging handlers
+        if self._httpd is not None:
+            self._httpd.shutdown()
+            self._httpd.server_close()
+            self._httpd = None
+        if self._thread is not None:
+            self._thread.join(timeout=5)
+            self._thread = None
+
+    def __enter__(self) -> "LoopbackServer":
+        return self.start()
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+    def _handle(self, handler: BaseHTTPRequestHandler, raw: bytes) -> None:
+        if not handler.path.rstrip("/").endswith("/chat/completions"):
+            _send(handler, 404, {"error": {"message": f"no route {handler.path}"}})
+            return
+        try:
+            body = json.loads(raw or b"{}")
+        except ValueError:
+            _send(handler, 400, {"error": {"message": "request body is not JSON"}})
+            return
+        with self._lock:
+            self.requests.append(body)
+            index = len(self.requests)
+        if self.mode == "hang":
+            self._stopped.wait(3600)
+            return
+        if self.latency_s > 0:
+            time.sleep(self.latency_s)
+        if index <= self.fail_first or self.mode == "error":
+            _send(handler, self.fail_status, {"error": {"message": "injected failure", "type": "server_error"}})
+            return
+        if self.mode == "garbage":
+            data = b"<html>this is not an OpenAI answer</html>"
+            handler.send_response(200)
+            handler.send_header("Content-Type", "application/json")
+            handler.send_header("Content-Length", str(len(data)))
+            handler.end_headers()
+            handler.wfile.write(data)
+            return
+        messages = body.get("messages") or []
+        text = self.reply(messages) if callable(self.reply) else self.reply
+        prompt_words = sum(len(str(m.get("content", "")).split()) for m in messages)
+        _send(handler, 200, {
+            "id": f"chatcmpl-loopback-{index}",
+            "object": "chat.completion",
+            "created": int(time.time()),
+            "model": str(body.get("model", "loopback")),
+            "choices": [{
+                "index": 0,
+                "message": {"role": "assistant", "content": text},
+                "finish_reason": "stop",
+            }],
+            "usage": {
+                "prompt_tokens": prompt_words,
+                "completion_tokens": len(text.split()),
+                "total_tokens": prompt_words + len(text.split()),
+            },
+        })
+
+
+def _send(handler: BaseHTTPRequestHandler, status: int, payload: dict[str, Any]) -> None:
+    data = json.dumps(payload).encode()
+    handler.send_response(status)
+    handler.send_header("Content-Type", "application/json")
+    handler.send_header("Content-Length", str(len(data)))
+    handler.end_headers()
+    handler.wfile.write(data)

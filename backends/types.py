@@ -1,0 +1,102 @@
+"""The backend contract: Completion, the one-method Backend protocol, requests and errors."""
+
+from __future__ import annotations
+
+from typing import Any, Protocol, runtime_checkable
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from llmscaffold.core.types import UserError
+
+
+class Completion(BaseModel):
+    """One model answer with its accounting (tokens, cost, latency, cache provenance)."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    text: str
+    """The answer text ('' when the call failed)."""
+    model: str
+    """Model name as the user gave it (e.g. gpt-3.5-turbo, local/smollm2)."""
+    prompt_tokens: int = 0
+    """Tokens in the prompt, as the backend counted them."""
+    completion_tokens: int = 0
+    """Tokens generated."""
+    cost_usd: float = 0.0
+    """What this call cost in US dollars (LiteLLM's completion_cost; 0 for local and cache hits)."""
+    latency_s: float = 0.0
+    """Wall seconds the call took, retries included (0 when served from the cache)."""
+    cached: bool = False
+    """True if served from our response cache."""
+    sample_index: int = 0
+    """Which of K samples this is (distinct samples at temperature > 0 are cached apart)."""
+    error: str | None = None
+    """Why the call failed, if it did (then text is '')."""
+    finish_reason: str | None = None
+    """Why generation stopped: stop, length (hit max_tokens), ... when the backend says."""
+    attempts: int = 1
+    """Tries made for this answer (1 + retries after transient faults; 0 for a cache hit)."""
+
+    def to_model_call(self) -> Any:
+        """The store's ModelCall record for this completion (no text, never a key)."""
+        from llmscaffold.core.records import ModelCall
+
+        return ModelCall(
+            model=self.model, prompt_tokens=self.prompt_tokens,
+            completion_tokens=self.completion_tokens, cost_usd=self.cost_usd,
+            latency_s=self.latency_s, cached=self.cached, sample_index=self.sample_index,
+            error=self.error,
+        )
+
+
+@runtime_checkable
+class Backend(Protocol):
+    """Something that completes a chat: the one method every backend implements."""
+
+    prefers_structured: bool
+    """True if free-text answers do not follow formats and JSON-schema output should be asked."""
+
+    def complete(self, messages: list[dict[str, Any]], params: dict[str, Any]) -> Completion:
+        """Answer the messages. params: temperature, max_tokens, json_schema, sample_index, seed.
+
+        Raise TransientBackendError for faults worth retrying (rate limit, timeout, server
+        error, connection refused) and BackendError for ones that are not.
+        """
+        ...
+
+
+class Request(BaseModel):
+    """One completion request for LLMClient.complete_many."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    messages: list[dict[str, Any]]
+    """Chat messages: [{"role": "system"|"user"|"assistant", "content": str}, ...]."""
+    temperature: float = Field(0.0, ge=0.0, le=2.0)
+    """Sampling temperature; the paper's default is 0."""
+    max_tokens: int = Field(256, ge=1)
+    """Cap on generated tokens."""
+    sample_index: int = Field(0, ge=0)
+    """Which of K samples this request is."""
+    json_schema: dict[str, Any] | None = None
+    """If given, ask for JSON output following this schema (constrained decoding where supported)."""
+
+
+class BackendError(UserError):
+    """A model cannot be used or did not answer: names the model and what to set or do."""
+
+    def __init__(self, message: str, model: str | None = None, completion: Completion | None = None):
+        super().__init__(message)
+        self.model = model
+        """The model concerned."""
+        self.completion = completion
+        """The failed call's record (latency, attempts, error), for the store."""
+
+
+class TransientBackendError(Exception):
+    """A fault worth retrying (rate limit, timeout, 5xx, connection refused); kind says which."""
+
+    def __init__(self, message: str, kind: str = "server"):
+        super().__init__(message)
+        self.kind = kind
+        """rate_limit, timeout, server or connection."""
