@@ -27,7 +27,8 @@ class ExperimentConfig(BaseModel):
     positions: tuple[Position, ...] = ("top", "next")
     """Placement positions the action space allows."""
     position_weights: dict[str, float] | None = None
-    """Relative sampling weight per position (None: uniform); e.g. {"top": 2, "next": 1}."""
+    """Relative sampling weight per position, e.g. {"top": 2, "next": 1}; None: top 2 : next 1
+    for the paper's two positions, equal weights otherwise (core.candidates.default_weights)."""
     steps: int = Field(10, ge=1, le=1000)
     """Interactions per session."""
     sessions: int = Field(40, ge=1, le=100_000)
@@ -104,9 +105,11 @@ class ExperimentConfig(BaseModel):
         return self
 
     def weights(self) -> dict[str, float]:
-        """The sampling weight of every allowed position (missing ones are 0; None means uniform)."""
+        """The sampling weight of every allowed position (missing ones 0; None: the sampler's default)."""
         if self.position_weights is None:
-            return {p: 1.0 for p in self.positions}
+            from llmscaffold.core.candidates import default_weights
+
+            return default_weights(self.positions)
         return {p: float(self.position_weights.get(p, 0.0)) for p in self.positions}
 
     def world_config(self) -> WorldConfig:

@@ -1,17 +1,38 @@
-"""`llmscaffold experiments`: coming (its issue has not landed yet)."""
+"""`llmscaffold experiments`: the paper's experiment presets and where each comes from."""
 
 from __future__ import annotations
 
 import argparse
+import json
+import sys
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     """Register the `experiments` command."""
-    p = sub.add_parser("experiments", help="(coming)")
+    p = sub.add_parser("experiments", help="list the paper's experiment presets with their provenance",
+                       description="List the presets `llmscaffold run PRESET` accepts.")
+    p.add_argument("--json", action="store_true", help="print the presets as JSON")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    """Not built yet."""
-    print("llmscaffold experiments: coming")
+    """Print the preset table (or its JSON)."""
+    from llmscaffold.core.presets import preset_table
+
+    rows = preset_table()
+    if args.json:
+        json.dump(rows, sys.stdout, indent=2)
+        sys.stdout.write("\n")
+        return 0
+    for r in rows:
+        prov = r["provenance"]
+        weights = ",".join(f"{k}={v:g}" for k, v in r["position_weights"].items())
+        print(f"{r['name']:<6} {r['summary']}")
+        print(f"       {r['sessions']} sessions x {r['steps']} steps, policy {r['policy']} ({r['model']}), "
+              f"position weights {weights}")
+        print(f"       paper: {prov['section']}, {prov['figure']}")
+        print(f"       reported: {prov['reported']}")
+        if prov["compare_with"]:
+            print(f"       compare with: {', '.join(prov['compare_with'])}")
+    print("\nrun one with `llmscaffold run exp1` (flags override, e.g. --policy random --mode symbolic)")
     return 0

@@ -1,17 +1,46 @@
-"""`llmscaffold export`: coming (its issue has not landed yet)."""
+"""`llmscaffold export`: a run's steps as (state, action, effect, next state) JSONL or Parquet rows."""
 
 from __future__ import annotations
 
 import argparse
+import json
+import sys
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     """Register the `export` command."""
-    p = sub.add_parser("export", help="(coming)")
+    p = sub.add_parser(
+        "export", help="export a run as (state, action, effect, next state) rows (.jsonl or .parquet)",
+        description="Write one row per executed step, for effect-prediction learning.",
+    )
+    p.add_argument("--db", default="llmscaffold.db", help="run store file (default: llmscaffold.db here)")
+    p.add_argument("--run", dest="run_id", metavar="RUN_ID", help="run to export (default: the latest run)")
+    p.add_argument("--out", required=True, help="output file ending in .jsonl or .parquet")
+    p.add_argument("--json", action="store_true", help="print {run_id, rows, out} as JSON")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    """Not built yet."""
-    print("llmscaffold export: coming")
+    """Export the run."""
+    from pathlib import Path
+
+    from llmscaffold.core.store import RunStore
+    from llmscaffold.core.store.export import export_run
+    from llmscaffold.core.types import UserError
+
+    if not Path(args.db).exists():
+        raise UserError(f"--db {args.db} does not exist; record a run first with `llmscaffold run`")
+    with RunStore(args.db) as store:
+        run_id = args.run_id
+        if run_id is None:
+            runs = store.runs()
+            if not runs:
+                raise UserError(f"{args.db} has no runs; record one with `llmscaffold run`")
+            run_id = runs[-1].run_id
+        n = export_run(store, run_id, args.out)
+    if args.json:
+        json.dump({"run_id": run_id, "rows": n, "out": args.out}, sys.stdout)
+        sys.stdout.write("\n")
+    else:
+        print(f"wrote {n} rows of run {run_id} to {args.out}")
     return 0

@@ -1,17 +1,107 @@
-"""`llmscaffold run`: coming (its issue has not landed yet)."""
+"""`llmscaffold run [PRESET]`: run exploration sessions (a paper preset or ad-hoc flags)."""
 
 from __future__ import annotations
 
 import argparse
+import json
+import sys
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     """Register the `run` command."""
-    p = sub.add_parser("run", help="(coming)")
+    p = sub.add_parser(
+        "run", help="run exploration sessions (paper presets exp1..exp6b or ad-hoc flags)",
+        description="Run exploration sessions and record every step in the run store. "
+        "Flags override the preset's values. See `llmscaffold experiments` for the presets.",
+    )
+    p.add_argument("preset", nargs="?", help="a paper experiment: exp1..exp5, exp6a, exp6b")
+    p.add_argument("--objects", help="e.g. '5 cubes' or '4 cubes + 1 sphere'")
+    p.add_argument("--positions", help="comma-separated subset of top,next,front")
+    p.add_argument("--position-weights", help="sampling weights, e.g. top=2,next=1")
+    p.add_argument("--steps", type=int, help="interactions per session (default 10)")
+    p.add_argument("--sessions", type=int, help="sessions (default 40)")
+    p.add_argument("--seed", type=int, help="run seed (default 0)")
+    p.add_argument("--policy", help="llm (default), random, oracle, scripted")
+    p.add_argument("--model", help="model for the llm policy (default gpt-3.5-turbo; e.g. local/smollm2)")
+    p.add_argument("--variant", help="system prompt: interesting, novel, tower, or a variants file's name")
+    p.add_argument("--notes", action="append", help="note appended to the system prompt (colors, sphere, or text); repeatable")
+    p.add_argument("--mode", choices=("arm", "kinematic", "symbolic"), help="execution fidelity (default kinematic)")
+    p.add_argument("--candidates", type=int, help="candidate actions per step (default 10)")
+    p.add_argument("--candidate-mode", choices=("paper", "unique", "no_noop", "all"),
+                   help="paper: k with replacement (default); unique; no_noop; all")
+    p.add_argument("--temperature", type=float, help="sampling temperature (default 0)")
+    p.add_argument("--max-tokens", type=int, help="completion token limit per call")
+    p.add_argument("--name", help="label for an ad-hoc run (default: the preset's name or 'adhoc')")
+    p.add_argument("--db", default="llmscaffold.db", help="run store file (default: llmscaffold.db here)")
+    p.add_argument("--workers", type=int, default=1, help="worker processes (results do not depend on it)")
+    p.add_argument("--resume", action="store_true",
+                   help="continue the latest run with this config (skip done sessions, continue partial ones)")
+    p.add_argument("--run", dest="run_id", metavar="RUN_ID", help="resume this run (its stored config)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--json", action="store_true", help="print a machine-readable summary")
     p.set_defaults(func=run)
 
 
+_CONFIG_FLAGS = (
+    "objects", "positions", "position_weights", "steps", "sessions", "seed", "policy", "model", "variant",
+    "notes", "mode", "candidates", "candidate_mode", "temperature", "max_tokens", "name",
+)
+
+
+def build_config(args: argparse.Namespace):  # -> ExperimentConfig
+    """The config from the preset (if any) and the flags given."""
+    from llmscaffold.core.config import make_config
+    from llmscaffold.core.presets import get_preset
+
+    base = get_preset(args.preset).config if args.preset else None
+    overrides = {f: getattr(args, f, None) for f in _CONFIG_FLAGS}
+    if overrides["candidates"] is not None and overrides["candidates"] < 1:
+        from llmscaffold.core.types import UserError
+
+        raise UserError(f"--candidates must be at least 1, got {overrides['candidates']}")
+    if base is not None and overrides["policy"] not in (None, "llm") and overrides["name"] is None:
+        # 'exp2 --policy random' is the paper's baseline for exp2: name it so
+        overrides["name"] = f"{base.name}-{overrides['policy']}"
+    return make_config(base, workers=args.workers, **overrides)
+
+
 def run(args: argparse.Namespace) -> int:
-    """Not built yet."""
-    print("llmscaffold run: coming")
+    """Run (or resume) the sessions, then print the summary."""
+    from llmscaffold.core.session import run_experiment
+    from llmscaffold.core.store import RunStore, run_summary
+    from llmscaffold.core.types import UserError
+
+    if args.run_id is not None:
+        given = [f"--{f.replace('_', '-')}" for f in _CONFIG_FLAGS if getattr(args, f, None) is not None]
+        if args.preset or given:
+            what = ", ".join(([args.preset] if args.preset else []) + given)
+            raise UserError(f"--run {args.run_id} resumes a recorded run with its stored config; drop {what}")
+        config = None
+    else:
+        config = build_config(args)
+    with RunStore(args.db) as store:
+        run_id = run_experiment(
+            config, store, workers=args.workers, resume=args.resume or args.run_id is not None,
+            progress=not args.no_progress, run_id=args.run_id,
+        )
+        summary = run_summary(store, run_id)
+    if args.json:
+        json.dump(summary, sys.stdout, indent=2)
+        sys.stdout.write("\n")
+    else:
+        _print_text(summary, args.db)
     return 0
+
+
+def _print_text(s: dict, db: str) -> None:
+    heights = " ".join("-" if h is None else f"{h:.2f}" for h in s["mean_max_height_per_step"])
+    who = s["policy"] + (f" ({s['model']}, {s['variant']})" if s["model"] else "")
+    print(f"run {s['run_id']} ({s['status']}): {s['sessions_done']}/{s['sessions']} sessions x {s['steps']} steps, "
+          f"{s['objects']}, positions {','.join(s['positions'])}, policy {who}, mode {s['mode']}")
+    print(f"tallest possible tower {s['tallest_possible']}: reached in {s['sessions_reaching_tallest']} "
+          f"of {s['sessions']} sessions")
+    print(f"mean tower height after each step: {heights}")
+    if s["model_calls"]:
+        print(f"model calls {s['model_calls']} ({s['cached_calls']} cached), tokens "
+              f"{s['prompt_tokens']}+{s['completion_tokens']}, cost ${s['cost_usd']:.4f}")
+    print(f"recorded in {db}")

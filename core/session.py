@@ -1,0 +1,277 @@
+"""The session runner: seed -> initial scene -> N policy steps -> StepRecords in the run store.
+
+`run_experiment` runs a config's sessions in this process or in a pool of worker processes
+(each opens its own world, policy and store connection and commits every step), and resumes
+an interrupted run from its last committed steps. Seeds derive from (run seed, session index)
+and (session seed, step), so the records do not depend on the worker count or on resuming.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from concurrent.futures import FIRST_EXCEPTION, ProcessPoolExecutor, wait
+from typing import Any, Callable, Protocol
+
+import numpy as np
+
+from llmscaffold.core.config import ExperimentConfig
+from llmscaffold.core.records import Decision, Observation, StepRecord
+from llmscaffold.core.store import RunStore
+from llmscaffold.core.types import Action, Outcome, OutcomeStatus, SceneState, UserError
+
+PolicyFactory = Callable[[ExperimentConfig, RunStore], Any]
+"""Builds a policy (an object with choose(Observation) -> Decision) for a config."""
+
+
+class World(Protocol):
+    """What the runner needs of a world (llmscaffold.physics.World provides it)."""
+
+    def reset(self, seed: int) -> SceneState: ...
+    def execute(self, action: Action, mode: str = ...) -> Outcome: ...
+    def close(self) -> None: ...
+
+
+WorldFactory = Callable[[ExperimentConfig, "SceneState | None"], World]
+"""Builds a world for a config: fresh (state None) or rebuilt from a recorded state."""
+
+
+class SessionFailed(Exception):
+    """A session stopped on an error; the message names the session, the step and the cause."""
+
+    def __init__(self, message: str, user_error: bool) -> None:
+        super().__init__(message)
+        self.user_error = user_error
+
+    def __reduce__(self) -> tuple:  # picklable across the process pool
+        return (SessionFailed, (str(self), self.user_error))
+
+
+def session_seed(run_seed: int, session_index: int) -> int:
+    """The seed of session i of a run (independent streams via SeedSequence)."""
+    return int(np.random.SeedSequence([run_seed, session_index]).generate_state(1)[0])
+
+
+def step_seed(session_seed_: int, step: int) -> int:
+    """The seed of one step of a session (candidates, random choices)."""
+    return int(np.random.SeedSequence([session_seed_, step]).generate_state(1)[0])
+
+
+def default_world(config: ExperimentConfig, state: SceneState | None = None) -> World:
+    """A physics World for the config, or one rebuilt from a recorded state."""
+    from llmscaffold.physics import World as PhysicsWorld
+
+    if state is None:
+        return PhysicsWorld(config.world_config())
+    return PhysicsWorld.from_state(state, config.world_config())
+
+
+def policy_options(config: ExperimentConfig) -> dict[str, Any]:
+    """The keyword options make_policy gets for the config's policy (built-ins take different ones)."""
+    opts: dict[str, Any]
+    if config.policy == "llm":
+        opts = dict(
+            model=config.model, variant=config.variant, notes=list(config.notes),
+            positions=tuple(config.positions), weights=config.weights(), k=config.candidates,
+            candidate_mode=config.candidate_mode, temperature=config.temperature,
+            max_tokens=config.max_tokens,
+        )
+    elif config.policy == "random":
+        opts = dict(positions=tuple(config.positions), weights=config.weights())
+    elif config.policy == "oracle":
+        opts = dict(positions=tuple(config.positions))
+    else:  # scripted or a user's own policy: only what the config says explicitly
+        opts = {}
+    opts.update(config.policy_options)
+    return opts
+
+
+def default_policy(config: ExperimentConfig, store: RunStore | None = None) -> Any:
+    """The config's policy via core.policies.make_policy (the llm policy gets the store's response cache)."""
+    from llmscaffold.core.policies import make_policy
+
+    opts = policy_options(config)
+    if config.policy == "llm" and store is not None and "cache" not in opts:
+        opts["cache"] = store.response_cache()
+    return make_policy(config.policy, **opts)
+
+
+def run_session(
+    config: ExperimentConfig,
+    store: RunStore,
+    run_id: str,
+    session_index: int,
+    policy: Any,
+    world_factory: WorldFactory = default_world,
+    on_step: Callable[[], None] | None = None,
+) -> int:
+    """Run (or continue) one session, committing each step; return the number of steps run now."""
+    from llmscaffold.symbolic import relations, tower_height
+
+    seed = session_seed(config.seed, session_index)
+    store.start_session(run_id, session_index, seed)
+    done = list(store.steps(run_id, session_index))
+    if done:  # continue after the last committed step, from its recorded outcome
+        state = done[-1].state_after
+        history = [r.decision.action for r in done if r.decision.action is not None]
+        world = world_factory(config, state)
+    else:
+        history = []
+        world = world_factory(config, None)
+        state = world.reset(seed)
+    ran, step = 0, len(done)
+    try:
+        rel_before, h_before = relations(state), tower_height(state)
+        for step in range(len(done), config.steps):
+            obs = Observation(state=state, history=list(history), step=step, seed=step_seed(seed, step))
+            t0 = time.perf_counter()
+            decision: Decision = policy.choose(obs)
+            if not decision.policy_s:
+                decision = decision.model_copy(update={"policy_s": time.perf_counter() - t0})
+            outcome = _execute(world, state, decision.action, config.mode)
+            rel_after, h_after = relations(outcome.state_after), tower_height(outcome.state_after)
+            store.add_step(StepRecord(
+                run_id=run_id, session_index=session_index, step=step, state_before=state,
+                relations_before=rel_before, height_before=h_before, decision=decision,
+                status=outcome.status, state_after=outcome.state_after, relations_after=rel_after,
+                height_after=h_after, fell=outcome.fell, moved=list(outcome.moved), mode=config.mode,
+                exec_s=outcome.wall_s,
+            ))
+            ran += 1
+            if on_step is not None:
+                on_step()
+            if decision.action is not None:
+                history.append(decision.action)
+            state, rel_before, h_before = outcome.state_after, rel_after, h_after
+    except UserError as exc:  # a backend down, a missing key: fixable, then --resume
+        msg = f"session {session_index} failed at step {step}: {exc}"
+        store.finish_session(run_id, session_index, "failed", str(exc))
+        raise SessionFailed(msg, user_error=True) from exc
+    except Exception as exc:
+        store.finish_session(run_id, session_index, "failed", f"{type(exc).__name__}: {exc}")
+        raise
+    finally:
+        world.close()
+    store.finish_session(run_id, session_index, "done")
+    return ran
+
+
+def _execute(world: World, state: SceneState, action: Action | None, mode: str) -> Outcome:
+    if action is None:  # the policy could not choose (every answer unparsable): nothing moves
+        return Outcome(status=OutcomeStatus.invalid, state_after=state, mode=mode,  # type: ignore[arg-type]
+                       detail="no action chosen")
+    return world.execute(action, mode=mode)
+
+
+# -- the pool -------------------------------------------------------------------------------
+_WORKER: dict[str, Any] = {}
+
+
+def _init_worker(db_path: str, config_json: str, policy_factory: PolicyFactory, world_factory: WorldFactory) -> None:
+    config = ExperimentConfig.model_validate_json(config_json)
+    store = RunStore(db_path)
+    _WORKER.update(config=config, store=store, policy=policy_factory(config, store), world_factory=world_factory)
+
+
+def _worker_session(run_id: str, session_index: int) -> int:
+    w = _WORKER
+    return run_session(w["config"], w["store"], run_id, session_index, w["policy"], w["world_factory"])
+
+
+def run_experiment(
+    config: ExperimentConfig | None,
+    store: RunStore,
+    workers: int = 1,
+    resume: bool = False,
+    progress: bool = True,
+    run_id: str | None = None,
+    policy_factory: PolicyFactory = default_policy,
+    world_factory: WorldFactory = default_world,
+) -> str:
+    """Run every session of a config (or resume a run) and return the run id.
+
+    resume: continue the latest run with the same config (or `run_id`): done sessions are
+    skipped, a partial one continues after its last committed step. With no run to resume a
+    new one starts. A session failing on a UserError (backend down, missing key) marks the
+    session and the run failed and raises UserError; fix the cause and resume.
+    """
+    if workers < 1:
+        raise UserError(f"--workers must be at least 1, got {workers}")
+    if run_id is not None:
+        info = store.run(run_id)
+        config = info.experiment_config()
+        resume = True
+    elif config is None:
+        raise UserError("give a config or the id of a run to resume")
+    else:
+        info = store.latest_run(config) if resume else None
+    assert config is not None
+    policy = policy_factory(config, store)  # unknown policy, model or variant fails here, before any write
+    if info is None:
+        run_id = store.start_run(config)
+        todo = list(range(config.sessions))
+        pending_steps = config.sessions * config.steps
+    else:
+        run_id = info.run_id
+        status = {s.session_index: s for s in store.sessions(run_id)}
+        todo = [i for i in range(config.sessions) if i not in status or status[i].status != "done"]
+        pending_steps = sum(config.steps - (status[i].n_steps if i in status else 0) for i in todo)
+        if not todo:
+            if info.status != "done":
+                store.set_run_status(run_id, "done")
+            return run_id
+        store.set_run_status(run_id, "running")
+
+    bar = _progress_bar(pending_steps, f"{config.name} {run_id}", progress)
+    try:
+        if workers == 1 or len(todo) == 1:
+            for i in todo:
+                run_session(config, store, run_id, i, policy, world_factory, on_step=lambda: bar.update(1))
+        else:
+            _run_pool(config, store, run_id, todo, workers, policy_factory, world_factory, bar)
+    except SessionFailed as exc:
+        store.set_run_status(run_id, "failed")
+        if exc.user_error:
+            raise UserError(f"{exc}; fix it and continue with `llmscaffold run --resume --run {run_id}`") from None
+        raise
+    except KeyboardInterrupt:
+        store.set_run_status(run_id, "interrupted")
+        raise
+    except BaseException:
+        store.set_run_status(run_id, "failed")
+        raise
+    finally:
+        bar.close()
+    store.set_run_status(run_id, "done")
+    return run_id
+
+
+def _run_pool(
+    config: ExperimentConfig, store: RunStore, run_id: str, todo: list[int], workers: int,
+    policy_factory: PolicyFactory, world_factory: WorldFactory, bar: Any,
+) -> None:
+    with ProcessPoolExecutor(
+        max_workers=min(workers, len(todo)), initializer=_init_worker,
+        initargs=(store.path, config.model_dump_json(), policy_factory, world_factory),
+    ) as pool:
+        futures = {pool.submit(_worker_session, run_id, i): i for i in todo}
+        remaining = set(futures)
+        while remaining:
+            finished, remaining = wait(remaining, return_when=FIRST_EXCEPTION)
+            for fut in finished:
+                exc = fut.exception()
+                if exc is not None:
+                    for other in remaining:
+                        other.cancel()
+                    # let sessions already running in other workers commit and finish
+                    wait(remaining)
+                    raise exc
+                bar.update(fut.result())
+
+
+def _progress_bar(total: int, desc: str, enabled: bool) -> Any:
+    from tqdm import tqdm
+
+    # disable=None: tqdm shows the bar only when stderr is a terminal
+    return tqdm(total=total, desc=desc, unit="step", file=sys.stderr, disable=None if enabled else True,
+                leave=False, dynamic_ncols=True)
