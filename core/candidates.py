@@ -92,6 +92,13 @@ class ActionSampler:
         total = sum(raw)
         return {p: x / total for p, x in zip(self.positions, raw)}
 
+    def _cumulative(self) -> list[float]:
+        total, out = 0.0, []
+        for p in self.position_probs().values():
+            total += p
+            out.append(total)
+        return out
+
     def sample(self, rng: np.random.Generator, n_objects: int) -> Action:
         """One random action for a scene of n objects."""
         _check_n(n_objects)
@@ -99,8 +106,13 @@ class ActionSampler:
         target = int(rng.integers(n_objects - 1))
         if target >= source:
             target += 1
-        probs = list(self.position_probs().values())
-        position = self.positions[int(rng.choice(len(self.positions), p=probs))]
+        u = float(rng.random())
+        # rounding can leave the last cumulative sum just under 1: fall back to a drawable position
+        position = [p for p, w in self.position_probs().items() if w > 0][-1]
+        for pos, cum in zip(self.positions, self._cumulative()):
+            if u < cum:
+                position = pos
+                break
         return Action(source=source, target=target, position=position)
 
     def all_actions(self, n_objects: int) -> list[Action]:

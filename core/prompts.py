@@ -190,6 +190,26 @@ def _ordered_relations(relations: Sequence[Relation], order: list[int] | None) -
     return sorted(relations, key=lambda r: (rank[r.subject], rank[r.object]))
 
 
+def _scene_lines(state: SceneState, order: list[int] | None,
+                 relations: Sequence[Relation] | None) -> list[str]:
+    if relations is None:
+        from llmscaffold.symbolic import relations as symbolic_relations
+
+        relations = symbolic_relations(state)
+    objs = state.objects
+    return [objects_sentence(objs, order)] + [r.sentence(objs) for r in _ordered_relations(relations, order)]
+
+
+def scene_description(
+    state: SceneState,
+    object_order: Sequence[int] | None = None,
+    relations: Sequence[Relation] | None = None,
+) -> str:
+    """S_i alone: the objects sentence and one line per relation."""
+    order = check_order(object_order, len(state.objects))
+    return "\n\n".join(_scene_lines(state, order, relations))
+
+
 def user_prompt(
     state: SceneState,
     history: Sequence[Action],
@@ -204,14 +224,9 @@ def user_prompt(
     """
     objs = state.objects
     order = check_order(object_order, len(objs))
-    if relations is None:
-        from llmscaffold.symbolic import relations as symbolic_relations
-
-        relations = symbolic_relations(state)
     if not candidates:
         raise UserError("the user prompt needs at least one candidate action")
-    lines = [objects_sentence(objs, order)]
-    lines += [r.sentence(objs) for r in _ordered_relations(relations, order)]
+    lines = _scene_lines(state, order, relations)
     if history:
         lines.append("Previously executed actions:")
         lines += [a.sentence(objs) for a in history]

@@ -1,0 +1,156 @@
+"""The action sampler and candidate modes."""
+
+from __future__ import annotations
+
+from collections import Counter
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from llmscaffold.core.candidates import (
+    ActionSampler, make_candidates, order_candidates, parse_weights,
+)
+from llmscaffold.core.types import Action, Pose, SceneState, UserError, make_objects
+
+
+def _state(n=5) -> SceneState:
+    objs = make_objects(["cube"] * n)
+    return SceneState(objects=objs, poses=tuple(Pose(position=(0.5 + 0.1 * i, 0.0, 0.425)) for i in range(n)))
+
+
+def test_paper_default_weights_two_thirds_top():
+    probs = ActionSampler().position_probs()
+    assert probs == pytest.approx({"top": 2 / 3, "next": 1 / 3})
+    three = ActionSampler(positions=("top", "next", "front")).position_probs()
+    assert three == pytest.approx({"top": 1 / 3, "next": 1 / 3, "front": 1 / 3})
+
+
+def test_number_of_actions():
+    s3 = ActionSampler(positions=("top", "next", "front"))
+    assert s3.n_actions(5) == 60
+    actions = s3.all_actions(5)
+    assert len(actions) == len(set(actions)) == 60
+    assert all(a.source != a.target for a in actions)
+    assert ActionSampler().n_actions(4) == 24
+
+
+def test_probabilities_exact_and_match_sampling():
+    sampler = ActionSampler(positions=("top", "next", "front"), weights={"top": 3, "next": 1, "front": 0})
+    probs = sampler.probabilities(4)
+    assert sum(probs.values()) == pytest.approx(1.0)
+    assert probs[Action(source=0, target=1, position="top")] == pytest.approx(1 / 12 * 3 / 4)
+    assert probs[Action(source=2, target=3, position="front")] == 0.0
+    rng = np.random.default_rng(7)
+    n = 40_000
+    counts = Counter(sampler.sample(rng, 4) for _ in range(n))
+    assert not any(a.position == "front" for a in counts)
+    for action, p in probs.items():
+        # 5 standard deviations of a binomial count
+        assert abs(counts[action] - n * p) <= 5 * np.sqrt(n * p * (1 - p)) + 1, action
+
+
+def test_sampling_deterministic_per_seed():
+    s = ActionSampler()
+    a = [s.sample(np.random.default_rng(3), 5) for _ in range(3)]
+    b = [s.sample(np.random.default_rng(3), 5) for _ in range(3)]
+    assert a == b
+    seq1 = make_candidates(np.random.default_rng(11), _state(), s, k=10)
+    seq2 = make_candidates(np.random.default_rng(11), _state(), s, k=10)
+    assert seq1 == seq2
+
+
+@pytest.mark.parametrize("kwargs,match", [
+    ({"positions": ()}, "non-empty"),
+    ({"positions": ("top", "top")}, "distinct"),
+    ({"positions": ("up",)}, "unknown position"),
+    ({"weights": {"top": 1, "front": 1}}, "not in use"),
+    ({"positions": ("top", "next", "front"), "weights": {"top": 2, "next": 1}}, "no weight given"),
+    ({"weights": {"top": 0, "next": 0}}, "positive sum"),
+    ({"weights": {"top": -1, "next": 2}}, ">= 0"),
+])
+def test_bad_sampler_is_user_error(kwargs, match):
+    with pytest.raises(UserError, match=match):
+        ActionSampler(**kwargs)
+
+
+def test_parse_weights():
+    assert parse_weights("top=2, next=1") == {"top": 2.0, "next": 1.0}
+    for bad in ("top", "top=x", "up=1", "", "top=-1"):
+        with pytest.raises(UserError, match="position weights"):
+            parse_weights(bad)
+
+
+def test_paper_mode_draws_with_replacement():
+    # with 2 objects and one position there is exactly one... two actions: duplicates must occur
+    s = ActionSampler(positions=("top",), weights={"top": 1})
+    cands = make_candidates(np.random.default_rng(0), _state(2), s, k=10, mode="paper")
+    assert len(cands) == 10 and len(set(cands)) == 2
+
+
+def test_unique_mode_has_no_duplicates_and_caps_at_pool():
+    s = ActionSampler()
+    cands = make_candidates(np.random.default_rng(0), _state(), s, k=10, mode="unique")
+    assert len(cands) == len(set(cands)) == 10
+    small = make_candidates(np.random.default_rng(0), _state(2), s, k=10, mode="unique")
+    assert sorted(small, key=str) == sorted(s.all_actions(2), key=str)
+
+
+def test_unique_mode_skips_zero_weight_positions():
+    s = ActionSampler(positions=("top", "next"), weights={"top": 1, "next": 0})
+    cands = make_candidates(np.random.default_rng(0), _state(3), s, k=10, mode="unique")
+    assert len(cands) == 6 and {a.position for a in cands} == {"top"}
+
+
+def test_all_mode():
+    s = ActionSampler(positions=("top", "next", "front"))
+    assert make_candidates(np.random.default_rng(0), _state(), s, mode="all") == s.all_actions(5)
+
+
+def test_no_noop_mode_uses_effect_model():
+    # a stand-in effect model: every action onto object 0 changes nothing
+    fake = SimpleNamespace(predict=lambda state, a: SimpleNamespace(noop=a.target == 0))
+    s = ActionSampler()
+    cands = make_candidates(np.random.default_rng(1), _state(), s, k=10, mode="no_noop", effect_model=fake)
+    assert len(cands) == len(set(cands)) == 10
+    assert all(a.target != 0 for a in cands)
+    allnoop = SimpleNamespace(predict=lambda state, a: SimpleNamespace(noop=True))
+    assert len(make_candidates(np.random.default_rng(1), _state(), s, k=10, mode="no_noop",
+                               effect_model=allnoop)) == 10
+
+
+def test_no_noop_mode_with_real_effect_model():
+    symbolic = pytest.importorskip("llmscaffold.symbolic")
+    if not hasattr(symbolic, "EffectModel"):
+        pytest.skip("symbolic.EffectModel not built yet")
+    objs = make_objects(["cube"] * 3)
+    # green on red; blue alone
+    state = SceneState(objects=objs, poses=(Pose(position=(0.6, 0.0, 0.425)), Pose(position=(0.6, 0.0, 0.475)),
+                                            Pose(position=(0.8, 0.3, 0.425))))
+    s = ActionSampler(positions=("top",), weights={"top": 1})
+    cands = make_candidates(np.random.default_rng(0), state, s, k=6, mode="no_noop")
+    # putting green on top of red again changes nothing
+    assert Action(source=1, target=0, position="top") not in cands
+    assert cands
+
+
+def test_bad_mode_and_k():
+    s = ActionSampler()
+    with pytest.raises(UserError, match="candidate mode"):
+        make_candidates(np.random.default_rng(0), _state(), s, mode="best")
+    with pytest.raises(UserError, match="positive integer"):
+        make_candidates(np.random.default_rng(0), _state(), s, k=0)
+    with pytest.raises(UserError, match="at least two objects"):
+        s.sample(np.random.default_rng(0), 1)
+
+
+def test_order_candidates():
+    cands = [Action(source=2, target=0, position="next"), Action(source=0, target=1, position="top"),
+             Action(source=1, target=2, position="top")]
+    rng = np.random.default_rng(0)
+    assert order_candidates(rng, cands, "sampled") == cands
+    assert order_candidates(rng, cands, "reversed") == cands[::-1]
+    assert order_candidates(rng, cands, "sorted")[0] == Action(source=0, target=1, position="top")
+    assert sorted(order_candidates(rng, cands, "shuffled"), key=str) == sorted(cands, key=str)
+    with pytest.raises(UserError):
+        order_candidates(rng, cands, "random")
