@@ -1,17 +1,122 @@
-"""`llmscaffold bench`: coming (its issue has not landed yet)."""
+"""`llmscaffold bench`: frozen-state benchmarks of models x prompt variants (and freezing states)."""
 
 from __future__ import annotations
 
 import argparse
+import sys
+
+
+def _csv(text: str) -> list[str]:
+    return [p.strip() for p in text.split(",") if p.strip()]
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     """Register the `bench` command."""
-    p = sub.add_parser("bench", help="(coming)")
+    p = sub.add_parser(
+        "bench",
+        help="compare models and prompt variants on frozen states",
+        description=(
+            "Ask every model, per prompt variant, to choose among the candidates of each frozen "
+            "state, and score each choice by its consequence (tower height gained, stability, "
+            "affordance violations, no-ops, format compliance). Answers are cached and stored, "
+            "so a re-run resumes and costs nothing. With --freeze, write a suite from recorded runs."
+        ),
+    )
+    p.add_argument("suite", nargs="?", help="curated suite id (see --list) or a path to a JSONL suite")
+    p.add_argument("--models", type=_csv, help="comma-separated model names, e.g. gpt-4o-mini,local/smollm2")
+    p.add_argument("--variants", type=_csv, default=["interesting"], help="prompt variants (default: interesting)")
+    p.add_argument("--samples", type=int, default=1, metavar="K", help="samples per item (use with --temperature > 0)")
+    p.add_argument("--temperature", type=float, default=0.0, metavar="T")
+    p.add_argument("--max-tokens", type=int, default=512)
+    p.add_argument("--notes", type=_csv, default=[], help="notes appended to the system prompt (colors, sphere, ...)")
+    p.add_argument("--verify", choices=("none", "physics"), default="none",
+                   help="physics: re-execute each chosen action in PyBullet (kinematic mode)")
+    p.add_argument("--permutations", type=int, default=None, metavar="P",
+                   help="order-bias probe: P permuted presentations per item (default: the suite's own)")
+    p.add_argument("--concurrency", type=int, default=4, help="parallel requests per model")
+    p.add_argument("--db", default=None, help="run store file (default: llmscaffold.db)")
+    p.add_argument("--out", default=None, metavar="DIR", help="report folder (default: bench-results/<suite>)")
+    p.add_argument("--no-plot", action="store_true", help="skip the PNG plot")
+    p.add_argument("--list", action="store_true", help="list the curated suites and exit")
+    g = p.add_argument_group("freezing states from recorded runs")
+    g.add_argument("--freeze", metavar="OUT.jsonl", help="write a suite of recorded states instead of benchmarking")
+    g.add_argument("--run", dest="run_id", help="select from this run")
+    g.add_argument("--experiment", help="select from every run of this experiment (e.g. exp6b)")
+    g.add_argument("--step", type=lambda t: [int(x) for x in _csv(t)], help="step number(s), e.g. 3 or 3,4")
+    g.add_argument("--condition", help="e.g. 'policy=llm,height>=2,sphere'")
+    g.add_argument("--limit", type=int, help="at most this many states")
     p.set_defaults(func=run)
 
 
-def run(args: argparse.Namespace) -> int:
-    """Not built yet."""
-    print("llmscaffold bench: coming")
+def _list() -> int:
+    from llmscaffold.evals.suite import CURATED_IDS, load_suite
+
+    for suite_id in CURATED_IDS:
+        suite = load_suite(suite_id)
+        print(f"{suite_id}\t{len(suite)} items\t{suite.hash}")
     return 0
+
+
+def _freeze(args: argparse.Namespace, db: str) -> int:
+    from llmscaffold.core.store import RunStore
+    from llmscaffold.evals.frozen import freeze
+
+    with RunStore(db) as store:
+        path, n = freeze(store, args.freeze, run_id=args.run_id, experiment=args.experiment,
+                         step=args.step, condition=args.condition, limit=args.limit)
+    print(f"wrote {n} states to {path}")
+    return 0
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the bench (or list / freeze), write the report, print the table."""
+    from llmscaffold.core.types import UserError
+
+    if args.list:
+        return _list()
+    from llmscaffold.core.store import DEFAULT_DB
+
+    db = args.db or DEFAULT_DB
+    if args.freeze:
+        return _freeze(args, db)
+    if not args.suite:
+        raise UserError("give a suite (a curated id such as sphere-top-v1, or a JSONL path); see --list")
+    if not args.models:
+        raise UserError("give the models to compare with --models M1,M2")
+    if args.samples > 1 and args.temperature == 0:
+        print("note: --samples > 1 at temperature 0 asks the same question K times", file=sys.stderr)
+    from pydantic import ValidationError
+
+    from llmscaffold.core.store import RunStore
+    from llmscaffold.core.types import _short_error
+    from llmscaffold.evals.bench_report import write_report
+    from llmscaffold.evals.bench_runner import BenchConfig, make_clients, run_bench
+    from llmscaffold.evals.suite import load_suite
+
+    try:
+        config = BenchConfig(
+            suite=args.suite, models=args.models, variants=args.variants, samples=args.samples,
+            temperature=args.temperature, max_tokens=args.max_tokens, notes=args.notes,
+            verify=args.verify, permutations=args.permutations,
+        )
+    except ValidationError as exc:
+        raise UserError(f"bad bench option: {_short_error(exc)}") from None
+    suite = load_suite(config.suite)  # validate the file before opening anything else
+    with RunStore(db) as store:
+        clients = make_clients(config.models, cache=store.response_cache(), max_concurrency=max(1, args.concurrency))
+
+        def progress(model: str, done: int, total: int) -> None:
+            print(f"  {model}: {done}/{total}", file=sys.stderr)
+
+        result = run_bench(config, store, clients=clients, progress=progress)
+    out = args.out or f"bench-results/{suite.name}"
+    paths = write_report(result.suite, result.bench_id, result.rows, out, plot=not args.no_plot)
+    sys.stdout.write(paths["report"].read_text(encoding="utf-8"))
+    print(f"\n{result.new} new answers, {len(result.rows) - result.new} already recorded; "
+          f"report in {out}/ (bench {result.bench_id}, store {db})")
+    if result.physics_executed:
+        print(f"physics: {result.physics_executed} distinct actions re-executed (kinematic)")
+    for model, why in result.failures.items():
+        print(f"llmscaffold bench: error: {model}: {why} (finished answers are kept; re-run to retry)",
+              file=sys.stderr)
+    return 1 if result.failures else 0

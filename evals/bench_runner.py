@@ -1,0 +1,246 @@
+"""Run a frozen-state benchmark: render, query every model (cached, concurrent), parse, score.
+
+Results go to the run store's bench_results table, keyed by (bench_id, task, model, variant,
+sample_index); a re-run skips what is recorded, and the response cache makes repeated
+questions free. The bench id hashes what changes the answers' meaning (suite content,
+temperature, token limit, notes, verification, permutations), not the model list, so adding
+a model to a finished bench only runs that model.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import time
+from typing import Any, Callable, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, field_validator
+
+from llmscaffold.core.types import UserError
+from llmscaffold.evals.order_bias import Presentation, presentation_fields, presentations
+from llmscaffold.evals.scoring import ItemScorer, PhysicsVerifier
+from llmscaffold.evals.suite import Suite, SuiteItem, load_suite
+
+
+class BenchConfig(BaseModel):
+    """What to benchmark: a suite, models, prompt variants, sampling and verification."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    suite: str
+    """Curated suite id or path to a JSONL suite file."""
+    models: list[str] = Field(min_length=1)
+    """Model names (any backend name)."""
+    variants: list[str] = Field(default_factory=lambda: ["interesting"])
+    """System prompt variants."""
+    samples: int = Field(1, ge=1, le=1000)
+    """Samples per (item, model, variant); > 1 makes sense at temperature > 0."""
+    temperature: float = Field(0.0, ge=0.0, le=2.0)
+    """Sampling temperature."""
+    max_tokens: int = Field(512, ge=1, le=32_768)
+    """Completion token limit."""
+    notes: list[str] = Field(default_factory=list)
+    """Notes appended to the system prompt."""
+    verify: Literal["none", "physics"] = "none"
+    """physics: re-execute each chosen action in PyBullet (kinematic mode)."""
+    permutations: int | None = Field(None, ge=0, le=120)
+    """Order-bias presentations per item; None: the item's meta['permutations'] (else 1)."""
+    chunk: int = Field(64, ge=1)
+    """Requests per complete_many batch; results are stored after each batch."""
+
+    @field_validator("models", "variants")
+    @classmethod
+    def _unique(cls, v: list[str]) -> list[str]:
+        v = [s.strip() for s in v if s.strip()]
+        if not v:
+            raise ValueError("give at least one name")
+        if len(set(v)) != len(v):
+            raise ValueError(f"names repeat: {v}")
+        return v
+
+
+class BenchResult(BaseModel):
+    """What a bench run did: its id, the rows it covers and any model failures."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    bench_id: str
+    suite: str
+    """Suite name."""
+    rows: list[dict[str, Any]]
+    """Stored results for the configured models, variants and samples."""
+    new: int = 0
+    """Results computed in this call (the rest were already recorded)."""
+    failures: dict[str, str] = Field(default_factory=dict)
+    """model -> why its calls failed (its finished results are kept)."""
+    failed_calls: int = 0
+    """Calls that returned an error (not stored; a re-run retries them)."""
+    physics_executed: int = 0
+    """Distinct (state, action) pairs executed in PyBullet."""
+    wall_s: float = 0.0
+
+
+def bench_id(suite: Suite, config: BenchConfig) -> str:
+    """Deterministic id of a bench: suite content plus the settings that change answers."""
+    ident = {
+        "suite": suite.hash, "temperature": config.temperature, "max_tokens": config.max_tokens,
+        "notes": config.notes, "verify": config.verify, "permutations": config.permutations,
+    }
+    blob = json.dumps(ident, sort_keys=True, separators=(",", ":")).encode()
+    return f"{suite.name}-{hashlib.sha256(blob).hexdigest()[:10]}"
+
+
+def make_clients(models: list[str], cache: Any = None, max_concurrency: int = 4) -> dict[str, Any]:
+    """One LLMClient per model; an unknown model fails here, before anything is asked."""
+    from llmscaffold.backends import LLMClient
+
+    # LLMClient builds its backend now: an unknown model or a missing key is a BackendError
+    # (a UserError naming the model and the fix) before any model is asked anything.
+    return {m: LLMClient(m, cache=cache, max_concurrency=max_concurrency) for m in models}
+
+
+def _prefers_structured(client: Any) -> bool:
+    if hasattr(client, "prefers_structured"):
+        return bool(client.prefers_structured)
+    return bool(getattr(getattr(client, "backend", None), "prefers_structured", False))
+
+
+class _Task:
+    """One presentation of one item, with its rendered prompt per variant."""
+
+    __slots__ = ("item", "pres", "scorer", "shown", "relations")
+
+    def __init__(self, item: SuiteItem, pres: Presentation, scorer: ItemScorer, relations: list) -> None:
+        self.item, self.pres, self.scorer, self.relations = item, pres, scorer, relations
+        self.shown = pres.shown(item)
+
+
+def build_tasks(suite: Suite, permutations: int | None) -> list[_Task]:
+    """Every presentation of every item, each item scored once by the effect model."""
+    from llmscaffold.symbolic import EffectModel, relations
+
+    model = EffectModel()
+    tasks = []
+    for item in suite.items:
+        scorer = ItemScorer(item.state, item.candidates, model)
+        rels = relations(item.state)
+        p = permutations if permutations is not None else int(item.meta.get("permutations", 1))
+        tasks += [_Task(item, pres, scorer, rels) for pres in presentations(item, p)]
+    return tasks
+
+
+def _render(task: _Task, variant: str, notes: list[str], structured: bool) -> list[dict[str, str]]:
+    from llmscaffold.core import prompts
+
+    return prompts.messages(
+        task.item.state, task.item.history, task.shown, variant, notes,
+        object_order=task.pres.object_order, relations=task.relations, structured=structured,
+    )
+
+
+def _parse(text: str, n: int, structured: bool) -> tuple[int | None, str | None]:
+    from llmscaffold.core.parsing import ParseError, parse_choice, parse_structured
+
+    try:
+        choice = parse_structured(text, n) if structured else parse_choice(text, n)
+        return choice.index, None
+    except ParseError as exc:
+        return None, str(exc) or "unparsable answer"
+
+
+def score_answer(task: _Task, shown_index: int | None, verifier: PhysicsVerifier | None) -> dict[str, Any]:
+    """Score of one parsed answer (shown_index is the number the model gave, 1-based)."""
+    original = task.pres.original(shown_index) if shown_index is not None else None
+    score = task.scorer.score(original)
+    score.update(presentation_fields(task.item, task.pres, shown_index))
+    if verifier is not None and score["parse_ok"]:
+        action = task.item.candidates[original - 1]
+        score["physics"] = verifier.verify(task.item.state, action, score)
+    return score
+
+
+def run_bench(
+    config: BenchConfig,
+    store: Any,
+    clients: dict[str, Any] | None = None,
+    progress: Callable[[str, int, int], None] | None = None,
+    verifier: PhysicsVerifier | None = None,
+) -> BenchResult:
+    """Run (or resume) a bench; every answer is stored as soon as its batch returns."""
+    t0 = time.perf_counter()
+    suite = load_suite(config.suite)  # a malformed file fails here, before any model is called
+    from llmscaffold.core.prompts import system_prompt
+
+    for variant in config.variants:
+        system_prompt(variant, config.notes)  # unknown variant / bad note: UserError now
+    if clients is None:
+        clients = make_clients(config.models, cache=store.response_cache())
+    missing = [m for m in config.models if m not in clients]
+    if missing:
+        raise UserError(f"no client for model(s) {', '.join(missing)}")
+    bid = bench_id(suite, config)
+    tasks = build_tasks(suite, config.permutations)
+    if config.verify == "physics" and verifier is None:
+        verifier = PhysicsVerifier("kinematic")
+    done = {(r["item_id"], r["model"], r["variant"], r["sample_index"]) for r in store.bench_results(bid)}
+    result = BenchResult(bench_id=bid, suite=suite.name, rows=[])
+    for model in config.models:
+        client = clients[model]
+        structured = _prefers_structured(client)
+        try:
+            _run_model(config, store, bid, suite.name, model, client, structured, tasks, done, verifier, result, progress)
+        except UserError as exc:  # BackendError included: keep what is stored, go on with the others
+            result.failures[model] = str(exc)
+    wanted_models, wanted_variants = set(config.models), set(config.variants)
+    result.rows = [
+        r for r in store.bench_results(bid)
+        if r["model"] in wanted_models and r["variant"] in wanted_variants and r["sample_index"] < config.samples
+    ]
+    result.physics_executed = verifier.executed if verifier else 0
+    result.wall_s = time.perf_counter() - t0
+    return result
+
+
+def _run_model(config, store, bid, suite_name, model, client, structured, tasks, done, verifier, result, progress):
+    from llmscaffold.backends.types import Request
+    from llmscaffold.core.parsing import choice_schema
+
+    pending: list[tuple[_Task, str, int, list[dict[str, str]]]] = []
+    for variant in config.variants:
+        for task in tasks:
+            msgs = None
+            for k in range(config.samples):
+                if (task.pres.task_id, model, variant, k) in done:
+                    continue
+                msgs = msgs or _render(task, variant, config.notes, structured)
+                pending.append((task, variant, k, msgs))
+    total = len(pending)
+    for start in range(0, total, config.chunk):
+        batch = pending[start : start + config.chunk]
+        requests = [
+            Request(
+                messages=msgs, temperature=config.temperature, max_tokens=config.max_tokens, sample_index=k,
+                json_schema=choice_schema(len(task.shown)) if structured else None,
+            )
+            for task, _, k, msgs in batch
+        ]
+        completions = client.complete_many(requests, return_errors=True)
+        failed = False
+        for (task, variant, k, _), comp in zip(batch, completions):
+            if comp.error:
+                result.failed_calls += 1
+                result.failures.setdefault(model, comp.error)
+                failed = True
+                continue
+            shown_index, perr = _parse(comp.text, len(task.shown), structured)
+            score = score_answer(task, shown_index, verifier)
+            score["cached"] = bool(comp.cached)
+            if store.add_bench_result(
+                bid, suite_name, task.pres.task_id, model, variant, k,
+                raw_response=comp.text, choice_index=shown_index, parse_error=perr, score=score,
+            ):
+                result.new += 1
+        if progress:
+            progress(model, min(start + config.chunk, total), total)
+        if failed:  # the model is failing (retries were spent): stop asking it, keep what we have
+            return
