@@ -1,0 +1,94 @@
+"""Experiment presets match the paper's table; ExperimentConfig validates and parses text forms."""
+
+import pytest
+
+from llmscaffold.core.config import ExperimentConfig, make_config, parse_position_weights
+from llmscaffold.core.presets import PRESETS, get_preset, preset_table
+from llmscaffold.core.types import UserError
+
+PAPER = {  # name: (cubes, spheres, positions, variant), from REFERENCE.md's table
+    "exp1": (4, 0, ("top", "next"), "interesting"),
+    "exp2": (5, 0, ("top", "next"), "interesting"),
+    "exp3": (5, 0, ("top", "next", "front"), "interesting"),
+    "exp4": (5, 0, ("top", "next"), "novel"),
+    "exp5": (4, 1, ("top", "next", "front"), "interesting"),
+    "exp6a": (5, 0, ("top", "next", "front"), "tower"),
+    "exp6b": (4, 1, ("top", "next", "front"), "tower"),
+}
+
+
+@pytest.mark.parametrize("name", sorted(PAPER))
+def test_preset_matches_the_paper(name):
+    cubes, spheres, positions, variant = PAPER[name]
+    c = get_preset(name).config
+    shapes = [o.shape for o in c.objects]
+    assert (shapes.count("cube"), shapes.count("sphere")) == (cubes, spheres)
+    assert c.positions == positions and c.variant == variant
+    assert (c.sessions, c.steps, c.temperature, c.policy, c.model) == (40, 10, 0.0, "llm", "gpt-3.5-turbo")
+    assert c.candidates == 10 and c.candidate_mode == "paper"
+    assert c.name == name
+    prov = get_preset(name).provenance
+    assert prov.section and prov.figure.startswith("Fig.") and prov.reported
+
+
+def test_preset_list_and_table():
+    assert list(PRESETS) == ["exp1", "exp2", "exp3", "exp4", "exp5", "exp6a", "exp6b"]
+    rows = preset_table()
+    assert [r["name"] for r in rows] == list(PRESETS)
+    assert rows[0]["position_weights"] == {"top": 2.0, "next": 1.0}
+    assert "exp2" in rows[3]["provenance"]["compare_with"]  # novel is compared with interesting
+
+
+def test_unknown_preset():
+    with pytest.raises(UserError, match="unknown preset 'exp9'.*exp1"):
+        get_preset("exp9")
+
+
+def test_config_accepts_text_forms():
+    c = ExperimentConfig(objects="4 cubes + 1 sphere", positions="top,front", position_weights="top=2,front=1",
+                         notes="colors")
+    assert [o.shape for o in c.objects] == ["cube"] * 4 + ["sphere"]
+    assert [o.color for o in c.objects][:2] == ["red", "green"]
+    assert c.positions == ("top", "front") and c.weights() == {"top": 2.0, "front": 1.0}
+    assert c.notes == ("colors",)
+    assert c.objects_text() == "4 cubes + 1 sphere"
+
+
+def test_config_defaults_and_default_weights():
+    c = ExperimentConfig()
+    assert (c.steps, c.sessions, c.mode, c.candidates, c.candidate_mode, c.temperature) == (10, 40, "kinematic", 10, "paper", 0.0)
+    assert c.weights() == {"top": 2.0, "next": 1.0}
+    assert ExperimentConfig(positions="top,next,front").weights() == {"top": 1.0, "next": 1.0, "front": 1.0}
+
+
+@pytest.mark.parametrize("overrides, match", [
+    ({"stesp": 3}, "stesp"),
+    ({"steps": 0}, "steps"),
+    ({"positions": "top,up"}, "positions"),
+    ({"positions": "top,top"}, "repeats"),
+    ({"objects": "3 pyramids"}, "pyramid"),
+    ({"objects": "1 cube"}, "two objects"),
+    ({"position_weights": {"front": 1.0}}, "not among positions"),
+    ({"position_weights": {"top": 0.0, "next": 0.0}}, "not all zero"),
+    ({"mode": "fast"}, "mode"),
+    ({"candidate_mode": "best"}, "candidate_mode"),
+])
+def test_bad_config_is_one_clear_user_error(overrides, match):
+    with pytest.raises(UserError, match=match) as info:
+        make_config(None, **overrides)
+    assert "\n" not in str(info.value)
+
+
+def test_make_config_overrides_a_preset():
+    c = make_config(get_preset("exp3").config, policy="random", sessions=3, seed=None)
+    assert (c.policy, c.sessions, c.seed, c.positions) == ("random", 3, 0, ("top", "next", "front"))
+
+
+@pytest.mark.parametrize("text", ["top", "top=x", "up=1", "", "top=2,,next"])
+def test_bad_position_weights_text(text):
+    with pytest.raises(UserError, match="weight"):
+        parse_position_weights(text)
+
+
+def test_position_weights_text():
+    assert parse_position_weights("top=2, next=1") == {"top": 2.0, "next": 1.0}
