@@ -26,8 +26,10 @@ _WORDS = {
 }
 # a number word only counts at the end of its line ("is three."), so "is one that ..." is no 3
 _NUM = r"(\d+(?![\d.,]\d)|(?:" + "|".join(_WORDS) + r")(?=\s*[.)\]>!]*\s*$))"
-# what may sit between the key phrase and the number: 'is', ':', '=', '#', brackets, 'action'
-_SEP = r"(?:\s*(?:is|was|=|:|-|#|<|\[|\(|number|no\.|action|option|choice)\s*)*\s*"
+# what may sit between the key phrase and the number: 'is', ':', '=', '#', brackets, 'action'.
+# Punctuation runs and keywords alternate, so the pattern cannot backtrack exponentially.
+_PUNCT = r"[\s:=#<\[\(\-]*"
+_SEP = _PUNCT + r"(?:(?:is|was|number|no|action|option|choice)\b\.?" + _PUNCT + r")*"
 _SELECTED = re.compile(r"selected\s+action\b" + _SEP + _NUM, re.IGNORECASE | re.MULTILINE)
 _SELECTED_KEY = re.compile(r"selected\s+action\b\s*(?:is\b|was\b|:|=)", re.IGNORECASE)
 _CHOOSE = re.compile(
@@ -55,7 +57,10 @@ def _clean(text: str) -> str:
 
 
 def _to_int(tok: str) -> int:
-    return int(tok) if tok.isdigit() else _WORDS[tok.lower()]
+    if tok.isdigit():
+        # a huge number is out of range anyway; int() refuses strings over 4300 digits
+        return int(tok) if len(tok) <= 9 else 10**9
+    return _WORDS[tok.lower()]
 
 
 def _checked(number: int, n_candidates: int, where: str) -> int:
