@@ -1,0 +1,144 @@
+"""Where things are and where they land: stack tops, landing heights, settling, judging."""
+
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+import numpy as np
+
+from llmscaffold.core.types import ObjectSpec, Pose, SceneState
+from llmscaffold.physics.robot import Sim
+from llmscaffold.physics.scene import on_table
+
+RELEASE_GAP = 0.001  # the object is let go this far above the predicted contact
+MOVED_TOL = 0.01  # an object "moved" if its centre shifted more than this
+FELL_TOL = 0.015  # a placed object "fell" if it ended this far from where it was released
+REST_LIN = 0.005  # m/s: below this (and REST_ANG) an object counts as at rest
+REST_ANG = 0.05  # rad/s
+
+
+def top_of_stack(state: SceneState, index: int) -> int:
+    """The object at the top of the stack that index belongs to (index itself if none on it)."""
+    cur = index
+    seen = {cur}
+    while True:
+        above = _directly_above(state, cur)
+        if above is None or above in seen:
+            return cur
+        seen.add(above)
+        cur = above
+
+
+def _directly_above(state: SceneState, i: int) -> int | None:
+    pi = np.array(state.poses[i].position)
+    si = state.objects[i].size
+    best, best_z = None, math.inf
+    for j, (spec, pose) in enumerate(zip(state.objects, state.poses)):
+        if j == i:
+            continue
+        pj = np.array(pose.position)
+        dz = pj[2] - pi[2]
+        gap = dz - (si + spec.size) / 2
+        if -0.01 < gap < 0.01 and np.hypot(*(pj[:2] - pi[:2])) < 0.45 * (si + spec.size):
+            if pj[2] < best_z:
+                best, best_z = j, pj[2]
+    return best
+
+
+def _bottom_profile(spec: ObjectSpec, rho: np.ndarray) -> np.ndarray:
+    """Height of the object's centre above its lowest surface point at horizontal offset rho."""
+    half = spec.size / 2
+    if spec.shape == "cube":
+        return np.full_like(rho, half)
+    return np.sqrt(np.maximum(half**2 - rho**2, 0.0))
+
+
+def _footprint(spec: ObjectSpec, yaw: float) -> np.ndarray:
+    """Horizontal offsets (k x 2) sampled under the object for downward rays."""
+    half = spec.size / 2 * 0.95
+    if spec.shape == "cube":
+        grid = np.array([[u, v] for u in (-1, 0, 1) for v in (-1, 0, 1)], float) * half
+        c, s = math.cos(yaw), math.sin(yaw)
+        return grid @ np.array([[c, s], [-s, c]])
+    ring = [[half * 0.6 * math.cos(a), half * 0.6 * math.sin(a)]
+            for a in np.linspace(0, 2 * math.pi, 6, endpoint=False)]
+    return np.array([[0.0, 0.0], *ring])
+
+
+def landing_z(sim: Sim, spec: ObjectSpec, xy: Sequence[float], yaw: float,
+              ignore: Sequence[int]) -> float:
+    """Centre height at which the object, lowered at xy, first touches what is below it."""
+    p, cid = sim.p, sim.cid
+    offs = _footprint(spec, yaw)
+    prof = _bottom_profile(spec, np.hypot(offs[:, 0], offs[:, 1]))
+    starts = [[xy[0] + o[0], xy[1] + o[1], 3.0] for o in offs]
+    ends = [[xy[0] + o[0], xy[1] + o[1], -0.1] for o in offs]
+    best = 0.0
+    for k, hit in enumerate(p.rayTestBatch(starts, ends, physicsClientId=cid)):
+        # rayTestBatch reports the first hit only: step past ignored bodies (the gripper,
+        # the held object) by casting again from just below them.
+        for _ in range(8):
+            if hit[0] < 0:
+                break
+            if hit[0] not in ignore:
+                best = max(best, hit[3][2] + prof[k])
+                break
+            starts[k][2] = hit[3][2] - 1e-4
+            hit = p.rayTest(starts[k], ends[k], physicsClientId=cid)[0]
+    return best
+
+
+def read_poses(sim: Sim, bodies: Sequence[int]) -> tuple[Pose, ...]:
+    """Current poses of the bodies."""
+    out = []
+    for b in bodies:
+        pos, orn = sim.p.getBasePositionAndOrientation(b, physicsClientId=sim.cid)
+        out.append(Pose(position=tuple(pos), orientation=tuple(orn)))  # type: ignore[arg-type]
+    return tuple(out)
+
+
+def settle(sim: Sim, bodies: Sequence[int], min_steps: int = 12, max_steps: int = 720,
+           check_every: int = 4, calm_checks: int = 3) -> int:
+    """Step until every body is at rest for a few checks in a row; returns steps taken."""
+    p, cid = sim.p, sim.cid
+    calm, taken = 0, 0
+    while taken < max_steps:
+        sim.step(check_every)
+        taken += check_every
+        at_rest = True
+        for b in bodies:
+            lin, ang = p.getBaseVelocity(b, physicsClientId=cid)
+            if (lin[0] ** 2 + lin[1] ** 2 + lin[2] ** 2 > REST_LIN**2
+                    or ang[0] ** 2 + ang[1] ** 2 + ang[2] ** 2 > REST_ANG**2):
+                at_rest = False
+                break
+        calm = calm + 1 if at_rest else 0
+        if calm >= calm_checks and taken >= min_steps:
+            break
+    return taken
+
+
+def judge(before: SceneState, after: SceneState, placed: int | None,
+          release: Sequence[float] | None) -> tuple[tuple[int, ...], bool, list[int]]:
+    """(moved objects, whether something fell, objects off the table) for a finished action."""
+    moved, fell = [], False
+    for i, (a, b) in enumerate(zip(before.poses, after.poses)):
+        if np.linalg.norm(np.subtract(a.position, b.position)) > MOVED_TOL:
+            moved.append(i)
+            if i != placed:
+                fell = True  # something we did not place was disturbed
+    if placed is not None and release is not None:
+        end = np.array(after.poses[placed].position)
+        if np.linalg.norm(end - np.asarray(release)) > FELL_TOL:
+            fell = True
+    off = [i for i, (o, pz) in enumerate(zip(after.objects, after.poses)) if not on_table(pz, o)]
+    return tuple(moved), fell, off
+
+
+def set_poses(sim: Sim, bodies: Sequence[int], poses: Sequence[Pose]) -> None:
+    """Teleport bodies to poses, at rest."""
+    for b, pose in zip(bodies, poses):
+        sim.p.resetBasePositionAndOrientation(b, pose.position, pose.orientation,
+                                              physicsClientId=sim.cid)
+        sim.p.resetBaseVelocity(b, (0, 0, 0), (0, 0, 0), physicsClientId=sim.cid)

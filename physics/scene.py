@@ -1,0 +1,130 @@
+"""Static scene and objects: table, floor, pedestal, cubes and spheres; random spawn placement."""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Sequence
+
+import numpy as np
+
+from llmscaffold.core.types import (
+    SPAWN_X, SPAWN_Y, TABLE_TOP_Z, TABLE_X, TABLE_Y, ObjectSpec, Pose, UserError,
+)
+
+DT = 1.0 / 240.0
+ROBOT_BASE = (0.0, 0.0, TABLE_TOP_Z)
+SOLVER_ITERATIONS = 80
+# The solver stops iterating once its residual is this small: twice the speed of running
+# every iteration, with towers as steady (tests/physics/test_stability.py).
+SOLVER_RESIDUAL = 1e-4
+
+# Contact and friction settings, tuned so a 5-cube tower stands, a sphere stays on a cube
+# and a cube slides off a sphere (see tests/physics/test_stability.py).
+OBJECT_FRICTION = 0.6
+SPINNING_FRICTION = 0.001
+SPHERE_ROLLING_FRICTION = 0.0005
+TABLE_FRICTION = 0.6
+FINGER_FRICTION = 1.5
+
+RGBA: dict[str, tuple[float, float, float, float]] = {
+    "red": (0.85, 0.1, 0.1, 1), "green": (0.1, 0.7, 0.1, 1), "blue": (0.1, 0.2, 0.9, 1),
+    "purple": (0.55, 0.1, 0.7, 1), "black": (0.05, 0.05, 0.05, 1), "orange": (1.0, 0.5, 0.0, 1),
+    "brown": (0.5, 0.3, 0.1, 1), "light green": (0.55, 0.95, 0.5, 1),
+    "dark green": (0.0, 0.35, 0.1, 1), "yellow": (0.95, 0.9, 0.1, 1), "pink": (1.0, 0.6, 0.75, 1),
+    "gray": (0.5, 0.5, 0.5, 1), "white": (0.95, 0.95, 0.95, 1), "cyan": (0.1, 0.85, 0.9, 1),
+    "magenta": (0.9, 0.1, 0.8, 1), "navy": (0.05, 0.05, 0.4, 1),
+}
+
+# Spawned objects must not stand in a next/front relation by accident: reject pairs that are
+# nearly aligned on one axis and within this distance on the other (relations use ~15 cm).
+ALIGN_TOL = 0.06
+ALIGN_RANGE = 0.25
+
+
+def configure(p: Any, cid: int) -> None:
+    """Gravity, step and solver settings of a fresh simulation."""
+    p.setGravity(0, 0, -9.81, physicsClientId=cid)
+    p.setPhysicsEngineParameter(fixedTimeStep=DT, numSolverIterations=SOLVER_ITERATIONS,
+                                solverResidualThreshold=SOLVER_RESIDUAL,
+                                deterministicOverlappingPairs=1, physicsClientId=cid)
+
+
+def build_static(p: Any, cid: int) -> int:
+    """Floor, table and the robot's pedestal; returns the table's body id."""
+    floor = p.createCollisionShape(p.GEOM_PLANE, physicsClientId=cid)
+    p.createMultiBody(0, floor, -1, (0, 0, 0), physicsClientId=cid)
+    half = ((TABLE_X[1] - TABLE_X[0]) / 2, (TABLE_Y[1] - TABLE_Y[0]) / 2, TABLE_TOP_Z / 2)
+    centre = ((TABLE_X[0] + TABLE_X[1]) / 2, (TABLE_Y[0] + TABLE_Y[1]) / 2, TABLE_TOP_Z / 2)
+    col = p.createCollisionShape(p.GEOM_BOX, halfExtents=half, physicsClientId=cid)
+    vis = p.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=(0.8, 0.7, 0.55, 1),
+                              physicsClientId=cid)
+    table = p.createMultiBody(0, col, vis, centre, physicsClientId=cid)
+    p.changeDynamics(table, -1, lateralFriction=TABLE_FRICTION, physicsClientId=cid)
+    ped_half = (0.1, 0.1, TABLE_TOP_Z / 2)
+    pvis = p.createVisualShape(p.GEOM_BOX, halfExtents=ped_half, rgbaColor=(0.3, 0.3, 0.3, 1),
+                               physicsClientId=cid)
+    p.createMultiBody(0, -1, pvis, (ROBOT_BASE[0], ROBOT_BASE[1], TABLE_TOP_Z / 2),
+                      physicsClientId=cid)
+    return table
+
+
+def create_object(p: Any, cid: int, spec: ObjectSpec, pose: Pose) -> int:
+    """One dynamic cube or sphere at the pose; returns its body id."""
+    rgba = RGBA[spec.color]
+    half = spec.size / 2
+    if spec.shape == "cube":
+        col = p.createCollisionShape(p.GEOM_BOX, halfExtents=(half,) * 3, physicsClientId=cid)
+        vis = p.createVisualShape(p.GEOM_BOX, halfExtents=(half,) * 3, rgbaColor=rgba,
+                                  physicsClientId=cid)
+    else:
+        col = p.createCollisionShape(p.GEOM_SPHERE, radius=half, physicsClientId=cid)
+        vis = p.createVisualShape(p.GEOM_SPHERE, radius=half, rgbaColor=rgba, physicsClientId=cid)
+    body = p.createMultiBody(spec.mass, col, vis, pose.position, pose.orientation,
+                             physicsClientId=cid)
+    p.changeDynamics(body, -1, lateralFriction=OBJECT_FRICTION, spinningFriction=SPINNING_FRICTION,
+                     rollingFriction=SPHERE_ROLLING_FRICTION if spec.shape == "sphere" else 0.0,
+                     physicsClientId=cid)
+    return body
+
+
+def _aligned(a: np.ndarray, b: np.ndarray) -> bool:
+    dx, dy = abs(a[0] - b[0]), abs(a[1] - b[1])
+    return min(dx, dy) < ALIGN_TOL and max(dx, dy) < ALIGN_RANGE
+
+
+def spawn_poses(rng: np.random.Generator, objects: Sequence[ObjectSpec],
+                min_spacing: float, max_tries: int = 200) -> tuple[Pose, ...]:
+    """Random resting poses in the spawn area, spaced apart, with no accidental relations."""
+    n = len(objects)
+    for _ in range(max_tries):
+        placed: list[np.ndarray] = []
+        for _ in range(n):
+            for _ in range(200):
+                xy = np.array([rng.uniform(*SPAWN_X), rng.uniform(*SPAWN_Y)])
+                if all(np.hypot(*(xy - o)) >= min_spacing and not _aligned(xy, o) for o in placed):
+                    placed.append(xy)
+                    break
+            else:
+                break
+        if len(placed) == n:
+            return tuple(
+                Pose(position=(float(xy[0]), float(xy[1]), TABLE_TOP_Z + spec.size / 2))
+                for xy, spec in zip(placed, objects)
+            )
+    raise UserError(
+        f"cannot place {n} objects {min_spacing} m apart in the spawn area "
+        f"x {SPAWN_X}, y {SPAWN_Y}; use fewer objects or a smaller min_spacing"
+    )
+
+
+def on_table(pose: Pose, spec: ObjectSpec) -> bool:
+    """True if the object rests on or above the table top, inside its edges."""
+    x, y, z = pose.position
+    return (TABLE_X[0] <= x <= TABLE_X[1] and TABLE_Y[0] <= y <= TABLE_Y[1]
+            and z >= TABLE_TOP_Z + spec.size / 2 - 0.01)
+
+
+def yaw_of(orientation: Sequence[float]) -> float:
+    """Yaw (about world z) of a quaternion (x, y, z, w), modulo a quarter turn for cubes."""
+    x, y, z, w = orientation
+    return math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))

@@ -1,0 +1,230 @@
+"""The tabletop World: one PyBullet client, one Generator, three ways to execute an action."""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any, Literal
+
+import numpy as np
+
+from llmscaffold.core.types import (
+    Action, Outcome, OutcomeStatus, SceneState, UserError, WorldConfig,
+)
+from llmscaffold.physics import placement as pl
+from llmscaffold.physics.kinematics import IK_POS_TOL, down_rotation
+from llmscaffold.physics.robot import Robot, Sim
+from llmscaffold.physics.scene import build_static, configure, create_object, on_table, spawn_poses, yaw_of
+
+Mode = Literal["kinematic", "arm", "symbolic"]
+MODES = ("kinematic", "arm", "symbolic")
+# The arm never places exactly centred; neither do we: a small offset of the release point
+# (drawn from the world's Generator) also keeps a cube from balancing on a sphere, which
+# only an exactly centred placement does in the simulator.
+JITTER = (0.002, 0.004)
+
+
+class World:
+    """A PyBullet tabletop with a UR10, cubes and spheres; deterministic given seed and actions."""
+
+    def __init__(self, config: WorldConfig | None = None):
+        import pybullet as p  # heavy: imported only when a world is made
+
+        self.config = config if config is not None else WorldConfig()
+        self._p = p
+        self._cid = p.connect(p.DIRECT)
+        if self._cid < 0:
+            raise RuntimeError("could not start a PyBullet DIRECT client")
+        self._sim = Sim(p, self._cid)
+        self._robot: Robot | None = None
+        self._built = False
+        self._bodies: list[int] = []
+        self.rng = np.random.default_rng(0)
+        self.seed: int | None = None
+
+    # -- building ----------------------------------------------------------------------
+    def reset(self, seed: int) -> SceneState:
+        """Rebuild table, robot and objects; objects at random spaced poses drawn from seed."""
+        self.seed = int(seed)
+        self.rng = np.random.default_rng(self.seed)
+        poses = spawn_poses(self.rng, self.config.objects, self.config.min_spacing)
+        self._build(SceneState(objects=self.config.objects, poses=poses))
+        return self.state()
+
+    @classmethod
+    def from_state(cls, state: SceneState, config: WorldConfig | None = None,
+                   seed: int | None = None) -> "World":
+        """A world holding exactly the recorded poses (rebuilt from scratch, not restored)."""
+        if config is None:
+            config = WorldConfig(objects=state.objects)
+        elif tuple(config.objects) != tuple(state.objects):
+            raise UserError("the config's objects differ from the state's objects; "
+                            "pass a config with the same objects or none")
+        world = cls(config)
+        world.seed = int(state.state_id, 16) if seed is None else int(seed)
+        world.rng = np.random.default_rng(world.seed)
+        world._build(state)
+        return world
+
+    def _build(self, state: SceneState) -> None:
+        p, cid = self._p, self._cid
+        p.resetSimulation(physicsClientId=cid)
+        configure(p, cid)
+        self._sim.steps = 0
+        self._table = build_static(p, cid)
+        # The arm is loaded on first use: kinematic and symbolic worlds never step it, and an
+        # idle multibody costs a third of every simulation step.
+        self._robot = None
+        self._built = True
+        self._bodies = [create_object(p, cid, o, pose) for o, pose in zip(state.objects, state.poses)]
+
+    def state(self) -> SceneState:
+        """The scene as it is now."""
+        self._require_built()
+        return SceneState(objects=self.config.objects, poses=pl.read_poses(self._sim, self._bodies))
+
+    def _arm(self) -> Robot:
+        if self._robot is None:
+            self._robot = Robot(self._sim)
+        return self._robot
+
+    def _require_built(self) -> None:
+        if not self._built:
+            raise UserError("the world is empty: call reset(seed) or use World.from_state(state)")
+
+    # -- acting ------------------------------------------------------------------------
+    def execute(self, action: Action, mode: Mode = "kinematic") -> Outcome:
+        """Carry out the action in the given mode; failures come back as an Outcome status."""
+        if mode not in MODES:
+            raise UserError(f"unknown mode {mode!r}; use one of: {', '.join(MODES)}")
+        if not isinstance(action, Action):
+            raise UserError(f"expected an Action, got {type(action).__name__}")
+        self._require_built()
+        t0, steps0 = time.perf_counter(), self._sim.steps
+        before = self.state()
+
+        def outcome(status: OutcomeStatus, detail: str = "", after: SceneState | None = None,
+                    moved: tuple[int, ...] = (), fell: bool = False) -> Outcome:
+            return Outcome(status=status, state_after=after or before, moved=moved, fell=fell,
+                           sim_steps=self._sim.steps - steps0, mode=mode, detail=detail,
+                           wall_s=time.perf_counter() - t0)
+
+        n = len(before.objects)
+        if action.source >= n or action.target >= n:
+            return outcome(OutcomeStatus.invalid, f"object index out of range for {n} objects")
+        if mode == "symbolic":
+            return self._symbolic(before, action, outcome)
+        for idx in (action.source, action.target):
+            if not on_table(before.poses[idx], before.objects[idx]):
+                return outcome(OutcomeStatus.off_table,
+                               f"the {before.objects[idx].name} is off the table")
+        # Drawn before anything can fail, so every mode consumes the Generator alike.
+        radius = self.rng.uniform(*JITTER)
+        angle = self.rng.uniform(0.0, 2 * math.pi)
+        grasped = pl.top_of_stack(before, action.source)
+        tgt = before.poses[action.target].position
+        d = self.config.displacement
+        offset = {"top": (0.0, 0.0), "next": (0.0, d), "front": (d, 0.0)}[action.position]
+        release_xy = (tgt[0] + offset[0] + radius * math.cos(angle),
+                      tgt[1] + offset[1] + radius * math.sin(angle))
+        try:
+            if mode == "kinematic":
+                status, detail, release = self._kinematic(before, grasped, release_xy)
+            else:
+                from llmscaffold.physics.arm import pick_and_place
+
+                status, detail, release = pick_and_place(
+                    self._sim, self._arm(), self._bodies, before, grasped, release_xy,
+                    self._grasp_yaw(before, grasped))
+        except self._p.error as exc:  # a simulator failure must not end the session
+            return outcome(OutcomeStatus.invalid, f"simulator error: {exc}")
+        after = self.state()
+        moved, fell, off = pl.judge(before, after, grasped, release)
+        if off and status == OutcomeStatus.ok:
+            status = OutcomeStatus.off_table
+            detail = "pushed off the table: " + ", ".join(before.objects[i].name for i in off)
+        return outcome(status, detail, after, moved, fell)
+
+    def _grasp_yaw(self, state: SceneState, index: int) -> float:
+        # A cube is gripped across two faces: its yaw modulo a quarter turn, nearest zero.
+        if state.objects[index].shape != "cube":
+            return 0.0
+        q = math.pi / 2
+        yaw = yaw_of(state.poses[index].orientation)
+        return (yaw + q / 2) % q - q / 2
+
+    def _reach(self, grasp: np.ndarray, release: np.ndarray) -> str:
+        """Empty if the arm can reach both poses, else why not."""
+        kin, seed = Robot.kinematics(), Robot.home()
+        for label, pt in (("grasp", grasp), ("release", release)):
+            if kin.ik(pt, down_rotation(0.0), seed)[1] > IK_POS_TOL:
+                return f"the {label} point {np.round(pt, 3).tolist()} is out of the arm's reach"
+        return ""
+
+    def _kinematic(self, before: SceneState, grasped: int, release_xy: tuple[float, float]
+                   ) -> tuple[OutcomeStatus, str, tuple[float, float, float] | None]:
+        spec, pose = before.objects[grasped], before.poses[grasped]
+        yaw = yaw_of(pose.orientation)
+        ignore = (-1 if self._robot is None else self._robot.body, self._bodies[grasped])
+        z = pl.landing_z(self._sim, spec, release_xy, yaw, ignore) + pl.RELEASE_GAP
+        release = (release_xy[0], release_xy[1], z)
+        why = self._reach(np.array(pose.position), np.array(release))
+        if why:
+            return OutcomeStatus.unreachable, why, None
+        self._p.resetBasePositionAndOrientation(self._bodies[grasped], release, pose.orientation,
+                                                physicsClientId=self._cid)
+        self._p.resetBaseVelocity(self._bodies[grasped], (0, 0, 0), (0, 0, 0),
+                                  physicsClientId=self._cid)
+        pl.settle(self._sim, self._bodies)
+        return OutcomeStatus.ok, "", release
+
+    def _symbolic(self, before: SceneState, action: Action, outcome: Any) -> Outcome:
+        try:
+            from llmscaffold.symbolic import EffectModel
+        except ImportError as exc:
+            raise UserError("symbolic mode needs llmscaffold.symbolic.EffectModel, "
+                            f"which is not available: {exc}") from None
+        pred = EffectModel(displacement=self.config.displacement).predict(before, action)
+        pl.set_poses(self._sim, self._bodies, pred.state_after.poses)
+        return outcome(OutcomeStatus(pred.status), "", pred.state_after, tuple(pred.moved),
+                       bool(pred.fell))
+
+    # -- output and lifetime -----------------------------------------------------------
+    def snapshot_png(self, path: str | None = None, width: int = 640, height: int = 480) -> bytes:
+        """A PNG picture of the scene (TinyRenderer, headless); also written to path if given."""
+        from llmscaffold.physics.render import snapshot
+
+        self._require_built()
+        data = snapshot(self._p, self._cid, width, height)
+        if path is not None:
+            with open(path, "wb") as fh:
+                fh.write(data)
+        return data
+
+    @property
+    def sim_steps(self) -> int:
+        """Physics steps simulated since the last build."""
+        return self._sim.steps
+
+    def close(self) -> None:
+        """Disconnect the PyBullet client (idempotent)."""
+        if self._cid is not None and self._cid >= 0:
+            try:
+                self._p.disconnect(physicsClientId=self._cid)
+            except self._p.error:
+                pass
+            self._cid = -1
+            self._robot = None
+            self._built = False
+
+    def __enter__(self) -> "World":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def __del__(self) -> None:  # a forgotten close() must not leak a client
+        try:
+            self.close()
+        except Exception:
+            pass
