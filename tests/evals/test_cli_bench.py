@@ -1,0 +1,130 @@
+"""`llmscaffold bench` in-process: report files, resume, bad input, listing and freezing."""
+
+import json
+
+import pytest
+
+from llmscaffold.backends import BackendError, ScriptedBackend, register_backend
+from llmscaffold.core.cli.main import main
+
+BACKENDS: dict[str, ScriptedBackend] = {}
+
+
+def _sphere_on_top(messages, params):
+    for line in messages[-1]["content"].splitlines():
+        if "sphere on top of" in line and " ) " in line:
+            return "Selected action is : " + line.split(" )")[0]
+    return "Selected action is : 1"
+
+
+def _factory(reply):
+    def make(model, **options):
+        BACKENDS[model] = ScriptedBackend([reply], model=model, cycle=True)
+        return BACKENDS[model]
+
+    return make
+
+
+register_backend("benchfake-smart", _factory(_sphere_on_top))
+register_backend("benchfake-first", _factory("Selected action is : 1"))
+
+
+def _broken(model, **options):
+    raise BackendError(f"model {model!r}: BENCHFAKE_KEY is not set: export it", model=model)
+
+
+register_backend("benchfake-broken", _broken)
+
+
+def test_bench_writes_table_report_and_resumes(capsys):
+    argv = ["bench", "sphere-top-v1", "--models", "benchfake-smart,benchfake-first",
+            "--variants", "interesting,tower", "--db", "b.db", "--out", "out"]
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert "| benchfake-smart | tower | 24 | 100% [100, 100] | 100% [100, 100] |" in out
+    assert "Best model on sphere-top-v1: **benchfake-smart**" in out
+    assert "96 new answers" in out
+    summary = json.loads(open("out/summary.json").read())
+    assert summary["best"] == {"model": "benchfake-smart", "variant": "interesting"}
+    first = next(s for s in summary["summary"] if s["model"] == "benchfake-first")
+    assert first["hit"][1] <= first["hit"][0] <= first["hit"][2] < 1
+    for name in ("report.md", "summary.csv", "results.csv", "plot.png"):
+        assert (__import__("pathlib").Path("out") / name).stat().st_size > 0
+    assert len(open("out/results.csv").read().splitlines()) == 1 + 96
+    assert main(argv + ["--no-plot"]) == 0
+    assert "0 new answers, 96 already recorded" in capsys.readouterr().out
+
+
+def test_unusable_model_fails_before_any_call(capsys):
+    BACKENDS.clear()
+    rc = main(["bench", "sphere-top-v1", "--models", "benchfake-first,benchfake-broken", "--db", "b.db"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "benchfake-broken" in err and "BENCHFAKE_KEY" in err
+    assert BACKENDS["benchfake-first"].calls == []
+
+
+@pytest.mark.slow  # imports litellm
+def test_unknown_litellm_model_fails_before_any_call(capsys):
+    BACKENDS.clear()
+    rc = main(["bench", "sphere-top-v1", "--models", "benchfake-first,gpt-4o", "--db", "b.db", "--out", "o"])
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert "gpt-4o" in err and "OPENAI_API_KEY" in err and "Traceback" not in err
+    assert BACKENDS["benchfake-first"].calls == []
+
+
+def test_malformed_suite_names_file_and_line(tmp_path, capsys):
+    bad = tmp_path / "broken.jsonl"
+    good = (__import__("llmscaffold.evals.suite", fromlist=["curated_path"]).curated_path("sphere-top-v1")
+            .read_text().splitlines()[0])
+    bad.write_text(good + "\n{not json\n")
+    BACKENDS.clear()
+    rc = main(["bench", str(bad), "--models", "benchfake-first", "--db", "b.db"])
+    assert rc == 2
+    assert "broken.jsonl:2: not valid JSON" in capsys.readouterr().err
+    assert not BACKENDS  # no model was even built
+
+
+def test_order_bias_suite_reports_the_probe(capsys):
+    assert main(["bench", "order-bias-v1", "--models", "benchfake-first", "--db", "b.db", "--out", "ob",
+                 "--no-plot"]) == 0
+    out = capsys.readouterr().out
+    assert "## Order bias" in out
+    row = next(line for line in out.splitlines() if line.startswith("| benchfake-first | interesting | 0."))
+    assert "| 1.00 (0.20) |" in row  # always picks #1, where chance is 1 in 5
+
+
+def test_usage_errors_and_list(capsys):
+    assert main(["bench", "--models", "benchfake-first"]) == 2
+    assert "give a suite" in capsys.readouterr().err
+    assert main(["bench", "sphere-top-v1"]) == 2
+    assert "--models" in capsys.readouterr().err
+    assert main(["bench", "sphere-top-v1", "--models", "benchfake-first", "--samples", "0"]) == 2
+    assert "samples" in capsys.readouterr().err
+    assert main(["bench", "--list"]) == 0
+    listed = capsys.readouterr().out
+    assert all(s in listed for s in ("sphere-top-v1", "sphere-base-v1", "tower-continue-v1", "order-bias-v1"))
+
+
+def test_freeze_from_a_recorded_run(capsys):
+    from llmscaffold.core.records import Decision, StepRecord
+    from llmscaffold.core.store import RunStore
+    from llmscaffold.core.types import OutcomeStatus
+    from llmscaffold.evals.curated import build_suite
+
+    items = build_suite("sphere-base-v1")[:2]
+    with RunStore("r.db") as store:
+        run_id = store.start_run({"name": "exp6b", "policy": "llm", "seed": 0})
+        for s, item in enumerate(items):
+            store.start_session(run_id, s, seed=s)
+            for t in range(3):  # the same frozen state recorded three times, for brevity
+                store.add_step(StepRecord(
+                    run_id=run_id, session_index=s, step=t, state_before=item.state, relations_before=[],
+                    height_before=1, decision=Decision(action=item.candidates[0], candidates=list(item.candidates)),
+                    status=OutcomeStatus.ok, state_after=item.state, relations_after=[], height_after=1,
+                ))
+    assert main(["bench", "--freeze", "mine.jsonl", "--run", run_id, "--step", "1,2", "--db", "r.db"]) == 0
+    assert "wrote 4 states to mine.jsonl" in capsys.readouterr().out
+    assert main(["bench", "mine.jsonl", "--models", "benchfake-first", "--db", "r.db", "--out", "m",
+                 "--no-plot"]) == 0
+    assert "| benchfake-first | interesting | 4 |" in capsys.readouterr().out
