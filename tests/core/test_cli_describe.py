@@ -1,0 +1,105 @@
+"""`llmscaffold describe`: the prompt for a state file, its JSON form, and bad files."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from llmscaffold.core.cli.main import main
+
+STATE = {
+    "objects": [
+        {"shape": "cube", "color": "red", "size": 0.05},
+        {"shape": "cube", "color": "green", "size": 0.05},
+        {"shape": "cube", "color": "blue", "size": 0.05},
+        {"shape": "sphere", "color": "purple", "size": 0.05},
+    ],
+    # green on red; blue 15 cm in +y of red; purple alone
+    "poses": [[0.6, 0.0, 0.425, 0, 0, 0, 1], [0.6, 0.0, 0.475, 0, 0, 0, 1],
+              [0.6, 0.15, 0.425, 0, 0, 0, 1], [0.9, -0.3, 0.425, 0, 0, 0, 1]],
+}
+
+
+@pytest.fixture
+def state_file(tmp_path):
+    path = tmp_path / "state.json"
+    path.write_text(json.dumps(STATE))
+    return path
+
+
+def test_prints_user_prompt(state_file, capsys):
+    assert main(["describe", str(state_file), "--candidates", "3", "--seed", "1"]) == 0
+    out = capsys.readouterr().out
+    blocks = out.strip().split("\n\n")
+    assert blocks[0] == "There is a red cube, a green cube, a blue cube, and a purple sphere in the current scene."
+    assert "the green cube is stacked on the red cube." in blocks
+    assert "the blue cube is next to the red cube." in blocks
+    assert blocks[-4] == "Possible actions:"
+    assert [b.split(" ) ")[0] for b in blocks[-3:]] == ["1", "2", "3"]
+    assert "Previously executed actions" not in out
+
+
+def test_variant_prints_system_prompt_first(state_file, capsys):
+    assert main(["describe", str(state_file), "--variant", "tower", "--note", "sphere", "--candidates", "0"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("There are some objects on the table. For building the highest possible tower")
+    assert "Note that a cube cannot be stacked on top of a sphere." in out
+    assert out.rstrip().endswith("the blue cube is next to the red cube.")
+
+
+def test_object_order(state_file, capsys):
+    assert main(["describe", str(state_file), "--candidates", "0", "--object-order", "3,2,1,0"]) == 0
+    assert capsys.readouterr().out.startswith("There is a purple sphere, a blue cube, a green cube, and a red cube")
+
+
+def test_json(state_file, capsys):
+    assert main(["describe", str(state_file), "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["tower_height"] == 2 and data["tallest_possible"] == 4
+    assert {"kind": "on", "subject": "green", "object": "red"} in data["relations"]
+    assert {"kind": "next", "subject": "blue", "object": "red"} in data["relations"]
+    assert len(data["relations"]) == 2
+    assert sorted(data["stacks"]) == [["blue"], ["purple"], ["red", "green"]]
+    assert [o["color"] for o in data["objects"]] == ["red", "green", "blue", "purple"]
+
+
+@pytest.mark.parametrize("content,match", [
+    (None, "not found"),
+    ("{", "not valid JSON"),
+    ("[1, 2]", 'JSON object with "objects" and "poses"'),
+    (json.dumps({"objects": 3, "poses": []}), "invalid state"),
+    (json.dumps({**STATE, "poses": STATE["poses"][:3]}), "3 poses"),
+    (json.dumps({**STATE, "poses": [[0, 0]] * 4}), "a pose is"),
+    (json.dumps({"objects": [{"shape": "cone", "color": "red"}], "poses": [[0.6, 0, 0.425]]}), "invalid state"),
+    (json.dumps({**STATE, "poses": [[0.6, 0.0, 0.425, 0, 0, 0, 1]] * 4}), ""),  # all in one place
+    (json.dumps({**STATE, "poses": [[0.6, 0.0, 0.2, 0, 0, 0, 1]] + STATE["poses"][1:]}), ""),  # under the table
+    ("\xff\xfe", ""),
+])
+def test_bad_files_exit_2_with_one_line(tmp_path, capsys, content, match):
+    path = tmp_path / "s.json"
+    if content is not None:
+        path.write_text(content)
+    assert main(["describe", str(path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("llmscaffold describe: error:") and match in err and "\n" not in err
+
+
+def test_bad_options_exit_2(state_file, capsys):
+    assert main(["describe", str(state_file), "--object-order", "0,1"]) == 2
+    assert "permutation" in capsys.readouterr().err
+    assert main(["describe", str(state_file), "--positions", "top,up"]) == 2
+    assert main(["describe", str(state_file), "--candidate-mode", "best"]) == 2
+    assert main(["describe", str(state_file), "--variant", "boring"]) == 2
+
+
+def test_subprocess(state_file):
+    proc = subprocess.run([sys.executable, "-m", "llmscaffold.core.cli.main", "describe", str(state_file), "--json"],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(proc.stdout)["tower_height"] == 2
+    bad = subprocess.run([sys.executable, "-m", "llmscaffold.core.cli.main", "describe", "missing.json"],
+                         capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2 and "Traceback" not in bad.stderr and "not found" in bad.stderr
