@@ -93,7 +93,11 @@ def default_policy(config: ExperimentConfig, store: RunStore | None = None) -> A
     opts = policy_options(config)
     if config.policy == "llm" and store is not None and "cache" not in opts:
         opts["cache"] = store.response_cache()
-    return make_policy(config.policy, **opts)
+    policy = make_policy(config.policy, **opts)
+    if config.policy == "llm":
+        # build the client now: an unknown model or a missing API key fails before anything is recorded
+        getattr(policy, "client", None)
+    return policy
 
 
 def run_session(
