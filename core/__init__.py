@@ -7,3 +7,25 @@ from llmscaffold.core.types import (  # noqa: F401
 
 # Decision-making surface; these modules import only pydantic/numpy and core.types at load time.
 from llmscaffold.core.parsing import ParseError, parse_choice  # noqa: E402,F401
+
+# Runtime surface (sessions, the run store, presets), loaded on first use so that importing
+# llmscaffold.core stays light (the session runner pulls in numpy and the physics lazily).
+_LAZY = {
+    "ExperimentConfig": "llmscaffold.core.config",
+    "make_config": "llmscaffold.core.config",
+    "PRESETS": "llmscaffold.core.presets",
+    "get_preset": "llmscaffold.core.presets",
+    "RunStore": "llmscaffold.core.store",
+    "RunInfo": "llmscaffold.core.store",
+    "run_summary": "llmscaffold.core.store",
+    "run_experiment": "llmscaffold.core.session",
+    "run_session": "llmscaffold.core.session",
+}
+
+
+def __getattr__(name: str):  # PEP 562: resolve the runtime names lazily
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module 'llmscaffold.core' has no attribute {name!r}")
