@@ -66,6 +66,43 @@ def default_world(config: ExperimentConfig, state: SceneState | None = None) -> 
     return PhysicsWorld.from_state(state, config.world_config())
 
 
+class WorldCache:
+    """A WorldFactory that reuses one world for every fresh session (a PyBullet client costs ~30 ms)."""
+
+    def __init__(self, factory: WorldFactory = default_world) -> None:
+        self.factory = factory
+        self._world: World | None = None
+
+    def __call__(self, config: ExperimentConfig, state: SceneState | None = None) -> World:
+        if state is not None:  # a rebuilt world is the session's own; run_session closes it
+            return self.factory(config, state)
+        if self._world is None:
+            self._world = self.factory(config, None)
+        return _Kept(self._world)
+
+    def close(self) -> None:
+        """Close the kept world."""
+        if self._world is not None:
+            self._world.close()
+            self._world = None
+
+
+class _Kept:
+    """A world whose close() is deferred to its WorldCache; reset() starts every session afresh."""
+
+    def __init__(self, world: World) -> None:
+        self._world = world
+
+    def reset(self, seed: int) -> SceneState:
+        return self._world.reset(seed)
+
+    def execute(self, action: Action, mode: str = "kinematic") -> Outcome:
+        return self._world.execute(action, mode=mode)
+
+    def close(self) -> None:
+        pass
+
+
 def policy_options(config: ExperimentConfig) -> dict[str, Any]:
     """The keyword options make_policy gets for the config's policy (built-ins take different ones)."""
     opts: dict[str, Any]
@@ -174,7 +211,8 @@ _WORKER: dict[str, Any] = {}
 def _init_worker(db_path: str, config_json: str, policy_factory: PolicyFactory, world_factory: WorldFactory) -> None:
     config = ExperimentConfig.model_validate_json(config_json)
     store = RunStore(db_path)
-    _WORKER.update(config=config, store=store, policy=policy_factory(config, store), world_factory=world_factory)
+    _WORKER.update(config=config, store=store, policy=policy_factory(config, store),
+                   world_factory=WorldCache(world_factory))
 
 
 def _worker_session(run_id: str, session_index: int) -> int:
@@ -227,10 +265,11 @@ def run_experiment(
         store.set_run_status(run_id, "running")
 
     bar = _progress_bar(pending_steps, f"{config.name} {run_id}", progress)
+    worlds = WorldCache(world_factory)
     try:
         if workers == 1 or len(todo) == 1:
             for i in todo:
-                run_session(config, store, run_id, i, policy, world_factory, on_step=lambda: bar.update(1))
+                run_session(config, store, run_id, i, policy, worlds, on_step=lambda: bar.update(1))
         else:
             _run_pool(config, store, run_id, todo, workers, policy_factory, world_factory, bar)
     except SessionFailed as exc:
@@ -245,6 +284,7 @@ def run_experiment(
         store.set_run_status(run_id, "failed")
         raise
     finally:
+        worlds.close()
         bar.close()
     store.set_run_status(run_id, "done")
     return run_id
