@@ -29,3 +29,17 @@ def __getattr__(name: str):  # PEP 562: resolve the runtime names lazily
 
         return getattr(importlib.import_module(_LAZY[name]), name)
     raise AttributeError(f"module 'llmscaffold.core' has no attribute {name!r}")
+
+# Decision surface loaded on first use (candidates and policies import numpy).
+_LAZY.update({
+    "ActionSampler": "llmscaffold.core.candidates",
+    "make_candidates": "llmscaffold.core.candidates",
+    "Policy": "llmscaffold.core.policies",
+    "make_policy": "llmscaffold.core.policies",
+    "register_policy": "llmscaffold.core.policies",
+    "LLMPolicy": "llmscaffold.core.policy_llm",
+    "parse_structured": "llmscaffold.core.parsing",
+    "choice_schema": "llmscaffold.core.parsing",
+    "system_prompt": "llmscaffold.core.prompts",
+    "user_prompt": "llmscaffold.core.prompts",
+})
