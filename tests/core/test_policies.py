@@ -186,3 +186,14 @@ def test_llm_by_model_name_with_echo_backend():
     policy = make_policy("llm", model="echo", max_reasks=1)
     d = policy.choose(_obs())
     assert d.action is None and d.attempts == 2 and d.failures[0].raw_response.startswith("There is a red cube")
+
+
+@pytest.mark.slow
+@pytest.mark.local_model
+def test_llm_with_embedded_local_model_uses_structured_output():
+    pytest.importorskip("llama_cpp")
+    policy = make_policy("llm", model="local/smollm2", max_tokens=128, k=5)
+    assert policy.structured()
+    d = policy.choose(_obs(seed=1, state=_state(4)))
+    assert d.action in d.candidates and d.attempts >= 1
+    assert d.calls[0].model == "local/smollm2" and d.calls[0].completion_tokens > 0
