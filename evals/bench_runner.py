@@ -178,69 +178,87 @@ def run_bench(
     missing = [m for m in config.models if m not in clients]
     if missing:
         raise UserError(f"no client for model(s) {', '.join(missing)}")
-    bid = bench_id(suite, config)
-    tasks = build_tasks(suite, config.permutations)
-    if config.verify == "physics" and verifier is None:
-        verifier = PhysicsVerifier("kinematic")
-    done = {(r["item_id"], r["model"], r["variant"], r["sample_index"]) for r in store.bench_results(bid)}
-    result = BenchResult(bench_id=bid, suite=suite.name, rows=[])
-    for model in config.models:
-        client = clients[model]
-        structured = _prefers_structured(client)
-        try:
-            _run_model(config, store, bid, suite.name, model, client, structured, tasks, done, verifier, result, progress)
-        except UserError as exc:  # BackendError included: keep what is stored, go on with the others
-            result.failures[model] = str(exc)
-    wanted_models, wanted_variants = set(config.models), set(config.variants)
+    own_verifier = config.verify == "physics" and verifier is None
+    run = _Run(config, store, suite, PhysicsVerifier("kinematic") if own_verifier else verifier, progress)
+    try:
+        for model in config.models:
+            try:
+                run.model(model, clients[model])
+            except UserError as exc:  # BackendError included: keep what is stored, go on with the others
+                run.result.failures[model] = str(exc)
+    finally:
+        if own_verifier and run.verifier is not None:
+            run.verifier.close()
+    result = run.result
+    models, variants = set(config.models), set(config.variants)
     result.rows = [
-        r for r in store.bench_results(bid)
-        if r["model"] in wanted_models and r["variant"] in wanted_variants and r["sample_index"] < config.samples
+        r for r in store.bench_results(result.bench_id)
+        if r["model"] in models and r["variant"] in variants and r["sample_index"] < config.samples
     ]
-    result.physics_executed = verifier.executed if verifier else 0
+    result.physics_executed = run.verifier.executed if run.verifier else 0
     result.wall_s = time.perf_counter() - t0
     return result
 
 
-def _run_model(config, store, bid, suite_name, model, client, structured, tasks, done, verifier, result, progress):
-    from llmscaffold.backends.types import Request
-    from llmscaffold.core.parsing import choice_schema
+class _Run:
+    """State of one bench run: tasks, what is already stored, prompts shared by the models."""
 
-    pending: list[tuple[_Task, str, int, list[dict[str, str]]]] = []
-    for variant in config.variants:
-        for task in tasks:
-            msgs = None
-            for k in range(config.samples):
-                if (task.pres.task_id, model, variant, k) in done:
-                    continue
-                msgs = msgs or _render(task, variant, config.notes, structured)
-                pending.append((task, variant, k, msgs))
-    total = len(pending)
-    for start in range(0, total, config.chunk):
-        batch = pending[start : start + config.chunk]
-        requests = [
-            Request(
-                messages=msgs, temperature=config.temperature, max_tokens=config.max_tokens, sample_index=k,
-                json_schema=choice_schema(len(task.shown)) if structured else None,
-            )
-            for task, _, k, msgs in batch
+    def __init__(self, config: BenchConfig, store: Any, suite: Suite, verifier: PhysicsVerifier | None,
+                 progress: Callable[[str, int, int], None] | None) -> None:
+        self.config, self.store, self.suite, self.verifier, self.progress = config, store, suite, verifier, progress
+        self.result = BenchResult(bench_id=bench_id(suite, config), suite=suite.name, rows=[])
+        self.tasks = build_tasks(suite, config.permutations)
+        self.done = {(r["item_id"], r["model"], r["variant"], r["sample_index"])
+                     for r in store.bench_results(self.result.bench_id)}
+        self._rendered: dict[tuple[str, str, bool], list[dict[str, str]]] = {}
+
+    def _messages(self, task: _Task, variant: str, structured: bool) -> list[dict[str, str]]:
+        key = (task.pres.task_id, variant, structured)
+        if key not in self._rendered:
+            self._rendered[key] = _render(task, variant, self.config.notes, structured)
+        return self._rendered[key]
+
+    def model(self, model: str, client: Any) -> None:
+        """Ask one model everything not yet stored, batch by batch; stop at a failing batch."""
+        from llmscaffold.backends.types import Request
+        from llmscaffold.core.parsing import choice_schema
+
+        cfg, structured = self.config, _prefers_structured(client)
+        pending = [
+            (task, variant, k)
+            for variant in cfg.variants for task in self.tasks for k in range(cfg.samples)
+            if (task.pres.task_id, model, variant, k) not in self.done
         ]
-        completions = client.complete_many(requests, return_errors=True)
-        failed = False
-        for (task, variant, k, _), comp in zip(batch, completions):
-            if comp.error:
-                result.failed_calls += 1
-                result.failures.setdefault(model, comp.error)
-                failed = True
-                continue
-            shown_index, perr = _parse(comp.text, len(task.shown), structured)
-            score = score_answer(task, shown_index, verifier)
-            score["cached"] = bool(comp.cached)
-            if store.add_bench_result(
-                bid, suite_name, task.pres.task_id, model, variant, k,
-                raw_response=comp.text, choice_index=shown_index, parse_error=perr, score=score,
-            ):
-                result.new += 1
-        if progress:
-            progress(model, min(start + config.chunk, total), total)
-        if failed:  # the model is failing (retries were spent): stop asking it, keep what we have
-            return
+        for start in range(0, len(pending), cfg.chunk):
+            batch = pending[start : start + cfg.chunk]
+            requests = [
+                Request(
+                    messages=self._messages(task, variant, structured), temperature=cfg.temperature,
+                    max_tokens=cfg.max_tokens, sample_index=k,
+                    json_schema=choice_schema(len(task.shown)) if structured else None,
+                )
+                for task, variant, k in batch
+            ]
+            completions = client.complete_many(requests, return_errors=True)
+            failed = False
+            for (task, variant, k), comp in zip(batch, completions):
+                if comp.error:
+                    self.result.failed_calls += 1
+                    self.result.failures.setdefault(model, comp.error)
+                    failed = True
+                    continue
+                self._record(model, task, variant, k, comp, structured)
+            if self.progress:
+                self.progress(model, min(start + cfg.chunk, len(pending)), len(pending))
+            if failed:  # the model is failing (its retries were spent): stop asking, keep what we have
+                return
+
+    def _record(self, model: str, task: _Task, variant: str, k: int, comp: Any, structured: bool) -> None:
+        shown_index, perr = _parse(comp.text, len(task.shown), structured)
+        score = score_answer(task, shown_index, self.verifier)
+        score["cached"] = bool(comp.cached)
+        if self.store.add_bench_result(
+            self.result.bench_id, self.suite.name, task.pres.task_id, model, variant, k,
+            raw_response=comp.text, choice_index=shown_index, parse_error=perr, score=score,
+        ):
+            self.result.new += 1

@@ -110,20 +110,41 @@ class ItemScorer:
 
 
 class PhysicsVerifier:
-    """Re-executes actions in PyBullet (kinematic mode) from frozen poses; memoised."""
+    """Re-executes actions in PyBullet (kinematic mode) from frozen poses; memoised.
 
-    def __init__(self, mode: str = "kinematic", world_factory: Callable[[SceneState], Any] | None = None):
+    One world is kept and rebuilt for each state: a fresh PyBullet client per state costs
+    about as much again as the rebuild and the action together, and the outcome is the same
+    (tests/evals/test_scoring.py compares both ways).
+    """
+
+    def __init__(self, mode: str = "kinematic", world_factory: Callable[[SceneState], Any] | None = None,
+                 reuse: bool = True):
         self.mode = mode
         self._factory = world_factory
+        self._reuse = reuse and world_factory is None
+        self._world: Any = None
         self._memo: dict[tuple[str, str], dict[str, Any]] = {}
         self.executed = 0
 
-    def _world(self, state: SceneState):
-        if self._factory is not None:
-            return self._factory(state)
-        from llmscaffold.physics import World
+    def _execute(self, state: SceneState, action: Action) -> Any:
+        if self._factory is not None or not self._reuse:
+            if self._factory is not None:
+                world = self._factory(state)
+            else:
+                from llmscaffold.physics import World
 
-        return World.from_state(state)
+                world = World.from_state(state)
+            try:
+                return world.execute(action, self.mode)
+            finally:
+                world.close()
+        if self._world is None:
+            from llmscaffold.physics import World
+
+            self._world = World.from_state(state)
+        else:
+            _rebuild(self._world, state)
+        return self._world.execute(action, self.mode)
 
     def verify(self, state: SceneState, action: Action, symbolic: Consequence | None = None) -> dict[str, Any]:
         """Physics outcome of the action, and whether it agrees with the symbolic prediction."""
@@ -131,11 +152,7 @@ class PhysicsVerifier:
         if key not in self._memo:
             from llmscaffold.symbolic import tower_height
 
-            world = self._world(state)
-            try:
-                outcome = world.execute(action, self.mode)
-            finally:
-                world.close()
+            outcome = self._execute(state, action)
             self.executed += 1
             before = tower_height(state)
             after = tower_height(outcome.state_after)
@@ -150,3 +167,31 @@ class PhysicsVerifier:
         if symbolic is not None:
             out["agrees"] = out["height_after"] == symbolic.get("height_after") and out["fell"] == symbolic.get("fell")
         return out
+
+    def close(self) -> None:
+        """Release the PyBullet client, if one was started."""
+        if self._world is not None:
+            self._world.close()
+            self._world = None
+
+    def __enter__(self) -> "PhysicsVerifier":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def _rebuild(world: Any, state: SceneState) -> None:
+    """Put an existing World into exactly the state World.from_state(state) would build.
+
+    physics.World has no public "load this state" yet; this mirrors from_state (config,
+    seed from the state id, Generator) on the same client instead of connecting anew.
+    """
+    import numpy as np
+
+    from llmscaffold.core.types import WorldConfig
+
+    world.config = WorldConfig(objects=state.objects)
+    world.seed = int(state.state_id, 16)
+    world.rng = np.random.default_rng(world.seed)
+    world._build(state)

@@ -118,3 +118,17 @@ def test_physics_agrees_with_symbolic_on_curated_items():
             agree += out["agrees"]
             assert out["height_gain"] == 1
     assert agree == checked
+
+
+@pytest.mark.slow
+def test_reused_world_matches_fresh_worlds():
+    from llmscaffold.physics import World
+
+    pairs = [(it.state, a) for it in build_suite("order-bias-v1")[:3] for a in it.candidates]
+    with PhysicsVerifier() as v:
+        for state, action in pairs:
+            v._execute(state, action)  # leaves the reused world as the action left it
+            reused = v._world.state()
+            with World.from_state(state) as w:
+                w.execute(action, "kinematic")
+                assert w.state().state_id == reused.state_id
