@@ -13,7 +13,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                     "and numbered candidate actions. STATE.json: {\"objects\": [{\"shape\": \"cube\", "
                     "\"color\": \"red\", \"size\": 0.05}, ...], \"poses\": [[x, y, z, qx, qy, qz, qw], ...]}.",
     )
-    p.add_argument("state", metavar="STATE.json", help="the state file (minimal form)")
+    p.add_argument("state", metavar="STATE.json", help="the state file (minimal form); - reads stdin")
     p.add_argument("--json", action="store_true",
                    help="print objects, relations, stacks and tower height as JSON instead")
     p.add_argument("--variant", default=None,
@@ -35,15 +35,16 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def read_state(path: str):  # -> SceneState
     """Load a state file; every problem is a one-line UserError."""
     import json
+    import sys
     from pathlib import Path
 
     from llmscaffold.core.types import SceneState, UserError
 
     p = Path(path)
-    if not p.is_file():
+    if path != "-" and not p.is_file():
         raise UserError(f"state file {path!r} not found")
     try:
-        data = json.loads(p.read_text(encoding="utf-8"))
+        data = json.loads(sys.stdin.read() if path == "-" else p.read_text(encoding="utf-8"))
     except UnicodeDecodeError:
         raise UserError(f"state file {path!r} is not a text file") from None
     except json.JSONDecodeError as exc:
@@ -92,6 +93,8 @@ def run(args: argparse.Namespace) -> int:
     from llmscaffold.core.candidates import ActionSampler, make_candidates, parse_weights
     from llmscaffold.core.types import UserError
 
+    if args.variants_file and not args.variant:
+        raise UserError("--variants-file needs --variant NAME (which of its variants to print)")
     state = read_state(args.state)
     if args.json:
         print(json.dumps(describe_json(state), indent=2))

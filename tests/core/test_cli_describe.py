@@ -93,6 +93,20 @@ def test_bad_options_exit_2(state_file, capsys):
     assert main(["describe", str(state_file), "--positions", "top,up"]) == 2
     assert main(["describe", str(state_file), "--candidate-mode", "best"]) == 2
     assert main(["describe", str(state_file), "--variant", "boring"]) == 2
+    assert main(["describe", str(state_file), "--variants-file", "v.txt"]) == 2
+    assert "needs --variant" in capsys.readouterr().err
+
+
+def test_user_variant_file_and_stdin(state_file, tmp_path, capsys, monkeypatch):
+    import io
+
+    (tmp_path / "curious.txt").write_text("Which action surprises you most?")
+    assert main(["describe", str(state_file), "--variants-file", str(tmp_path / "curious.txt"),
+                 "--variant", "curious", "--candidates", "0"]) == 0
+    assert capsys.readouterr().out.startswith("Which action surprises you most?\n\nYour output should be")
+    monkeypatch.setattr("sys.stdin", io.StringIO(json.dumps(STATE)))
+    assert main(["describe", "-", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["tower_height"] == 2
 
 
 def test_subprocess(state_file):
