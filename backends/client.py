@@ -75,6 +75,7 @@ class LLMClient:
     def complete(self, messages: list[dict[str, Any]], temperature: float = 0.0, max_tokens: int = 256,
                  sample_index: int = 0, json_schema: dict[str, Any] | None = None) -> Completion:
         """One completion (from the cache when present); raises BackendError when it fails."""
+        messages = _check_messages(self.model, messages)
         try:
             req = Request(messages=messages, temperature=temperature, max_tokens=max_tokens,
                           sample_index=sample_index, json_schema=json_schema)
@@ -119,6 +120,10 @@ class LLMClient:
         return [r for r in results if r is not None]
 
     def _request(self, data: Mapping[str, Any]) -> Request:
+        if not isinstance(data, Mapping):
+            raise BackendError(f"model {self.model!r}: each request must be a Request or a dict with "
+                               f"messages, got {type(data).__name__}", model=self.model)
+        _check_messages(self.model, data.get("messages"))
         try:
             return Request.model_validate(dict(data))
         except ValidationError as exc:

@@ -56,6 +56,12 @@ def llama_available() -> bool:
     return importlib.util.find_spec("llama_cpp") is not None
 
 
+def default_threads() -> int:
+    """Half the cores, at most 4: llama.cpp threads spin, so on a busy machine (sessions in
+    parallel, other jobs) using every core makes it several times slower, not faster."""
+    return max(1, min(4, (os.cpu_count() or 2) // 2))
+
+
 def _load(model: str, path: Path, n_ctx: int, n_threads: int) -> tuple[Any, threading.Lock]:
     key = (str(path.resolve()), n_ctx, n_threads)
     with _LOAD_LOCK:
@@ -109,11 +115,21 @@ class LocalLlamaBackend:
         """The GGUF file."""
         self.n_ctx = int(n_ctx)
         """Context window in tokens."""
-        self.n_threads = int(n_threads or max(1, os.cpu_count() or 1))
-        """CPU threads llama.cpp uses."""
+        self.n_threads = int(n_threads or os.environ.get("LLMSCAFFOLD_LLAMA_THREADS") or default_threads())
+        """CPU threads llama.cpp uses (option n_threads, else $LLMSCAFFOLD_LLAMA_THREADS, else half the cores)."""
         self.prefers_structured = bool(structured)
         if not llama_available():
             raise BackendError(f"model {model!r} needs llama-cpp-python: {_INSTALL}", model=model)
+
+    def _check_length(self, llm: Any, messages: list[dict[str, Any]]) -> None:
+        # llama-cpp-python only notices an overlong prompt after evaluating what fits, slowly
+        # and with a numpy broadcast error; count first (the chat template adds ~8 per message).
+        text = "\n".join(str(m.get("content", "")) for m in messages)
+        n = len(llm.tokenize(text.encode("utf-8"), add_bos=False)) + 8 * len(messages)
+        if n + 16 > self.n_ctx:
+            raise BackendError(f"model {self.model!r}: the prompt has about {n} tokens, more than the "
+                               f"context window allows (n_ctx={self.n_ctx}); shorten the prompt or raise "
+                               "n_ctx", model=self.model)
 
     def complete(self, messages: list[dict[str, Any]], params: dict[str, Any]) -> Completion:
         """Generate an answer; with params['json_schema'] the output is grammar-constrained JSON."""
@@ -129,6 +145,7 @@ class LocalLlamaBackend:
         if schema is not None:
             kwargs["response_format"] = {"type": "json_object", "schema": bound_strings(schema, max_tokens)}
         start = time.perf_counter()
+        self._check_length(llm, messages)
         try:
             with lock:
                 resp = llm.create_chat_completion(messages=messages, **kwargs)
