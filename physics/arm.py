@@ -39,7 +39,7 @@ def pick_and_place(sim: Sim, robot: Robot, bodies: Sequence[int], before: SceneS
     body = bodies[grasped]
     grasp = np.array(pose.position)
     travel = _travel_z(before, grasped)
-    land = pl.landing_z(sim, spec, release_xy, yaw_of(pose.orientation), (robot.body, body))
+    land = pl.landing_z(sim, spec, release_xy, yaw_of(pose.orientation), skip=body)
     release = np.array([release_xy[0], release_xy[1], land + pl.RELEASE_GAP])
     for label, pt in (("grasp", grasp), ("release", release)):
         if robot.line(pt, pt, yaw, robot.home_q) is None:
@@ -55,7 +55,8 @@ def pick_and_place(sim: Sim, robot: Robot, bodies: Sequence[int], before: SceneS
     if approach is None:
         return OutcomeStatus.unreachable, "no reachable path to the grasp point", None
     robot.grip(opening=spec.size / 2 + PRE_GRASP, max_steps=12)
-    robot.track(approach)
+    for seg in approach:
+        robot.track(seg)
     robot.grip(opening=0.0)
     if not all(robot.touching(body)):
         robot.grip(opening=spec.size / 2 + PRE_GRASP)
@@ -74,7 +75,9 @@ def pick_and_place(sim: Sim, robot: Robot, bodies: Sequence[int], before: SceneS
     allowed = (robot.body,)
     touching = lambda: _touches_other(sim, body, allowed)  # noqa: E731
     # Contact counts only on the way down: at the start the object still rests on its support.
-    robot.track(carry, stop=touching, stop_from=len(carry) - _DOWN_POINTS)
+    for seg in carry[:-1]:
+        robot.track(seg)
+    robot.track(carry[-1], stop=touching)
     if not any(robot.touching(body)):
         pl.settle(sim, bodies)
         return OutcomeStatus.dropped, f"the {spec.name} slipped out during the transfer", None
@@ -90,20 +93,27 @@ def pick_and_place(sim: Sim, robot: Robot, bodies: Sequence[int], before: SceneS
     return OutcomeStatus.ok, "", tuple(released_at)  # type: ignore[return-value]
 
 
-_DOWN_POINTS = 3  # waypoints of the final descent in a carry path (see _path)
+_DOWN_POINTS = 3  # waypoints of a vertical line (joint interpolation between them is ~straight)
 
 
-def _path(robot: Robot, corners: list[np.ndarray], yaw: float) -> list[np.ndarray] | None:
-    """Joint waypoints through straight TCP lines between corners; None if unreachable."""
-    out: list[np.ndarray] = []
+def _path(robot: Robot, corners: list[np.ndarray], yaw: float) -> list[list[np.ndarray]] | None:
+    """Joint waypoints of the straight TCP lines between corners; None if unreachable.
+
+    Each line is tracked on its own (the arm stops at corners): sweeping through a corner at
+    speed lets the servo cut it by centimetres, into the neighbours of a grasped object.
+    """
+    out: list[list[np.ndarray]] = []
     q = robot.q()
     for a, b in zip(corners[:-1], corners[1:]):
+        length = float(np.linalg.norm(b - a))
+        if length < 1e-4:
+            continue
         vertical = abs(a[2] - b[2]) > np.hypot(*(a[:2] - b[:2]))
-        n = _DOWN_POINTS if vertical else max(1, int(np.ceil(np.linalg.norm(b - a) / 0.12)))
-        seg = robot.line(a, b, yaw, q, spacing=np.linalg.norm(b - a) / n + 1e-9)
+        n = _DOWN_POINTS if vertical else max(1, int(np.ceil(length / 0.12)))
+        seg = robot.line(a, b, yaw, q, spacing=length / n + 1e-9)
         if seg is None:
             return None
-        out += seg
+        out.append(seg)
         q = seg[-1]
     return out
 

@@ -66,26 +66,34 @@ def _footprint(spec: ObjectSpec, yaw: float) -> np.ndarray:
     return np.array([[0.0, 0.0], *ring])
 
 
+# Collision filter groups: PyBullet puts dynamic bodies in group 1 and static ones in 2; the
+# robot lives in robot.ROBOT_GROUP (8) so that downward rays can skip it (and, briefly, a held object).
+_SKIP_GROUP = 16
+_RAY_MASK = 1 | 2 | 4
+
+
 def landing_z(sim: Sim, spec: ObjectSpec, xy: Sequence[float], yaw: float,
-              ignore: Sequence[int]) -> float:
-    """Centre height at which the object, lowered at xy, first touches what is below it."""
+              skip: int | None = None) -> float:
+    """Centre height at which the object, lowered at xy, first touches what is below it.
+
+    Rays pass through the robot and through the body `skip` (the object being placed).
+    """
     p, cid = sim.p, sim.cid
     offs = _footprint(spec, yaw)
     prof = _bottom_profile(spec, np.hypot(offs[:, 0], offs[:, 1]))
-    starts = [[xy[0] + o[0], xy[1] + o[1], 3.0] for o in offs]
-    ends = [[xy[0] + o[0], xy[1] + o[1], -0.1] for o in offs]
+    starts = [(xy[0] + o[0], xy[1] + o[1], 3.0) for o in offs]
+    ends = [(xy[0] + o[0], xy[1] + o[1], -0.1) for o in offs]
+    if skip is not None:
+        p.setCollisionFilterGroupMask(skip, -1, _SKIP_GROUP, -1, physicsClientId=cid)
+    try:
+        hits = p.rayTestBatch(starts, ends, collisionFilterMask=_RAY_MASK, physicsClientId=cid)
+    finally:
+        if skip is not None:
+            p.setCollisionFilterGroupMask(skip, -1, 1, -1, physicsClientId=cid)
     best = 0.0
-    for k, hit in enumerate(p.rayTestBatch(starts, ends, physicsClientId=cid)):
-        # rayTestBatch reports the first hit only: step past ignored bodies (the gripper,
-        # the held object) by casting again from just below them.
-        for _ in range(8):
-            if hit[0] < 0:
-                break
-            if hit[0] not in ignore:
-                best = max(best, hit[3][2] + prof[k])
-                break
-            starts[k][2] = hit[3][2] - 1e-4
-            hit = p.rayTest(starts[k], ends[k], physicsClientId=cid)[0]
+    for k, hit in enumerate(hits):
+        if hit[0] >= 0:
+            best = max(best, hit[3][2] + prof[k])
     return best
 
 

@@ -9,6 +9,8 @@ import numpy as np
 
 from llmscaffold.physics.kinematics import IK_POS_TOL, UR10Kinematics, down_rotation
 from llmscaffold.physics.scene import DT, FINGER_FRICTION, ROBOT_BASE
+
+ROBOT_GROUP = 8  # collision filter group of every robot link (rays skip it)
 from llmscaffold.physics.urdf import GRIPPER, JOINT_EFFORT, JOINT_SPEED, ur10_urdf_path
 
 ARM = (0, 1, 2, 3, 4, 5)
@@ -58,6 +60,8 @@ class Robot:
         self.kin = _KIN
         self.body = p.loadURDF(ur10_urdf_path(), ROBOT_BASE, useFixedBase=True,
                                physicsClientId=cid)
+        for link in range(-1, TCP_LINK + 1):
+            p.setCollisionFilterGroupMask(self.body, link, ROBOT_GROUP, -1, physicsClientId=cid)
         for link in FINGERS:
             p.changeDynamics(self.body, link, lateralFriction=FINGER_FRICTION,
                              spinningFriction=0.01, physicsClientId=cid)

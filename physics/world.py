@@ -14,7 +14,9 @@ from llmscaffold.core.types import (
 from llmscaffold.physics import placement as pl
 from llmscaffold.physics.kinematics import IK_POS_TOL, down_rotation
 from llmscaffold.physics.robot import Robot, Sim
-from llmscaffold.physics.scene import build_static, configure, create_object, on_table, spawn_poses, yaw_of
+from llmscaffold.physics.scene import (
+    DT, build_static, configure, create_object, on_table, spawn_poses, yaw_of,
+)
 
 Mode = Literal["kinematic", "arm", "symbolic"]
 MODES = ("kinematic", "arm", "symbolic")
@@ -165,8 +167,7 @@ class World:
                    ) -> tuple[OutcomeStatus, str, tuple[float, float, float] | None]:
         spec, pose = before.objects[grasped], before.poses[grasped]
         yaw = yaw_of(pose.orientation)
-        ignore = (-1 if self._robot is None else self._robot.body, self._bodies[grasped])
-        z = pl.landing_z(self._sim, spec, release_xy, yaw, ignore) + pl.RELEASE_GAP
+        z = pl.landing_z(self._sim, spec, release_xy, yaw, skip=self._bodies[grasped]) + pl.RELEASE_GAP
         release = (release_xy[0], release_xy[1], z)
         why = self._reach(np.array(pose.position), np.array(release))
         if why:
@@ -188,6 +189,14 @@ class World:
         pl.set_poses(self._sim, self._bodies, pred.state_after.poses)
         return outcome(OutcomeStatus(pred.status), "", pred.state_after, tuple(pred.moved),
                        bool(pred.fell))
+
+    def simulate(self, seconds: float) -> SceneState:
+        """Let physics run for a while with nothing acting (to check what stays put)."""
+        self._require_built()
+        if not (0 <= seconds <= 60):
+            raise UserError(f"simulate seconds must be between 0 and 60, got {seconds}")
+        self._sim.step(int(round(seconds / DT)))
+        return self.state()
 
     # -- output and lifetime -----------------------------------------------------------
     def snapshot_png(self, path: str | None = None, width: int = 640, height: int = 480) -> bytes:

@@ -1,0 +1,188 @@
+"""World building, determinism (also across processes), rebuilding, bad input, snapshots."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+
+from llmscaffold.core.types import (
+    Action, OutcomeStatus, SceneState, UserError, WorldConfig, make_objects,
+)
+from llmscaffold.physics import World
+from llmscaffold.symbolic import relations
+from physics_helpers import on_table_z, scene
+
+ACTIONS = [Action(source=1, target=0, position="top"), Action(source=2, target=3, position="next"),
+           Action(source=3, target=0, position="top"), Action(source=4, target=2, position="front")]
+
+
+def test_reset_places_objects_apart_on_the_table_without_relations():
+    config = WorldConfig(objects=make_objects(["cube", "cube", "sphere", "cube"]))
+    with World(config) as world:
+        for seed in range(8):
+            state = world.reset(seed)
+            assert [o.shape for o in state.objects] == ["cube", "cube", "sphere", "cube"]
+            xy = np.array([p.position[:2] for p in state.poses])
+            for i in range(len(xy)):
+                assert 0.5 <= xy[i, 0] <= 1.0 and -0.5 <= xy[i, 1] <= 0.5
+                assert state.poses[i].position[2] == pytest.approx(on_table_z(state.objects[i]))
+                for j in range(i):
+                    assert np.hypot(*(xy[i] - xy[j])) >= config.min_spacing
+            assert relations(state) == []
+
+
+def test_same_seed_and_actions_give_identical_states():
+    def run() -> list[str]:
+        with World() as world:
+            ids = [world.reset(11).state_id]
+            for a in ACTIONS:
+                ids.append(world.execute(a).state_after.state_id)
+            return ids
+
+    first = run()
+    assert first == run()
+    assert len(set(first)) > 3  # the actions really changed the scene
+    with World() as world:
+        assert world.reset(12).state_id != first[0]
+
+
+def test_identical_across_processes():
+    code = textwrap.dedent("""
+        import json
+        from llmscaffold.core.types import Action
+        from llmscaffold.physics import World
+        with World() as w:
+            w.reset(11)
+            for a in [(1, 0, "top"), (2, 3, "next"), (3, 0, "top")]:
+                out = w.execute(Action(source=a[0], target=a[1], position=a[2]))
+            print(json.dumps(out.state_after.to_minimal()))
+    """)
+    outs = [subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                           check=True, timeout=120).stdout for _ in range(2)]
+    assert outs[0] == outs[1]
+    with World() as w:
+        w.reset(11)
+        for a in ACTIONS[:3]:
+            state = w.execute(a).state_after
+    assert SceneState.from_minimal(json.loads(outs[0])).to_minimal() == state.to_minimal()
+
+
+def test_two_worlds_in_one_process_do_not_interfere():
+    with World() as a, World() as b:
+        a.reset(3)
+        b.reset(3)
+        a.execute(ACTIONS[0])
+        out_b = b.execute(ACTIONS[1])
+        out_a = a.execute(ACTIONS[1])
+        with World() as c:
+            c.reset(3)
+            c.execute(ACTIONS[0])
+            assert c.execute(ACTIONS[1]).state_after == out_a.state_after
+        assert out_b.state_after != out_a.state_after
+
+
+def test_from_state_rebuilds_the_recorded_poses_exactly():
+    with World() as world:
+        world.reset(5)
+        state = world.execute(ACTIONS[0]).state_after
+    rebuilt = World.from_state(state)
+    assert rebuilt.state().state_id == state.state_id
+    for a, b in zip(rebuilt.state().poses, state.poses):
+        assert np.allclose(a.to_list(), b.to_list(), atol=1e-9)  # float noise only
+    again = World.from_state(state)
+    assert rebuilt.execute(ACTIONS[1]).state_after == again.execute(ACTIONS[1]).state_after
+    rebuilt.close()
+    again.close()
+
+
+def test_kinematic_top_stacks_and_reports_moves():
+    with World() as world:
+        state = world.reset(2)
+        out = world.execute(Action(source=1, target=0, position="top"))
+    assert out.status == OutcomeStatus.ok and out.mode == "kinematic"
+    assert out.moved == (1,) and not out.fell and out.sim_steps > 0
+    assert any(r.kind == "on" and (r.subject, r.object) == (1, 0) for r in relations(out.state_after))
+    assert out.state_after.poses[0] == state.poses[0] or out.moved == (1,)
+
+
+def test_next_and_front_displace_along_y_and_x():
+    with World() as world:
+        state = world.reset(4)
+        t = np.array(state.poses[0].position)
+        nxt = np.array(world.execute(Action(source=1, target=0, position="next")).state_after.poses[1].position)
+        front = np.array(world.execute(Action(source=2, target=0, position="front")).state_after.poses[2].position)
+    assert np.allclose(nxt[:2] - t[:2], (0.0, 0.15), atol=0.01)
+    assert np.allclose(front[:2] - t[:2], (0.15, 0.0), atol=0.01)
+
+
+def test_grasp_takes_the_top_of_the_source_stack():
+    st = scene(["cube", "cube", "cube"], [(0.7, 0.0, 0.425), (0.7, 0.0, 0.475), (0.7, 0.35, 0.425)])
+    with World.from_state(st) as world:
+        out = world.execute(Action(source=0, target=2, position="top"))
+    assert out.status == OutcomeStatus.ok and out.moved == (1,)
+    assert {(r.kind, r.subject, r.object) for r in relations(out.state_after)} == {("on", 1, 2)}
+
+
+def test_bad_input_is_an_error_or_a_status():
+    with World() as world:
+        with pytest.raises(UserError):
+            world.state()
+        world.reset(0)
+        before = world.state()
+        out = world.execute(Action(source=0, target=9, position="top"))
+        assert out.status == OutcomeStatus.invalid and "range" in out.detail
+        assert out.state_after == before
+        with pytest.raises(UserError):
+            world.execute(ACTIONS[0], mode="teleport")  # type: ignore[arg-type]
+        with pytest.raises(UserError):
+            world.execute("put red on green")  # type: ignore[arg-type]
+    with pytest.raises(ValueError):
+        Action(source=1, target=1, position="top")
+    with pytest.raises(UserError):
+        make_objects(["cube", "pyramid"])
+    with pytest.raises(ValueError):
+        WorldConfig(objects=make_objects(["cube"]))
+    with pytest.raises(UserError):
+        World(WorldConfig(min_spacing=0.6)).reset(0)  # 5 objects cannot be 60 cm apart
+    st = scene(["cube", "cube"], [(0.7, 0.0, 0.425), (0.7, 0.3, 0.425)])
+    with pytest.raises(UserError):
+        World.from_state(st, WorldConfig(objects=make_objects(["cube", "sphere"])))
+
+
+def test_unreachable_and_off_table_come_back_as_statuses():
+    st = scene(["cube", "cube", "cube"], [(0.7, 0.0, 0.425), (1.5, 0.9, 0.425), (0.7, 0.3, 0.025)])
+    with World.from_state(st) as world:
+        for mode in ("kinematic", "arm"):
+            out = world.execute(Action(source=0, target=1, position="top"), mode)
+            assert out.status == OutcomeStatus.unreachable and out.state_after == st
+            out = world.execute(Action(source=2, target=0, position="top"), mode)
+            assert out.status == OutcomeStatus.off_table and "blue cube" in out.detail
+
+
+def test_pushed_off_the_table_is_reported():
+    # Next to an object at the table's side edge: the spot is beyond the edge, within reach.
+    st = scene(["cube", "cube"], [(0.6, 0.0, 0.425), (0.5, 0.92, 0.425)])
+    with World.from_state(st) as world:
+        out = world.execute(Action(source=0, target=1, position="next"))
+        assert out.status == OutcomeStatus.off_table and "red cube" in out.detail
+        assert out.state_after.poses[0].position[2] < 0.4
+        again = world.execute(Action(source=0, target=1, position="top"))
+        assert again.status == OutcomeStatus.off_table  # it cannot be picked from the floor
+
+
+def test_snapshot_is_a_png():
+    with World() as world:
+        world.reset(0)
+        data = world.snapshot_png("scene.png", width=80, height=60)
+    assert data[:8] == b"\x89PNG\r\n\x1a\n"
+    assert int.from_bytes(data[16:20], "big") == 80 and int.from_bytes(data[20:24], "big") == 60
+    assert open("scene.png", "rb").read() == data
+    with World() as world:
+        world.reset(0)
+        with pytest.raises(UserError):
+            world.snapshot_png(width=0)
