@@ -1,0 +1,234 @@
+"""The symbolic effect model: predicts the settled outcome of a pick-and-place without physics.
+
+Semantics (those of physics.World, see docs/INTERFACES.md):
+
+- Grasp: the gripper descends on the source and closes on what it meets first, the top of the
+  source's stack (`top_of(source)`); the rest of that stack stays.
+- Release point: the target's centre in x, y (+displacement in y for next, in x for front). The
+  target's position is read when the gripper arrives, i.e. after the grasp; if the target is
+  the grasped object itself it is where it was picked up.
+- Descent: the object goes down until it touches the highest object whose footprint overlaps
+  its own at the release point, or the table. So "on top of X" lands on top of X's stack, and
+  a same-stack action ("put the top of this stack on an object below it", or on itself) puts
+  the grasped object back where it was: a no-op, as in the physics.
+- Stability: nothing rests on a sphere, so an object released on a sphere falls to the table;
+  a sphere released on a cube's top face stays there. An object whose centre is beyond its
+  support's top face topples; and if the centre of mass of everything above some object of
+  the stack leaves that object's support face, that part of the stack topples.
+- Fallen objects land on the table at a deterministic nearby spot beside the column they fell
+  from (towards the release offset, or towards the robot at -x if released dead centre), upright,
+  chosen so that they touch nothing and form no relation with another object.
+- A release point off the table top: status off_table and the scene is left unchanged (the
+  object is not released there; the physics reports the same status).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from llmscaffold.core.types import (
+    DEFAULT_DISPLACEMENT, TABLE_TOP_Z, TABLE_X, TABLE_Y, Action, Outcome, OutcomeStatus, Relation,
+    SceneState, UserError,
+)
+
+from . import _fast
+from .scene import (
+    LEVEL_TOL, NEAR_PERP, NEAR_TOL, Analysis, Layout, analyse, read, remember,
+)
+
+CONTACT_MARGIN = 0.001  # m: footprints that overlap by less than this do not stop a descent
+FALL_GAP = 0.01  # m: clearance between a fallen object and the column it fell from
+MOVED_TOL = 0.01  # m: Outcome.moved lists objects displaced by more than this
+_POSITION_CODE = {"top": 0, "next": 1, "front": 2}
+_DIRECTIONS = tuple((math.cos(k * math.pi / 4), math.sin(k * math.pi / 4)) for k in range(8))
+
+
+@dataclass(frozen=True, slots=True)
+class Prediction:
+    """What the effect model expects one action to do."""
+
+    state_after: SceneState
+    """The predicted settled scene."""
+    moved: tuple[int, ...]
+    """Objects that changed place (by more than 1 cm)."""
+    fell: bool
+    """True if a placed (or toppled) object did not stay where it was released."""
+    tower_height: int
+    """Height of the tallest tower standing afterwards."""
+    levels: tuple[int, ...]
+    """Level of each object afterwards (1 = on the table)."""
+    status: OutcomeStatus
+    """ok, or off_table when the release point is beyond the table top."""
+    noop: bool
+    """True if the relations afterwards equal the relations before."""
+    grasped: int
+    """The object actually picked up (the top of the source's stack)."""
+    _rels: tuple[tuple[int, int, int], ...] = field(repr=False, default=())
+
+    @property
+    def heights(self) -> int:
+        """The tower height afterwards (the contract's name for `tower_height`)."""
+        return self.tower_height
+
+    def relations(self) -> list[Relation]:
+        """Relations of the predicted state, sorted as SceneGraph.relations()."""
+        return [_fast.relation(*r) for r in self._rels]
+
+    def to_outcome(self, wall_s: float = 0.0) -> Outcome:
+        """The prediction as an Outcome of World.execute(mode='symbolic')."""
+        detail = "release point is off the table" if self.status is OutcomeStatus.off_table else ""
+        return Outcome(
+            status=self.status, state_after=self.state_after, moved=self.moved, fell=self.fell,
+            sim_steps=0, wall_s=wall_s, mode="symbolic", detail=detail,
+        )
+
+
+class EffectModel:
+    """Predicts the settled next scene of an action with the physics' semantics, in microseconds."""
+
+    def __init__(self, displacement: float = DEFAULT_DISPLACEMENT) -> None:
+        if not (isinstance(displacement, (int, float)) and math.isfinite(displacement) and displacement > 0):
+            raise UserError(f"displacement must be a positive number of metres, got {displacement!r}")
+        self.displacement = float(displacement)
+
+    def predict(self, state: SceneState, action: Action) -> Prediction:
+        """The predicted outcome of `action` in `state`; raises UserError for bad input."""
+        if not isinstance(action, Action):
+            raise UserError(f"expected an Action, got {type(action).__name__}")
+        lay, ana = read(state, self.displacement)
+        action.check(lay.n)
+        step = transition(lay, ana, action.source, action.target, _POSITION_CODE[action.position], self.displacement)
+        if step is None:
+            return Prediction(state, (), False, ana.height, tuple(ana.level), OutcomeStatus.off_table, True,
+                              ana.top_of(action.source), ana.rels)
+        new_lay, new_ana, moved, fell, grasped = step
+        after = _fast.state(lay.objects, new_lay.poses)
+        remember(after, new_lay, new_ana, self.displacement)
+        return Prediction(after, moved, fell, new_ana.height, tuple(new_ana.level), OutcomeStatus.ok,
+                          new_ana.rels == ana.rels, grasped, new_ana.rels)
+
+
+def transition(lay: Layout, ana: Analysis, source: int, target: int, position: int, displacement: float):
+    """Apply one action to a layout: (layout, analysis, moved, fell, grasped), or None if off the table.
+
+    position: 0 top, 1 next, 2 front.
+    """
+    x, y, z, h = lay.x, lay.y, lay.z, lay.h
+    g = ana.top_of(source)
+    rx, ry = x[target], y[target]
+    if position == 1:
+        ry += displacement
+    elif position == 2:
+        rx += displacement
+    if not (TABLE_X[0] < rx < TABLE_X[1] and TABLE_Y[0] < ry < TABLE_Y[1]):
+        return None
+    hg = h[g]
+    land, top = -1, TABLE_TOP_Z
+    for j in range(lay.n):
+        if j == g:
+            continue
+        e = hg + h[j] - CONTACT_MARGIN
+        dx = x[j] - rx
+        dy = y[j] - ry
+        if -e < dx < e and -e < dy < e:
+            t = z[j] + h[j]
+            if t > top:
+                land, top = j, t
+    nx, ny, nz = list(x), list(y), list(z)
+    nx[g], ny[g], nz[g] = rx, ry, top + hg
+    falling: list[int] = []
+    if land >= 0:
+        if lay.sph[land] or abs(rx - x[land]) > h[land] or abs(ry - y[land]) > h[land]:
+            falling = [g]
+        else:
+            falling = _toppling(lay, ana, g, land, nx, ny)
+    fell = bool(falling)
+    if fell:
+        column = ana.base_of(land)
+        _drop_beside(lay, falling, x[column], y[column], rx - x[land], ry - y[land], nx, ny, nz, displacement)
+    poses = list(lay.poses)
+    moved = []
+    for i in range(lay.n):
+        if nx[i] != x[i] or ny[i] != y[i] or nz[i] != z[i]:
+            poses[i] = _fast.pose((nx[i], ny[i], nz[i]))
+            ddx, ddy, ddz = nx[i] - x[i], ny[i] - y[i], nz[i] - z[i]
+            if ddx * ddx + ddy * ddy + ddz * ddz > MOVED_TOL * MOVED_TOL:
+                moved.append(i)
+    new_lay = lay.moved(tuple(nx), tuple(ny), tuple(nz), tuple(poses))
+    return new_lay, analyse(new_lay, displacement), tuple(moved), fell, g
+
+
+def _toppling(lay: Layout, ana: Analysis, g: int, land: int, nx, ny) -> list[int]:
+    """Objects that topple when g is added on `land`: the part above the first support whose
+    face no longer holds the centre of mass of what rests on it (bottom-most failure wins)."""
+    masses = [o.mass for o in lay.objects]
+    part = [g, land]
+    mass = masses[g] + masses[land]
+    mx = masses[g] * nx[g] + masses[land] * nx[land]
+    my = masses[g] * ny[g] + masses[land] * ny[land]
+    falling: list[int] = []
+    k = land
+    support = ana.support
+    while support[k] >= 0:
+        p = support[k]
+        hp = lay.h[p]
+        if abs(mx / mass - nx[p]) > hp or abs(my / mass - ny[p]) > hp:
+            falling = list(part)
+        part.append(p)
+        mass += masses[p]
+        mx += masses[p] * nx[p]
+        my += masses[p] * ny[p]
+        k = p
+    return falling
+
+
+def _drop_beside(lay: Layout, falling: list[int], cx: float, cy: float, ox: float, oy: float,
+                 nx, ny, nz, displacement: float) -> None:
+    """Put the falling objects on the table beside the column at (cx, cy), touching nothing."""
+    norm = math.hypot(ox, oy)
+    base = math.atan2(oy, ox) if norm > 1e-6 else math.pi  # dead centre: towards the robot (-x)
+    h = lay.h
+    standing = [i for i in range(lay.n) if i not in falling]
+    width = max(h[i] for i in range(lay.n))
+    for i in sorted(falling, key=lambda j: nz[j]):
+        spot = None
+        for ring in range(1, 6):
+            radius = ring * (width + h[i] + FALL_GAP)
+            for k in range(8):
+                # alternate sides around the preferred direction: 0, +45, -45, +90, ...
+                turn = ((k + 1) // 2) * (1 if k % 2 else -1) * math.pi / 4
+                ang = base + turn
+                px, py = cx + radius * math.cos(ang), cy + radius * math.sin(ang)
+                if _free(lay, standing, i, px, py, nx, ny, nz, displacement):
+                    spot = (px, py)
+                    break
+            if spot is not None:
+                break
+        if spot is None:  # a crowded table: leave it at the first spot, the physics would push
+            spot = (cx + (width + h[i] + FALL_GAP) * math.cos(base), cy + (width + h[i] + FALL_GAP) * math.sin(base))
+        nx[i], ny[i], nz[i] = spot[0], spot[1], TABLE_TOP_Z + h[i]
+        standing.append(i)
+
+
+def _free(lay: Layout, standing: list[int], i: int, px: float, py: float, nx, ny, nz, displacement: float) -> bool:
+    """True if object i on the table at (px, py) stays on the table, touches and relates to nothing."""
+    h = lay.h
+    if not (TABLE_X[0] + h[i] < px < TABLE_X[1] - h[i] and TABLE_Y[0] + h[i] < py < TABLE_Y[1] - h[i]):
+        return False
+    pz = TABLE_TOP_Z + h[i]
+    lo, hi = displacement * (1 - NEAR_TOL), displacement * (1 + NEAR_TOL)
+    for j in standing:
+        e = h[i] + h[j]
+        dx, dy, dz = px - nx[j], py - ny[j], pz - nz[j]
+        adx, ady = abs(dx), abs(dy)
+        if adx < e + FALL_GAP and ady < e + FALL_GAP:
+            return False  # touching or under something
+        if abs(dz) < LEVEL_TOL * e:
+            # keep clear of the next/front windows (with a margin) so no relation appears
+            margin = 0.2 * e
+            if adx < NEAR_PERP * e + margin and lo - margin < ady < hi + margin:
+                return False
+            if ady < NEAR_PERP * e + margin and lo - margin < adx < hi + margin:
+                return False
+    return True

@@ -1,0 +1,114 @@
+"""SceneGraph: objects and their on/next/front relations, stacks and tower heights."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from llmscaffold.core.types import DEFAULT_DISPLACEMENT, Relation, SceneState, UserError
+
+from . import _fast
+from .scene import Analysis, Layout, read
+
+if TYPE_CHECKING:  # networkx is imported only when .graph is asked for
+    import networkx as nx
+
+
+class SceneGraph:
+    """The relations of one scene; the networkx DiGraph is built on first use of `.graph`."""
+
+    __slots__ = ("state", "_lay", "_ana", "_graph", "_relations")
+
+    def __init__(self, state: SceneState, lay: Layout, ana: Analysis) -> None:
+        self.state = state
+        self._lay = lay
+        self._ana = ana
+        self._graph = None
+        self._relations: list[Relation] | None = None
+
+    @classmethod
+    def from_state(cls, state: SceneState, displacement: float = DEFAULT_DISPLACEMENT) -> "SceneGraph":
+        """Validate a state and read its relations; raises UserError for impossible scenes."""
+        if not isinstance(state, SceneState):
+            raise UserError(f"expected a SceneState, got {type(state).__name__}")
+        lay, ana = read(state, displacement)
+        return cls(state, lay, ana)
+
+    @property
+    def n(self) -> int:
+        """Number of objects."""
+        return self._lay.n
+
+    @property
+    def graph(self) -> "nx.DiGraph":
+        """Nodes: object indices (shape, color, pose); edges subject -> object with `kind`."""
+        if self._graph is None:
+            import networkx as nx
+
+            g = nx.DiGraph()
+            for i, (obj, pose) in enumerate(zip(self.state.objects, self.state.poses)):
+                g.add_node(i, shape=obj.shape, color=obj.color, pose=pose, level=self._ana.level[i])
+            for code, s, o in self._ana.rels:
+                g.add_edge(s, o, kind=_fast.KINDS[code])
+            self._graph = g
+        return self._graph
+
+    def relations(self) -> list[Relation]:
+        """All relations, sorted by kind (on, next, front), then subject, then object."""
+        if self._relations is None:
+            self._relations = [_fast.relation(*r) for r in self._ana.rels]
+        return list(self._relations)
+
+    def relation_triples(self) -> tuple[tuple[str, int, int], ...]:
+        """Relations as (kind, subject, object) tuples, cheap to compare and hash."""
+        kinds = _fast.KINDS
+        return tuple((kinds[c], s, o) for c, s, o in self._ana.rels)
+
+    def stacks(self) -> list[list[int]]:
+        """Every object in exactly one stack, each listed bottom to top."""
+        return self._ana.stacks()
+
+    def tower_height(self) -> int:
+        """Height of the tallest tower: 1 for lone objects, the longest on-chain otherwise."""
+        return self._ana.height
+
+    def heights(self) -> dict[int, int]:
+        """Level of each object: 1 on the table, 2 on one object, and so on."""
+        return dict(enumerate(self._ana.level))
+
+    def support_of(self, i: int) -> int | None:
+        """The object i rests on, or None if it stands on the table."""
+        self._check(i)
+        s = self._ana.support[i]
+        return None if s < 0 else s
+
+    def top_of(self, i: int) -> int:
+        """The top of the stack above i: what a grasp aimed at i picks up."""
+        self._check(i)
+        return self._ana.top_of(i)
+
+    def base_of(self, i: int) -> int:
+        """The object on the table at the bottom of i's stack."""
+        self._check(i)
+        return self._ana.base_of(i)
+
+    def _check(self, i: int) -> None:
+        if not (isinstance(i, int) and 0 <= i < self._lay.n):
+            raise UserError(f"object index {i!r} is out of range for {self._lay.n} objects")
+
+    def __repr__(self) -> str:
+        return f"SceneGraph(n={self.n}, stacks={self.stacks()}, relations={self.relation_triples()})"
+
+
+def relations(state: SceneState) -> list[Relation]:
+    """The sorted relations of a state."""
+    return SceneGraph.from_state(state).relations()
+
+
+def tower_height(state: SceneState) -> int:
+    """The height of the tallest tower standing in a state."""
+    return SceneGraph.from_state(state).tower_height()
+
+
+def validate_state(state: SceneState) -> None:
+    """Raise UserError if the state is physically impossible (NaN, below table, interpenetration)."""
+    SceneGraph.from_state(state)

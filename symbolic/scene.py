@@ -1,0 +1,231 @@
+"""Fast geometric reading of a scene: validation, supports ('on'), levels, next/front relations.
+
+Everything here works on plain tuples of floats: for the 2 to 16 objects of a tabletop scene,
+pure Python beats numpy (whose per-call overhead dominates arrays this small).
+
+Tolerances (e = h_a + h_b, the centre distance of two touching objects, 5 cm for two default
+objects; d = the displacement of next/front placements, 15 cm):
+
+- on(a, b): a rests on b when a is above b by e within +-ON_DZ_TOL * e (3 to 7 cm: allows the
+  higher centre of a slightly tilted cube and mm-scale settling) and their footprints overlap,
+  |dx| and |dy| < ON_XY_FRAC * e (4.5 cm: an offset object is still seen as on). Each object
+  rests on at most one support: the candidate whose centre is horizontally closest.
+- next(a, b): a is about +d in y of b: dy in d * (1 +- NEAR_TOL) (10 to 20 cm), |dx| <
+  NEAR_PERP * e (5 cm), at the same level: |dz| < LEVEL_TOL * e (2.5 cm).
+- front(a, b): the same along +x (dx in 10 to 20 cm, |dy| < 5 cm, same level).
+
+Bad input (non-finite numbers, unknown shapes, objects below the table top, interpenetrating
+objects) raises UserError naming the object and what to fix.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from llmscaffold.core.types import DEFAULT_DISPLACEMENT, SHAPES, TABLE_TOP_Z, SceneState, UserError
+
+ON_DZ_TOL = 0.4
+ON_XY_FRAC = 0.9
+NEAR_TOL = 1.0 / 3.0
+NEAR_PERP = 1.0
+LEVEL_TOL = 0.5
+PENETRATION_TOL = 0.004  # m: resting contacts in PyBullet penetrate by ~0.1 to 1 mm
+BELOW_TABLE_TOL = 0.005  # m
+
+ON, NEXT, FRONT = 0, 1, 2
+
+
+class Layout:
+    """The numbers of a scene that the symbolic layer needs, as plain tuples."""
+
+    __slots__ = ("n", "x", "y", "z", "h", "sph", "objects", "poses")
+
+    def __init__(self, x, y, z, h, sph, objects, poses) -> None:
+        self.n = len(x)
+        self.x, self.y, self.z = x, y, z
+        self.h = h
+        """Half sizes: a cube's half edge, a sphere's radius."""
+        self.sph = sph
+        """True where the object is a sphere."""
+        self.objects = objects
+        self.poses = poses
+
+    def moved(self, x, y, z, poses) -> "Layout":
+        """The same objects at new positions."""
+        return Layout(x, y, z, self.h, self.sph, self.objects, poses)
+
+
+class Analysis:
+    """Supports, stacks, levels and relations of one layout."""
+
+    __slots__ = ("support", "child", "level", "rels", "height")
+
+    def __init__(self, support, child, level, rels) -> None:
+        self.support = support
+        """Index of the object each one rests on, -1 for the table (or nothing)."""
+        self.child = child
+        """The object continuing each one's stack upwards (-1 for a top)."""
+        self.level = level
+        """1 for an object on the table, 1 + its support's level otherwise."""
+        self.rels = rels
+        """Sorted (kind code, subject, object) triples; kind codes ON, NEXT, FRONT."""
+        self.height = max(level) if level else 0
+
+    def top_of(self, i: int) -> int:
+        """The top of the stack above object i (i itself if nothing rests on it)."""
+        child = self.child
+        while child[i] >= 0:
+            i = child[i]
+        return i
+
+    def base_of(self, i: int) -> int:
+        """The object at the bottom of the support chain under i."""
+        support = self.support
+        while support[i] >= 0:
+            i = support[i]
+        return i
+
+    def stacks(self) -> list[list[int]]:
+        """Every object in exactly one chain, each bottom to top, ordered by first object."""
+        support, child = self.support, self.child
+        out = []
+        for i in range(len(support)):
+            s = support[i]
+            if s >= 0 and child[s] == i:
+                continue  # continues the stack of its support
+            chain = [i]
+            while child[chain[-1]] >= 0:
+                chain.append(child[chain[-1]])
+            out.append(chain)
+        return out
+
+
+def _bad(i: int, obj: Any, what: str) -> UserError:
+    name = getattr(obj, "name", f"object {i}")
+    return UserError(f"invalid scene: object {i} ({name}) {what}")
+
+
+def layout_of(state: SceneState) -> Layout:
+    """Read a SceneState into a Layout, raising UserError for numbers that make no sense."""
+    objects = state.objects
+    poses = state.poses
+    if len(objects) != len(poses):
+        raise UserError(f"invalid scene: {len(objects)} objects but {len(poses)} poses")
+    xs, ys, zs, hs, sph = [], [], [], [], []
+    isfinite = math.isfinite
+    for i, (obj, pose) in enumerate(zip(objects, poses)):
+        shape = obj.shape
+        if shape not in SHAPES:
+            raise _bad(i, obj, f"has unknown shape {shape!r}; use one of: {', '.join(SHAPES)}")
+        size = obj.size
+        if not (isinstance(size, (int, float)) and isfinite(size) and size > 0):
+            raise _bad(i, obj, f"has size {size!r}; sizes must be positive finite numbers")
+        x, y, z = pose.position
+        if not (isfinite(x) and isfinite(y) and isfinite(z)) or not all(isfinite(c) for c in pose.orientation):
+            raise _bad(i, obj, f"has a non-finite pose {pose.to_list()}; poses must be finite numbers")
+        half = 0.5 * size
+        if z < TABLE_TOP_Z + half - BELOW_TABLE_TOL:
+            raise _bad(
+                i, obj,
+                f"is below the table top (centre z = {z:.4f} m, lowest allowed {TABLE_TOP_Z + half:.4f} m); "
+                "lift it onto the table (z >= table top + half its size)",
+            )
+        xs.append(float(x)), ys.append(float(y)), zs.append(float(z)), hs.append(half)
+        sph.append(shape == "sphere")
+    return Layout(tuple(xs), tuple(ys), tuple(zs), tuple(hs), tuple(sph), objects, poses)
+
+
+def analyse(lay: Layout, displacement: float = DEFAULT_DISPLACEMENT) -> Analysis:
+    """Supports, levels and relations of a layout; raises UserError if two objects interpenetrate."""
+    n = lay.n
+    x, y, z, h = lay.x, lay.y, lay.z, lay.h
+    support = [-1] * n
+    best = [math.inf] * n
+    rels: list[tuple[int, int, int]] = []
+    near_lo = displacement * (1.0 - NEAR_TOL)
+    near_hi = displacement * (1.0 + NEAR_TOL)
+    dz_lo, dz_hi = 1.0 - ON_DZ_TOL, 1.0 + ON_DZ_TOL
+    for a in range(n):
+        xa, ya, za, ha = x[a], y[a], z[a], h[a]
+        for b in range(a + 1, n):
+            dx = xa - x[b]
+            dy = ya - y[b]
+            dz = za - z[b]
+            e = ha + h[b]
+            adx = dx if dx >= 0 else -dx
+            ady = dy if dy >= 0 else -dy
+            adz = dz if dz >= 0 else -dz
+            if adx < e and ady < e and adz < e:
+                # Each object contains the ball of radius h around its centre, whatever its
+                # orientation: centres closer than the two radii mean interpenetration.
+                gap = e - PENETRATION_TOL
+                if dx * dx + dy * dy + dz * dz < gap * gap:
+                    raise UserError(
+                        f"invalid scene: objects {a} and {b} interpenetrate (centres "
+                        f"{math.sqrt(dx * dx + dy * dy + dz * dz):.4f} m apart, at least {e:.4f} m needed); "
+                        "move them apart"
+                    )
+            xy_lim = ON_XY_FRAC * e
+            if adx < xy_lim and ady < xy_lim:
+                if dz_lo * e < adz < dz_hi * e:
+                    upper, lower = (a, b) if dz > 0 else (b, a)
+                    d2 = dx * dx + dy * dy
+                    if d2 < best[upper]:
+                        best[upper], support[upper] = d2, lower
+                continue
+            if adz < LEVEL_TOL * e:
+                perp = NEAR_PERP * e
+                if adx < perp:
+                    if near_lo < dy < near_hi:
+                        rels.append((NEXT, a, b))
+                    elif near_lo < -dy < near_hi:
+                        rels.append((NEXT, b, a))
+                if ady < perp:
+                    if near_lo < dx < near_hi:
+                        rels.append((FRONT, a, b))
+                    elif near_lo < -dx < near_hi:
+                        rels.append((FRONT, b, a))
+    return _finish(support, best, rels, z)
+
+
+def _finish(support, best, rels, z) -> Analysis:
+    n = len(support)
+    child = [-1] * n
+    level = [1] * n
+    # Supports are strictly lower, so visiting objects bottom-up fills levels in one pass.
+    for i in sorted(range(n), key=z.__getitem__):
+        s = support[i]
+        if s >= 0:
+            rels.append((ON, i, s))
+            level[i] = level[s] + 1
+            c = child[s]
+            if c < 0 or best[i] < best[c]:
+                child[s] = i
+    rels.sort()
+    return Analysis(support, child, level, tuple(rels))
+
+
+# Analyses of recently seen states, keyed by id(state); the value keeps the state alive so an
+# id cannot be reused while its entry exists. Sessions, affordance labels and searches ask about
+# the same state many times (one per candidate action), so this saves most of the work.
+_CACHE: dict[int, tuple[SceneState, Layout, Analysis, float]] = {}
+_CACHE_MAX = 4096
+
+
+def read(state: SceneState, displacement: float = DEFAULT_DISPLACEMENT) -> tuple[Layout, Analysis]:
+    """Layout and analysis of a state (validated), cached per state object."""
+    hit = _CACHE.get(id(state))
+    if hit is not None and hit[0] is state and hit[3] == displacement:
+        return hit[1], hit[2]
+    lay = layout_of(state)
+    ana = analyse(lay, displacement)
+    remember(state, lay, ana, displacement)
+    return lay, ana
+
+
+def remember(state: SceneState, lay: Layout, ana: Analysis, displacement: float) -> None:
+    """Store an analysis computed elsewhere (e.g. for a predicted state)."""
+    if len(_CACHE) >= _CACHE_MAX:
+        _CACHE.clear()
+    _CACHE[id(state)] = (state, lay, ana, displacement)
