@@ -197,3 +197,12 @@ def test_llm_with_embedded_local_model_uses_structured_output():
     d = policy.choose(_obs(seed=1, state=_state(4)))
     assert d.action in d.candidates and d.attempts >= 1
     assert d.calls[0].model == "local/smollm2" and d.calls[0].completion_tokens > 0
+
+
+def test_llm_same_then_fresh_and_decision_roundtrip():
+    policy, backend = _llm(["?", "??", "Selected action is : 2"], reask="same_then_fresh", max_reasks=3)
+    d = policy.choose(_obs(seed=4))
+    assert d.failures[0].candidates == d.failures[1].candidates != d.candidates
+    assert [p["sample_index"] for _, p in backend.calls] == [0, 1, 0]
+    # the store keeps decisions as JSON: everything survives a round trip
+    assert Decision.model_validate_json(d.model_dump_json()) == d

@@ -146,3 +146,22 @@ def test_bad_variant_files(tmp_path, name, content, match):
 def test_missing_variant_file():
     with pytest.raises(UserError, match="not found"):
         prompts.load_variants("nope.txt")
+
+
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+
+@settings(max_examples=60, deadline=None)
+@given(n=st.integers(2, 16), data=st.data())
+def test_property_object_order_names_every_object_once(n, data):
+    objs = make_objects(["cube"] * n)
+    state = SceneState(objects=objs, poses=tuple(Pose(position=(0.3 + 0.08 * i, 0.0, 0.425)) for i in range(n)))
+    order = data.draw(st.permutations(list(range(n))))
+    sentence = prompts.user_prompt(state, [], [Action(source=0, target=1, position="top")],
+                                   object_order=order, relations=[]).split("\n\n")[0]
+    assert sentence.startswith("There is ") and sentence.endswith(" in the current scene.")
+    body = sentence[len("There is "):-len(" in the current scene.")]
+    items = body.replace(", and ", ", ").replace(" and ", ", ").split(", ")
+    assert [item.split(" ", 1)[1] for item in items] == [objs[i].name for i in order]
+    assert all(item.split(" ", 1)[0] == ("an" if item.split(" ", 1)[1][0] in "aeiou" else "a") for item in items)
