@@ -86,6 +86,16 @@ class ExperimentConfig(BaseModel):
     def _notes_text(cls, v: Any) -> Any:
         return (v,) if isinstance(v, str) else v
 
+    @field_validator("policy_options")
+    @classmethod
+    def _json_options(cls, v: dict[str, Any]) -> dict[str, Any]:
+        import json
+
+        try:  # a run records its config as JSON; anything else could not be resumed or audited
+            return json.loads(json.dumps(v, default=_jsonable))
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"policy options must be JSON values: {exc}") from None
+
     @model_validator(mode="after")
     def _consistent(self) -> "ExperimentConfig":
         if not self.positions:
@@ -122,6 +132,12 @@ class ExperimentConfig(BaseModel):
         for o in self.objects:
             counts[o.shape] = counts.get(o.shape, 0) + 1
         return " + ".join(f"{n} {s}{'s' if n != 1 else ''}" for s, n in counts.items())
+
+
+def _jsonable(v: Any) -> Any:
+    if isinstance(v, BaseModel):  # e.g. Action objects in a scripted policy's list
+        return v.model_dump(mode="json")
+    raise TypeError(f"{type(v).__name__} is not JSON-serialisable")
 
 
 def parse_position_weights(text: str) -> dict[str, float]:

@@ -15,6 +15,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "Flags override the preset's values. See `llmscaffold experiments` for the presets.",
     )
     p.add_argument("preset", nargs="?", help="a paper experiment: exp1..exp5, exp6a, exp6b")
+    p.add_argument("--config", metavar="FILE", help="an ExperimentConfig as .json or .toml (flags override it)")
     p.add_argument("--objects", help="e.g. '5 cubes' or '4 cubes + 1 sphere'")
     p.add_argument("--positions", help="comma-separated subset of top,next,front")
     p.add_argument("--position-weights", help="sampling weights, e.g. top=2,next=1")
@@ -31,6 +32,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="paper: k with replacement (default); unique; no_noop; all")
     p.add_argument("--temperature", type=float, help="sampling temperature (default 0)")
     p.add_argument("--max-tokens", type=int, help="completion token limit per call")
+    p.add_argument("--policy-option", action="append", metavar="KEY=VALUE",
+                   help="extra policy option (VALUE as JSON, else text), e.g. max_reasks=5; repeatable")
     p.add_argument("--name", help="label for an ad-hoc run (default: the preset's name or 'adhoc')")
     p.add_argument("--db", default="llmscaffold.db", help="run store file (default: llmscaffold.db here)")
     p.add_argument("--workers", type=int, default=1, help="worker processes (results do not depend on it)")
@@ -49,20 +52,68 @@ _CONFIG_FLAGS = (
 
 
 def build_config(args: argparse.Namespace):  # -> ExperimentConfig
-    """The config from the preset (if any) and the flags given."""
-    from llmscaffold.core.config import make_config
+    """The config from the preset or --config file (if any) and the flags given."""
+    from llmscaffold.core.config import load_config, make_config
     from llmscaffold.core.presets import get_preset
+    from llmscaffold.core.types import UserError
 
+    if args.preset and args.config:
+        raise UserError("give a preset or --config FILE, not both")
     base = get_preset(args.preset).config if args.preset else None
+    if args.config:
+        base = load_config(_read_config_file(args.config), f"config file {args.config}")
     overrides = {f: getattr(args, f, None) for f in _CONFIG_FLAGS}
     if overrides["candidates"] is not None and overrides["candidates"] < 1:
-        from llmscaffold.core.types import UserError
-
         raise UserError(f"--candidates must be at least 1, got {overrides['candidates']}")
-    if base is not None and overrides["policy"] not in (None, "llm") and overrides["name"] is None:
+    if args.policy_option:
+        options = dict(base.policy_options) if base is not None else {}
+        options.update(_policy_options(args.policy_option))
+        overrides["policy_options"] = options
+    if base is not None and overrides["policy"] not in (None, base.policy) and overrides["name"] is None:
         # 'exp2 --policy random' is the paper's baseline for exp2: name it so
         overrides["name"] = f"{base.name}-{overrides['policy']}"
     return make_config(base, workers=args.workers, **overrides)
+
+
+def _read_config_file(path: str) -> dict:
+    from pathlib import Path
+
+    from llmscaffold.core.types import UserError
+
+    p = Path(path)
+    if not p.is_file():
+        raise UserError(f"--config {path}: no such file")
+    try:
+        if p.suffix == ".toml":
+            import tomllib
+
+            data = tomllib.loads(p.read_text(encoding="utf-8"))
+        elif p.suffix == ".json":
+            data = json.loads(p.read_text(encoding="utf-8"))
+        else:
+            raise UserError(f"--config {path}: use a .json or .toml file")
+    except (ValueError, UnicodeDecodeError) as exc:
+        if isinstance(exc, UserError):
+            raise
+        raise UserError(f"--config {path} is not valid {p.suffix[1:].upper()}: {str(exc).splitlines()[0]}") from None
+    if not isinstance(data, dict):
+        raise UserError(f"--config {path}: expected a table/object of config fields")
+    return data
+
+
+def _policy_options(items: list[str]) -> dict:
+    from llmscaffold.core.types import UserError
+
+    out = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise UserError(f"--policy-option {item!r}: write KEY=VALUE, e.g. max_reasks=5")
+        try:
+            out[key.strip()] = json.loads(value)
+        except ValueError:
+            out[key.strip()] = value
+    return out
 
 
 def run(args: argparse.Namespace) -> int:

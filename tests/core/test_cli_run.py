@@ -124,3 +124,28 @@ def test_unusable_model_records_nothing(capsys, model):
     assert ("OPENAI_API_KEY" in err) if model == "gpt-3.5-turbo" else ("zzz" in err)
     with RunStore("m.db") as store:
         assert store.runs() == []
+
+
+def test_config_file_and_policy_options(capsys, tmp_path):
+    (tmp_path / "c.toml").write_text('objects = "3 cubes"\npolicy = "random"\nmode = "symbolic"\nsessions = 2\nsteps = 2\n')
+    s = _json(capsys, ["run", "--config", "c.toml", "--steps", "3", "--json", "--no-progress"])
+    assert s["objects"] == "3 cubes" and s["steps"] == 3 and s["sessions"] == 2
+    s = _json(capsys, ["run", "exp1", "--mode", "symbolic", "--model", "scripted", "--sessions", "1", "--steps", "2",
+                       "--policy-option", "max_reasks=0", "--policy-option",
+                       'client_options={"replies": ["Selected action is : 4"], "cycle": true}', "--json"])
+    assert s["model_calls"] == 2
+    with RunStore("llmscaffold.db") as store:
+        cfg = store.run(s["run_id"]).experiment_config()
+    assert cfg.policy_options["max_reasks"] == 0 and cfg.policy_options["client_options"]["cycle"] is True
+
+
+@pytest.mark.parametrize("content, match", [
+    ('{"objects": 3', "not valid JSON"),
+    ('{"stesp": 3}', "stesp"),
+    ('[1, 2]', "expected a table"),
+])
+def test_malformed_config_file_exit_2(capsys, tmp_path, content, match):
+    (tmp_path / "bad.json").write_text(content)
+    assert main(["run", "--config", "bad.json"]) == 2
+    err = capsys.readouterr().err
+    assert match in err and len(err.strip().splitlines()) == 1
