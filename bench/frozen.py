@@ -30,27 +30,28 @@ def _clients(names, cache):
             for n in names}
 
 
-def end_to_end(samples: int) -> tuple[int, float]:
-    """(evaluations, seconds) of run_bench over every curated suite, two fake models."""
+def end_to_end(samples: int) -> tuple[int, float, float]:
+    """(evaluations, wall s, CPU s) of run_bench over every curated suite, two fake models."""
     from llmscaffold.core.store import RunStore
     from llmscaffold.evals.bench_runner import BenchConfig, run_bench
 
     models = ["fake-first", "fake-third"]
-    n, t = 0, 0.0
+    n, t, cpu = 0, 0.0, 0.0
     with tempfile.TemporaryDirectory() as tmp, RunStore(Path(tmp) / "bench.db") as store:
         clients = _clients(models, store.response_cache())
         for suite in SUITES:
             cfg = BenchConfig(suite=suite, models=models, variants=VARIANTS, samples=samples, temperature=0.7,
                               chunk=256)
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             res = run_bench(cfg, store, clients=clients)
             t += time.perf_counter() - t0
+            cpu += time.process_time() - c0
             n += res.new
-    return n, t
+    return n, t, cpu
 
 
-def core_loop(samples: int, naive: bool) -> tuple[int, float]:
-    """(evaluations, seconds) of render + fake answer + parse + score, without client or store."""
+def core_loop(samples: int, naive: bool) -> tuple[int, float, float]:
+    """(evaluations, wall s, CPU s) of render + fake answer + parse + score, no client or store."""
     from llmscaffold.evals.bench_runner import _parse, _render, build_tasks, score_answer
     from llmscaffold.evals.scoring import consequence
     from llmscaffold.evals.suite import load_suite
@@ -58,7 +59,7 @@ def core_loop(samples: int, naive: bool) -> tuple[int, float]:
 
     model = EffectModel()
     n = 0
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     for suite in SUITES:
         tasks = build_tasks(load_suite(suite), None)
         for variant in VARIANTS:
@@ -73,11 +74,11 @@ def core_loop(samples: int, naive: bool) -> tuple[int, float]:
                         score_answer(task, index, None)
                     n += 1
                 assert msgs
-    return n, time.perf_counter() - t0
+    return n, time.perf_counter() - t0, time.process_time() - c0
 
 
-def physics_rate(n_items: int, reuse: bool) -> tuple[int, float, int]:
-    """(states verified, seconds, agreeing with symbolic) over curated items' candidates."""
+def physics_rate(n_items: int, reuse: bool) -> tuple[int, float, float, int]:
+    """(states verified, wall s, CPU s, agreeing with symbolic) over curated items' candidates."""
     from llmscaffold.evals.curated import build_suite
     from llmscaffold.evals.scoring import ItemScorer, PhysicsVerifier
 
@@ -85,12 +86,18 @@ def physics_rate(n_items: int, reuse: bool) -> tuple[int, float, int]:
     scored = [(it, ItemScorer(it.state, it.candidates)) for it in items]
     agree = 0
     with PhysicsVerifier(reuse=reuse) as v:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         for it, sc in scored:
             for action, cons in zip(it.candidates, sc.consequences):
                 agree += v.verify(it.state, action, cons)["agrees"]
-        dt = time.perf_counter() - t0
-        return v.executed, dt, agree
+        return v.executed, time.perf_counter() - t0, time.process_time() - c0, agree
+
+
+def _line(label: str, n: int, wall: float, cpu: float, floor: float, unit: str) -> str:
+    rate = n / wall
+    # On a shared machine the wall rate depends on the neighbours; the CPU rate does not.
+    return (f"{label}: {rate:,.1f} {unit}/s  floor >= {floor:,.0f}/s  ratio {rate / floor:.2f}x  "
+            f"(per CPU second: {n / cpu:,.1f}/s, ratio {n / cpu / floor:.2f}x; {n} {unit})")
 
 
 def main() -> None:
@@ -101,24 +108,18 @@ def main() -> None:
     n_items = 2 if args.quick else 6
     from llmscaffold.physics import World  # noqa: F401  (import and PyBullet start-up are not timed)
 
-    n, dt = end_to_end(samples)
-    e2e = n / dt
-    print(f"item evaluations per s, end to end (run_bench, SQLite cache + store, {n} evals): "
-          f"{e2e:,.0f}/s  floor >= {FLOOR_EVALS:,.0f}/s  ratio {e2e / FLOOR_EVALS:.2f}x")
-    n, dt = core_loop(samples, naive=False)
-    core = n / dt
-    n2, dt2 = core_loop(samples, naive=True)
-    naive = n2 / dt2
-    print(f"item evaluations per s, core (render + parse + score, {n} evals): {core:,.0f}/s  "
-          f"floor >= {FLOOR_EVALS:,.0f}/s  ratio {core / FLOOR_EVALS:.2f}x; "
-          f"naive per-answer effect model {naive:,.0f}/s: {core / naive:.1f}x faster")
-    m, dt, agree = physics_rate(n_items, reuse=True)
-    fast = m / dt
-    m2, dt2, _ = physics_rate(max(1, n_items // 2), reuse=False)
-    fresh = m2 / dt2
-    print(f"physics verification, kinematic, reused world ({m} states): {fast:.1f} states/s  "
-          f"floor >= {FLOOR_PHYSICS:.0f}/s  ratio {fast / FLOOR_PHYSICS:.2f}x; "
-          f"fresh world per state {fresh:.1f}/s: {fast / fresh:.1f}x faster")
+    print(_line("item evaluations, end to end (run_bench: SQLite cache + store)", *end_to_end(samples),
+                FLOOR_EVALS, "evals"))
+    n, wall, cpu = core_loop(samples, naive=False)
+    print(_line("item evaluations, core (render + fake answer + parse + score)", n, wall, cpu, FLOOR_EVALS, "evals"))
+    n2, wall2, cpu2 = core_loop(samples, naive=True)
+    print(f"  baseline: naive scorer (effect model per answer) {n2 / wall2:,.0f}/s; "
+          f"core is {(n / cpu) / (n2 / cpu2):.1f}x faster per CPU second")
+    m, wall, cpu, agree = physics_rate(n_items, reuse=True)
+    print(_line("physics verification, kinematic, one reused world", m, wall, cpu, FLOOR_PHYSICS, "states"))
+    m2, wall2, cpu2, _ = physics_rate(max(1, n_items // 2), reuse=False)
+    print(f"  baseline: a fresh PyBullet world per state {m2 / wall2:.1f} states/s; "
+          f"reuse is {(m / cpu) / (m2 / cpu2):.1f}x faster per CPU second")
     print(f"symbolic vs physics agreement (height and fell) on those states: {agree}/{m} = {100 * agree / m:.1f}%")
 
 

@@ -128,3 +128,13 @@ def test_freeze_from_a_recorded_run(capsys):
     assert main(["bench", "mine.jsonl", "--models", "benchfake-first", "--db", "r.db", "--out", "m",
                  "--no-plot"]) == 0
     assert "| benchfake-first | interesting | 4 |" in capsys.readouterr().out
+
+
+@pytest.mark.slow  # PyBullet
+def test_verify_physics_adds_physics_columns(capsys):
+    assert main(["bench", "sphere-top-v1", "--models", "benchfake-smart", "--verify", "physics", "--db", "b.db",
+                 "--out", "phys", "--no-plot"]) == 0
+    out = capsys.readouterr().out
+    assert "sym=phys" in out and "physics: 24 distinct actions re-executed (kinematic)" in out
+    row = next(line for line in out.splitlines() if line.startswith("| benchfake-smart |"))
+    assert row.rstrip().endswith("| +1.00 [+1.00, +1.00] | 100% [100, 100] | 100% [100, 100] |")
