@@ -212,3 +212,42 @@ def test_kinematic_resume_matches_an_uninterrupted_run():
     mine = [(t[0], t[1], t[3], t[4], t[6]) for t in _trace(store, run_id)]
     theirs = [(t[0], t[1], t[3], t[4], t[6]) for t in _trace(clean, ref)]
     assert mine == theirs
+
+
+_KILLER = """
+import os, signal, sys
+from llmscaffold.core.config import ExperimentConfig
+from llmscaffold.core.policies import make_policy
+from llmscaffold.core.session import run_experiment
+from llmscaffold.core.store import RunStore
+
+cfg = ExperimentConfig.model_validate_json(sys.argv[1])
+
+class Killer:
+    name = "killer"
+    def __init__(self, config):
+        self.inner = make_policy("random", positions=config.positions, weights=config.weights())
+        self.calls = 0
+    def choose(self, obs):
+        self.calls += 1
+        if self.calls == 8:  # session 1, step 2 of 5: die hard, as on a power cut or OOM kill
+            os.kill(os.getpid(), signal.SIGKILL)
+        return self.inner.choose(obs)
+
+run_experiment(cfg, RunStore("k.db"), progress=False, policy_factory=lambda c, s: Killer(c))
+"""
+
+
+def test_resume_after_a_hard_kill_loses_and_duplicates_nothing():
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, "-c", _KILLER, CFG.model_dump_json()], capture_output=True, timeout=120)
+    assert r.returncode == -9
+    store = RunStore("k.db")
+    (run,) = store.runs()
+    assert run.status == "running" and [(s.status, s.n_steps) for s in store.sessions(run.run_id)] == [("done", 5), ("running", 2)]
+    again = run_experiment(CFG, store, resume=True, progress=False)
+    assert again == run.run_id
+    clean = RunStore("clean.db")
+    assert _trace(store, again) == _trace(clean, run_experiment(CFG, clean, progress=False))
