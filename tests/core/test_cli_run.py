@@ -66,7 +66,6 @@ def test_text_output(capsys):
     (["run", "exp9"], "unknown preset 'exp9'"),
     (["run", "--policy", "clever", "--mode", "symbolic"], "unknown policy 'clever'"),
     (["run", "--variant", "boring", "--mode", "symbolic"], "boring"),
-    (["run", "--model", "nosuchprovider/zzz", "--mode", "symbolic", "--sessions", "1"], "zzz"),
     (["run", "--objects", "3 pyramids"], "pyramid"),
     (["run", "--positions", "top,up"], "positions"),
     (["run", "--position-weights", "top=lots"], "position weight"),
@@ -120,8 +119,9 @@ def test_run_as_a_subprocess(tmp_path):
 @pytest.mark.parametrize("model", ["gpt-3.5-turbo", "nosuchprovider/zzz"])
 def test_unusable_model_records_nothing(capsys, model):
     assert main(["run", "exp1", "--mode", "symbolic", "--model", model, "--db", "m.db", "--no-progress"]) == 2
-    err = capsys.readouterr().err
+    err = capsys.readouterr().err.strip()
     assert ("OPENAI_API_KEY" in err) if model == "gpt-3.5-turbo" else ("zzz" in err)
+    assert len(err.splitlines()) == 1 and "Traceback" not in err
     with RunStore("m.db") as store:
         assert store.runs() == []
 
