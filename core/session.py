@@ -300,17 +300,23 @@ def _run_pool(
     ) as pool:
         futures = {pool.submit(_worker_session, run_id, i): i for i in todo}
         remaining = set(futures)
-        while remaining:
-            finished, remaining = wait(remaining, return_when=FIRST_EXCEPTION)
-            for fut in finished:
-                exc = fut.exception()
-                if exc is not None:
-                    for other in remaining:
-                        other.cancel()
-                    # let sessions already running in other workers commit and finish
-                    wait(remaining)
-                    raise exc
-                bar.update(fut.result())
+        try:
+            while remaining:
+                finished, remaining = wait(remaining, return_when=FIRST_EXCEPTION)
+                for fut in finished:
+                    exc = fut.exception()
+                    if exc is not None:
+                        for other in remaining:
+                            other.cancel()
+                        # let sessions already running in other workers commit and finish
+                        wait(remaining)
+                        raise exc
+                    bar.update(fut.result())
+        except KeyboardInterrupt:
+            # the workers got the same SIGINT; start no queued session while they stop
+            for fut in futures:
+                fut.cancel()
+            raise
 
 
 def _progress_bar(total: int, desc: str, enabled: bool) -> Any:
