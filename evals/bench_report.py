@@ -19,11 +19,10 @@ import numpy as np
 
 from llmscaffold.evals.order_bias import order_stats
 
-# (name, over all rows?, how to read it from a score)
-METRICS: tuple[tuple[str, bool], ...] = (
-    ("hit", True), ("parse_ok", True), ("height_gain", False), ("affordance_violation", False),
-    ("noop", False), ("stable", False),
-    ("physics_height_gain", False), ("physics_stable", False), ("physics_agrees", False),
+# hit and parse_ok are over all answers, the others over parsed ones (see _value).
+METRICS: tuple[str, ...] = (
+    "hit", "parse_ok", "height_gain", "affordance_violation", "noop", "stable",
+    "physics_height_gain", "physics_stable", "physics_agrees",
 )
 PRIMARY = "hit"
 N_BOOT = 1000
@@ -73,7 +72,7 @@ def summarize(rows: Iterable[dict[str, Any]], seed: int = 0) -> list[dict[str, A
             "model": model, "variant": variant, "n": len(cell),
             "items": len({_base_item(r) for r in cell}),
         }
-        for metric, _ in METRICS:
+        for metric in METRICS:
             per_item: dict[str, list[float]] = defaultdict(list)
             for r in cell:
                 v = _value(r["score"], metric)
@@ -176,10 +175,10 @@ def write_report(suite: str, bench_id: str, rows: list[dict[str, Any]], out_dir:
     paths["summary_json"].write_text(json.dumps(_no_nan(doc), indent=2, allow_nan=False) + "\n", encoding="utf-8")
     with paths["summary_csv"].open("w", newline="", encoding="utf-8") as fh:
         w = csv.writer(fh)
-        w.writerow(["model", "variant", "n", "items"] + [f"{m}{x}" for m, _ in METRICS for x in ("", "_lo", "_hi")])
+        w.writerow(["model", "variant", "n", "items"] + [f"{m}{x}" for m in METRICS for x in ("", "_lo", "_hi")])
         for s in summary:
             w.writerow([s["model"], s["variant"], s["n"], s["items"]]
-                       + [v for m, _ in METRICS for v in (s.get(m) or ["", "", ""])])
+                       + [v for m in METRICS for v in (s.get(m) or ["", "", ""])])
     flat = _flat_rows(rows)
     with paths["results_csv"].open("w", newline="", encoding="utf-8") as fh:
         w = csv.DictWriter(fh, fieldnames=list(flat[0]) if flat else ["item_id"])

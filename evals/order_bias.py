@@ -68,15 +68,16 @@ def presentations(item: SuiteItem, permutations: int = 0) -> list[Presentation]:
 
 
 def _chisquare(observed: np.ndarray, expected: np.ndarray) -> tuple[float, float]:
-    from scipy.stats import chisquare
+    """Pearson's goodness-of-fit statistic and p-value (df = positions - 1)."""
+    from scipy.special import chdtrc  # scipy.stats would cost seconds of import for one formula
 
     mask = expected > 0
     if observed.sum() == 0 or mask.sum() < 2:
         return float("nan"), float("nan")
     obs, exp = observed[mask], expected[mask]
     exp = exp * obs.sum() / exp.sum()
-    res = chisquare(obs, exp)
-    return float(res.statistic), float(res.pvalue)
+    stat = float(((obs - exp) ** 2 / exp).sum())
+    return stat, float(chdtrc(mask.sum() - 1, stat))
 
 
 def order_stats(rows: Iterable[dict[str, Any]]) -> dict[str, Any]:
