@@ -74,6 +74,8 @@ class RunMetrics(BaseModel):
     """Tallest tower the objects allow."""
     heights: list[list[int | None]]
     """heights[s][t]: tallest tower standing after step t of session s (None: step missing)."""
+    session_ids: list[int] = Field(default_factory=list)
+    """Session index of each row of heights."""
     initial_heights: list[int | None] = Field(default_factory=list)
     """Tallest tower before step 0, per session."""
     steps_total: int = 0
@@ -296,6 +298,7 @@ class RunMetricsBuilder:
             first = self._initial.get(s)
             initial.append(first[1] if first and first[0] == 0 else None)
         m.heights = rows
+        m.session_ids = sorted(self._heights)
         m.initial_heights = initial
         m.notable = ([self._tallest_note] if self._tallest_note else []) + list(self._failed)
         return m

@@ -1,0 +1,282 @@
+"""`llmscaffold report`: figures, a Markdown report and a self-contained HTML page from a run store."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from llmscaffold.core.types import UserError
+from llmscaffold.evals import plots
+from llmscaffold.evals.faithful import Faithfulness, check_faithful, initial_states, sampler_for
+from llmscaffold.evals.metrics import RunMetrics, compute_metrics
+from llmscaffold.evals.reference import PAPER
+from llmscaffold.evals.report_doc import Document, Gallery, Heading, Image, Para, to_html, to_markdown
+from llmscaffold.evals.report_sections import (
+    LoadedRun, faithfulness_table, heights_table, reach_table, reference_table, significance_table, summary_table,
+)
+from llmscaffold.evals.snapshots import snapshot
+
+# Pairs of presets the paper compares across runs (its Fig. 3, Fig. 5 and Fig. 6).
+COMPARISONS: tuple[tuple[str, str, str], ...] = (
+    ("exp2", "exp4", "Prompt variants: interesting (exp2) vs novel (exp4)"),
+    ("exp3", "exp5", "Object sets: 5 cubes (exp3) vs 4 cubes + 1 sphere (exp5)"),
+    ("exp6a", "exp6b", "Tower prompt: 5 cubes (exp6a) vs 4 cubes + 1 sphere (exp6b)"),
+)
+
+
+class ReportOptions(BaseModel):
+    """What goes into a report."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    run_ids: list[str] | None = None
+    """Runs to report (None: every run in the store with at least one step)."""
+    snapshots: bool = True
+    """Render scene snapshots of notable steps (needs the physics world)."""
+    max_snapshot_runs: int = Field(8, ge=0)
+    """Render snapshots for at most this many runs."""
+    exact: bool = True
+    """Compare random runs with the exact symbolic reach probability."""
+    exact_steps: int = Field(4, ge=1)
+    """Compare reach by this step (or the run's last, if fewer): the exact cost grows fast with steps."""
+    exact_states: int = Field(1, ge=1)
+    """Initial scenes the exact value is computed on (the first sessions')."""
+    exact_max_objects: int = Field(4, ge=2)
+    """Skip the exact value for scenes with more objects (minutes per scene beyond 4)."""
+    n_boot: int = Field(1000, ge=100)
+    """Bootstrap resamples per interval."""
+    seed: int = 0
+    """Seed of the bootstrap."""
+
+
+class ReportResult(BaseModel):
+    """Where a report was written."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    markdown: Path
+    """report.md"""
+    html: Path
+    """report.html (self-contained)."""
+    figures: list[Path]
+    """PNG figures (an SVG lies beside each)."""
+    runs: list[str]
+    """Run ids reported."""
+    faithfulness: list[Faithfulness] = Field(default_factory=list)
+    """Random-baseline checks made."""
+    notes: list[str] = Field(default_factory=list)
+    """Things left out, and why."""
+
+
+def _slug(text: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", text).strip("_") or "run"
+
+
+def run_label(config: Any) -> str:
+    """'exp3 random', 'exp3 llm gpt-3.5-turbo', 'exp4 llm gpt-3.5-turbo novel'."""
+    parts = [config.name, config.policy]
+    if config.policy == "llm":
+        parts.append(config.model)
+        preset = _preset_variant(config.name)
+        if preset is None or config.variant != preset:
+            parts.append(config.variant)
+    return " ".join(parts)
+
+
+def _preset_variant(name: str) -> str | None:
+    try:
+        from llmscaffold.core.presets import PRESETS
+    except ImportError:  # pragma: no cover - presets ship with core
+        return None
+    p = PRESETS.get(name)
+    return p.config.variant if p else None
+
+
+def load_runs(store: Any, run_ids: Sequence[str] | None = None) -> tuple[list[LoadedRun], list[str]]:
+    """Metrics of the chosen runs (streamed from the store) and notes on runs left out."""
+    infos = store.runs()
+    if run_ids:
+        known = {i.run_id: i for i in infos}
+        missing = [r for r in run_ids if r not in known]
+        if missing:
+            hint = ", ".join(list(known)[-5:]) or "none"
+            raise UserError(f"no run {missing[0]!r} in {store.path}; runs there: {hint}")
+        infos = [known[r] for r in run_ids]
+    loaded, notes, seen = [], [], set()
+    for info in infos:
+        if info.n_steps == 0:
+            notes.append(f"run {info.run_id} has no recorded steps; left out")
+            continue
+        try:
+            cfg = info.experiment_config()
+        except Exception as exc:
+            notes.append(f"run {info.run_id}: its config cannot be read ({exc}); left out")
+            continue
+        label = run_label(cfg)
+        if label in seen:
+            label = f"{label} ({info.run_id[-6:]})"
+        seen.add(label)
+        tallest = _tallest(cfg)
+        metrics = compute_metrics(store.steps(info.run_id), run_id=info.run_id, label=label, tallest_possible=tallest)
+        loaded.append(LoadedRun(
+            run_id=info.run_id, experiment=cfg.name, policy=cfg.policy, model=cfg.model if cfg.policy == "llm" else "",
+            variant=cfg.variant, mode=cfg.mode, objects=cfg.objects_text(), positions=", ".join(cfg.positions),
+            config=cfg, metrics=metrics,
+        ))
+    return loaded, notes
+
+
+def _tallest(cfg: Any) -> int:
+    from llmscaffold.symbolic import tallest_possible
+
+    return int(tallest_possible(cfg.objects))
+
+
+def _figures(doc: Document, runs: list[RunMetrics], out: Path, name: str, title: str,
+             rng: np.random.Generator, n_boot: int, exact: dict[str, list[float]]) -> list[Path]:
+    figs_dir = out / "figures"
+    made = []
+    specs = [
+        ("heights", plots.height_distributions(runs, f"{title}: tallest tower after each step"),
+         "Share of sessions by the tallest tower standing after each step (bars: runs, colours: heights)."),
+        ("mean", plots.mean_height_curves(runs, rng, f"{title}: average height", n_boot=n_boot),
+         "Mean tallest tower per step with 95% bootstrap bands."),
+        ("reach", plots.reach_curves(runs, exact, f"{title}: sessions with the tallest tower"),
+         "Share of sessions that had built the tallest possible tower by each step (dashed: exact, random)."),
+    ]
+    for kind, fig, caption in specs:
+        paths = plots.save_figure(fig, figs_dir, f"{_slug(name)}_{kind}")
+        made.append(paths["png"])
+        doc.add(Image(path=f"figures/{paths['png'].name}", caption=caption))
+    return made
+
+
+def _faithfulness(store: Any, run: LoadedRun, opts: ReportOptions) -> Faithfulness:
+    steps = min(opts.exact_steps, run.metrics.n_steps)
+    return check_faithful(run.metrics, initial_states(store, run.run_id), sampler_for(run.config), mode=run.mode,
+                          steps=steps, displacement=run.config.displacement, exact_states=opts.exact_states)
+
+
+def _snapshots(doc: Document, runs: Sequence[LoadedRun], out: Path, limit: int, notes: list[str]) -> None:
+    doc.add(Heading("Notable steps", 2),
+            Para("Scenes rebuilt from the recorded poses and rendered: each run's tallest tower and "
+                 "its first failed placements (status not ok, a fall, or an affordance error)."))
+    for run in runs[:limit]:
+        images = []
+        for n in run.metrics.notable:
+            when = "after" if n.kind == "tallest" else "before"
+            state = n.state_after if n.kind == "tallest" else n.state_before
+            path = out / "snapshots" / f"{_slug(run.run_id)}_s{n.session_index}_t{n.step}_{n.kind}.png"
+            why = snapshot(state, path, run.config.world_config())
+            if why is not None:
+                notes.append(f"snapshots left out: {why}")
+                return
+            caption = f"{n.kind}: session {n.session_index}, step {n.step + 1} ({when}): {n.action}; {n.note}"
+            images.append(Image(path=f"snapshots/{path.name}", caption=caption))
+            if n.kind == "failed":
+                after = path.with_name(path.stem + "_after.png")
+                if snapshot(n.state_after, after, run.config.world_config()) is None:
+                    images.append(Image(path=f"snapshots/{after.name}", caption="... and after it"))
+        if images:
+            doc.add(Heading(run.label, 3), Gallery(images=images))
+    if len(runs) > limit:
+        notes.append(f"snapshots rendered for the first {limit} runs only")
+
+
+def build_report(db: str | Path, out: str | Path, options: ReportOptions | None = None) -> ReportResult:
+    """Read the runs of db and write figures, report.md and report.html under out."""
+    from llmscaffold.core.store import RunStore
+
+    opts = options or ReportOptions()
+    db_path, out_dir = Path(db), Path(out)
+    if not db_path.is_file():
+        raise UserError(f"no run store at {db_path}; record runs with `llmscaffold run` or `llmscaffold demo`, "
+                        "or pass --db PATH")
+    if out_dir.exists() and not out_dir.is_dir():
+        raise UserError(f"--out {out_dir} exists and is not a folder; give a folder for the report")
+    store = RunStore(db_path)
+    try:
+        runs, notes = load_runs(store, opts.run_ids)
+        if not runs:
+            raise UserError(f"no runs with recorded steps in {db_path}; record some with `llmscaffold run` "
+                            "(e.g. `llmscaffold run exp1 --policy random`) or `llmscaffold demo`")
+        out_dir.mkdir(parents=True, exist_ok=True)
+        return _write(store, runs, notes, db_path, out_dir, opts)
+    finally:
+        store.close()
+
+
+def _write(store: Any, runs: list[LoadedRun], notes: list[str], db_path: Path, out: Path,
+           opts: ReportOptions) -> ReportResult:
+    rng = np.random.default_rng(opts.seed)
+    doc = Document(title="llmscaffold report")
+    doc.add(Para(f"Run store `{db_path}`: {len(runs)} run(s). Heights are the tallest tower standing after each "
+                 "step; 'tallest' is the tallest tower the objects allow."))
+    doc.add(Heading("Runs", 2), summary_table(runs, rng, opts.n_boot))
+
+    faith: list[Faithfulness] = []
+    if opts.exact:
+        for r in runs:
+            if r.policy != "random":
+                continue
+            if len(r.config.objects) > opts.exact_max_objects:
+                notes.append(f"exact reach probability for {r.label} skipped: {len(r.config.objects)} objects "
+                             f"(more than {opts.exact_max_objects} take minutes per scene; bench/experiments.py "
+                             "reports it)")
+                continue
+            try:
+                faith.append(_faithfulness(store, r, opts))
+            except Exception as exc:  # an exact computation that cannot run must not sink the report
+                notes.append(f"exact reach probability for {r.label} unavailable: {type(exc).__name__}: {exc}")
+    exact_by_label = {f.label: f.exact for f in faith}
+
+    figures: list[Path] = []
+    groups: dict[str, list[LoadedRun]] = {}
+    for r in runs:
+        groups.setdefault(r.experiment, []).append(r)
+    for name, group in groups.items():
+        first = group[0]
+        doc.add(Heading(f"{name}: {first.objects}; {first.positions}", 2))
+        if name in PAPER:
+            doc.add(Para(f"Paper: {PAPER[name].outcome}."))
+        figures += _figures(doc, [g.metrics for g in group], out, name, name, rng, opts.n_boot, exact_by_label)
+        doc.add(heights_table(group), reach_table(group))
+        pairs = [(a, b) for i, a in enumerate(group) for b in group[i + 1:]]
+        sig = significance_table(pairs)
+        if sig is not None:
+            doc.add(sig)
+
+    for a_name, b_name, title in COMPARISONS:
+        a_runs = [r for r in groups.get(a_name, []) if r.policy != "random"]
+        b_runs = [r for r in groups.get(b_name, []) if r.policy != "random"]
+        if not a_runs or not b_runs:
+            continue
+        doc.add(Heading(title, 2))
+        fig = plots.mean_height_curves([r.metrics for r in a_runs + b_runs], rng, title, n_boot=opts.n_boot)
+        paths = plots.save_figure(fig, out / "figures", f"compare_{a_name}_{b_name}")
+        figures.append(paths["png"])
+        doc.add(Image(path=f"figures/{paths['png'].name}", caption="Mean tallest tower per step, 95% bootstrap bands."))
+        sig = significance_table([(a, b) for a in a_runs for b in b_runs])
+        if sig is not None:
+            doc.add(sig)
+
+    ref = reference_table(runs)
+    if ref is not None:
+        doc.add(Heading("The paper's reported outcomes beside ours", 2), ref)
+    ft = faithfulness_table(faith)
+    if ft is not None:
+        doc.add(Heading("Random baseline vs the exact computation", 2), ft)
+    if opts.snapshots and opts.max_snapshot_runs > 0:
+        _snapshots(doc, runs, out, opts.max_snapshot_runs, notes)
+    if notes:
+        doc.add(Heading("Notes", 2), *[Para(n) for n in dict.fromkeys(notes)])
+
+    md, page = out / "report.md", out / "report.html"
+    md.write_text(to_markdown(doc), encoding="utf-8")
+    page.write_text(to_html(doc, out), encoding="utf-8")
+    return ReportResult(markdown=md, html=page, figures=figures, runs=[r.run_id for r in runs],
+                        faithfulness=faith, notes=list(dict.fromkeys(notes)))

@@ -1,0 +1,148 @@
+"""The tables of a report: run summaries, heights per step, significance, paper vs ours."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Sequence
+
+import numpy as np
+
+from llmscaffold.evals.faithful import Faithfulness
+from llmscaffold.evals.metrics import RunMetrics
+from llmscaffold.evals.reference import PAPER, reported_reach
+from llmscaffold.evals.report_doc import Table
+from llmscaffold.evals.stats import bootstrap_ci, fisher_reach, format_p, mann_whitney
+
+
+@dataclass
+class LoadedRun:
+    """A run of the store with its metrics and what the report needs of its config."""
+
+    run_id: str
+    experiment: str
+    policy: str
+    model: str
+    variant: str
+    mode: str
+    objects: str
+    positions: str
+    config: Any
+    metrics: RunMetrics
+
+    @property
+    def label(self) -> str:
+        """Display name, also used in plot legends."""
+        return self.metrics.label
+
+
+def _ci(values: Sequence[float], rng: np.random.Generator, n_boot: int) -> str:
+    ci = bootstrap_ci(values, rng, n_boot=n_boot)
+    if math.isnan(ci.estimate):
+        return "n/a"
+    return f"{ci.estimate:.2f} [{ci.low:.2f}, {ci.high:.2f}]"
+
+
+def _mean(values: Sequence[float]) -> str:
+    vals = [v for v in values if v is not None]
+    return f"{sum(vals) / len(vals):.2f}" if vals else "-"
+
+
+def summary_table(runs: Sequence[LoadedRun], rng: np.random.Generator, n_boot: int) -> Table:
+    """One row per run: sessions, reach of the tallest tower, heights with 95% CIs, errors, cost."""
+    rows = []
+    for r in runs:
+        m = r.metrics
+        last = m.step_values(m.n_steps - 1) if m.n_steps else []
+        a = m.affordance
+        rows.append([
+            r.label, r.run_id, r.mode, m.n_sessions, m.n_steps, m.tallest_possible,
+            f"{m.sessions_reaching_tallest}/{m.n_sessions}", _mean([f for f in m.first_reach() if f is not None]),
+            _ci(m.session_max(), rng, n_boot), _ci(last, rng, n_boot),
+            f"{a.on_sphere}/{a.sphere_mid_tower}/{a.resting_on_sphere}",
+            f"{m.parse_failure_rate:.1%}" if m.attempts else "-",
+            f"{m.prompt_tokens}+{m.completion_tokens}" if m.model_calls else "-",
+            f"{m.cost_usd:.4f}" if m.model_calls else "-",
+        ])
+    return Table(
+        headers=["run", "id", "mode", "sessions", "steps", "tallest possible", "reached tallest",
+                 "mean first step", "max height (95% CI)", "height after last step (95% CI)",
+                 "on sphere / sphere mid-tower / on top of sphere", "parse failures", "tokens (prompt+gen)",
+                 "cost USD"],
+        rows=rows,
+        caption="Max height: the tallest tower a session built at any step (mean over sessions, bootstrap CI).",
+    )
+
+
+def heights_table(runs: Sequence[LoadedRun]) -> Table:
+    """Mean tallest tower after each step, one row per run."""
+    n = max((r.metrics.n_steps for r in runs), default=0)
+    rows = []
+    for r in runs:
+        means = r.metrics.mean_height_per_step()
+        rows.append([r.label] + [f"{v:.2f}" if not math.isnan(v) else "-" for v in means] + ["-"] * (n - len(means)))
+    return Table(headers=["run"] + [f"step {t}" for t in range(1, n + 1)], rows=rows,
+                 caption="Mean over sessions of the tallest tower standing after each step.")
+
+
+def reach_table(runs: Sequence[LoadedRun]) -> Table:
+    """Sessions that had built the tallest possible tower by each step, one row per run."""
+    n = max((r.metrics.n_steps for r in runs), default=0)
+    rows = [[r.label] + [str(k) for k in r.metrics.reached_by_step()] + ["-"] * (n - r.metrics.n_steps) for r in runs]
+    return Table(headers=["run"] + [f"by {t}" for t in range(1, n + 1)], rows=rows,
+                 caption="Sessions that had built the tallest possible tower by each step.")
+
+
+def significance_table(pairs: Sequence[tuple[LoadedRun, LoadedRun]]) -> Table | None:
+    """Mann-Whitney U on each session's max height and Fisher's exact test on reach, per pair."""
+    rows = []
+    for a, b in pairs:
+        mw = mann_whitney(a.metrics.session_max(), b.metrics.session_max())
+        if mw is None:
+            continue
+        ma, mb = a.metrics, b.metrics
+        fp = fisher_reach(ma.sessions_reaching_tallest, ma.n_sessions, mb.sessions_reaching_tallest, mb.n_sessions)
+        rows.append([a.label, b.label, f"{mw.median_a:g} vs {mw.median_b:g}", f"{mw.u:g}", format_p(mw.p_value),
+                     f"{mw.rank_biserial:+.2f}", format_p(fp)])
+    if not rows:
+        return None
+    return Table(headers=["run A", "run B", "median max height", "U", "p (Mann-Whitney)", "rank-biserial",
+                          "p (Fisher, reach)"], rows=rows,
+                 caption="Two-sided tests; rank-biserial > 0 means A's sessions reached higher towers.")
+
+
+def reference_table(runs: Sequence[LoadedRun]) -> Table | None:
+    """The paper's reported outcome beside ours, for each experiment present."""
+    rows = []
+    for exp in PAPER:
+        present = [r for r in runs if r.experiment == exp]
+        if not present:
+            continue
+        ours = "; ".join(
+            f"{r.label}: tallest in {r.metrics.sessions_reaching_tallest}/{r.metrics.n_sessions}, "
+            f"mean max {_mean(r.metrics.session_max())}"
+            for r in present
+        )
+        paper_counts = ", ".join(
+            f"{p} {reported_reach(exp, p)}" for p in ("random", "llm") if reported_reach(exp, p) != "-"
+        ) or "-"
+        rows.append([exp, PAPER[exp].setup, PAPER[exp].outcome, paper_counts, ours])
+    if not rows:
+        return None
+    return Table(headers=["experiment", "setup", "paper: reported outcome (GPT-3.5, 40 sessions)",
+                          "paper: sessions reaching tallest", "ours"], rows=rows)
+
+
+def faithfulness_table(results: Sequence[Faithfulness]) -> Table | None:
+    """Empirical vs exact reach of the tallest tower by the last step, for random runs."""
+    if not results:
+        return None
+    rows = []
+    for f in results:
+        a = f.agreement
+        rows.append([f.label, f.mode, f.sessions, f"step {f.test_step}", f"{a.observed:.3f}",
+                     f"{a.expected:.3f}", f"[{a.low:.3f}, {a.high:.3f}]", format_p(a.p_value),
+                     f"{f.max_abs_diff:.3f}", "yes" if a.agrees else "NO"])
+    return Table(headers=["run", "mode", "sessions", "by", "empirical", "exact", "99% CI of empirical",
+                          "p (binomial)", "max |diff| over steps", "agrees"], rows=rows,
+                 caption="Exact: symbolic.reach_probability on each session's initial scene with the run's sampler.")

@@ -1,0 +1,123 @@
+"""`llmscaffold report` end to end on a store filled with constructed steps."""
+
+from __future__ import annotations
+
+import base64
+import re
+
+import pytest
+
+from llmscaffold.core.cli.main import main
+from llmscaffold.core.config import ExperimentConfig
+from llmscaffold.core.records import ModelCall
+from llmscaffold.core.store import RunStore
+from llmscaffold.core.types import Action, UserError
+from llmscaffold.evals.report import ReportOptions, build_report, run_label
+
+from steps_factory import height_session, record
+
+
+def _fill(store: RunStore, config: ExperimentConfig, sessions: list[list[int]], llm: bool = False) -> str:
+    run_id = store.start_run(config)
+    for s, heights in enumerate(sessions):
+        store.start_session(run_id, s, s)
+        for rec in height_session(s, heights, run_id=run_id):
+            if llm:
+                rec = rec.model_copy(update={"decision": rec.decision.model_copy(update={
+                    "calls": [ModelCall(model="scripted", prompt_tokens=50, completion_tokens=5)],
+                    "messages": [{"role": "user", "content": "x"}]})})
+            store.add_step(rec)
+        store.finish_session(run_id, s)
+    store.set_run_status(run_id, "done")
+    return run_id
+
+
+@pytest.fixture()
+def db(tmp_path):
+    path = tmp_path / "runs.db"
+    with RunStore(path) as store:
+        base = dict(name="exp1", objects="4 cubes", positions=("top", "next"), position_weights={"top": 2, "next": 1},
+                    steps=3, sessions=4, mode="symbolic")
+        rnd = _fill(store, ExperimentConfig(policy="random", **base), [[1, 2, 2], [2, 1, 1], [1, 2, 3], [2, 3, 4]])
+        llm = _fill(store, ExperimentConfig(policy="llm", model="scripted", **base),
+                    [[2, 3, 4], [2, 3, 4], [2, 4, 4], [2, 3, 3]], llm=True)
+        empty = store.start_run(ExperimentConfig(name="exp3", policy="random", sessions=1))
+    return path, rnd, llm, empty
+
+
+def test_report_writes_markdown_html_and_figures(db, tmp_path):
+    path, rnd, llm, empty = db
+    res = build_report(path, tmp_path / "out", ReportOptions(snapshots=False, exact=False, n_boot=200))
+    assert res.runs == [rnd, llm]
+    assert any(empty in n for n in res.notes)  # a run without steps is named, not silently dropped
+    md = res.markdown.read_text()
+    assert "exp1 random" in md and "exp1 llm scripted" in md
+    assert "| exp1 random | " + rnd in md
+    assert "1/4" in md and "3/4" in md  # sessions reaching the tallest tower (4)
+    # mean height after step 3: random (2+1+3+4)/4, llm (4+4+4+3)/4
+    assert "| exp1 random | 1.50 | 2.00 | 2.50 |" in md and "| exp1 llm scripted | 2.00 | 3.25 | 3.75 |" in md
+    assert "p (Mann-Whitney)" in md
+    assert "The paper's reported outcomes beside ours" in md and "much earlier than random" in md
+    for fig in res.figures:
+        assert fig.exists() and fig.with_suffix(".svg").exists()
+        assert f"figures/{fig.name}" in md
+    page = res.html.read_text()
+    assert "<img src=\"figures" not in page  # self-contained: no links to files
+    uris = re.findall(r'src="data:image/png;base64,([A-Za-z0-9+/=]+)"', page)
+    assert len(uris) == len(res.figures)
+    assert base64.b64decode(uris[0])[:4] == b"\x89PNG"
+    assert "<td>600+60</td>" in page  # tokens of the llm run: 12 calls of 50 + 5
+
+
+def test_report_runs_filter_and_comparison(db, tmp_path):
+    path, rnd, llm, _ = db
+    res = build_report(path, tmp_path / "out", ReportOptions(run_ids=[llm], snapshots=False, exact=False, n_boot=200))
+    assert res.runs == [llm]
+    assert "exp1 random" not in res.markdown.read_text()
+
+
+def test_report_exact_faithfulness_and_snapshots(db, tmp_path):
+    path, rnd, _, _ = db
+    res = build_report(path, tmp_path / "out", ReportOptions(run_ids=[rnd], exact_steps=3, n_boot=200))
+    [f] = res.faithfulness
+    assert f.test_step == 3 and f.sessions == 4 and len(f.exact) == 3
+    assert 0 < f.exact[-1] < 0.1  # a 4-tower in 3 random steps is rare
+    assert f.empirical == [0.0, 0.0, 0.25]  # session 3 built the 4-tower at step 3
+    md = res.markdown.read_text()
+    assert "Random baseline vs the exact computation" in md
+    snaps = sorted((tmp_path / "out" / "snapshots").glob("*.png"))
+    assert snaps and all(p.read_bytes()[:4] == b"\x89PNG" for p in snaps)
+    assert "snapshots/" in md and "tallest: session 3, step 3" in md
+
+
+def test_bad_input_is_one_line_user_error(tmp_path, capsys):
+    with pytest.raises(UserError, match="no run store"):
+        build_report(tmp_path / "missing.db", tmp_path / "out")
+    assert not (tmp_path / "missing.db").exists()
+    RunStore(tmp_path / "empty.db").close()
+    with pytest.raises(UserError, match="no runs with recorded steps"):
+        build_report(tmp_path / "empty.db", tmp_path / "out")
+    assert main(["report", "--db", str(tmp_path / "missing.db"), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "no run store" in err
+
+
+def test_unknown_run_id(db, tmp_path, capsys):
+    path, *_ = db
+    assert main(["report", "--db", str(path), "--out", str(tmp_path / "o"), "--runs", "nope"]) == 2
+    assert "no run 'nope'" in capsys.readouterr().err
+
+
+def test_cli_report_prints_paths(db, tmp_path, capsys):
+    path, *_ = db
+    assert main(["report", "--db", str(path), "--out", str(tmp_path / "o"), "--no-snapshots", "--no-exact"]) == 0
+    out = capsys.readouterr().out
+    assert "report.html" in out and (tmp_path / "o" / "report.html").exists()
+
+
+def test_run_label():
+    cfg = ExperimentConfig(name="exp4", policy="llm", model="gpt-3.5-turbo", variant="novel")
+    assert run_label(cfg) == "exp4 llm gpt-3.5-turbo"  # novel is exp4's own variant
+    cfg = ExperimentConfig(name="exp2", policy="llm", model="m", variant="novel")
+    assert run_label(cfg) == "exp2 llm m novel"
+    assert run_label(ExperimentConfig(name="exp3", policy="random")) == "exp3 random"
