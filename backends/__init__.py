@@ -3,7 +3,7 @@
 from llmscaffold.backends.cache import MemoryCache, ResponseCache, SQLiteCache, cache_key, public_params
 from llmscaffold.backends.client import LLMClient
 from llmscaffold.backends.fakes import EchoBackend, FailingBackend, ScriptedBackend
-from llmscaffold.backends.loopback import LoopbackServer
+from llmscaffold.backends.loopback import LoopbackProcess, LoopbackServer
 from llmscaffold.backends.registry import get_backend, register_backend, registered
 from llmscaffold.backends.types import Backend, BackendError, Completion, Request, TransientBackendError
 
@@ -12,7 +12,7 @@ DEFAULT_LOCAL_MODEL = "local/smollm2"
 
 __all__ = [
     "DEFAULT_LOCAL_MODEL", "Backend", "BackendError", "Completion", "EchoBackend", "FailingBackend",
-    "LLMClient", "LoopbackServer", "MemoryCache", "Request", "ResponseCache", "SQLiteCache",
+    "LLMClient", "LoopbackProcess", "LoopbackServer", "MemoryCache", "Request", "ResponseCache", "SQLiteCache",
     "ScriptedBackend", "TransientBackendError", "cache_key", "get_backend", "public_params",
     "register_backend", "registered",
 ]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import sqlite3
@@ -21,6 +22,7 @@ _SECRET_WORDS = {
 }
 
 
+@functools.lru_cache(maxsize=1024)
 def is_secret(name: str) -> bool:
     """True for option names that may hold credentials (api_key, extra_headers, aws_*_key...)."""
     # Word-wise, so max_tokens (a parameter) is kept while azure_ad_token is dropped.

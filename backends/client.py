@@ -24,7 +24,7 @@ def _check_messages(model: str, messages: Any) -> list[dict[str, Any]]:
         raise BackendError(f"model {model!r}: messages must be a non-empty list of "
                            '{"role": ..., "content": ...} dicts', model=model)
     for i, m in enumerate(messages):
-        if not isinstance(m, Mapping) or m.get("role") not in _ROLES or not isinstance(m.get("content"), str):
+        if not isinstance(m, dict) or m.get("role") not in _ROLES or not isinstance(m.get("content"), str):
             raise BackendError(f"model {model!r}: message {i} must be a dict with role in "
                                f"{sorted(_ROLES)} and string content, got {m!r:.80}", model=model)
     return [dict(m) for m in messages]
@@ -75,15 +75,9 @@ class LLMClient:
     def complete(self, messages: list[dict[str, Any]], temperature: float = 0.0, max_tokens: int = 256,
                  sample_index: int = 0, json_schema: dict[str, Any] | None = None) -> Completion:
         """One completion (from the cache when present); raises BackendError when it fails."""
-        messages = _check_messages(self.model, messages)
-        try:
-            req = Request(messages=messages, temperature=temperature, max_tokens=max_tokens,
-                          sample_index=sample_index, json_schema=json_schema)
-        except ValidationError as exc:
-            first = exc.errors()[0]
-            raise BackendError(f"model {self.model!r}: bad request: {'.'.join(map(str, first['loc']))}: "
-                               f"{first['msg']}", model=self.model) from None
-        return self._complete(req)
+        return self._complete(self._request({"messages": messages, "temperature": temperature,
+                                             "max_tokens": max_tokens, "sample_index": sample_index,
+                                             "json_schema": json_schema}))
 
     def complete_many(self, requests: Iterable[Request | Mapping[str, Any]],
                       return_errors: bool = False) -> list[Completion]:
@@ -92,7 +86,7 @@ class LLMClient:
         A failed request raises its BackendError once all have finished, unless return_errors,
         in which case it comes back as a Completion with error set and text ''.
         """
-        reqs = [r if isinstance(r, Request) else self._request(r) for r in requests]
+        reqs = [self._request(r.model_dump()) if isinstance(r, Request) else self._request(r) for r in requests]
         if not reqs:
             return []
         results: list[Completion | None] = [None] * len(reqs)
@@ -123,16 +117,16 @@ class LLMClient:
         if not isinstance(data, Mapping):
             raise BackendError(f"model {self.model!r}: each request must be a Request or a dict with "
                                f"messages, got {type(data).__name__}", model=self.model)
-        _check_messages(self.model, data.get("messages"))
+        messages = _check_messages(self.model, data.get("messages"))
         try:
-            return Request.model_validate(dict(data))
+            return Request.model_validate({**data, "messages": messages})
         except ValidationError as exc:
             first = exc.errors()[0]
             raise BackendError(f"model {self.model!r}: bad request: {'.'.join(map(str, first['loc']))}: "
                                f"{first['msg']}", model=self.model) from None
 
     def _complete(self, req: Request) -> Completion:
-        messages = _check_messages(self.model, req.messages)
+        messages = req.messages
         params: dict[str, Any] = {"temperature": req.temperature, "max_tokens": req.max_tokens}
         if req.json_schema is not None:
             params["json_schema"] = req.json_schema

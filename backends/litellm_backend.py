@@ -42,6 +42,10 @@ class LiteLLMBackend:
                 model=model,
             ) from None
         self._check_keys()
+        if options.get("api_base") and "input_cost_per_token" not in options and model not in litellm.model_cost:
+            # A self-hosted server (llama.cpp, vLLM, LM Studio, our loopback) is free; saying
+            # so spares LiteLLM a slow search of its price map on every call.
+            self._options.update(input_cost_per_token=0.0, output_cost_per_token=0.0)
 
     def _check_keys(self) -> None:
         opts = self._options
@@ -135,6 +139,11 @@ class LiteLLMBackend:
 
 
 def _cost(litellm: Any, resp: Any) -> float:
+    # LiteLLM prices every response while logging it; reuse that rather than price it twice
+    # (pricing an unmapped model is slow: it searches the whole map before giving up).
+    hidden = getattr(resp, "_hidden_params", None) or {}
+    if "response_cost" in hidden:
+        return float(hidden["response_cost"] or 0.0)
     try:
         return float(litellm.completion_cost(completion_response=resp) or 0.0)
     except Exception:  # models without a price (local servers, custom names) cost nothing here

@@ -95,8 +95,9 @@ def bound_strings(schema: dict[str, Any], max_tokens: int) -> dict[str, Any]:
         return out
     strings = [p for p in props.values() if isinstance(p, dict) and p.get("type") == "string" and "maxLength" not in p]
     if strings:
-        # ~3 characters per token, and keep a third of the budget for keys, numbers, braces.
-        budget = max(16, (max_tokens * 2) // len(strings))
+        # A token is at least about one character, so a bound in characters of max_tokens
+        # (less ~24 tokens for keys, numbers and braces) always leaves room to close the JSON.
+        budget = max(8, (max_tokens - 24) // len(strings))
         for p in strings:
             p["maxLength"] = budget
     return out

@@ -169,3 +169,68 @@ def _send(handler: BaseHTTPRequestHandler, status: int, payload: dict[str, Any])
     handler.send_header("Content-Length", str(len(data)))
     handler.end_headers()
     handler.wfile.write(data)
+
+
+def _serve_child(conn: Any, options: dict[str, Any]) -> None:
+    server = LoopbackServer(**options).start()
+    conn.send(server.port)
+    conn.recv()  # any message (or the parent closing the pipe) means stop
+    server.stop()
+
+
+class LoopbackProcess:
+    """A LoopbackServer in a child process (context manager): its request handling then does
+    not compete with the client for the GIL, as with a real server. Text replies only."""
+
+    def __init__(self, reply: str = "Selected action is : 1", latency_s: float = 0.0, mode: Mode = "ok",
+                 fail_first: int = 0, fail_status: int = 500) -> None:
+        self.options = {"reply": reply, "latency_s": latency_s, "mode": mode,
+                        "fail_first": fail_first, "fail_status": fail_status}
+        """What the child's LoopbackServer is built with."""
+        self.port = 0
+        """The port bound (after start)."""
+        self._proc: Any = None
+        self._conn: Any = None
+
+    @property
+    def url(self) -> str:
+        """The api_base to give LiteLLM."""
+        if not self.port:
+            raise RuntimeError("LoopbackProcess is not started")
+        return f"http://127.0.0.1:{self.port}/v1"
+
+    def start(self) -> "LoopbackProcess":
+        """Spawn the child and wait until it listens."""
+        import multiprocessing
+
+        ctx = multiprocessing.get_context("spawn")  # no fork of a process that runs threads
+        self._conn, child = ctx.Pipe()
+        self._proc = ctx.Process(target=_serve_child, args=(child, self.options), daemon=True)
+        self._proc.start()
+        if not self._conn.poll(60):
+            self.stop()
+            raise RuntimeError("the loopback server process did not start within 60 s")
+        self.port = int(self._conn.recv())
+        return self
+
+    def stop(self) -> None:
+        """Stop the child and wait for it."""
+        if self._conn is not None:
+            try:
+                self._conn.send("stop")
+            except (OSError, EOFError):
+                pass
+            self._conn.close()
+            self._conn = None
+        if self._proc is not None:
+            self._proc.join(timeout=10)
+            if self._proc.is_alive():
+                self._proc.terminate()
+                self._proc.join(timeout=5)
+            self._proc = None
+
+    def __enter__(self) -> "LoopbackProcess":
+        return self.start()
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()

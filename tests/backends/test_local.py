@@ -38,7 +38,7 @@ def test_bound_strings_caps_only_unbounded_strings():
     schema = {"type": "object", "properties": {"a": {"type": "string"}, "b": {"type": "string", "maxLength": 5},
                                                "n": {"type": "integer"}}}
     out = bound_strings(schema, max_tokens=40)
-    assert out["properties"]["a"]["maxLength"] == 80
+    assert out["properties"]["a"]["maxLength"] == 16
     assert out["properties"]["b"]["maxLength"] == 5 and "maxLength" not in out["properties"]["n"]
     assert "maxLength" not in schema["properties"]["a"]  # the caller's schema is untouched
 
@@ -74,12 +74,12 @@ def test_smollm2_path_is_found_without_importing_the_package():
 def test_embedded_model_answers_schema_constrained_json():
     client = LLMClient("local/smollm2", cache=MemoryCache())
     assert client.prefers_structured
-    out = client.complete(MSG, max_tokens=32, json_schema=SCHEMA)
+    out = client.complete(MSG, max_tokens=48, json_schema=SCHEMA)
     data = json.loads(out.text)  # constrained decoding: it parses
     assert set(data) == {"reasoning", "selected_action"} and 1 <= data["selected_action"] <= 3
-    assert out.prompt_tokens > 20 and 0 < out.completion_tokens <= 32
+    assert out.prompt_tokens > 20 and 0 < out.completion_tokens <= 48
     assert out.cost_usd == 0.0 and out.latency_s > 0 and out.model == "local/smollm2"
-    again = client.complete(MSG, max_tokens=32, json_schema=SCHEMA)
+    again = client.complete(MSG, max_tokens=48, json_schema=SCHEMA)
     assert again.cached and again.text == out.text
 
 
