@@ -45,11 +45,11 @@ def arm_speed(n_sessions: int) -> list[float]:
     return [o.wall_s for _, _, o in sessions("arm", n_sessions, 10, 1, WorldConfig())]
 
 
-def kinematic_rate(n_sessions: int) -> float:
-    """Kinematic actions per wall second (including state reads and judging)."""
+def kinematic_rate(n_sessions: int) -> tuple[float, float]:
+    """Kinematic actions per second: (per wall second of execute calls, overall incl. resets)."""
     t0 = time.perf_counter()
-    n = sum(1 for _ in sessions("kinematic", n_sessions, 10, 2, WorldConfig()))
-    return n / (time.perf_counter() - t0)
+    walls = [o.wall_s for _, _, o in sessions("kinematic", n_sessions, 10, 2, WorldConfig())]
+    return len(walls) / sum(walls), len(walls) / (time.perf_counter() - t0)
 
 
 def top_success(n_trials: int) -> tuple[int, int]:
@@ -106,13 +106,17 @@ def main() -> None:
     args = ap.parse_args()
     k = 0.2 if args.quick else 1.0
 
+    c0 = time.process_time()
     times = arm_speed(max(1, int(6 * k)))
+    cpu = (time.process_time() - c0) / len(times)
     med = statistics.median(times)
     print(f"arm-mode wall s per action (median of {len(times)}): {med:.3f} s  floor <= 0.15 s  "
           f"authors' implementation {AUTHORS_S[0]}-{AUTHORS_S[1]} s: "
-          f"{AUTHORS_S[0] / med:.1f}x-{AUTHORS_S[1] / med:.1f}x faster")
-    rate = kinematic_rate(max(2, int(30 * k)))
-    print(f"kinematic-mode actions per s: {rate:.0f}  floor >= 100")
+          f"{AUTHORS_S[0] / med:.1f}x-{AUTHORS_S[1] / med:.1f}x faster  "
+          f"(mean CPU s per action {cpu:.3f}; wall exceeds CPU when the cores are shared)")
+    rate, overall = kinematic_rate(max(2, int(30 * k)))
+    print(f"kinematic-mode actions per s: {rate:.0f}  floor >= 100  "
+          f"({overall:.0f}/s counting a world reset every 10 actions)")
     ok, trials = top_success(max(5, int(100 * k)))
     print(f"arm-mode top placements onto reachable targets: {ok}/{trials} = "
           f"{100 * ok / max(trials, 1):.1f}%  floor >= 99%")

@@ -11,18 +11,26 @@ from llmscaffold.physics import placement as pl
 from llmscaffold.physics.robot import Robot, Sim
 from llmscaffold.physics.scene import yaw_of
 
-CLEARANCE = 0.05  # travel this far above the highest thing on the table
+CLEARANCE = 0.025  # margin between a carried object's bottom and the highest top
 CREEP_FROM = 0.003  # the fast descent ends this far above the predicted contact
 CREEP_SPEED = 0.3  # fraction of the joint speed limits while feeling for contact
-RETREAT = 0.045  # lift the open fingers clear of the released object
+RETREAT = 0.055  # lift the open finger tips SAFETY above the released object
+FREE_ACCEL = 3.0  # x the servo's acceleration limits, for level moves at travel height
+DIAG_ACCEL = 2.0  # for straight moves checked clear of everything
+NEAR_ACCEL = 1.3  # for vertical moves next to objects
 PRE_GRASP = 0.012  # finger clearance on each side before closing
+HOVER = 0.025  # vertical lead-in above a grasp or release point
+FINGER_TIP = 0.015  # the finger tips reach this far below the TCP
+GRIPPER_RADIUS = 0.06  # horizontal half-extent of the open gripper
+SAFETY = 0.015  # vertical margin kept above objects on straight moves
 
 Result = tuple[OutcomeStatus, str, "tuple[float, float, float] | None"]
 
 
 def _travel_z(state: SceneState, held: int) -> float:
+    """TCP height for level moves: the held object's bottom clears every top by CLEARANCE."""
     tops = [p.position[2] + o.size / 2 for o, p in zip(state.objects, state.poses)]
-    return max(max(tops) + CLEARANCE + state.objects[held].size, TABLE_TOP_Z + 0.15)
+    return max(tops) + state.objects[held].size / 2 + CLEARANCE
 
 
 def _touches_other(sim: Sim, body: int, allowed: Sequence[int]) -> bool:
@@ -49,14 +57,16 @@ def pick_and_place(sim: Sim, robot: Robot, bodies: Sequence[int], before: SceneS
     above_src = np.array([grasp[0], grasp[1], travel])
     above_dst = np.array([release[0], release[1], travel])
     here = robot.tcp_position()
-    # Up (if below travel height), across, down: one smooth motion through the corners.
-    corner = np.array([here[0], here[1], max(here[2], travel)])
-    approach = _path(robot, [here, corner, above_src, grasp], yaw)
+    # Straight over to just above the object when nothing is in the way; else up to the
+    # travel height, across and down.
+    pre_grasp = grasp + np.array([0.0, 0.0, spec.size / 2 + FINGER_TIP + HOVER])
+    # The object to grasp counts as an obstacle until the gripper is right above it.
+    approach = _path(robot, _route(before, here, pre_grasp, -1, None) + [grasp], yaw)
     if approach is None:
         return OutcomeStatus.unreachable, "no reachable path to the grasp point", None
     robot.grip(opening=spec.size / 2 + PRE_GRASP, max_steps=12)
     for seg in approach:
-        robot.track(seg)
+        robot.track(seg, accel=_accel(seg, robot))
     robot.grip(opening=0.0)
     if not all(robot.touching(body)):
         robot.grip(opening=spec.size / 2 + PRE_GRASP)
@@ -67,7 +77,10 @@ def pick_and_place(sim: Sim, robot: Robot, bodies: Sequence[int], before: SceneS
     obj = np.array(sim.p.getBasePositionAndOrientation(body, physicsClientId=sim.cid)[0])
     offset = obj[2] - robot.tcp_position()[2]
     near = np.array([release[0], release[1], release[2] + CREEP_FROM - offset])
-    carry = _path(robot, [robot.tcp_position(), above_src, above_dst, near], yaw)
+    lift = robot.tcp_position() + np.array([0.0, 0.0, HOVER])
+    pre_release = near + np.array([0.0, 0.0, HOVER])
+    route = _route(before, lift, pre_release, grasped, (spec.size, offset))
+    carry = _path(robot, [robot.tcp_position()] + route + [near], yaw)
     if carry is None:
         robot.grip(opening=spec.size / 2 + PRE_GRASP)
         _retreat(robot, travel, yaw)
@@ -76,7 +89,7 @@ def pick_and_place(sim: Sim, robot: Robot, bodies: Sequence[int], before: SceneS
     touching = lambda: _touches_other(sim, body, allowed)  # noqa: E731
     # Contact counts only on the way down: at the start the object still rests on its support.
     for seg in carry[:-1]:
-        robot.track(seg)
+        robot.track(seg, accel=_accel(seg, robot))
     robot.track(carry[-1], stop=touching)
     if not any(robot.touching(body)):
         pl.settle(sim, bodies)
@@ -116,6 +129,37 @@ def _path(robot: Robot, corners: list[np.ndarray], yaw: float) -> list[list[np.n
         out.append(seg)
         q = seg[-1]
     return out
+
+
+def _accel(seg: list[np.ndarray], robot: Robot) -> float:
+    """Harder acceleration for moves that keep clear of everything, gentler vertical ones."""
+    start = robot.tcp_position()
+    end = robot.kin.fk(seg[-1])[:3, 3]
+    level = abs(end[2] - start[2]) < 1e-3
+    vertical = np.hypot(*(end[:2] - start[:2])) < 1e-3
+    return FREE_ACCEL if level else NEAR_ACCEL if vertical else DIAG_ACCEL
+
+
+def _route(state: SceneState, a: np.ndarray, b: np.ndarray, skip: int,
+           held: tuple[float, float] | None) -> list[np.ndarray]:
+    """Corners from a to b for the gripper (holding (size, centre offset above the TCP), or
+    nothing): straight if that keeps SAFETY above everything passed over, else up to the
+    lowest safe height over the objects in the corridor, across, and down."""
+    drop = FINGER_TIP if held is None else max(FINGER_TIP, held[0] / 2 - held[1])
+    widen = GRIPPER_RADIUS + (held[0] / 2 if held else 0.0)
+    n = max(2, int(np.ceil(np.linalg.norm(b - a) / 0.01)) + 1)
+    pts = np.linspace(a, b, n)
+    need = np.full(n, -np.inf)  # lowest TCP height allowed at each sample
+    for j, (o, p) in enumerate(zip(state.objects, state.poses)):
+        if j == skip:
+            continue
+        c = p.position
+        over = np.hypot(pts[:, 0] - c[0], pts[:, 1] - c[1]) < widen + o.size / 2
+        need[over] = np.maximum(need[over], c[2] + o.size / 2 + SAFETY + drop)
+    if np.all(pts[:, 2] >= need):
+        return [a, b]
+    h = float(np.max(need)) + 0.005
+    return [a, np.array([a[0], a[1], max(a[2], h)]), np.array([b[0], b[1], max(b[2], h)]), b]
 
 
 def _retreat(robot: Robot, z: float, yaw: float) -> None:

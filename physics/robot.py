@@ -25,8 +25,30 @@ _VMAX = np.array(JOINT_SPEED)
 # Acceleration limits (rad/s^2) the position servo can follow without lagging.
 _AMAX = np.array([15.0, 15.0, 20.0, 30.0, 30.0, 30.0])
 _KIN = UR10Kinematics(ROBOT_BASE)
+_ZERO6, _ONES6 = [0.0] * 6, [1.0] * 6
+_GAINS = [1.0] * 6  # position gains of the servo: stiff, so tracking lags by millimetres
 _HOME_Q, _err = _KIN.ik(np.array(HOME_TCP), down_rotation(0.0), HOME_SEED)
 assert _err < IK_POS_TOL, "the home pose must be reachable"
+
+
+def _trapezoid(total: float, acc: float, vmax: float) -> np.ndarray:
+    """Path parameter at each step: accelerate, cruise at vmax, decelerate, stop at total.
+
+    The parameter is time at the joint speed limits, so vmax = 1 is full speed and acc (per
+    second) keeps every joint within its acceleration limit.
+    """
+    t_ramp = vmax / acc
+    if total < vmax * t_ramp:  # never reaches full speed: a triangle
+        t_ramp = math.sqrt(total / acc)
+        vmax = acc * t_ramp
+    duration = 2 * t_ramp + (total - vmax * t_ramp) / vmax
+    t = np.arange(1, max(2, int(math.ceil(duration / DT))) + 1) * DT
+    t = np.minimum(t, duration)
+    up = 0.5 * acc * np.minimum(t, t_ramp) ** 2
+    cruise = vmax * np.clip(t - t_ramp, 0.0, duration - 2 * t_ramp)
+    down_t = np.clip(t - (duration - t_ramp), 0.0, t_ramp)
+    down = vmax * down_t - 0.5 * acc * down_t**2
+    return np.minimum(up + cruise + down, total)
 
 
 class Sim:
@@ -117,22 +139,22 @@ class Robot:
     def _command(self, q: np.ndarray, qd: np.ndarray | None = None) -> None:
         p = self.sim.p
         p.setJointMotorControlArray(
-            self.body, ARM, p.POSITION_CONTROL, targetPositions=[float(v) for v in q],
-            targetVelocities=[0.0] * 6 if qd is None else [float(v) for v in qd],
-            forces=JOINT_EFFORT, positionGains=[0.5] * 6, velocityGains=[1.0] * 6,
+            self.body, ARM, p.POSITION_CONTROL, targetPositions=q.tolist(),
+            targetVelocities=_ZERO6 if qd is None else qd.tolist(),
+            forces=JOINT_EFFORT, positionGains=_GAINS, velocityGains=_ONES6,
             physicsClientId=self.sim.cid)
 
     def _fingers(self, opening: float, force: float) -> None:
         p = self.sim.p
         for j in FINGERS:
-            p.setJointMotorControl2(self.body, j, p.POSITION_CONTROL, targetPosition=opening,
+            p.setJointMotorControl2(self.body, j, p.POSITION_CONTROL, targetPosition=opening, positionGain=0.8,
                                     force=force, maxVelocity=FINGER_SPEED,
                                     physicsClientId=self.sim.cid)
 
     def track(self, path: list[np.ndarray], speed: float = 1.0,
               stop: Callable[[], bool] | None = None, stop_from: int = 0,
-              settle_tol: float = 2e-3) -> bool:
-        """Follow joint waypoints with a smooth time scaling at up to speed x the joint limits.
+              settle_tol: float = 2e-3, accel: float = 1.0) -> bool:
+        """Follow joint waypoints with a trapezoidal time scaling at up to speed x the limits.
 
         stop() is polled once the motion passes waypoint stop_from; returns False if it fired
         (the arm then holds where it is), True at the goal.
@@ -143,14 +165,8 @@ class Robot:
         cum = np.concatenate([[0.0], np.cumsum(seg)])
         total = float(cum[-1])
         if total > 1e-9:
-            # Cosine time scaling: peak speed pi/2 * distance / duration and peak acceleration
-            # pi^2/2 * distance / duration^2 within the joint limits.
-            dist = np.sum(np.abs(np.diff(pts, axis=0)), axis=0)
-            t_acc = math.sqrt(float(np.max(math.pi**2 / 2 * dist / (_AMAX * speed))))
-            duration = max(total * math.pi / 2 / speed, t_acc)
-            n = max(2, int(math.ceil(duration / DT)))
-            t = np.arange(1, n + 1) * DT
-            s = total * (1 - np.cos(np.pi * np.minimum(t / duration, 1.0))) / 2
+            s = _trapezoid(total, float(np.min(_AMAX * accel / _VMAX)) * speed, speed)
+            n = len(s)
             targets = np.column_stack([np.interp(s, cum, pts[:, j]) for j in range(6)])
             vel = np.gradient(targets, DT, axis=0)
             s_from = cum[min(max(stop_from, 0), len(path))]

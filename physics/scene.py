@@ -13,7 +13,7 @@ from llmscaffold.core.types import (
 
 DT = 1.0 / 240.0
 ROBOT_BASE = (0.0, 0.0, TABLE_TOP_Z)
-SOLVER_ITERATIONS = 80
+SOLVER_ITERATIONS = 50
 # The solver stops iterating once its residual is this small: twice the speed of running
 # every iteration, with towers as steady (tests/physics/test_stability.py).
 SOLVER_RESIDUAL = 1e-4
