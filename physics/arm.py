@@ -46,6 +46,8 @@ def pick_and_place(sim: Sim, robot: Robot, bodies: Sequence[int], before: SceneS
     spec, pose = before.objects[grasped], before.poses[grasped]
     body = bodies[grasped]
     grasp = np.array(pose.position)
+    # Small objects are held above their centre, so the finger tips stay off the support.
+    grasp[2] = max(grasp[2], grasp[2] - spec.size / 2 + FINGER_TIP + 0.003)
     travel = _travel_z(before, grasped)
     land = pl.landing_z(sim, spec, release_xy, yaw_of(pose.orientation), skip=body)
     release = np.array([release_xy[0], release_xy[1], land + pl.RELEASE_GAP])

@@ -129,7 +129,7 @@ def settle(sim: Sim, bodies: Sequence[int], min_steps: int = 12, max_steps: int 
 
 def judge(before: SceneState, after: SceneState, placed: int | None,
           release: Sequence[float] | None) -> tuple[tuple[int, ...], bool, list[int]]:
-    """(moved objects, whether something fell, objects off the table) for a finished action."""
+    """(moved objects, whether something fell, objects newly off the table) after an action."""
     moved, fell = [], False
     for i, (a, b) in enumerate(zip(before.poses, after.poses)):
         if np.linalg.norm(np.subtract(a.position, b.position)) > MOVED_TOL:
@@ -140,7 +140,9 @@ def judge(before: SceneState, after: SceneState, placed: int | None,
         end = np.array(after.poses[placed].position)
         if np.linalg.norm(end - np.asarray(release)) > FELL_TOL:
             fell = True
-    off = [i for i, (o, pz) in enumerate(zip(after.objects, after.poses)) if not on_table(pz, o)]
+    # Only what this action put off the table counts (an object may lie on the floor already).
+    off = [i for i, (o, a, b) in enumerate(zip(after.objects, before.poses, after.poses))
+           if on_table(a, o) and not on_table(b, o)]
     return tuple(moved), fell, off
 
 

@@ -9,7 +9,7 @@ from typing import Any, Literal
 import numpy as np
 
 from llmscaffold.core.types import (
-    Action, Outcome, OutcomeStatus, SceneState, UserError, WorldConfig,
+    TABLE_X, TABLE_Y, Action, Outcome, OutcomeStatus, SceneState, UserError, WorldConfig,
 )
 from llmscaffold.physics import placement as pl
 from llmscaffold.physics.kinematics import IK_POS_TOL, down_rotation
@@ -24,6 +24,9 @@ MODES = ("kinematic", "arm", "symbolic")
 # (drawn from the world's Generator) also keeps a cube from balancing on a sphere, which
 # only an exactly centred placement does in the simulator.
 JITTER = (0.002, 0.004)
+# What the parallel-jaw gripper can hold: its fingers open 2 x 4.5 cm and reach 1.5 cm
+# below the grasp point.
+MIN_SIZE, MAX_SIZE = 0.02, 0.08
 
 
 class World:
@@ -33,6 +36,10 @@ class World:
         import pybullet as p  # heavy: imported only when a world is made
 
         self.config = config if config is not None else WorldConfig()
+        for o in self.config.objects:
+            if not MIN_SIZE <= o.size <= MAX_SIZE:
+                raise UserError(f"the {o.name} is {o.size} m; the gripper handles objects from "
+                                f"{MIN_SIZE} to {MAX_SIZE} m: choose a size in that range")
         self._p = p
         self._cid = p.connect(p.DIRECT)
         if self._cid < 0:
@@ -127,8 +134,12 @@ class World:
         tgt = before.poses[action.target].position
         d = self.config.displacement
         offset = {"top": (0.0, 0.0), "next": (0.0, d), "front": (d, 0.0)}[action.position]
-        release_xy = (tgt[0] + offset[0] + radius * math.cos(angle),
-                      tgt[1] + offset[1] + radius * math.sin(angle))
+        spot = (tgt[0] + offset[0], tgt[1] + offset[1])
+        if not (TABLE_X[0] < spot[0] < TABLE_X[1] and TABLE_Y[0] < spot[1] < TABLE_Y[1]):
+            # The robot does not let go beyond the edge (the symbolic model agrees).
+            return outcome(OutcomeStatus.off_table,
+                           f"the release point {np.round(spot, 3).tolist()} is beyond the table")
+        release_xy = (spot[0] + radius * math.cos(angle), spot[1] + radius * math.sin(angle))
         try:
             if mode == "kinematic":
                 status, detail, release = self._kinematic(before, grasped, release_xy)
@@ -185,7 +196,10 @@ class World:
         except ImportError as exc:
             raise UserError("symbolic mode needs llmscaffold.symbolic.EffectModel, "
                             f"which is not available: {exc}") from None
-        pred = EffectModel(displacement=self.config.displacement).predict(before, action)
+        try:
+            pred = EffectModel(displacement=self.config.displacement).predict(before, action)
+        except UserError as exc:  # e.g. a scene the symbolic reading rejects
+            return outcome(OutcomeStatus.invalid, f"symbolic model: {exc}")
         pl.set_poses(self._sim, self._bodies, pred.state_after.poses)
         return outcome(OutcomeStatus(pred.status), "", pred.state_after, tuple(pred.moved),
                        bool(pred.fell))

@@ -14,7 +14,8 @@ from llmscaffold.core.types import (
     Action, OutcomeStatus, SceneState, UserError, WorldConfig, make_objects,
 )
 from llmscaffold.physics import World
-from llmscaffold.symbolic import relations
+from llmscaffold.physics import placement as pl
+from llmscaffold.symbolic import relations, tower_height
 from physics_helpers import on_table_z, scene
 
 ACTIONS = [Action(source=1, target=0, position="top"), Action(source=2, target=3, position="next"),
@@ -164,15 +165,21 @@ def test_unreachable_and_off_table_come_back_as_statuses():
             assert out.status == OutcomeStatus.off_table and "blue cube" in out.detail
 
 
-def test_pushed_off_the_table_is_reported():
+def test_no_release_beyond_the_table_edge():
     # Next to an object at the table's side edge: the spot is beyond the edge, within reach.
     st = scene(["cube", "cube"], [(0.6, 0.0, 0.425), (0.5, 0.92, 0.425)])
     with World.from_state(st) as world:
-        out = world.execute(Action(source=0, target=1, position="next"))
-        assert out.status == OutcomeStatus.off_table and "red cube" in out.detail
-        assert out.state_after.poses[0].position[2] < 0.4
-        again = world.execute(Action(source=0, target=1, position="top"))
-        assert again.status == OutcomeStatus.off_table  # it cannot be picked from the floor
+        for mode in ("kinematic", "arm"):
+            out = world.execute(Action(source=0, target=1, position="next"), mode)
+            assert out.status == OutcomeStatus.off_table and "beyond the table" in out.detail
+            assert out.state_after == st
+
+
+def test_judge_reports_objects_newly_off_the_table():
+    before = scene(["cube", "cube", "cube"], [(0.7, 0.0, 0.425), (1.59, 0.0, 0.425), (0.7, 0.3, 0.025)])
+    after = scene(["cube", "cube", "cube"], [(0.7, 0.0, 0.475), (1.7, 0.0, 0.025), (0.7, 0.3, 0.025)])
+    moved, fell, off = pl.judge(before, after, placed=0, release=(0.7, 0.0, 0.476))
+    assert off == [1] and moved == (0, 1) and fell  # the floor cube 2 was already there
 
 
 def test_snapshot_is_a_png():
@@ -186,3 +193,44 @@ def test_snapshot_is_a_png():
         world.reset(0)
         with pytest.raises(UserError):
             world.snapshot_png(width=0)
+
+
+def test_symbolic_mode_delegates_to_the_effect_model_and_moves_the_world():
+    from llmscaffold.symbolic import EffectModel
+
+    with World() as world:
+        state = world.reset(6)
+        action = Action(source=2, target=1, position="top")
+        out = world.execute(action, "symbolic")
+        pred = EffectModel().predict(state, action)
+        assert out.mode == "symbolic" and out.sim_steps == 0 and out.status == pred.status
+        assert out.state_after == pred.state_after and out.moved == pred.moved
+        assert world.state().state_id == pred.state_after.state_id
+        # Physics continues from the predicted scene.
+        nxt = world.execute(Action(source=3, target=1, position="top"))
+        assert nxt.status == OutcomeStatus.ok and tower_height(nxt.state_after) == 3
+
+
+def test_arm_mode_is_deterministic():
+    def run() -> str:
+        with World() as world:
+            world.reset(9)
+            world.execute(Action(source=1, target=0, position="top"), "arm")
+            return world.execute(Action(source=2, target=3, position="next"), "arm").state_after.state_id
+
+    assert run() == run()
+
+
+def test_object_sizes_are_configurable_within_the_grippers_range():
+    from llmscaffold.core.types import ObjectSpec
+
+    objs = (ObjectSpec(shape="cube", color="red", size=0.07), ObjectSpec(shape="cube", color="green", size=0.03),
+            ObjectSpec(shape="sphere", color="blue", size=0.06))
+    with World(WorldConfig(objects=objs)) as world:
+        state = world.reset(1)
+        assert state.poses[1].position[2] == pytest.approx(0.415)
+        out = world.execute(Action(source=1, target=0, position="top"), "arm")
+        assert out.status == OutcomeStatus.ok
+        assert out.state_after.poses[1].position[2] == pytest.approx(0.4 + 0.07 + 0.015, abs=3e-3)
+    with pytest.raises(UserError):
+        World(WorldConfig(objects=(objs[0], ObjectSpec(shape="cube", color="green", size=0.2))))
