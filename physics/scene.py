@@ -17,6 +17,9 @@ SOLVER_ITERATIONS = 50
 # The solver stops iterating once its residual is this small: twice the speed of running
 # every iteration, with towers as steady (tests/physics/test_stability.py).
 SOLVER_RESIDUAL = 1e-4
+# Objects as plain rigid bodies (maximal coordinates): ~10% cheaper steps than one-link
+# multibodies, with the same stacking behaviour (the stability tests pass either way).
+MAXIMAL = True
 
 # Contact and friction settings, tuned so a 5-cube tower stands, a sphere stays on a cube
 # and a cube slides off a sphere (see tests/physics/test_stability.py).
@@ -80,7 +83,7 @@ def create_object(p: Any, cid: int, spec: ObjectSpec, pose: Pose) -> int:
         col = p.createCollisionShape(p.GEOM_SPHERE, radius=half, physicsClientId=cid)
         vis = p.createVisualShape(p.GEOM_SPHERE, radius=half, rgbaColor=rgba, physicsClientId=cid)
     body = p.createMultiBody(spec.mass, col, vis, pose.position, pose.orientation,
-                             physicsClientId=cid)
+                             useMaximalCoordinates=MAXIMAL, physicsClientId=cid)
     p.changeDynamics(body, -1, lateralFriction=OBJECT_FRICTION, spinningFriction=SPINNING_FRICTION,
                      rollingFriction=SPHERE_ROLLING_FRICTION if spec.shape == "sphere" else 0.0,
                      physicsClientId=cid)
