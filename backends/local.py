@@ -109,7 +109,7 @@ class LocalLlamaBackend:
     prefers_structured = True
 
     def __init__(self, model: str = "local/smollm2", path: str | os.PathLike[str] | None = None,
-                 n_ctx: int = 4096, n_threads: int | None = None, structured: bool = True) -> None:
+                 n_ctx: int = 2048, n_threads: int | None = None, structured: bool = True) -> None:
         self.model = model
         """The name the user gave (local/smollm2, local/path:...)."""
         self.path = resolve_model_path(model, path)

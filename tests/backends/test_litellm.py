@@ -136,3 +136,14 @@ def test_loopback_key_stays_out_of_the_store(tmp_path):
     blob = b"".join(p.read_bytes() for p in tmp_path.iterdir())
     assert b"stored answer" in blob and url.encode() in blob
     assert secret.encode() not in blob
+
+
+def test_loopback_server_in_a_child_process():
+    from llmscaffold.backends import LoopbackProcess
+
+    with LoopbackProcess(reply="from the child", fail_first=1) as proc:
+        out = LLMClient("openai/child", api_base=proc.url, retries=2, backoff_s=0.01).complete(MSG)
+        url = proc.url
+    assert out.text == "from the child" and out.attempts == 2
+    with pytest.raises(BackendError, match="cannot reach"):  # stopped means gone
+        LLMClient("openai/child", api_base=url, retries=0).complete(MSG)

@@ -50,6 +50,16 @@ def test_missing_gguf_path_is_clear(tmp_path):
         resolve_model_path("local/llama-70b")
 
 
+def test_missing_llama_cpp_is_one_clear_line(monkeypatch):
+    from llmscaffold.backends import local
+
+    monkeypatch.setattr(local, "llama_available", lambda: False)
+    with pytest.raises(BackendError) as info:
+        get_backend("local/smollm2") if HAVE_SMOLLM2 else local.LocalLlamaBackend("local/smollm2", path=__file__)
+    msg = str(info.value)
+    assert "llama-cpp-python" in msg and "pip install" in msg and "\n" not in msg
+
+
 def test_a_file_that_is_not_gguf_is_clear(tmp_path):
     if not HAVE_LLAMA:
         pytest.skip("llama-cpp-python is missing: pip install 'llmscaffold[local]'")
@@ -74,12 +84,12 @@ def test_smollm2_path_is_found_without_importing_the_package():
 def test_embedded_model_answers_schema_constrained_json():
     client = LLMClient("local/smollm2", cache=MemoryCache())
     assert client.prefers_structured
-    out = client.complete(MSG, max_tokens=48, json_schema=SCHEMA)
+    out = client.complete(MSG, max_tokens=32, json_schema=SCHEMA)
     data = json.loads(out.text)  # constrained decoding: it parses
     assert set(data) == {"reasoning", "selected_action"} and 1 <= data["selected_action"] <= 3
-    assert out.prompt_tokens > 20 and 0 < out.completion_tokens <= 48
+    assert out.prompt_tokens > 20 and 0 < out.completion_tokens <= 32
     assert out.cost_usd == 0.0 and out.latency_s > 0 and out.model == "local/smollm2"
-    again = client.complete(MSG, max_tokens=48, json_schema=SCHEMA)
+    again = client.complete(MSG, max_tokens=32, json_schema=SCHEMA)
     assert again.cached and again.text == out.text
 
 
@@ -97,14 +107,20 @@ def test_embedded_model_loads_once_and_is_thread_safe():
     b.complete(MSG, {"max_tokens": 2})
     keys = [k for k in local._LOADED if k[0] == str(a.path.resolve())]
     assert len(keys) == 1  # one load shared by both names
-    errors = []
-    threads = [threading.Thread(target=lambda: errors.extend([] if a.complete(MSG, {"max_tokens": 2}).text is not None
-                                                             else ["none"])) for _ in range(2)]
+    texts, errors = [], []
+
+    def call():
+        try:
+            texts.append(a.complete(MSG, {"max_tokens": 3}).text)
+        except Exception as exc:  # collected: a thread's exception does not fail the test
+            errors.append(exc)
+
+    threads = [threading.Thread(target=call) for _ in range(3)]
     for t in threads:
         t.start()
     for t in threads:
         t.join()
-    assert errors == []
+    assert errors == [] and len(texts) == 3 and len(set(texts)) == 1
 
 
 @pytest.mark.local_model
