@@ -37,7 +37,7 @@ class ExperimentConfig(BaseModel):
     """Run seed; session and step seeds derive from it."""
     policy: str = "llm"
     """Policy name: llm, random, oracle, scripted (or a registered one)."""
-    model: str = "gpt-3.5-turbo"
+    model: str = "local/smollm2"
     """Model name for the llm policy (any backend name)."""
     variant: str = "interesting"
     """System prompt variant: interesting, novel, tower (or a user file's)."""

@@ -27,7 +27,7 @@ class LLMPolicyConfig(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
 
-    model: str = "gpt-3.5-turbo"
+    model: str = "local/smollm2"
     """Backend model name (gpt-3.5-turbo, openai/x, local/smollm2, scripted, echo, ...)."""
     variant: str = "interesting"
     """System prompt variant: interesting, novel, tower, a name from variants_file, or a file."""

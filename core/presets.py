@@ -34,7 +34,7 @@ class Preset(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
     config: ExperimentConfig
-    """The run config (policy llm, gpt-3.5-turbo, temperature 0, 40 sessions of 10 steps)."""
+    """The run config (policy llm, the embedded local model by default; the paper used gpt-3.5-turbo; temperature 0, 40 sessions of 10 steps)."""
     summary: str
     """One line: objects, positions, prompt."""
     provenance: Provenance
@@ -50,7 +50,7 @@ def _preset(name: str, objects: str, positions: tuple[str, ...], variant: str, s
     weights = _TWO if len(positions) == 2 else _THREE
     cfg = ExperimentConfig(
         name=name, objects=parse_object_counts(objects), positions=positions,  # type: ignore[arg-type]
-        position_weights=weights, variant=variant, policy="llm", model="gpt-3.5-turbo",
+        position_weights=weights, variant=variant, policy="llm", model="local/smollm2",
         steps=10, sessions=40, seed=0, temperature=0.0, mode="kinematic",
     )
     return Preset(config=cfg, summary=summary, provenance=Provenance(**prov))  # type: ignore[arg-type]

@@ -23,7 +23,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--sessions", type=int, help="sessions (default 40)")
     p.add_argument("--seed", type=int, help="run seed (default 0)")
     p.add_argument("--policy", help="llm (default), random, oracle, scripted")
-    p.add_argument("--model", help="model for the llm policy (default gpt-3.5-turbo; e.g. local/smollm2)")
+    p.add_argument("--model", help="model for the llm policy (default local/smollm2, the embedded model; the paper used gpt-3.5-turbo)")
     p.add_argument("--variant", help="system prompt: interesting, novel, tower, or a variants file's name")
     p.add_argument("--notes", action="append", help="note appended to the system prompt (colors, sphere, or text); repeatable")
     p.add_argument("--mode", choices=("arm", "kinematic", "symbolic"), help="execution fidelity (default kinematic)")

@@ -24,7 +24,7 @@ def test_preset_matches_the_paper(name):
     shapes = [o.shape for o in c.objects]
     assert (shapes.count("cube"), shapes.count("sphere")) == (cubes, spheres)
     assert c.positions == positions and c.variant == variant
-    assert (c.sessions, c.steps, c.temperature, c.policy, c.model) == (40, 10, 0.0, "llm", "gpt-3.5-turbo")
+    assert (c.sessions, c.steps, c.temperature, c.policy, c.model) == (40, 10, 0.0, "llm", "local/smollm2")
     assert c.candidates == 10 and c.candidate_mode == "paper"
     assert c.name == name
     prov = get_preset(name).provenance
