@@ -105,7 +105,17 @@ def _fmt(v: list[float] | None, pct: bool = True) -> str:
     return f"{v[0]:+.2f} [{v[1]:+.2f}, {v[2]:+.2f}]"
 
 
-def markdown(suite: str, bench_id: str, summary: list[dict[str, Any]]) -> str:
+def chance_hit_rate(rows: Iterable[dict[str, Any]]) -> float:
+    """The hit rate of a uniformly random choice: mean over items of |best| / k (an oracle: 1)."""
+    per_item: dict[str, float] = {}
+    for r in rows:
+        s = r["score"]
+        if s.get("best") and s.get("n_candidates"):
+            per_item[_base_item(r)] = len(s["best"]) / s["n_candidates"]
+    return float(np.mean(list(per_item.values()))) if per_item else math.nan
+
+
+def markdown(suite: str, bench_id: str, summary: list[dict[str, Any]], chance: float = math.nan) -> str:
     """The Markdown report: the comparison table, the best model, the order-bias table."""
     physics = any("physics_agrees" in s for s in summary)
     cols = ["model", "variant", "n", "hit", "format ok", "height gain", "affordance viol.", "no-op", "stable"]
@@ -122,6 +132,8 @@ def markdown(suite: str, bench_id: str, summary: list[dict[str, Any]]) -> str:
         lines.append("| " + " | ".join(cells) + " |")
     top = best(summary)
     lines.append("")
+    if not math.isnan(chance):
+        lines += [f"Reference: a uniformly random choice hits {100 * chance:.0f}%, the oracle 100%.", ""]
     if top:
         lines.append(
             f"Best model on {suite}: **{top['model']}** (variant {top['variant']}, "
@@ -167,11 +179,12 @@ def write_report(suite: str, bench_id: str, rows: list[dict[str, Any]], out_dir:
     out.mkdir(parents=True, exist_ok=True)
     summary = summarize(rows)
     top = best(summary)
+    chance = chance_hit_rate(rows)
     paths = {"report": out / "report.md", "summary_json": out / "summary.json",
              "summary_csv": out / "summary.csv", "results_csv": out / "results.csv"}
-    paths["report"].write_text(markdown(suite, bench_id, summary), encoding="utf-8")
+    paths["report"].write_text(markdown(suite, bench_id, summary, chance), encoding="utf-8")
     doc = {"suite": suite, "bench_id": bench_id, "best": top and {"model": top["model"], "variant": top["variant"]},
-           "summary": summary}
+           "chance_hit_rate": chance, "summary": summary}
     paths["summary_json"].write_text(json.dumps(_no_nan(doc), indent=2, allow_nan=False) + "\n", encoding="utf-8")
     with paths["summary_csv"].open("w", newline="", encoding="utf-8") as fh:
         w = csv.writer(fh)
@@ -185,7 +198,7 @@ def write_report(suite: str, bench_id: str, rows: list[dict[str, Any]], out_dir:
         w.writeheader()
         w.writerows(flat)
     if plot and summary:
-        paths["plot"] = plot_summary(summary, suite, out / "plot.png")
+        paths["plot"] = plot_summary(summary, suite, out / "plot.png", chance=chance)
     return paths
 
 
@@ -200,7 +213,8 @@ def _no_nan(o: Any) -> Any:
     return o
 
 
-def plot_summary(summary: list[dict[str, Any]], suite: str, path: Path, metric: str = PRIMARY) -> Path:
+def plot_summary(summary: list[dict[str, Any]], suite: str, path: Path, metric: str = PRIMARY,
+                 chance: float = math.nan) -> Path:
     """Grouped bars of a metric (models on x, one bar per variant) with interval whiskers."""
     import matplotlib
 
@@ -224,6 +238,8 @@ def plot_summary(summary: list[dict[str, Any]], suite: str, path: Path, metric: 
             err[1].append(hi - m)
         ax.bar(xs, ys, width=width, yerr=err, capsize=3, label=variant)
     ax.set_xticks(range(len(models)), models, rotation=15)
+    if metric == PRIMARY and not math.isnan(chance):
+        ax.axhline(chance, color="gray", linestyle="--", linewidth=1, label="random choice")
     ax.set_ylim(0, 1.05)
     ax.set_ylabel(f"{metric} rate")
     ax.set_title(suite)

@@ -120,11 +120,9 @@ def _parse_line(raw: dict[str, Any], where: str) -> SuiteItem:
 
 
 def _check_physical(item: SuiteItem, where: str) -> None:
-    # The symbolic layer knows what a physically possible scene is; use it when present.
-    try:
-        from llmscaffold.symbolic import validate_state
-    except ImportError:  # pragma: no cover - symbolic not installed yet
-        return
+    """NaN, interpenetrating or below-table scenes are rejected (the symbolic layer's rules)."""
+    from llmscaffold.symbolic import validate_state
+
     try:
         validate_state(item.state)
     except UserError as exc:

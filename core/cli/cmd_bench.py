@@ -98,6 +98,8 @@ def run(args: argparse.Namespace) -> int:
             suite=args.suite, models=args.models, variants=args.variants, samples=args.samples,
             temperature=args.temperature, max_tokens=args.max_tokens, notes=args.notes,
             verify=args.verify, permutations=args.permutations,
+            # small batches: progress lines and durable results every few answers from slow models
+            chunk=max(16, 4 * args.concurrency),
         )
     except ValidationError as exc:
         raise UserError(f"bad bench option: {_short_error(exc)}") from None

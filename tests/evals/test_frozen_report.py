@@ -59,3 +59,13 @@ def test_best_and_markdown_name_the_winner(tmp_path):
     assert doc["best"] == {"model": "good", "variant": "tower"}
     assert len(paths["results_csv"].read_text().splitlines()) == 1 + 13
     assert best([]) is None
+
+
+def test_chance_rate_from_best_sets():
+    from llmscaffold.evals.bench_report import chance_hit_rate
+
+    rows = [_row("m", "a", True), _row("m", "b", True)]
+    rows[0]["score"].update(best=[1, 2], n_candidates=4)
+    rows[1]["score"].update(best=[1], n_candidates=4)
+    assert chance_hit_rate(rows) == (0.5 + 0.25) / 2
+    assert "random choice hits 38%" in markdown("s", "b", summarize(rows), chance_hit_rate(rows))
