@@ -147,3 +147,19 @@ def test_loopback_server_in_a_child_process():
     assert out.text == "from the child" and out.attempts == 2
     with pytest.raises(BackendError, match="cannot reach"):  # stopped means gone
         LLMClient("openai/child", api_base=url, retries=0).complete(MSG)
+
+
+def test_api_key_stays_out_of_logs_and_error_messages(caplog):
+    import logging
+
+    secret = "sk-loopback-LOGS-5555555555"
+    caplog.set_level(logging.DEBUG)
+    with LoopbackServer(reply="fine", fail_first=1) as server:
+        client = LLMClient("openai/loopback", api_base=server.url, api_key=secret, retries=1, backoff_s=0.01)
+        assert client.complete(MSG).text == "fine"
+        assert "retry 1/1" in caplog.text  # the retry was logged...
+    with LoopbackServer(mode="error", fail_status=401) as server:
+        with pytest.raises(BackendError) as info:
+            LLMClient("openai/loopback", api_base=server.url, api_key=secret).complete(MSG)
+    assert secret not in caplog.text and secret not in str(info.value)  # ...without the key
+    assert secret not in repr(client.backend) and secret not in repr(client)
