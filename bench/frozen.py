@@ -67,7 +67,7 @@ def core_loop(samples: int, naive: bool) -> tuple[int, float, float]:
                 msgs = _render(task, variant, [], False)
                 for k in range(samples):
                     text = f"Selected action is : {1 + (k + n) % len(task.shown)}"
-                    index, _ = _parse(text, len(task.shown), False)
+                    index, _ = _parse(text, task, False)
                     if naive:
                         consequence(task.item.state, task.shown[index - 1], model)
                     else:

@@ -106,13 +106,14 @@ def _prefers_structured(client: Any) -> bool:
 
 
 class _Task:
-    """One presentation of one item, with its rendered prompt per variant."""
+    """One presentation of one item: the candidates as shown, their sentences, the scorer."""
 
-    __slots__ = ("item", "pres", "scorer", "shown", "relations")
+    __slots__ = ("item", "pres", "scorer", "shown", "sentences", "relations")
 
     def __init__(self, item: SuiteItem, pres: Presentation, scorer: ItemScorer, relations: list) -> None:
         self.item, self.pres, self.scorer, self.relations = item, pres, scorer, relations
         self.shown = pres.shown(item)
+        self.sentences = [a.sentence(item.state.objects) for a in self.shown]
 
 
 def build_tasks(suite: Suite, permutations: int | None) -> list[_Task]:
@@ -138,14 +139,18 @@ def _render(task: _Task, variant: str, notes: list[str], structured: bool) -> li
     )
 
 
-def _parse(text: str, n: int, structured: bool) -> tuple[int | None, str | None]:
+def _parse(text: str, task: _Task, structured: bool) -> tuple[int | None, str | None]:
+    """(1-based shown number, None) or (None, why the answer selects no candidate)."""
     from llmscaffold.core.parsing import ParseError, parse_choice, parse_structured
 
+    n = len(task.shown)
     try:
-        choice = parse_structured(text, n) if structured else parse_choice(text, n)
-        return choice.index, None
+        choice = parse_structured(text, n) if structured else parse_choice(text, n, task.sentences)
     except ParseError as exc:
         return None, str(exc) or "unparsable answer"
+    if not 1 <= choice.index <= n:  # the parser checks this; a wrong index must not score anyway
+        return None, f"selected action {choice.index} is not among 1..{n}"
+    return choice.index, None
 
 
 def score_answer(task: _Task, shown_index: int | None, verifier: PhysicsVerifier | None) -> dict[str, Any]:
@@ -254,7 +259,7 @@ class _Run:
                 return
 
     def _record(self, model: str, task: _Task, variant: str, k: int, comp: Any, structured: bool) -> None:
-        shown_index, perr = _parse(comp.text, len(task.shown), structured)
+        shown_index, perr = _parse(comp.text, task, structured)
         score = score_answer(task, shown_index, self.verifier)
         score["cached"] = bool(comp.cached)
         if self.store.add_bench_result(

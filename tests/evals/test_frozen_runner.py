@@ -141,3 +141,14 @@ def test_bench_id_depends_on_content_and_settings():
     assert bench_id(suite, base) == bench_id(suite, base.model_copy(update={"models": ["b", "c"]}))
     assert bench_id(suite, base) != bench_id(suite, base.model_copy(update={"temperature": 0.5}))
     assert bench_id(suite, base) != bench_id(load_suite("sphere-base-v1"), base)
+
+
+def test_answers_naming_the_action_are_read():
+    def name_it(messages, params):
+        line = next(l for l in messages[-1]["content"].splitlines() if l.startswith("2 ) "))
+        return "<reasoning>...</reasoning>\nSelected action is : " + line[4:]
+
+    client, _ = _client("namer", [name_it], cycle=True)
+    with RunStore("b.db") as store:
+        res = run_bench(BenchConfig(suite="sphere-top-v1", models=["namer"]), store, clients={"namer": client})
+    assert {r["choice_index"] for r in res.rows} == {2}
