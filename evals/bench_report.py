@@ -134,13 +134,13 @@ def markdown(suite: str, bench_id: str, summary: list[dict[str, Any]], chance: f
     lines.append("")
     if not math.isnan(chance):
         lines += [f"Reference: a uniformly random choice hits {100 * chance:.0f}%, the oracle 100%.", ""]
-    if top:
+    if top and top["hit"][0] > 0:
         lines.append(
             f"Best model on {suite}: **{top['model']}** (variant {top['variant']}, "
             f"hit rate {_fmt(top['hit'])})."
         )
     else:
-        lines.append(f"Best model on {suite}: none (no answers).")
+        lines.append(f"Best model on {suite}: none (no model chose a best candidate).")
     probes = [s for s in summary if "order" in s]
     if probes:
         lines += ["", "## Order bias", "",

@@ -69,3 +69,8 @@ def test_chance_rate_from_best_sets():
     rows[1]["score"].update(best=[1], n_candidates=4)
     assert chance_hit_rate(rows) == (0.5 + 0.25) / 2
     assert "random choice hits 38%" in markdown("s", "b", summarize(rows), chance_hit_rate(rows))
+
+
+def test_no_best_model_when_nobody_hits():
+    rows = [_row("a", "x", False), _row("b", "x", None, parse_ok=False)]
+    assert "Best model on s: none" in markdown("s", "b", summarize(rows))
