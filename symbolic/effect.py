@@ -109,11 +109,32 @@ class EffectModel:
                           new_ana.rels == ana.rels, grasped, new_ana.rels)
 
 
-def transition(lay: Layout, ana: Analysis, source: int, target: int, position: int, displacement: float):
+def transition(lay: Layout, ana: Analysis, source: int, target: int, position: int, displacement: float,
+               near: bool = True):
     """Apply one action to a layout: (layout, analysis, moved, fell, grasped), or None if off the table.
 
-    position: 0 top, 1 next, 2 front.
+    position: 0 top, 1 next, 2 front; near=False leaves next/front out of the new analysis.
     """
+    placed = place(lay, ana, source, target, position, displacement)
+    if placed is None:
+        return None
+    g, nx, ny, nz, falling, _land = placed
+    x, y, z = lay.x, lay.y, lay.z
+    poses = list(lay.poses)
+    moved = []
+    for i in range(lay.n):
+        if nx[i] != x[i] or ny[i] != y[i] or nz[i] != z[i]:
+            poses[i] = _fast.pose((nx[i], ny[i], nz[i]))
+            ddx, ddy, ddz = nx[i] - x[i], ny[i] - y[i], nz[i] - z[i]
+            if ddx * ddx + ddy * ddy + ddz * ddz > MOVED_TOL * MOVED_TOL:
+                moved.append(i)
+    new_lay = lay.moved(tuple(nx), tuple(ny), tuple(nz), tuple(poses))
+    return new_lay, analyse(new_lay, displacement, near), tuple(moved), bool(falling), g
+
+
+def place(lay: Layout, ana: Analysis, source: int, target: int, position: int, displacement: float):
+    """Where everything ends up: (grasped, xs, ys, zs, fallen objects, what it landed on or -1),
+    or None if the release point is off the table."""
     x, y, z, h = lay.x, lay.y, lay.z, lay.h
     g = ana.top_of(source)
     rx, ry = x[target], y[target]
@@ -124,7 +145,7 @@ def transition(lay: Layout, ana: Analysis, source: int, target: int, position: i
     if not (TABLE_X[0] < rx < TABLE_X[1] and TABLE_Y[0] < ry < TABLE_Y[1]):
         return None
     hg = h[g]
-    land, top = -1, TABLE_TOP_Z
+    land, top, off = -1, TABLE_TOP_Z, 0.0
     for j in range(lay.n):
         if j == g:
             continue
@@ -133,30 +154,23 @@ def transition(lay: Layout, ana: Analysis, source: int, target: int, position: i
         dy = y[j] - ry
         if -e < dx < e and -e < dy < e:
             t = z[j] + h[j]
-            if t > top:
-                land, top = j, t
+            d2 = dx * dx + dy * dy
+            # Equal tops (columns built alike): the more central one carries the object, so the
+            # outcome never depends on how objects are numbered.
+            if t > top + 1e-9 or (land >= 0 and t > top - 1e-9 and d2 < off):
+                land, top, off = j, t, d2
     nx, ny, nz = list(x), list(y), list(z)
     nx[g], ny[g], nz[g] = rx, ry, top + hg
     falling: list[int] = []
     if land >= 0:
         if lay.sph[land] or abs(rx - x[land]) > h[land] or abs(ry - y[land]) > h[land]:
             falling = [g]
-        else:
+        elif ana.support[land] >= 0:
             falling = _toppling(lay, ana, g, land, nx, ny)
-    fell = bool(falling)
-    if fell:
+    if falling:
         column = ana.base_of(land)
         _drop_beside(lay, falling, x[column], y[column], rx - x[land], ry - y[land], nx, ny, nz, displacement)
-    poses = list(lay.poses)
-    moved = []
-    for i in range(lay.n):
-        if nx[i] != x[i] or ny[i] != y[i] or nz[i] != z[i]:
-            poses[i] = _fast.pose((nx[i], ny[i], nz[i]))
-            ddx, ddy, ddz = nx[i] - x[i], ny[i] - y[i], nz[i] - z[i]
-            if ddx * ddx + ddy * ddy + ddz * ddz > MOVED_TOL * MOVED_TOL:
-                moved.append(i)
-    new_lay = lay.moved(tuple(nx), tuple(ny), tuple(nz), tuple(poses))
-    return new_lay, analyse(new_lay, displacement), tuple(moved), fell, g
+    return g, nx, ny, nz, falling, land
 
 
 def _toppling(lay: Layout, ana: Analysis, g: int, land: int, nx, ny) -> list[int]:

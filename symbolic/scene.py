@@ -136,8 +136,11 @@ def layout_of(state: SceneState) -> Layout:
     return Layout(tuple(xs), tuple(ys), tuple(zs), tuple(hs), tuple(sph), objects, poses)
 
 
-def analyse(lay: Layout, displacement: float = DEFAULT_DISPLACEMENT) -> Analysis:
-    """Supports, levels and relations of a layout; raises UserError if two objects interpenetrate."""
+def analyse(lay: Layout, displacement: float = DEFAULT_DISPLACEMENT, near: bool = True) -> Analysis:
+    """Supports, levels and relations of a layout; raises UserError if two objects interpenetrate.
+
+    near=False skips next/front (searches that need only stacks and heights).
+    """
     n = lay.n
     x, y, z, h = lay.x, lay.y, lay.z, lay.h
     support = [-1] * n
@@ -174,7 +177,7 @@ def analyse(lay: Layout, displacement: float = DEFAULT_DISPLACEMENT) -> Analysis
                     if d2 < best[upper]:
                         best[upper], support[upper] = d2, lower
                 continue
-            if adz < LEVEL_TOL * e:
+            if near and adz < LEVEL_TOL * e:
                 perp = NEAR_PERP * e
                 if adx < perp:
                     if near_lo < dy < near_hi:

@@ -19,8 +19,8 @@ from llmscaffold.core.types import (
     DEFAULT_DISPLACEMENT, POSITIONS, Action, ObjectSpec, SceneState, UserError,
 )
 
-from .effect import _POSITION_CODE, transition
-from .scene import Analysis, Layout, read
+from .effect import _POSITION_CODE, place, transition
+from .scene import Analysis, Layout, analyse, read
 
 _ABSORBED = None
 
@@ -88,7 +88,7 @@ def oracle_plan(
             break
         cur_lay, cur_ana = nodes[key]
         for code in actions:
-            step = transition(cur_lay, cur_ana, *code, displacement)
+            step = transition(cur_lay, cur_ana, *code, displacement, near=False)
             if step is None:
                 continue
             new_lay, new_ana = step[0], step[1]
@@ -136,39 +136,61 @@ def _check_probs(action_probs: Mapping[Action, float], n: int) -> list[tuple[tup
     return out
 
 
+def _symmetric(probs: list[tuple[tuple[int, int, int], float]], classes: Sequence[int]) -> bool:
+    """True if relabelling objects of one class (same shape, size, mass) leaves probabilities equal."""
+    table = {code: p for code, p in probs}
+    n = len(classes)
+    groups: dict[tuple[int, int, int], set[float]] = defaultdict(set)
+    for s in range(n):
+        for t in range(n):
+            if s == t:
+                continue
+            for pos in range(3):
+                groups[(classes[s], classes[t], pos)].add(round(table.get((s, t, pos), 0.0), 12))
+    return all(len(v) == 1 for v in groups.values())
+
+
 def reach_probability(
     state: SceneState,
     action_probs: Mapping[Action, float],
     steps: int,
     target_height: int | None = None,
     displacement: float = DEFAULT_DISPLACEMENT,
-    max_states: int = 2_000_000,
+    max_states: int = 1_000_000,
 ) -> list[float]:
     """P(a tower of target height has stood by step t), t = 1..steps, for i.i.d. actions.
 
     Each step's action is drawn from `action_probs` (a random policy choosing uniformly among k
     candidates drawn from a sampler draws exactly the sampler's distribution). Exact dynamic
-    programming over the effect model's Markov chain: reaching the target is absorbing.
+    programming over the effect model's Markov chain, reaching the target being absorbing.
+    When the probabilities treat same-kind objects alike (the samplers do), states that differ
+    only by which of two identical cubes stands where are one state: the chain lumps exactly.
     """
-    if not isinstance(steps, int) or steps < 0:
+    if not isinstance(steps, int) or isinstance(steps, bool) or steps < 0:
         raise UserError(f"steps must be a non-negative integer, got {steps!r}")
     lay, ana = read(state, displacement)
     probs = _check_probs(action_probs, lay.n)
     goal = _target(state.objects, target_height)
     if ana.height >= goal:
         return [1.0] * steps
-    start = _key(lay)
-    nodes: dict[tuple, tuple[Layout, Analysis]] = {start: (lay, ana)}
+    kinds: dict[tuple, int] = {}
+    classes = [kinds.setdefault((o.shape, o.size, o.mass), len(kinds)) for o in state.objects]
+    key_of = _lumped_key(classes) if _symmetric(probs, classes) else _key
+    start = key_of(lay)
+    nodes: dict[tuple, list] = {start: [lay, ana, ana.height]}
     succ: dict[tuple, list[tuple[tuple | None, float]]] = {}
     dist = {start: 1.0}
     reached = 0.0
     out = []
-    for _ in range(steps):
+    for t in range(1, steps + 1):
+        # A state lower than goal - (steps left) cannot reach the goal in time: one action raises
+        # the tallest tower by at most one. Dropping it changes no output (exact pruning).
+        need = goal - (steps - t)
         new: dict[tuple, float] = defaultdict(float)
         for key, mass in dist.items():
             moves = succ.get(key)
             if moves is None:
-                moves = succ[key] = _successors(nodes, key, probs, goal, displacement)
+                moves = succ[key] = _successors(nodes, key, key_of, probs, goal, displacement)
                 if len(nodes) > max_states:
                     raise UserError(
                         f"more than {max_states} distinct symbolic states; use fewer steps or objects"
@@ -176,28 +198,52 @@ def reach_probability(
             for nxt, q in moves:
                 if nxt is _ABSORBED:
                     reached += mass * q
-                else:
+                elif nodes[nxt][2] >= need:
                     new[nxt] += mass * q
         dist = new
         out.append(min(1.0, reached))
     return out
 
 
-def _successors(nodes, key, probs, goal, displacement) -> list[tuple[tuple | None, float]]:
-    lay, ana = nodes[key]
+def _lumped_key(classes: Sequence[int]):
+    def key(lay: Layout) -> tuple:
+        return tuple(sorted(zip(classes, (round(v, 4) for v in lay.x), (round(v, 4) for v in lay.y),
+                                (round(v, 4) for v in lay.z))))
+    return key
+
+
+def _successors(nodes, key, key_of, probs, goal, displacement) -> list[tuple[tuple | None, float]]:
+    node = nodes[key]
+    lay, ana = node[0], node[1]
+    if ana is None:
+        ana = node[1] = analyse(lay, displacement, near=False)
+    level = ana.level
+    top = ana.height
+    # The tallest tower without object i: what is left standing when i is picked up.
+    second = max((v for v in level if v < top), default=0)
+    alone_on_top = sum(1 for v in level if v == top) == 1
     agg: dict[tuple | None, float] = defaultdict(float)
     for code, p in probs:
-        step = transition(lay, ana, *code, displacement)
-        if step is None:  # off the table: nothing changes
+        placed = place(lay, ana, *code, displacement)
+        if placed is None:  # off the table: nothing changes
             agg[key] += p
             continue
-        new_lay, new_ana = step[0], step[1]
-        if new_ana.height >= goal:
+        g, nx, ny, nz, falling, land = placed
+        new_lay = Layout(tuple(nx), tuple(ny), tuple(nz), lay.h, lay.sph, lay.objects, None)
+        if falling and falling != [g]:
+            new_ana = analyse(new_lay, displacement, near=False)
+            height = new_ana.height
+        else:
+            # Picking a top and adding it to a column changes no other level: exact and O(1).
+            new_ana = None
+            rest = second if (alone_on_top and level[g] == top) else top
+            height = max(rest, 1 if (falling or land < 0) else level[land] + 1)
+        if height >= goal:
             agg[_ABSORBED] += p
             continue
-        new_key = _key(new_lay)
+        new_key = key_of(new_lay)
         if new_key not in nodes:
-            nodes[new_key] = (new_lay, new_ana)
+            nodes[new_key] = [new_lay, new_ana, height]
         agg[new_key] += p
     return list(agg.items())
 
