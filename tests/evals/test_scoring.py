@@ -1,6 +1,8 @@
 """Consequence scoring: height gained, affordance violations, no-ops, physics verification."""
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from llmscaffold.core.types import TABLE_TOP_Z, Action, Outcome, OutcomeStatus, Pose, SceneState, make_objects
 from llmscaffold.evals.curated import build_suite
@@ -132,3 +134,20 @@ def test_reused_world_matches_fresh_worlds():
             with World.from_state(state) as w:
                 w.execute(action, "kinematic")
                 assert w.state().state_id == reused.state_id
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), index=st.integers(0, 11), suite_id=st.sampled_from(CURATED_IDS))
+def test_curated_builders_hold_their_intent_for_any_seed(seed, index, suite_id):
+    """The builders' designs, not just the committed seeds: intended best = scorer's best,
+    and it survives a JSON round trip with the same hash."""
+    import numpy as np
+
+    from llmscaffold.evals.curated import SUITES
+    from llmscaffold.evals.suite import parse_suite
+
+    builder = SUITES[suite_id][0]
+    item = builder(np.random.default_rng(seed), index)
+    assert list(ItemScorer(item.state, item.candidates).best) == item.meta["intended_best"]
+    (again,) = parse_suite([item.to_json()], name="x", source="mem").items
+    assert again == item and again.hash == item.hash
