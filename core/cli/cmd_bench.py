@@ -22,7 +22,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
             "so a re-run resumes and costs nothing. With --freeze, write a suite from recorded runs."
         ),
     )
-    p.add_argument("suite", nargs="?", help="curated suite id (see --list) or a path to a JSONL suite")
+    p.add_argument("suite", nargs="?",
+                   help="curated suite id (see --list), a path to a JSONL suite, several of them "
+                        "comma-separated, or 'all' for every curated suite")
     p.add_argument("--models", type=_csv, help="comma-separated model names, e.g. gpt-4o-mini,local/smollm2")
     p.add_argument("--variants", type=_csv, default=["interesting"], help="prompt variants (default: interesting)")
     p.add_argument("--samples", type=int, default=1, metavar="K", help="samples per item (use with --temperature > 0)")
@@ -89,36 +91,68 @@ def run(args: argparse.Namespace) -> int:
 
     from llmscaffold.core.store import RunStore
     from llmscaffold.core.types import _short_error
-    from llmscaffold.evals.bench_report import write_report
-    from llmscaffold.evals.bench_runner import BenchConfig, make_clients, run_bench
-    from llmscaffold.evals.suite import load_suite
+    from llmscaffold.evals.bench_runner import BenchConfig, make_clients
+    from llmscaffold.evals.suite import CURATED_IDS, load_suite
 
+    refs = [r for part in _csv(args.suite) for r in (CURATED_IDS if part in ("all", "curated") else [part])]
     try:
-        config = BenchConfig(
-            suite=args.suite, models=args.models, variants=args.variants, samples=args.samples,
+        configs = [BenchConfig(
+            suite=ref, models=args.models, variants=args.variants, samples=args.samples,
             temperature=args.temperature, max_tokens=args.max_tokens, notes=args.notes,
             verify=args.verify, permutations=args.permutations,
             # small batches: progress lines and durable results every few answers from slow models
             chunk=max(16, 4 * args.concurrency),
-        )
+        ) for ref in dict.fromkeys(refs)]
     except ValidationError as exc:
         raise UserError(f"bad bench option: {_short_error(exc)}") from None
-    suite = load_suite(config.suite)  # validate the file before opening anything else
+    suites = [load_suite(c.suite) for c in configs]  # every file is checked before any model is built
+    names = [s.name for s in suites]
+    if len(set(names)) != len(names):
+        raise UserError(f"two suites share a name ({', '.join(names)}); rename one file")
+    failed = False
+    winners: list[tuple[str, str]] = []
     with RunStore(db) as store:
-        clients = make_clients(config.models, cache=store.response_cache(), max_concurrency=max(1, args.concurrency))
+        clients = make_clients(configs[0].models, cache=store.response_cache(),
+                               max_concurrency=max(1, args.concurrency))
+        for config, suite in zip(configs, suites):
+            # one suite: --out is its folder; several: one folder each under --out
+            out = args.out if args.out and len(configs) == 1 else f"{args.out or 'bench-results'}/{suite.name}"
+            failed |= _one_suite(config, store, clients, out, db, not args.no_plot, winners)
+    if len(configs) > 1:
+        _write_index(args.out or "bench-results", winners)
+    return 1 if failed else 0
 
-        def progress(model: str, done: int, total: int) -> None:
-            print(f"  {model}: {done}/{total}", file=sys.stderr)
 
-        result = run_bench(config, store, clients=clients, progress=progress)
-    out = args.out or f"bench-results/{suite.name}"
-    paths = write_report(result.suite, result.bench_id, result.rows, out, plot=not args.no_plot)
-    sys.stdout.write(paths["report"].read_text(encoding="utf-8"))
+def _one_suite(config, store, clients, out: str, db: str, plot: bool, winners: list) -> bool:
+    """Run one suite, write its report, print it; True if some model failed."""
+    from llmscaffold.evals.bench_report import write_report
+    from llmscaffold.evals.bench_runner import run_bench
+
+    def progress(model: str, done: int, total: int) -> None:
+        print(f"  {model}: {done}/{total}", file=sys.stderr)
+
+    result = run_bench(config, store, clients=clients, progress=progress)
+    paths = write_report(result.suite, result.bench_id, result.rows, out, plot=plot)
+    text = paths["report"].read_text(encoding="utf-8")
+    sys.stdout.write(text)
+    winners.append((result.suite, next((ln for ln in text.splitlines() if ln.startswith("Best model on")), "")))
     print(f"\n{result.new} new answers, {len(result.rows) - result.new} already recorded; "
-          f"report in {out}/ (bench {result.bench_id}, store {db})")
+          f"report in {out}/ (bench {result.bench_id}, store {db})\n")
     if result.physics_executed:
         print(f"physics: {result.physics_executed} distinct actions re-executed (kinematic)")
     for model, why in result.failures.items():
         print(f"llmscaffold bench: error: {model}: {why} (finished answers are kept; re-run to retry)",
               file=sys.stderr)
-    return 1 if result.failures else 0
+    return bool(result.failures)
+
+
+def _write_index(out: str, winners: list[tuple[str, str]]) -> None:
+    """best.md: the best model of every suite, one line each."""
+    from pathlib import Path
+
+    lines = ["# Best model per suite", ""] + [f"- {line}" for _, line in winners]
+    path = Path(out) / "best.md"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    print("\n".join(lines))
+    print(f"(also in {path})")

@@ -138,3 +138,15 @@ def test_verify_physics_adds_physics_columns(capsys):
     assert "sym=phys" in out and "physics: 24 distinct actions re-executed (kinematic)" in out
     row = next(line for line in out.splitlines() if line.startswith("| benchfake-smart |"))
     assert row.rstrip().endswith("| +1.00 [+1.00, +1.00] | 100% [100, 100] | 100% [100, 100] |")
+
+
+def test_several_suites_name_the_best_model_per_suite(capsys):
+    assert main(["bench", "sphere-top-v1,tower-continue-v1", "--models", "benchfake-smart,benchfake-first",
+                 "--db", "b.db", "--out", "many", "--no-plot"]) == 0
+    out = capsys.readouterr().out
+    assert "# Best model per suite" in out
+    best = open("many/best.md").read()
+    assert "Best model on sphere-top-v1: **benchfake-smart**" in best
+    assert "Best model on tower-continue-v1:" in best
+    for suite in ("sphere-top-v1", "tower-continue-v1"):
+        assert json.loads(open(f"many/{suite}/summary.json").read())["suite"] == suite
