@@ -76,12 +76,18 @@ def _slug(text: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", text).strip("_") or "run"
 
 
+def experiment_of(config: Any) -> str:
+    """The experiment a run belongs to: its name, without the '-random' that `run exp2 --policy random` adds."""
+    name, suffix = str(config.name), f"-{config.policy}"
+    return name[: -len(suffix)] if name.endswith(suffix) and len(name) > len(suffix) else name
+
+
 def run_label(config: Any) -> str:
     """'exp3 random', 'exp3 llm gpt-3.5-turbo', 'exp4 llm gpt-3.5-turbo novel'."""
-    parts = [config.name, config.policy]
+    parts = [experiment_of(config), config.policy]
     if config.policy == "llm":
         parts.append(config.model)
-        preset = _preset_variant(config.name)
+        preset = _preset_variant(experiment_of(config))
         if preset is None or config.variant != preset:
             parts.append(config.variant)
     return " ".join(parts)
@@ -123,7 +129,7 @@ def load_runs(store: Any, run_ids: Sequence[str] | None = None) -> tuple[list[Lo
         tallest = _tallest(cfg)
         metrics = compute_metrics(store.steps(info.run_id), run_id=info.run_id, label=label, tallest_possible=tallest)
         loaded.append(LoadedRun(
-            run_id=info.run_id, experiment=cfg.name, policy=cfg.policy, model=cfg.model if cfg.policy == "llm" else "",
+            run_id=info.run_id, experiment=experiment_of(cfg), policy=cfg.policy, model=cfg.model if cfg.policy == "llm" else "",
             variant=cfg.variant, mode=cfg.mode, objects=cfg.objects_text(), positions=", ".join(cfg.positions),
             config=cfg, metrics=metrics,
         ))

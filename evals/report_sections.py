@@ -140,9 +140,11 @@ def faithfulness_table(results: Sequence[Faithfulness]) -> Table | None:
     rows = []
     for f in results:
         a = f.agreement
-        rows.append([f.label, f.mode, f.sessions, f"step {f.test_step}", f"{a.observed:.3f}",
+        rows.append([f.label, f.mode, f.sessions, f.initial_states, f"step {f.test_step}", f"{a.observed:.3f}",
                      f"{a.expected:.3f}", f"[{a.low:.3f}, {a.high:.3f}]", format_p(a.p_value),
                      f"{f.max_abs_diff:.3f}", "yes" if a.agrees else "NO"])
-    return Table(headers=["run", "mode", "sessions", "by", "empirical", "exact", "99% CI of empirical",
-                          "p (binomial)", "max |diff| over steps", "agrees"], rows=rows,
-                 caption="Exact: symbolic.reach_probability on each session's initial scene with the run's sampler.")
+    return Table(headers=["run", "mode", "sessions", "exact on scenes", "by", "empirical", "exact",
+                          "99% CI of empirical", "p (binomial)", "max |diff| over steps", "agrees"], rows=rows,
+                 caption="Share of sessions with the tallest possible tower by the step named. Exact: "
+                         "symbolic.reach_probability under the run's sampler, averaged over the first sessions' "
+                         "initial scenes (its cost grows fast with steps and objects).")

@@ -12,7 +12,7 @@ from llmscaffold.core.config import ExperimentConfig
 from llmscaffold.core.records import ModelCall
 from llmscaffold.core.store import RunStore
 from llmscaffold.core.types import Action, UserError
-from llmscaffold.evals.report import ReportOptions, build_report, run_label
+from llmscaffold.evals.report import ReportOptions, build_report, experiment_of, run_label
 
 from steps_factory import height_session, record
 
@@ -121,3 +121,6 @@ def test_run_label():
     cfg = ExperimentConfig(name="exp2", policy="llm", model="m", variant="novel")
     assert run_label(cfg) == "exp2 llm m novel"
     assert run_label(ExperimentConfig(name="exp3", policy="random")) == "exp3 random"
+    assert run_label(ExperimentConfig(name="exp3-random", policy="random")) == "exp3 random"
+    assert experiment_of(ExperimentConfig(name="exp3-random", policy="random")) == "exp3"
+    assert experiment_of(ExperimentConfig(name="my-random", policy="oracle")) == "my-random"
