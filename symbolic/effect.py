@@ -25,7 +25,6 @@ Semantics (those of physics.World, see docs/INTERFACES.md):
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 
 from llmscaffold.core.types import (
     DEFAULT_DISPLACEMENT, TABLE_TOP_Z, TABLE_X, TABLE_Y, Action, Outcome, OutcomeStatus, Relation,
@@ -34,46 +33,74 @@ from llmscaffold.core.types import (
 
 from . import _fast
 from .scene import (
-    LEVEL_TOL, NEAR_PERP, NEAR_TOL, Analysis, Layout, analyse, read, remember,
+    LEVEL_TOL, NEAR_PERP, NEAR_TOL, Analysis, Layout, Pending, read, remember,
 )
 
 CONTACT_MARGIN = 0.001  # m: footprints that overlap by less than this do not stop a descent
 FALL_GAP = 0.01  # m: clearance between a fallen object and the column it fell from
 MOVED_TOL = 0.01  # m: Outcome.moved lists objects displaced by more than this
+_OK = OutcomeStatus.ok
 _POSITION_CODE = {"top": 0, "next": 1, "front": 2}
 _DIRECTIONS = tuple((math.cos(k * math.pi / 4), math.sin(k * math.pi / 4)) for k in range(8))
 
 
-@dataclass(frozen=True, slots=True)
 class Prediction:
-    """What the effect model expects one action to do."""
+    """What the effect model expects one action to do (read-only; heights and relations are
+    computed on first access)."""
 
-    state_after: SceneState
-    """The predicted settled scene."""
-    moved: tuple[int, ...]
-    """Objects that changed place (by more than 1 cm)."""
-    fell: bool
-    """True if a placed (or toppled) object did not stay where it was released."""
-    tower_height: int
-    """Height of the tallest tower standing afterwards."""
-    levels: tuple[int, ...]
-    """Level of each object afterwards (1 = on the table)."""
-    status: OutcomeStatus
-    """ok, or off_table when the release point is beyond the table top."""
-    noop: bool
-    """True if the relations afterwards equal the relations before."""
-    grasped: int
-    """The object actually picked up (the top of the source's stack)."""
-    _rels: tuple[tuple[int, int, int], ...] = field(repr=False, default=())
+    __slots__ = ("state_after", "moved", "fell", "status", "grasped", "_before", "_after")
+
+    def __init__(self, state_after: SceneState, moved: tuple[int, ...], fell: bool, status: OutcomeStatus,
+                 grasped: int, before: Analysis, after: "Analysis | Pending") -> None:
+        self.state_after = state_after
+        """The predicted settled scene."""
+        self.moved = moved
+        """Objects that changed place (by more than 1 cm), ascending."""
+        self.fell = fell
+        """True if a placed (or toppled) object did not stay where it was released."""
+        self.status = status
+        """ok, or off_table when the release point is beyond the table top."""
+        self.grasped = grasped
+        """The object actually picked up (the top of the source's stack)."""
+        self._before = before
+        self._after = after
+
+    @property
+    def analysis(self) -> Analysis:
+        """Supports, levels and relations of the predicted state."""
+        after = self._after
+        if after.__class__ is Pending:
+            after = self._after = after.get()
+        return after
+
+    @property
+    def tower_height(self) -> int:
+        """Height of the tallest tower standing afterwards."""
+        return self.analysis.height
 
     @property
     def heights(self) -> int:
         """The tower height afterwards (the contract's name for `tower_height`)."""
-        return self.tower_height
+        return self.analysis.height
+
+    @property
+    def levels(self) -> tuple[int, ...]:
+        """Level of each object afterwards (1 = on the table)."""
+        return tuple(self.analysis.level)
+
+    @property
+    def noop(self) -> bool:
+        """True if the relations afterwards equal the relations before."""
+        return self.analysis.rels == self._before.rels
+
+    @property
+    def rels(self) -> tuple[tuple[int, int, int], ...]:
+        """Relations afterwards as (kind code 0 on / 1 next / 2 front, subject, object), sorted."""
+        return self.analysis.rels
 
     def relations(self) -> list[Relation]:
         """Relations of the predicted state, sorted as SceneGraph.relations()."""
-        return [_fast.relation(*r) for r in self._rels]
+        return [_fast.relation(*r) for r in self.analysis.rels]
 
     def to_outcome(self, wall_s: float = 0.0) -> Outcome:
         """The prediction as an Outcome of World.execute(mode='symbolic')."""
@@ -82,6 +109,10 @@ class Prediction:
             status=self.status, state_after=self.state_after, moved=self.moved, fell=self.fell,
             sim_steps=0, wall_s=wall_s, mode="symbolic", detail=detail,
         )
+
+    def __repr__(self) -> str:
+        return (f"Prediction(status={self.status.value}, grasped={self.grasped}, moved={self.moved}, "
+                f"fell={self.fell}, tower_height={self.tower_height}, noop={self.noop})")
 
 
 class EffectModel:
@@ -94,42 +125,46 @@ class EffectModel:
 
     def predict(self, state: SceneState, action: Action) -> Prediction:
         """The predicted outcome of `action` in `state`; raises UserError for bad input."""
-        if not isinstance(action, Action):
+        if action.__class__ is not Action:
             raise UserError(f"expected an Action, got {type(action).__name__}")
         lay, ana = read(state, self.displacement)
-        action.check(lay.n)
-        step = transition(lay, ana, action.source, action.target, _POSITION_CODE[action.position], self.displacement)
+        src, tgt = action.source, action.target
+        if src >= lay.n or tgt >= lay.n:
+            action.check(lay.n)
+        d = self.displacement
+        step = transition(lay, ana, src, tgt, _POSITION_CODE[action.position], d, lazy=True)
         if step is None:
-            return Prediction(state, (), False, ana.height, tuple(ana.level), OutcomeStatus.off_table, True,
-                              ana.top_of(action.source), ana.rels)
-        new_lay, new_ana, moved, fell, grasped = step
+            return Prediction(state, (), False, OutcomeStatus.off_table, ana.top_of(src), ana, ana)
+        new_lay, pending, moved, fell, grasped = step
         after = _fast.state(lay.objects, new_lay.poses)
-        remember(after, new_lay, new_ana, self.displacement)
-        return Prediction(after, moved, fell, new_ana.height, tuple(new_ana.level), OutcomeStatus.ok,
-                          new_ana.rels == ana.rels, grasped, new_ana.rels)
+        remember(after, new_lay, pending, d)
+        return Prediction(after, moved, fell, _OK, grasped, ana, pending)
 
 
 def transition(lay: Layout, ana: Analysis, source: int, target: int, position: int, displacement: float,
-               near: bool = True):
+               near: bool = True, lazy: bool = False):
     """Apply one action to a layout: (layout, analysis, moved, fell, grasped), or None if off the table.
 
-    position: 0 top, 1 next, 2 front; near=False leaves next/front out of the new analysis.
+    position: 0 top, 1 next, 2 front; near=False leaves next/front out of the new analysis;
+    lazy=True returns a Pending analysis instead.
     """
     placed = place(lay, ana, source, target, position, displacement)
     if placed is None:
         return None
     g, nx, ny, nz, falling, _land = placed
     x, y, z = lay.x, lay.y, lay.z
-    poses = list(lay.poses)
+    poses = list(lay.poses) if lay.poses is not None else [None] * lay.n
     moved = []
-    for i in range(lay.n):
+    for i in (falling if g in falling else [g, *falling]):
         if nx[i] != x[i] or ny[i] != y[i] or nz[i] != z[i]:
             poses[i] = _fast.pose((nx[i], ny[i], nz[i]))
             ddx, ddy, ddz = nx[i] - x[i], ny[i] - y[i], nz[i] - z[i]
             if ddx * ddx + ddy * ddy + ddz * ddz > MOVED_TOL * MOVED_TOL:
                 moved.append(i)
+    moved.sort()
     new_lay = lay.moved(tuple(nx), tuple(ny), tuple(nz), tuple(poses))
-    return new_lay, analyse(new_lay, displacement, near), tuple(moved), bool(falling), g
+    pending = Pending(new_lay, ana, g, not falling or falling == [g], displacement, near)
+    return new_lay, (pending if lazy else pending.get()), tuple(moved), bool(falling), g
 
 
 def place(lay: Layout, ana: Analysis, source: int, target: int, position: int, displacement: float):

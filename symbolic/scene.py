@@ -59,9 +59,11 @@ class Layout:
 class Analysis:
     """Supports, stacks, levels and relations of one layout."""
 
-    __slots__ = ("support", "child", "level", "rels", "height")
+    __slots__ = ("support", "child", "level", "rels", "height", "best")
 
-    def __init__(self, support, child, level, rels) -> None:
+    def __init__(self, support, child, level, rels, best) -> None:
+        self.best = best
+        """Squared horizontal distance of each object to its support's centre (inf: none)."""
         self.support = support
         """Index of the object each one rests on, -1 for the table (or nothing)."""
         self.child = child
@@ -113,17 +115,14 @@ def layout_of(state: SceneState) -> Layout:
     if len(objects) != len(poses):
         raise UserError(f"invalid scene: {len(objects)} objects but {len(poses)} poses")
     xs, ys, zs, hs, sph = [], [], [], [], []
-    isfinite = math.isfinite
     for i, (obj, pose) in enumerate(zip(objects, poses)):
         shape = obj.shape
-        if shape not in SHAPES:
-            raise _bad(i, obj, f"has unknown shape {shape!r}; use one of: {', '.join(SHAPES)}")
         size = obj.size
-        if not (isinstance(size, (int, float)) and isfinite(size) and size > 0):
-            raise _bad(i, obj, f"has size {size!r}; sizes must be positive finite numbers")
         x, y, z = pose.position
-        if not (isfinite(x) and isfinite(y) and isfinite(z)) or not all(isfinite(c) for c in pose.orientation):
-            raise _bad(i, obj, f"has a non-finite pose {pose.to_list()}; poses must be finite numbers")
+        qx, qy, qz, qw = pose.orientation
+        # NaN fails every comparison and inf fails the bound: one chained test covers both.
+        if not (-1e9 < x + y + z + qx + qy + qz + qw < 1e9 and 0 < size < 1e9) or shape not in SHAPES:
+            _reject(i, obj, pose)
         half = 0.5 * size
         if z < TABLE_TOP_Z + half - BELOW_TABLE_TOL:
             raise _bad(
@@ -131,9 +130,59 @@ def layout_of(state: SceneState) -> Layout:
                 f"is below the table top (centre z = {z:.4f} m, lowest allowed {TABLE_TOP_Z + half:.4f} m); "
                 "lift it onto the table (z >= table top + half its size)",
             )
-        xs.append(float(x)), ys.append(float(y)), zs.append(float(z)), hs.append(half)
+        xs.append(x), ys.append(y), zs.append(z), hs.append(half)
         sph.append(shape == "sphere")
     return Layout(tuple(xs), tuple(ys), tuple(zs), tuple(hs), tuple(sph), objects, poses)
+
+
+def _reject(i: int, obj: Any, pose: Any) -> None:
+    if obj.shape not in SHAPES:
+        raise _bad(i, obj, f"has unknown shape {obj.shape!r}; use one of: {', '.join(SHAPES)}")
+    if not (isinstance(obj.size, (int, float)) and math.isfinite(obj.size) and obj.size > 0):
+        raise _bad(i, obj, f"has size {obj.size!r}; sizes must be positive finite numbers")
+    raise _bad(i, obj, f"has a non-finite pose {list(pose.position) + list(pose.orientation)}; "
+                       "poses must be finite numbers")
+
+
+def _relate(a, b, x, y, z, h, support, best, rels, near_lo, near_hi, near) -> None:
+    """Record the relation between objects a and b (support candidates go to support/best)."""
+    dx = x[a] - x[b]
+    dy = y[a] - y[b]
+    dz = z[a] - z[b]
+    e = h[a] + h[b]
+    adx = dx if dx >= 0 else -dx
+    ady = dy if dy >= 0 else -dy
+    adz = dz if dz >= 0 else -dz
+    if adx < e and ady < e and adz < e:
+        # Each object contains the ball of radius h around its centre, whatever its
+        # orientation: centres closer than the two radii mean interpenetration.
+        gap = e - PENETRATION_TOL
+        if dx * dx + dy * dy + dz * dz < gap * gap:
+            raise UserError(
+                f"invalid scene: objects {a} and {b} interpenetrate (centres "
+                f"{math.sqrt(dx * dx + dy * dy + dz * dz):.4f} m apart, at least {e:.4f} m needed); "
+                "move them apart"
+            )
+    xy_lim = ON_XY_FRAC * e
+    if adx < xy_lim and ady < xy_lim:
+        if (1.0 - ON_DZ_TOL) * e < adz < (1.0 + ON_DZ_TOL) * e:
+            upper, lower = (a, b) if dz > 0 else (b, a)
+            d2 = dx * dx + dy * dy
+            if d2 < best[upper] or (d2 == best[upper] and lower < support[upper]):
+                best[upper], support[upper] = d2, lower
+        return
+    if near and adz < LEVEL_TOL * e:
+        perp = NEAR_PERP * e
+        if adx < perp:
+            if near_lo < dy < near_hi:
+                rels.append((NEXT, a, b))
+            elif near_lo < -dy < near_hi:
+                rels.append((NEXT, b, a))
+        if ady < perp:
+            if near_lo < dx < near_hi:
+                rels.append((FRONT, a, b))
+            elif near_lo < -dx < near_hi:
+                rels.append((FRONT, b, a))
 
 
 def analyse(lay: Layout, displacement: float = DEFAULT_DISPLACEMENT, near: bool = True) -> Analysis:
@@ -146,50 +195,54 @@ def analyse(lay: Layout, displacement: float = DEFAULT_DISPLACEMENT, near: bool 
     support = [-1] * n
     best = [math.inf] * n
     rels: list[tuple[int, int, int]] = []
-    near_lo = displacement * (1.0 - NEAR_TOL)
-    near_hi = displacement * (1.0 + NEAR_TOL)
-    dz_lo, dz_hi = 1.0 - ON_DZ_TOL, 1.0 + ON_DZ_TOL
+    lo, hi = displacement * (1.0 - NEAR_TOL), displacement * (1.0 + NEAR_TOL)
     for a in range(n):
-        xa, ya, za, ha = x[a], y[a], z[a], h[a]
         for b in range(a + 1, n):
-            dx = xa - x[b]
-            dy = ya - y[b]
-            dz = za - z[b]
-            e = ha + h[b]
-            adx = dx if dx >= 0 else -dx
-            ady = dy if dy >= 0 else -dy
-            adz = dz if dz >= 0 else -dz
-            if adx < e and ady < e and adz < e:
-                # Each object contains the ball of radius h around its centre, whatever its
-                # orientation: centres closer than the two radii mean interpenetration.
-                gap = e - PENETRATION_TOL
-                if dx * dx + dy * dy + dz * dz < gap * gap:
-                    raise UserError(
-                        f"invalid scene: objects {a} and {b} interpenetrate (centres "
-                        f"{math.sqrt(dx * dx + dy * dy + dz * dz):.4f} m apart, at least {e:.4f} m needed); "
-                        "move them apart"
-                    )
-            xy_lim = ON_XY_FRAC * e
-            if adx < xy_lim and ady < xy_lim:
-                if dz_lo * e < adz < dz_hi * e:
-                    upper, lower = (a, b) if dz > 0 else (b, a)
-                    d2 = dx * dx + dy * dy
-                    if d2 < best[upper]:
-                        best[upper], support[upper] = d2, lower
-                continue
-            if near and adz < LEVEL_TOL * e:
-                perp = NEAR_PERP * e
-                if adx < perp:
-                    if near_lo < dy < near_hi:
-                        rels.append((NEXT, a, b))
-                    elif near_lo < -dy < near_hi:
-                        rels.append((NEXT, b, a))
-                if ady < perp:
-                    if near_lo < dx < near_hi:
-                        rels.append((FRONT, a, b))
-                    elif near_lo < -dx < near_hi:
-                        rels.append((FRONT, b, a))
+            _relate(a, b, x, y, z, h, support, best, rels, lo, hi, near)
     return _finish(support, best, rels, z)
+
+
+def analyse_moved(lay: Layout, old: Analysis, g: int, displacement: float = DEFAULT_DISPLACEMENT,
+                  near: bool = True) -> Analysis:
+    """The analysis after only object g moved, g having had nothing on it before and after.
+
+    Equal to analyse(lay) in that case (checked by the tests), in O(n) instead of O(n^2): no
+    pair without g changes, and g supports nothing, so only g's own relations are new.
+    """
+    n = lay.n
+    x, y, z, h = lay.x, lay.y, lay.z, lay.h
+    support = list(old.support)
+    best = list(old.best)
+    old_support = support[g]
+    support[g] = -1
+    best[g] = math.inf
+    rels = [r for r in old.rels if r[1] != g and r[2] != g]
+    lo, hi = displacement * (1.0 - NEAR_TOL), displacement * (1.0 + NEAR_TOL)
+    for b in range(n):
+        if b != g:
+            _relate(g, b, x, y, z, h, support, best, rels, lo, hi, near)
+    if g in support:  # g ended under something: not the case this shortcut handles
+        return analyse(lay, displacement, near)
+    child = list(old.child)
+    level = list(old.level)
+    if old_support >= 0 and child[old_support] == g:
+        # the next best of the old support's other children (if any) continues its stack
+        child[old_support] = -1
+        for i in range(n):
+            if support[i] == old_support and (child[old_support] < 0 or best[i] < best[child[old_support]]
+                                              or (best[i] == best[child[old_support]] and i < child[old_support])):
+                child[old_support] = i
+    s = support[g]
+    if s >= 0:
+        rels.append((ON, g, s))
+        level[g] = level[s] + 1
+        c = child[s]
+        if c < 0 or best[g] < best[c] or (best[g] == best[c] and g < c):
+            child[s] = g
+    else:
+        level[g] = 1
+    rels.sort()
+    return Analysis(support, child, level, tuple(rels), best)
 
 
 def _finish(support, best, rels, z) -> Analysis:
@@ -203,16 +256,36 @@ def _finish(support, best, rels, z) -> Analysis:
             rels.append((ON, i, s))
             level[i] = level[s] + 1
             c = child[s]
-            if c < 0 or best[i] < best[c]:
+            if c < 0 or best[i] < best[c] or (best[i] == best[c] and i < c):
                 child[s] = i
     rels.sort()
-    return Analysis(support, child, level, tuple(rels))
+    return Analysis(support, child, level, tuple(rels), best)
+
+
+class Pending:
+    """An analysis computed on first use: most predicted states are never looked at closely."""
+
+    __slots__ = ("lay", "old", "g", "simple", "displacement", "near", "_ana")
+
+    def __init__(self, lay: Layout, old: Analysis, g: int, simple: bool, displacement: float, near: bool) -> None:
+        self.lay, self.old, self.g, self.simple = lay, old, g, simple
+        self.displacement, self.near = displacement, near
+        self._ana: Analysis | None = None
+
+    def get(self) -> Analysis:
+        """The analysis (computed once)."""
+        if self._ana is None:
+            if self.simple:
+                self._ana = analyse_moved(self.lay, self.old, self.g, self.displacement, self.near)
+            else:
+                self._ana = analyse(self.lay, self.displacement, self.near)
+        return self._ana
 
 
 # Analyses of recently seen states, keyed by id(state); the value keeps the state alive so an
 # id cannot be reused while its entry exists. Sessions, affordance labels and searches ask about
 # the same state many times (one per candidate action), so this saves most of the work.
-_CACHE: dict[int, tuple[SceneState, Layout, Analysis, float]] = {}
+_CACHE: dict[int, tuple] = {}
 _CACHE_MAX = 4096
 
 
@@ -220,15 +293,19 @@ def read(state: SceneState, displacement: float = DEFAULT_DISPLACEMENT) -> tuple
     """Layout and analysis of a state (validated), cached per state object."""
     hit = _CACHE.get(id(state))
     if hit is not None and hit[0] is state and hit[3] == displacement:
-        return hit[1], hit[2]
+        ana = hit[2]
+        if ana.__class__ is Pending:
+            ana = ana.get()
+            _CACHE[id(state)] = (state, hit[1], ana, displacement)
+        return hit[1], ana
     lay = layout_of(state)
     ana = analyse(lay, displacement)
     remember(state, lay, ana, displacement)
     return lay, ana
 
 
-def remember(state: SceneState, lay: Layout, ana: Analysis, displacement: float) -> None:
-    """Store an analysis computed elsewhere (e.g. for a predicted state)."""
+def remember(state: SceneState, lay: Layout, ana: "Analysis | Pending", displacement: float) -> None:
+    """Store an analysis (or a pending one) computed elsewhere, e.g. for a predicted state."""
     if len(_CACHE) >= _CACHE_MAX:
         _CACHE.clear()
     _CACHE[id(state)] = (state, lay, ana, displacement)
