@@ -207,9 +207,13 @@ class LoopbackProcess:
         self._conn, child = ctx.Pipe()
         self._proc = ctx.Process(target=_serve_child, args=(child, self.options), daemon=True)
         self._proc.start()
-        if not self._conn.poll(60):
-            self.stop()
-            raise RuntimeError("the loopback server process did not start within 60 s")
+        deadline = time.monotonic() + 60
+        while not self._conn.poll(0.2):
+            if not self._proc.is_alive() or time.monotonic() > deadline:
+                code = self._proc.exitcode
+                self.stop()
+                raise RuntimeError(f"the loopback server process did not start (exit code {code}); "
+                                   "a script using it needs an `if __name__ == '__main__':` guard")
         self.port = int(self._conn.recv())
         return self
 
