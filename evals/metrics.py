@@ -82,6 +82,8 @@ class RunMetrics(BaseModel):
     """Steps read."""
     no_action_steps: int = 0
     """Steps whose policy produced no action (every parse failed)."""
+    fallback_steps: int = 0
+    """Steps whose action came from the fallback (e.g. random) after every answer failed."""
     attempts: int = 0
     """Model asks over all steps (re-asks included)."""
     failed_attempts: int = 0
@@ -253,10 +255,14 @@ class RunMetricsBuilder:
         d = rec.decision
         if d.action is None:
             m.no_action_steps += 1
-        if d.calls or d.messages is not None or d.parse_error is not None:
-            m.attempts += max(d.attempts, 1)
-            # Every re-ask means one unusable answer; a step without an action adds the last one.
-            m.failed_attempts += max(d.attempts - 1, 0) + (1 if d.action is None or d.choice is None else 0)
+        if d.calls or d.messages is not None or d.parse_error is not None or d.failures:
+            m.attempts += max(d.attempts, len(d.failures), 1)
+            if d.failures:
+                m.failed_attempts += len(d.failures)
+            else:  # records without the failure list: every re-ask was one unusable answer
+                m.failed_attempts += max(d.attempts - 1, 0) + (1 if d.action is None or d.choice is None else 0)
+        if d.fallback:
+            m.fallback_steps += 1
         for call in d.calls:
             m.model_calls += 1
             m.cached_calls += int(call.cached)

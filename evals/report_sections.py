@@ -48,6 +48,14 @@ def _mean(values: Sequence[float]) -> str:
     return f"{sum(vals) / len(vals):.2f}" if vals else "-"
 
 
+def _parse_cell(m: RunMetrics) -> str:
+    if not m.attempts:
+        return "-"
+    extra = [f"{m.no_action_steps} steps without action"] if m.no_action_steps else []
+    extra += [f"{m.fallback_steps} fallbacks"] if m.fallback_steps else []
+    return f"{m.parse_failure_rate:.1%}" + (f" ({', '.join(extra)})" if extra else "")
+
+
 def summary_table(runs: Sequence[LoadedRun], rng: np.random.Generator, n_boot: int) -> Table:
     """One row per run: sessions, reach of the tallest tower, heights with 95% CIs, errors, cost."""
     rows = []
@@ -60,7 +68,7 @@ def summary_table(runs: Sequence[LoadedRun], rng: np.random.Generator, n_boot: i
             f"{m.sessions_reaching_tallest}/{m.n_sessions}", _mean([f for f in m.first_reach() if f is not None]),
             _ci(m.session_max(), rng, n_boot), _ci(last, rng, n_boot),
             f"{a.on_sphere}/{a.sphere_mid_tower}/{a.resting_on_sphere}",
-            f"{m.parse_failure_rate:.1%}" if m.attempts else "-",
+            _parse_cell(m),
             f"{m.prompt_tokens}+{m.completion_tokens}" if m.model_calls else "-",
             f"{m.cost_usd:.4f}" if m.model_calls else "-",
         ])

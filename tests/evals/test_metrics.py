@@ -60,6 +60,19 @@ def test_tokens_cost_and_parse_failures():
     assert m.no_action_steps == 1
 
 
+def test_recorded_failures_and_fallback_are_counted():
+    from llmscaffold.core.records import ParseFailure
+
+    act = Action(source=1, target=0, position="top")
+    rec = record(0, 0, ["cube"] * 3, [[0], [1], [2]], [[0, 1], [2]], action=act, attempts=3, llm=True)
+    fails = [ParseFailure(attempt=i, raw_response="?", parse_error="no number") for i in (1, 2, 3)]
+    rec = rec.model_copy(update={"decision": rec.decision.model_copy(
+        update={"failures": fails, "fallback": "random", "choice": None})})
+    m = compute_metrics([rec], tallest_possible=3)
+    assert (m.attempts, m.failed_attempts, m.fallback_steps, m.no_action_steps) == (3, 3, 1, 0)
+    assert m.parse_failure_rate == 1.0
+
+
 def test_random_policy_steps_count_no_model_asks():
     m = _run([[2, 3]])
     assert m.attempts == 0 and m.parse_failure_rate == 0.0 and m.model_calls == 0
