@@ -124,3 +124,21 @@ def test_run_label():
     assert run_label(ExperimentConfig(name="exp3-random", policy="random")) == "exp3 random"
     assert experiment_of(ExperimentConfig(name="exp3-random", policy="random")) == "exp3"
     assert experiment_of(ExperimentConfig(name="my-random", policy="oracle")) == "my-random"
+
+
+def test_prompt_variant_comparison_and_paper_counts(tmp_path):
+    path = tmp_path / "v.db"
+    with RunStore(path) as store:
+        base = dict(objects="4 cubes", positions=("top", "next"), steps=3, sessions=3, mode="symbolic",
+                    policy="llm", model="scripted")
+        _fill(store, ExperimentConfig(name="exp2", variant="interesting", **base), [[2, 3, 4], [2, 3, 4], [2, 3, 3]])
+        _fill(store, ExperimentConfig(name="exp4", variant="novel", **base), [[2, 2, 1], [1, 2, 2], [2, 1, 2]])
+        _fill(store, ExperimentConfig(name="exp2-random", **{**base, "policy": "random"}), [[1, 2, 2]] * 3)
+    res = build_report(path, tmp_path / "out", ReportOptions(snapshots=False, exact=False, n_boot=200))
+    md = res.markdown.read_text()
+    assert "## Prompt variants: interesting (exp2) vs novel (exp4)" in md
+    assert (tmp_path / "out" / "figures" / "compare_exp2_exp4.png").exists()
+    # exp2-random is reported under exp2, beside the paper's count for random (1 of 40)
+    assert "exp2 random" in md and "random 1/40" in md
+    section = md.split("## exp4")[0]
+    assert "exp2 random" in section.split("## exp2")[1]
