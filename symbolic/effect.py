@@ -18,8 +18,13 @@ Semantics (those of physics.World, see docs/INTERFACES.md):
 - Fallen objects land on the table at a deterministic nearby spot beside the column they fell
   from (towards the release offset, or towards the robot at -x if released dead centre), upright,
   chosen so that they touch nothing and form no relation with another object.
-- A release point off the table top: status off_table and the scene is left unchanged (the
-  object is not released there; the physics reports the same status).
+- An object stays on a cube when its centre is within STABLE_FRAC of the half size from the
+  support's centre (centre of mass over the support face, with a margin: a cube let go with its
+  centre at the very edge tips over in the physics).
+- Reach: the UR10 reaches points within REACH_RADIUS of (0, 0, REACH_CENTRE_Z) (fitted to the
+  physics' IK with the gripper pointing down); a grasp or release point beyond it gives status
+  unreachable and leaves the scene unchanged, as the physics does. A release point off the
+  table top gives status off_table and leaves the scene unchanged.
 """
 
 from __future__ import annotations
@@ -39,6 +44,11 @@ from .scene import (
 CONTACT_MARGIN = 0.001  # m: footprints that overlap by less than this do not stop a descent
 FALL_GAP = 0.01  # m: clearance between a fallen object and the column it fell from
 MOVED_TOL = 0.01  # m: Outcome.moved lists objects displaced by more than this
+STABLE_FRAC = 0.8  # of the support's half size: how far off centre an object may rest
+REACH_CENTRE_Z = 0.3264  # m: the arm reaches a ball around (0, 0, this) ...
+REACH_RADIUS = 1.3114  # m: ... of this radius (1.3076 m at table height)
+RELEASE_GAP = 0.001  # m: the physics lets go this far above contact
+_OFF_TABLE, _UNREACHABLE = 1, 2
 _OK = OutcomeStatus.ok
 _POSITION_CODE = {"top": 0, "next": 1, "front": 2}
 _DIRECTIONS = tuple((math.cos(k * math.pi / 4), math.sin(k * math.pi / 4)) for k in range(8))
@@ -133,8 +143,9 @@ class EffectModel:
             action.check(lay.n)
         d = self.displacement
         step = transition(lay, ana, src, tgt, _POSITION_CODE[action.position], d, lazy=True)
-        if step is None:
-            return Prediction(state, (), False, OutcomeStatus.off_table, ana.top_of(src), ana, ana)
+        if step.__class__ is int:
+            status = OutcomeStatus.off_table if step == _OFF_TABLE else OutcomeStatus.unreachable
+            return Prediction(state, (), False, status, ana.top_of(src), ana, ana)
         new_lay, pending, moved, fell, grasped = step
         after = _fast.state(lay.objects, new_lay.poses)
         remember(after, new_lay, pending, d)
@@ -143,14 +154,15 @@ class EffectModel:
 
 def transition(lay: Layout, ana: Analysis, source: int, target: int, position: int, displacement: float,
                near: bool = True, lazy: bool = False):
-    """Apply one action to a layout: (layout, analysis, moved, fell, grasped), or None if off the table.
+    """Apply one action to a layout: (layout, analysis, moved, fell, grasped), or an int failure
+    code (1 off the table, 2 unreachable) when nothing changes.
 
     position: 0 top, 1 next, 2 front; near=False leaves next/front out of the new analysis;
     lazy=True returns a Pending analysis instead.
     """
     placed = place(lay, ana, source, target, position, displacement)
-    if placed is None:
-        return None
+    if placed.__class__ is int:
+        return placed
     g, nx, ny, nz, falling, _land = placed
     x, y, z = lay.x, lay.y, lay.z
     poses = list(lay.poses) if lay.poses is not None else [None] * lay.n
@@ -169,7 +181,7 @@ def transition(lay: Layout, ana: Analysis, source: int, target: int, position: i
 
 def place(lay: Layout, ana: Analysis, source: int, target: int, position: int, displacement: float):
     """Where everything ends up: (grasped, xs, ys, zs, fallen objects, what it landed on or -1),
-    or None if the release point is off the table."""
+    or an int failure code (1 off the table, 2 unreachable)."""
     x, y, z, h = lay.x, lay.y, lay.z, lay.h
     g = ana.top_of(source)
     rx, ry = x[target], y[target]
@@ -178,7 +190,7 @@ def place(lay: Layout, ana: Analysis, source: int, target: int, position: int, d
     elif position == 2:
         rx += displacement
     if not (TABLE_X[0] < rx < TABLE_X[1] and TABLE_Y[0] < ry < TABLE_Y[1]):
-        return None
+        return _OFF_TABLE
     hg = h[g]
     land, top, off = -1, TABLE_TOP_Z, 0.0
     for j in range(lay.n):
@@ -194,11 +206,17 @@ def place(lay: Layout, ana: Analysis, source: int, target: int, position: int, d
             # outcome never depends on how objects are numbered.
             if t > top + 1e-9 or (land >= 0 and t > top - 1e-9 and d2 < off):
                 land, top, off = j, t, d2
+    gz = z[g] - REACH_CENTRE_Z
+    rz = top + hg + RELEASE_GAP - REACH_CENTRE_Z
+    reach2 = REACH_RADIUS * REACH_RADIUS
+    if x[g] * x[g] + y[g] * y[g] + gz * gz > reach2 or rx * rx + ry * ry + rz * rz > reach2:
+        return _UNREACHABLE
     nx, ny, nz = list(x), list(y), list(z)
     nx[g], ny[g], nz[g] = rx, ry, top + hg
     falling: list[int] = []
     if land >= 0:
-        if lay.sph[land] or abs(rx - x[land]) > h[land] or abs(ry - y[land]) > h[land]:
+        lim = STABLE_FRAC * h[land]
+        if lay.sph[land] or abs(rx - x[land]) > lim or abs(ry - y[land]) > lim:
             falling = [g]
         elif ana.support[land] >= 0:
             falling = _toppling(lay, ana, g, land, nx, ny)
@@ -221,7 +239,7 @@ def _toppling(lay: Layout, ana: Analysis, g: int, land: int, nx, ny) -> list[int
     support = ana.support
     while support[k] >= 0:
         p = support[k]
-        hp = lay.h[p]
+        hp = STABLE_FRAC * lay.h[p]
         if abs(mx / mass - nx[p]) > hp or abs(my / mass - ny[p]) > hp:
             falling = list(part)
         part.append(p)

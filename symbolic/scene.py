@@ -10,9 +10,11 @@ objects; d = the displacement of next/front placements, 15 cm):
   higher centre of a slightly tilted cube and mm-scale settling) and their footprints overlap,
   |dx| and |dy| < ON_XY_FRAC * e (4.5 cm: an offset object is still seen as on). Each object
   rests on at most one support: the candidate whose centre is horizontally closest.
-- next(a, b): a is about +d in y of b: dy in d * (1 +- NEAR_TOL) (10 to 20 cm), |dx| <
-  NEAR_PERP * e (5 cm), at the same level: |dz| < LEVEL_TOL * e (2.5 cm).
-- front(a, b): the same along +x (dx in 10 to 20 cm, |dy| < 5 cm, same level).
+- next(a, b): a is about +d in y of b: dy in d * (1 +- NEAR_TOL) (12 to 18 cm), |dx| <
+  NEAR_PERP * e (3 cm), at the same level: |dz| < LEVEL_TOL * e (2.5 cm). Placements land
+  within a few mm of +d; the window is no wider so that objects that fell or rolled near
+  something are not read as deliberately placed beside it (what the physics agreement showed).
+- front(a, b): the same along +x (dx in 12 to 18 cm, |dy| < 3 cm, same level).
 
 Bad input (non-finite numbers, unknown shapes, objects below the table top, interpenetrating
 objects) raises UserError naming the object and what to fix.
@@ -27,8 +29,8 @@ from llmscaffold.core.types import DEFAULT_DISPLACEMENT, SHAPES, TABLE_TOP_Z, Sc
 
 ON_DZ_TOL = 0.4
 ON_XY_FRAC = 0.9
-NEAR_TOL = 1.0 / 3.0
-NEAR_PERP = 1.0
+NEAR_TOL = 0.2
+NEAR_PERP = 0.6
 LEVEL_TOL = 0.5
 PENETRATION_TOL = 0.004  # m: resting contacts in PyBullet penetrate by ~0.1 to 1 mm
 BELOW_TABLE_TOL = 0.005  # m

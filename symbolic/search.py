@@ -89,7 +89,7 @@ def oracle_plan(
         cur_lay, cur_ana = nodes[key]
         for code in actions:
             step = transition(cur_lay, cur_ana, *code, displacement, near=False)
-            if step is None:
+            if step.__class__ is int:
                 continue
             new_lay, new_ana = step[0], step[1]
             new_key = _key(new_lay)
@@ -225,7 +225,7 @@ def _successors(nodes, key, key_of, probs, goal, displacement) -> list[tuple[tup
     agg: dict[tuple | None, float] = defaultdict(float)
     for code, p in probs:
         placed = place(lay, ana, *code, displacement)
-        if placed is None:  # off the table: nothing changes
+        if placed.__class__ is int:  # off the table or out of reach: nothing changes
             agg[key] += p
             continue
         g, nx, ny, nz, falling, land = placed
