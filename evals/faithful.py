@@ -10,7 +10,7 @@ unequal Bernoullis varies less than a binomial).
 from __future__ import annotations
 
 import json
-from typing import Any, Iterable, Sequence
+from typing import Any, Iterable
 
 from pydantic import BaseModel, ConfigDict
 
@@ -128,7 +128,3 @@ def check_faithful(
         empirical=empirical, test_step=n_steps, agreement=agree, initial_states=distinct,
     )
 
-
-def format_curve(values: Sequence[float]) -> str:
-    """'0.00 0.01 0.05 ...' for a table cell."""
-    return " ".join(f"{v:.3f}" for v in values)

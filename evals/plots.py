@@ -5,7 +5,6 @@ matplotlib is imported lazily (Agg backend) so importing this module costs nothi
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 from typing import Sequence
 
@@ -126,7 +125,3 @@ def reach_curves(runs: Sequence[RunMetrics], exact: dict[str, Sequence[float]] |
     ax.legend(fontsize=8, frameon=False)
     return fig
 
-
-def finite(values: Sequence[float]) -> list[float]:
-    """The finite values of a sequence (plots skip NaN steps)."""
-    return [v for v in values if v is not None and not math.isnan(v)]
