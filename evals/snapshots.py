@@ -7,7 +7,7 @@ from typing import Any
 
 from llmscaffold.core.types import SceneState
 
-SNAP_W, SNAP_H = 360, 270
+SNAP_W, SNAP_H = 480, 360
 
 
 def snapshot(state: SceneState, path: Path, world_config: Any = None, width: int = SNAP_W,
