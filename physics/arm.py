@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import Sequence
 
 import numpy as np
@@ -10,6 +11,7 @@ from llmscaffold.core.types import TABLE_TOP_Z, OutcomeStatus, SceneState
 from llmscaffold.physics import placement as pl
 from llmscaffold.physics.robot import Robot, Sim
 from llmscaffold.physics.scene import yaw_of
+from llmscaffold.physics.urdf import GRIPPER
 
 CLEARANCE = 0.025  # margin between a carried object's bottom and the highest top
 CREEP_FROM = 0.003  # the fast descent ends this far above the predicted contact
@@ -23,6 +25,7 @@ HOVER = 0.025  # vertical lead-in above a grasp or release point
 FINGER_TIP = 0.015  # the finger tips reach this far below the TCP
 GRIPPER_RADIUS = 0.06  # horizontal half-extent of the open gripper
 SAFETY = 0.015  # vertical margin kept above objects on straight moves
+ROOM = 0.02  # side clearance of the open fingers that is good enough for a grasp
 
 Result = tuple[OutcomeStatus, str, "tuple[float, float, float] | None"]
 
@@ -40,9 +43,43 @@ def _touches_other(sim: Sim, body: int, allowed: Sequence[int]) -> bool:
     return False
 
 
+def grasp_yaw(state: SceneState, index: int, current: float = 0.0) -> float:
+    """Gripper yaw for grasping an object: across two faces of a cube (its yaw modulo a
+    quarter turn); among the closing axes with room beside the object, the one needing the
+    least wrist turn from the current yaw."""
+    spec, pose = state.objects[index], state.poses[index]
+    if spec.shape == "cube":
+        base = yaw_of(pose.orientation)
+        options = [base + k * math.pi / 2 for k in range(4)]
+    else:
+        options = [k * math.pi / 4 for k in range(8)]
+    c = np.array(pose.position)
+    reach_u = spec.size / 2 + PRE_GRASP + GRIPPER.finger[1]  # finger outer faces, open
+    reach_v = GRIPPER.finger[0] / 2
+    rooms = []
+    for yaw in options:
+        u = np.array([math.sin(yaw), -math.cos(yaw)])  # the closing axis (tool y)
+        room = 1.0
+        for j, (o, p) in enumerate(zip(state.objects, state.poses)):
+            d = np.array(p.position) - c
+            if j == index or abs(d[2]) > spec.size / 2 + o.size / 2 + FINGER_TIP:
+                continue
+            r = o.size / 2 * (math.sqrt(2) if o.shape == "cube" else 1.0)
+            du, dv = abs(d[:2] @ u), abs(d[0] * u[1] - d[1] * u[0])
+            room = min(room, max(du - reach_u - r, dv - reach_v - r))
+        rooms.append(room)
+    enough = min(max(rooms), ROOM)
+    turn = [abs((y - current + math.pi) % (2 * math.pi) - math.pi) for y in options]
+    best = min((t, k) for k, t in enumerate(turn) if rooms[k] >= enough - 1e-9)[1]
+    yaw = options[best]
+    return current + (yaw - current + math.pi) % (2 * math.pi) - math.pi
+
+
 def pick_and_place(sim: Sim, robot: Robot, bodies: Sequence[int], before: SceneState,
-                   grasped: int, release_xy: tuple[float, float], yaw: float) -> Result:
+                   grasped: int, release_xy: tuple[float, float]) -> Result:
     """Approach, descend, grasp, lift, transfer, descend to contact, release, retreat."""
+    tool = robot.kin.fk(robot.q())
+    yaw = grasp_yaw(before, grasped, math.atan2(tool[1, 0], tool[0, 0]))
     spec, pose = before.objects[grasped], before.poses[grasped]
     body = bodies[grasped]
     grasp = np.array(pose.position)
@@ -92,10 +129,14 @@ def pick_and_place(sim: Sim, robot: Robot, bodies: Sequence[int], before: SceneS
     # Contact counts only on the way down: at the start the object still rests on its support.
     for seg in carry[:-1]:
         robot.track(seg, accel=_accel(seg, robot))
-    robot.track(carry[-1], stop=touching)
     if not any(robot.touching(body)):
         pl.settle(sim, bodies)
         return OutcomeStatus.dropped, f"the {spec.name} slipped out during the transfer", None
+    # The object may have slid along the pads on the way: correct the descent for it.
+    obj = np.array(sim.p.getBasePositionAndOrientation(body, physicsClientId=sim.cid)[0])
+    near = near - (obj - robot.tcp_position() - np.array([0.0, 0.0, offset]))
+    down = robot.line(robot.tcp_position(), near, yaw, robot.q(), HOVER / 2) or carry[-1]
+    robot.track(down, stop=touching)
     if not touching():
         deep = near - np.array([0.0, 0.0, 0.03])
         creep = robot.line(near, deep, yaw, robot.q(), 0.015)

@@ -14,8 +14,8 @@ from llmscaffold.physics.scene import on_table
 RELEASE_GAP = 0.001  # the object is let go this far above the predicted contact
 MOVED_TOL = 0.01  # an object "moved" if its centre shifted more than this
 FELL_TOL = 0.015  # a placed object "fell" if it ended this far from where it was released
-REST_LIN = 0.005  # m/s: below this (and REST_ANG) an object counts as at rest
-REST_ANG = 0.05  # rad/s
+REST_LIN = 0.002  # m/s: below this (and REST_ANG) an object counts as at rest
+REST_ANG = 0.02  # rad/s (looser lets a rocking cube be recorded mid-rock)
 
 
 def top_of_stack(state: SceneState, index: int) -> int:
@@ -117,8 +117,9 @@ def settle(sim: Sim, bodies: Sequence[int], min_steps: int = 12, max_steps: int 
         at_rest = True
         for b in bodies:
             lin, ang = p.getBaseVelocity(b, physicsClientId=cid)
+            # Spin about the vertical does not matter; rocking and sliding do.
             if (lin[0] ** 2 + lin[1] ** 2 + lin[2] ** 2 > REST_LIN**2
-                    or ang[0] ** 2 + ang[1] ** 2 + ang[2] ** 2 > REST_ANG**2):
+                    or ang[0] ** 2 + ang[1] ** 2 > REST_ANG**2):
                 at_rest = False
                 break
         calm = calm + 1 if at_rest else 0

@@ -16,16 +16,16 @@ ROBOT_BASE = (0.0, 0.0, TABLE_TOP_Z)
 SOLVER_ITERATIONS = 50
 # The solver stops iterating once its residual is this small: twice the speed of running
 # every iteration, with towers as steady (tests/physics/test_stability.py).
-SOLVER_RESIDUAL = 1e-4
+SOLVER_RESIDUAL = 1e-6
 # Objects as plain rigid bodies (maximal coordinates): ~10% cheaper steps than one-link
 # multibodies, with the same stacking behaviour (the stability tests pass either way).
-MAXIMAL = True
+MAXIMAL = False
 
 # Contact and friction settings, tuned so a 5-cube tower stands, a sphere stays on a cube
 # and a cube slides off a sphere (see tests/physics/test_stability.py).
 OBJECT_FRICTION = 0.6
 SPINNING_FRICTION = 0.001
-SPHERE_ROLLING_FRICTION = 0.0005
+SPHERE_ROLLING_FRICTION = 0.002
 TABLE_FRICTION = 0.6
 FINGER_FRICTION = 1.5
 

@@ -23,7 +23,7 @@ MODES = ("kinematic", "arm", "symbolic")
 # The arm never places exactly centred; neither do we: a small offset of the release point
 # (drawn from the world's Generator) also keeps a cube from balancing on a sphere, which
 # only an exactly centred placement does in the simulator.
-JITTER = (0.002, 0.004)
+JITTER = (0.004, 0.008)
 # What the parallel-jaw gripper can hold: its fingers open 2 x 4.5 cm and reach 1.5 cm
 # below the grasp point.
 MIN_SIZE, MAX_SIZE = 0.02, 0.08
@@ -147,8 +147,7 @@ class World:
                 from llmscaffold.physics.arm import pick_and_place
 
                 status, detail, release = pick_and_place(
-                    self._sim, self._arm(), self._bodies, before, grasped, release_xy,
-                    self._grasp_yaw(before, grasped))
+                    self._sim, self._arm(), self._bodies, before, grasped, release_xy)
         except self._p.error as exc:  # a simulator failure must not end the session
             return outcome(OutcomeStatus.invalid, f"simulator error: {exc}")
         after = self.state()
@@ -157,14 +156,6 @@ class World:
             status = OutcomeStatus.off_table
             detail = "pushed off the table: " + ", ".join(before.objects[i].name for i in off)
         return outcome(status, detail, after, moved, fell)
-
-    def _grasp_yaw(self, state: SceneState, index: int) -> float:
-        # A cube is gripped across two faces: its yaw modulo a quarter turn, nearest zero.
-        if state.objects[index].shape != "cube":
-            return 0.0
-        q = math.pi / 2
-        yaw = yaw_of(state.poses[index].orientation)
-        return (yaw + q / 2) % q - q / 2
 
     def _reach(self, grasp: np.ndarray, release: np.ndarray) -> str:
         """Empty if the arm can reach both poses, else why not."""
