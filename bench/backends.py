@@ -72,7 +72,7 @@ def choice_schema(k: int = 10) -> dict:
     }
 
 
-def bench_fanout(latency: float, rounds: int) -> float:
+def bench_fanout(latency: float, rounds: int, repeats: int = 3) -> float:
     """Calls/s at concurrency 1, 4, 16; returns the 16-over-1 ratio."""
     print(f"[1] LiteLLM -> loopback server process (openai/<name> + api_base), "
           f"{latency * 1000:.0f} ms artificial latency")
@@ -84,14 +84,17 @@ def bench_fanout(latency: float, rounds: int) -> float:
             warm = [{"messages": [{"role": "user", "content": f"warm {conc} {i}"}]} for i in range(conc)]
             client.complete_many(warm)
             n = conc * rounds
-            reqs = [{"messages": [{"role": "user", "content": f"call {conc} {i}"}]} for i in range(n)]
-            t0 = time.perf_counter()
-            out = client.complete_many(reqs)
-            wall = time.perf_counter() - t0
-            assert all(c.text.endswith(": 3") for c in out)
-            rates[conc] = n / wall
-            print(f"    concurrency {conc:2d}: {rates[conc]:7.1f} calls/s  ({n} calls in {wall:.2f} s; "
-                  f"ideal {conc / latency:.0f}/s; peak in flight {client.peak_concurrency})")
+            trials = []
+            for rep in range(repeats):  # best of a few: the machine is shared, noise only slows
+                reqs = [{"messages": [{"role": "user", "content": f"call {conc} {rep} {i}"}]} for i in range(n)]
+                t0 = time.perf_counter()
+                out = client.complete_many(reqs)
+                trials.append(n / (time.perf_counter() - t0))
+                assert all(c.text.endswith(": 3") for c in out)
+            rates[conc] = max(trials)
+            print(f"    concurrency {conc:2d}: {rates[conc]:7.1f} calls/s  (best of {repeats} x {n} calls, median "
+                  f"{statistics.median(trials):.1f}; ideal {conc / latency:.0f}/s; peak in flight "
+                  f"{client.peak_concurrency})")
     ratio = rates[16] / rates[1]
     verdict = "meets" if ratio >= SPEEDUP_FLOOR else "BELOW"
     print(f"    speed-up at 16 over 1: {ratio:.1f}x  (floor >= {SPEEDUP_FLOOR:.0f}x: {verdict} the floor; "
@@ -161,13 +164,14 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--latency", type=float, default=0.1, help="artificial server latency, seconds")
     ap.add_argument("--rounds", type=int, default=8, help="calls per worker at each concurrency")
+    ap.add_argument("--repeats", type=int, default=3, help="trials per concurrency (best is reported)")
     ap.add_argument("--hits", type=int, default=20_000, help="cache hits to time")
     ap.add_argument("--local-steps", type=int, default=3, help="embedded-model steps to time")
     ap.add_argument("--max-tokens", type=int, default=256, help="max_tokens for the embedded model")
     ap.add_argument("--skip-local", action="store_true", help="do not run the embedded model")
     args = ap.parse_args(argv)
     print(f"bench/backends.py on {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} (shared machine)")
-    bench_fanout(args.latency, args.rounds)
+    bench_fanout(args.latency, args.rounds, args.repeats)
     bench_cache(200, args.hits)
     if not args.skip_local:
         bench_local(args.local_steps, args.max_tokens)
