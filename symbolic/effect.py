@@ -15,12 +15,15 @@ Semantics (those of physics.World, see docs/INTERFACES.md):
   a sphere released on a cube's top face stays there. An object whose centre is beyond its
   support's top face topples; and if the centre of mass of everything above some object of
   the stack leaves that object's support face, that part of the stack topples.
-- Fallen objects land on the table at a deterministic nearby spot beside the column they fell
+- Objects falling off a sphere or toppled with a stack land on the table at a deterministic nearby spot beside the column they fell
   from (towards the release offset, or towards the robot at -x if released dead centre), upright,
   chosen so that they touch nothing and form no relation with another object.
-- An object stays on a cube when its centre is within STABLE_FRAC of the half size from the
+- A cube stays on a cube when its centre is within STABLE_FRAC of the half size from the
   support's centre (centre of mass over the support face, with a margin: a cube let go with its
-  centre at the very edge tips over in the physics).
+  centre at the very edge tips over in the physics); a sphere stays anywhere on the face.
+- A cube let go over a cube's edge tips off and lands on the table just clear of that cube,
+  pushed out along the axis it overhung most (the physics does the same, so 'next'/'front'
+  relations intended by the release survive).
 - Reach: the UR10 reaches points within REACH_RADIUS of (0, 0, REACH_CENTRE_Z) (fitted to the
   physics' IK with the gripper pointing down); a grasp or release point beyond it gives status
   unreachable and leaves the scene unchanged, as the physics does. A release point off the
@@ -44,7 +47,7 @@ from .scene import (
 CONTACT_MARGIN = 0.001  # m: footprints that overlap by less than this do not stop a descent
 FALL_GAP = 0.01  # m: clearance between a fallen object and the column it fell from
 MOVED_TOL = 0.01  # m: Outcome.moved lists objects displaced by more than this
-STABLE_FRAC = 0.8  # of the support's half size: how far off centre an object may rest
+STABLE_FRAC = 0.9  # of the support's half size: how far off centre an object may rest
 REACH_CENTRE_Z = 0.3264  # m: the arm reaches a ball around (0, 0, this) ...
 REACH_RADIUS = 1.3114  # m: ... of this radius (1.3076 m at table height)
 RELEASE_GAP = 0.001  # m: the physics lets go this far above contact
@@ -215,15 +218,46 @@ def place(lay: Layout, ana: Analysis, source: int, target: int, position: int, d
     nx[g], ny[g], nz[g] = rx, ry, top + hg
     falling: list[int] = []
     if land >= 0:
-        lim = STABLE_FRAC * h[land]
-        if lay.sph[land] or abs(rx - x[land]) > lim or abs(ry - y[land]) > lim:
+        # a sphere touches a face at the point below its centre: it rests anywhere on the face
+        lim = h[land] if lay.sph[g] else STABLE_FRAC * h[land]
+        if lay.sph[land]:
             falling = [g]
+            column = ana.base_of(land)
+            _drop_beside(lay, falling, x[column], y[column], rx - x[land], ry - y[land], nx, ny, nz, displacement)
+        elif abs(rx - x[land]) > lim or abs(ry - y[land]) > lim:
+            falling = [g]
+            if not _slide_off(lay, g, land, rx, ry, nx, ny, nz):
+                column = ana.base_of(land)
+                _drop_beside(lay, falling, x[column], y[column], rx - x[land], ry - y[land], nx, ny, nz, displacement)
         elif ana.support[land] >= 0:
             falling = _toppling(lay, ana, g, land, nx, ny)
-    if falling:
-        column = ana.base_of(land)
-        _drop_beside(lay, falling, x[column], y[column], rx - x[land], ry - y[land], nx, ny, nz, displacement)
+            if falling:
+                column = ana.base_of(land)
+                _drop_beside(lay, falling, x[column], y[column], rx - x[land], ry - y[land], nx, ny, nz, displacement)
     return g, nx, ny, nz, falling, land
+
+
+def _slide_off(lay: Layout, g: int, land: int, rx: float, ry: float, nx, ny, nz) -> bool:
+    """An object let go over a cube's edge tips off it and lands just clear of it, near the
+    release point (as in the physics); False if that spot is taken."""
+    h = lay.h
+    e = h[g] + h[land] + FALL_GAP
+    dx, dy = rx - lay.x[land], ry - lay.y[land]
+    px, py = rx, ry
+    # push out along the axis where it hangs over most: the shortest way off the face
+    if abs(dx) >= abs(dy):
+        px = lay.x[land] + (e if dx >= 0 else -e)
+    else:
+        py = lay.y[land] + (e if dy >= 0 else -e)
+    if not (TABLE_X[0] + h[g] < px < TABLE_X[1] - h[g] and TABLE_Y[0] + h[g] < py < TABLE_Y[1] - h[g]):
+        return False
+    for j in range(lay.n):
+        if j != g:
+            lim = h[g] + h[j]
+            if abs(px - nx[j]) < lim and abs(py - ny[j]) < lim:
+                return False
+    nx[g], ny[g], nz[g] = px, py, TABLE_TOP_Z + h[g]
+    return True
 
 
 def _toppling(lay: Layout, ana: Analysis, g: int, land: int, nx, ny) -> list[int]:
