@@ -7,7 +7,7 @@ from typing import Sequence
 
 import numpy as np
 
-from llmscaffold.core.types import TABLE_TOP_Z, OutcomeStatus, SceneState
+from llmscaffold.core.types import OutcomeStatus, SceneState
 from llmscaffold.physics import placement as pl
 from llmscaffold.physics.robot import Robot, Sim
 from llmscaffold.physics.scene import yaw_of
@@ -31,7 +31,7 @@ Result = tuple[OutcomeStatus, str, "tuple[float, float, float] | None"]
 
 
 def _travel_z(state: SceneState, held: int) -> float:
-    """TCP height for level moves: the held object's bottom clears every top by CLEARANCE."""
+    """A TCP height from which the held object's bottom clears every top by CLEARANCE."""
     tops = [p.position[2] + o.size / 2 for o, p in zip(state.objects, state.poses)]
     return max(tops) + state.objects[held].size / 2 + CLEARANCE
 
@@ -93,11 +93,9 @@ def pick_and_place(sim: Sim, robot: Robot, bodies: Sequence[int], before: SceneS
             return (OutcomeStatus.unreachable,
                     f"the {label} point {np.round(pt, 3).tolist()} is out of the arm's reach", None)
 
-    above_src = np.array([grasp[0], grasp[1], travel])
-    above_dst = np.array([release[0], release[1], travel])
     here = robot.tcp_position()
-    # Straight over to just above the object when nothing is in the way; else up to the
-    # travel height, across and down.
+    # Straight over to just above the object when nothing is in the way; else up to a safe
+    # height, across and down (see _route).
     pre_grasp = grasp + np.array([0.0, 0.0, spec.size / 2 + FINGER_TIP + HOVER])
     # The object to grasp counts as an obstacle until the gripper is right above it.
     approach = _path(robot, _route(before, here, pre_grasp, -1, None) + [grasp], yaw)
@@ -126,7 +124,7 @@ def pick_and_place(sim: Sim, robot: Robot, bodies: Sequence[int], before: SceneS
         return OutcomeStatus.unreachable, "no reachable path to the release point", None
     allowed = (robot.body,)
     touching = lambda: _touches_other(sim, body, allowed)  # noqa: E731
-    # Contact counts only on the way down: at the start the object still rests on its support.
+    # Contact counts only on the final descent: at first the object still rests on its support.
     for seg in carry[:-1]:
         robot.track(seg, accel=_accel(seg, robot))
     if not any(robot.touching(body)):

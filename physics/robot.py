@@ -152,12 +152,12 @@ class Robot:
                                     physicsClientId=self.sim.cid)
 
     def track(self, path: list[np.ndarray], speed: float = 1.0,
-              stop: Callable[[], bool] | None = None, stop_from: int = 0,
-              settle_tol: float = 2e-3, accel: float = 1.0) -> bool:
+              stop: Callable[[], bool] | None = None, settle_tol: float = 2e-3,
+              accel: float = 1.0) -> bool:
         """Follow joint waypoints with a trapezoidal time scaling at up to speed x the limits.
 
-        stop() is polled once the motion passes waypoint stop_from; returns False if it fired
-        (the arm then holds where it is), True at the goal.
+        stop() is polled every step; returns False if it fired (the arm then holds where it
+        is), True at the goal. accel scales the joint acceleration limits.
         """
         q0 = self.q()
         pts = np.vstack([q0, *path])
@@ -169,11 +169,10 @@ class Robot:
             n = len(s)
             targets = np.column_stack([np.interp(s, cum, pts[:, j]) for j in range(6)])
             vel = np.gradient(targets, DT, axis=0)
-            s_from = cum[min(max(stop_from, 0), len(path))]
             for k in range(n):
                 self._command(targets[k], vel[k])
                 self.sim.step()
-                if stop is not None and s[k] >= s_from and stop():
+                if stop is not None and stop():
                     self._command(self.q())
                     return False
         goal = pts[-1]

@@ -142,6 +142,8 @@ class World:
         release_xy = (spot[0] + radius * math.cos(angle), spot[1] + radius * math.sin(angle))
         try:
             if mode == "kinematic":
+                if self._robot is not None:  # an earlier arm action left it over the scene
+                    self._robot.reset_home()
                 status, detail, release = self._kinematic(before, grasped, release_xy)
             else:
                 from llmscaffold.physics.arm import pick_and_place

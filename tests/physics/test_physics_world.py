@@ -234,3 +234,13 @@ def test_object_sizes_are_configurable_within_the_grippers_range():
         assert out.state_after.poses[1].position[2] == pytest.approx(0.4 + 0.07 + 0.015, abs=3e-3)
     with pytest.raises(UserError):
         World(WorldConfig(objects=(objs[0], ObjectSpec(shape="cube", color="green", size=0.2))))
+
+
+def test_modes_can_be_mixed_in_one_world():
+    with World() as world:
+        world.reset(8)
+        assert world.execute(Action(source=1, target=0, position="top"), "arm").status == OutcomeStatus.ok
+        # The arm hovers over the new stack; a kinematic placement there must not hit it.
+        out = world.execute(Action(source=2, target=0, position="top"), "kinematic")
+        assert out.status == OutcomeStatus.ok and not out.fell
+        assert tower_height(out.state_after) == 3
