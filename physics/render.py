@@ -8,11 +8,11 @@ from typing import Any
 
 import numpy as np
 
-# Looking at the spawn area from the far side of the table, slightly above.
-CAMERA_TARGET = (0.75, 0.0, 0.45)
-CAMERA_DISTANCE = 1.5
+# Looking down at the spawn area from the far side of the table, the robot behind it.
+CAMERA_TARGET = (0.7, 0.0, 0.42)
+CAMERA_DISTANCE = 1.0
 CAMERA_YAW = 90.0
-CAMERA_PITCH = -35.0
+CAMERA_PITCH = -45.0
 
 
 def encode_png(rgb: np.ndarray) -> bytes:
