@@ -100,6 +100,21 @@ def agreement(n_sessions: int, objects: str) -> tuple[int, int, list[str]]:
     return same, total, bad
 
 
+def symbolic_agreement(n_sessions: int, objects: str) -> tuple[int, int]:
+    """(identical relations, compared): the symbolic effect model vs kinematic physics."""
+    from llmscaffold.symbolic import EffectModel, relations
+
+    config = WorldConfig(objects=make_objects(objects.split(",")))
+    model = EffectModel()
+    same = total = 0
+    for state, action, out in sessions("kinematic", n_sessions, 10, 5, config):
+        pred = model.predict(state, action)
+        total += 1
+        same += int(pred.status == out.status
+                    and relations(pred.state_after) == relations(out.state_after))
+    return same, total
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer trials (a smoke run)")
@@ -126,6 +141,10 @@ def main() -> None:
               f"{100 * same / max(total, 1):.1f}%  floor >= 98%")
         for line in bad:
             print("   differs:", line)
+    for objects in ("cube,cube,cube,cube,cube", "cube,cube,cube,cube,sphere"):
+        same, total = symbolic_agreement(max(2, int(30 * k)), objects)
+        print(f"symbolic effect model vs kinematic physics, identical relations ({objects}): "
+              f"{same}/{total} = {100 * same / max(total, 1):.1f}%  (no floor; extra)")
 
 
 if __name__ == "__main__":

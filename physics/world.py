@@ -9,7 +9,7 @@ from typing import Any, Literal
 import numpy as np
 
 from llmscaffold.core.types import (
-    TABLE_X, TABLE_Y, Action, Outcome, OutcomeStatus, SceneState, UserError, WorldConfig,
+    TABLE_TOP_Z, TABLE_X, TABLE_Y, Action, Outcome, OutcomeStatus, SceneState, UserError, WorldConfig,
 )
 from llmscaffold.physics import placement as pl
 from llmscaffold.physics.kinematics import IK_POS_TOL, down_rotation
@@ -27,6 +27,7 @@ JITTER = (0.004, 0.008)
 # What the parallel-jaw gripper can hold: its fingers open 2 x 4.5 cm and reach 1.5 cm
 # below the grasp point.
 MIN_SIZE, MAX_SIZE = 0.02, 0.08
+PENETRATION = 0.004  # resting contacts overlap by a millimetre or so; more is an error
 
 
 class World:
@@ -69,6 +70,7 @@ class World:
         elif tuple(config.objects) != tuple(state.objects):
             raise UserError("the config's objects differ from the state's objects; "
                             "pass a config with the same objects or none")
+        _check_rebuildable(state)
         world = cls(config)
         world.seed = int(state.state_id, 16) if seed is None else int(seed)
         world.rng = np.random.default_rng(world.seed)
@@ -244,3 +246,21 @@ class World:
             self.close()
         except Exception:
             pass
+
+
+def _check_rebuildable(state: SceneState) -> None:
+    """Refuse poses that would start the simulation inside something (it would explode)."""
+    pos = [np.array(p.position) for p in state.poses]
+    names = state.names()
+    for i, (o, p) in enumerate(zip(state.objects, pos)):
+        inside_x = TABLE_X[0] < p[0] < TABLE_X[1] and TABLE_Y[0] < p[1] < TABLE_Y[1]
+        if inside_x and p[2] < TABLE_TOP_Z + o.size / 2 - PENETRATION and p[2] > o.size / 2:
+            raise UserError(f"the {names[i]} at z={p[2]:.3f} is inside the table (its top is "
+                            f"at {TABLE_TOP_Z}); put it at z >= {TABLE_TOP_Z + o.size / 2:.3f}")
+        if p[2] < o.size / 2 - PENETRATION:
+            raise UserError(f"the {names[i]} at z={p[2]:.3f} is below the floor")
+        for j in range(i):
+            gap = float(np.linalg.norm(p - pos[j])) - (o.size + state.objects[j].size) / 2
+            if gap < -PENETRATION:
+                raise UserError(f"the {names[i]} and the {names[j]} overlap by {-gap * 1000:.0f} mm; "
+                                "move them apart")

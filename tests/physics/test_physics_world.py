@@ -244,3 +244,13 @@ def test_modes_can_be_mixed_in_one_world():
         out = world.execute(Action(source=2, target=0, position="top"), "kinematic")
         assert out.status == OutcomeStatus.ok and not out.fell
         assert tower_height(out.state_after) == 3
+
+
+def test_from_state_refuses_poses_inside_things():
+    for xyz, what in ([(0.7, 0.0, 0.425), (0.72, 0.0, 0.425)], "overlap"), \
+                     ([(0.7, 0.0, 0.30), (0.7, 0.3, 0.425)], "inside the table"):
+        with pytest.raises(UserError, match=what):
+            World.from_state(scene(["cube", "cube"], xyz))
+    # Resting contact (a hair of penetration) and objects on the floor are fine.
+    World.from_state(scene(["cube", "cube"], [(0.7, 0.0, 0.425), (0.7, 0.0, 0.4749)])).close()
+    World.from_state(scene(["cube", "cube"], [(0.7, 0.0, 0.425), (1.8, 0.0, 0.025)])).close()
