@@ -45,6 +45,7 @@ from .scene import (
 )
 
 CONTACT_MARGIN = 0.001  # m: footprints that overlap by less than this do not stop a descent
+TOP_TOL = 0.003  # m: supports whose tops differ by less than this count as level
 FALL_GAP = 0.01  # m: clearance between a fallen object and the column it fell from
 MOVED_TOL = 0.01  # m: Outcome.moved lists objects displaced by more than this
 STABLE_FRAC = 0.9  # of the support's half size: how far off centre an object may rest
@@ -195,27 +196,33 @@ def place(lay: Layout, ana: Analysis, source: int, target: int, position: int, d
     if not (TABLE_X[0] < rx < TABLE_X[1] and TABLE_Y[0] < ry < TABLE_Y[1]):
         return _OFF_TABLE
     hg = h[g]
-    land, top, off = -1, TABLE_TOP_Z, 0.0
+    land, cz, off = -1, TABLE_TOP_Z + hg, 0.0
+    sph = lay.sph
     for j in range(lay.n):
         if j == g:
             continue
-        e = hg + h[j] - CONTACT_MARGIN
         dx = x[j] - rx
         dy = y[j] - ry
-        if -e < dx < e and -e < dy < e:
-            t = z[j] + h[j]
-            d2 = dx * dx + dy * dy
-            # Equal tops (columns built alike): the more central one carries the object, so the
-            # outcome never depends on how objects are numbered.
-            if t > top + 1e-9 or (land >= 0 and t > top - 1e-9 and d2 < off):
-                land, top, off = j, t, d2
+        c = _contact_z(hg, sph[g], h[j], sph[j], z[j], dx, dy)
+        if c is None:
+            continue
+        d2 = dx * dx + dy * dy
+        # Tops within TOP_TOL of each other (columns built alike, settling noise): the object
+        # ends up carried by the one under its centre, so the outcome never depends on mm of
+        # noise or on how objects are numbered.
+        if c > cz + TOP_TOL:
+            land, off, cz = j, d2, c
+        elif c > cz - TOP_TOL and land >= 0:
+            if d2 < off:
+                land, off = j, d2
+            cz = max(c, cz)
     gz = z[g] - REACH_CENTRE_Z
-    rz = top + hg + RELEASE_GAP - REACH_CENTRE_Z
+    rz = cz + RELEASE_GAP - REACH_CENTRE_Z
     reach2 = REACH_RADIUS * REACH_RADIUS
     if x[g] * x[g] + y[g] * y[g] + gz * gz > reach2 or rx * rx + ry * ry + rz * rz > reach2:
         return _UNREACHABLE
     nx, ny, nz = list(x), list(y), list(z)
-    nx[g], ny[g], nz[g] = rx, ry, top + hg
+    nx[g], ny[g], nz[g] = rx, ry, cz
     falling: list[int] = []
     if land >= 0:
         # a sphere touches a face at the point below its centre: it rests anywhere on the face
@@ -235,6 +242,30 @@ def place(lay: Layout, ana: Analysis, source: int, target: int, position: int, d
                 column = ana.base_of(land)
                 _drop_beside(lay, falling, x[column], y[column], rx - x[land], ry - y[land], nx, ny, nz, displacement)
     return g, nx, ny, nz, falling, land
+
+
+def _contact_z(hg: float, g_sphere: bool, hj: float, j_sphere: bool, zj: float, dx: float, dy: float):
+    """Centre height at which object g, lowered with its centre at offset (-dx, -dy) from j's,
+    first touches j; None if it passes beside it. Cubes are upright boxes, spheres round."""
+    if not g_sphere and not j_sphere:
+        e = hg + hj - CONTACT_MARGIN
+        return zj + hj + hg if (-e < dx < e and -e < dy < e) else None
+    if g_sphere and j_sphere:
+        d2 = dx * dx + dy * dy
+        r = hg + hj
+        return zj + math.sqrt(r * r - d2) if d2 < r * r else None
+    # one box (half size a) and one sphere (radius r): the sphere touches the box's nearest
+    # point, rho away horizontally from the sphere's centre
+    a, r = (hj, hg) if g_sphere else (hg, hj)
+    qx = abs(dx) - a
+    qy = abs(dy) - a
+    qx = qx if qx > 0 else 0.0
+    qy = qy if qy > 0 else 0.0
+    rho2 = qx * qx + qy * qy
+    if rho2 >= (r - CONTACT_MARGIN) ** 2:
+        return None
+    rise = math.sqrt(r * r - rho2)
+    return zj + hj + rise if g_sphere else zj + rise + hg
 
 
 def _slide_off(lay: Layout, g: int, land: int, rx: float, ry: float, nx, ny, nz) -> bool:
