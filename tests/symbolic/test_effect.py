@@ -143,3 +143,20 @@ def test_bad_input_is_a_user_error():
         MODEL.predict(s, "put red on green")  # type: ignore[arg-type]
     with pytest.raises(UserError, match="displacement"):
         EffectModel(displacement=float("nan"))
+
+
+def test_a_sphere_beside_the_target_does_not_catch_the_cube():
+    # the sphere's round top is 7 mm lower under the released cube's corner than the target's face
+    s = scene(["cube", "sphere", "cube"], [(0.7, 0.0, Z1), (0.734, 0.04, Z1), (0.95, 0.3, Z1)])
+    p = MODEL.predict(s, act(2, 0))
+    assert not p.fell and p.tower_height == 2 and (0, 2, 0) in p.rels
+
+
+def test_sphere_rests_near_the_edge_of_a_face():
+    t = scene(["cube", "sphere", "cube"], [(0.7, 0.044, Z1), (0.95, 0.3, Z1), (0.7, -0.128, Z1)])
+    q = MODEL.predict(t, act(1, 2, "next"))  # released 2.2 cm from cube 0's centre: stays
+    assert not q.fell and (0, 1, 0) in q.rels
+    # a cube released as far off centre tips off, and lands just clear, beside the release point
+    u = scene(["cube", "cube", "cube"], [(0.7, 0.046, Z1), (0.95, 0.3, Z1), (0.7, -0.128, Z1)])
+    r = MODEL.predict(u, act(1, 2, "next"))
+    assert r.fell and r.state_after.poses[1].position == pytest.approx((0.7, 0.046 - 0.06, Z1))
