@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import statistics
 import time
+from collections import Counter
 
 import numpy as np
 
@@ -40,9 +41,10 @@ def sessions(mode: str, n_sessions: int, steps: int, seed: int, config: WorldCon
                 state = out.state_after
 
 
-def arm_speed(n_sessions: int) -> list[float]:
-    """Wall seconds of each arm-mode action over random sessions."""
-    return [o.wall_s for _, _, o in sessions("arm", n_sessions, 10, 1, WorldConfig())]
+def arm_speed(n_sessions: int) -> tuple[list[float], Counter]:
+    """Wall seconds of each arm-mode action over random sessions, and their statuses."""
+    outs = [o for _, _, o in sessions("arm", n_sessions, 10, 1, WorldConfig())]
+    return [o.wall_s for o in outs], Counter(o.status.value for o in outs)
 
 
 def kinematic_rate(n_sessions: int) -> tuple[float, float]:
@@ -122,13 +124,14 @@ def main() -> None:
     k = 0.2 if args.quick else 1.0
 
     c0 = time.process_time()
-    times = arm_speed(max(1, int(6 * k)))
+    times, statuses = arm_speed(max(1, int(6 * k)))
     cpu = (time.process_time() - c0) / len(times)
     med = statistics.median(times)
     print(f"arm-mode wall s per action (median of {len(times)}): {med:.3f} s  floor <= 0.15 s  "
           f"authors' implementation {AUTHORS_S[0]}-{AUTHORS_S[1]} s: "
           f"{AUTHORS_S[0] / med:.1f}x-{AUTHORS_S[1] / med:.1f}x faster  "
           f"(mean CPU s per action {cpu:.3f}; wall exceeds CPU when the cores are shared)")
+    print("   arm-mode statuses of those actions:", dict(sorted(statuses.items())))
     rate, overall = kinematic_rate(max(2, int(30 * k)))
     print(f"kinematic-mode actions per s: {rate:.0f}  floor >= 100  "
           f"({overall:.0f}/s counting a world reset every 10 actions)")

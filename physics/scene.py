@@ -13,12 +13,12 @@ from llmscaffold.core.types import (
 
 DT = 1.0 / 240.0
 ROBOT_BASE = (0.0, 0.0, TABLE_TOP_Z)
-SOLVER_ITERATIONS = 50
-# The solver stops iterating once its residual is this small: twice the speed of running
-# every iteration, with towers as steady (tests/physics/test_stability.py).
+# The solver stops iterating once its residual is this small. 1e-4 is twice as fast but lets
+# resting cubes creep (2 mm in 3 s; 60 mm as maximal-coordinate bodies); 1e-6 keeps the
+# creep under 0.5 mm in 3 s.
 SOLVER_RESIDUAL = 1e-6
-# Objects as plain rigid bodies (maximal coordinates): ~10% cheaper steps than one-link
-# multibodies, with the same stacking behaviour (the stability tests pass either way).
+# Objects as one-link multibodies: as plain rigid bodies (maximal coordinates) steps are
+# ~10% cheaper but resting objects creep much more.
 MAXIMAL = False
 
 # Contact and friction settings, tuned so a 5-cube tower stands, a sphere stays on a cube
@@ -44,10 +44,15 @@ ALIGN_TOL = 0.06
 ALIGN_RANGE = 0.25
 
 
-def configure(p: Any, cid: int) -> None:
+def solver_iterations(n_objects: int) -> int:
+    """Constraint solver iterations: 50 keep a 10-cube tower still; 16 cubes need 150."""
+    return 50 if n_objects <= 10 else 150
+
+
+def configure(p: Any, cid: int, n_objects: int = 5) -> None:
     """Gravity, step and solver settings of a fresh simulation."""
     p.setGravity(0, 0, -9.81, physicsClientId=cid)
-    p.setPhysicsEngineParameter(fixedTimeStep=DT, numSolverIterations=SOLVER_ITERATIONS,
+    p.setPhysicsEngineParameter(fixedTimeStep=DT, numSolverIterations=solver_iterations(n_objects),
                                 solverResidualThreshold=SOLVER_RESIDUAL,
                                 deterministicOverlappingPairs=1, physicsClientId=cid)
 

@@ -80,7 +80,7 @@ class World:
     def _build(self, state: SceneState) -> None:
         p, cid = self._p, self._cid
         p.resetSimulation(physicsClientId=cid)
-        configure(p, cid)
+        configure(p, cid, len(state.objects))
         self._sim.steps = 0
         self._table = build_static(p, cid)
         # The arm is loaded on first use: kinematic and symbolic worlds never step it, and an

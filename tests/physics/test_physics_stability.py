@@ -97,3 +97,25 @@ def test_arm_sphere_and_cube_semantics_over_seeds(seed):
         assert out.status == OutcomeStatus.ok and _on(out.state_after, 2, 1)
         out = world.execute(Action(source=0, target=2, position="top"), "arm")
         assert not _on(out.state_after, 0, 2)
+
+
+@pytest.mark.slow
+def test_a_ten_cube_tower_stands_with_the_default_solver():
+    config = WorldConfig(objects=make_objects(["cube"] * 10))
+    st = tower(10)
+    with World.from_state(st, config) as world:
+        after = world.simulate(3.0)
+    assert tower_height(after) == 10
+    assert max(np.linalg.norm(np.subtract(a.position, b.position))
+               for a, b in zip(st.poses, after.poses)) < 5e-3
+
+
+def test_resting_objects_do_not_creep():
+    with World() as world:
+        world.reset(0)
+        for src in (1, 2):
+            world.execute(Action(source=src, target=0, position="top"))
+        before = world.state()
+        after = world.simulate(3.0)
+    assert max(np.linalg.norm(np.subtract(a.position, b.position))
+               for a, b in zip(before.poses, after.poses)) < 1e-3
