@@ -63,36 +63,42 @@ def fresh(state: SceneState, rng: np.random.Generator) -> SceneState:
         for p, e in zip(state.poses, noise)))
 
 
-def throughput(n: int, seed: int) -> dict[str, float]:
-    """Predictions and scene graphs per second."""
+def _rate(count: int, wall0: float, cpu0: float) -> tuple[float, float]:
+    """(per wall second, per CPU second of this process): the second shows the code's own speed
+    when other work shares the cores."""
+    return count / (time.perf_counter() - wall0), count / max(time.process_time() - cpu0, 1e-9)
+
+
+def throughput(n: int, seed: int) -> dict[str, tuple[float, float]]:
+    """Predictions and scene graphs per second (wall, CPU)."""
     rng = np.random.default_rng(seed)
     scenes = random_states(rng, max(200, n // 10))
     actions = [[random_action(rng, 5) for _ in range(10)] for _ in scenes]
     model = EffectModel()
     _scene._CACHE.clear()
     fresh_scenes = [fresh(s, rng) for s in scenes]
-    t0 = time.perf_counter()
+    wall0, cpu0 = time.perf_counter(), time.process_time()
     for s in fresh_scenes:
         g = SceneGraph.from_state(s)
         g.relations()
         g.tower_height()
-    graphs = len(fresh_scenes) / (time.perf_counter() - t0)
+    graphs = _rate(len(fresh_scenes), wall0, cpu0)
     done = 0
-    t0 = time.perf_counter()
+    wall0, cpu0 = time.perf_counter(), time.process_time()
     while done < n:
         for s, acts in zip(scenes, actions):
             for a in acts:
                 p = model.predict(s, a)
                 p.tower_height, p.noop, p.moved, p.fell  # noqa: B018 - read every field
             done += len(acts)
-    warm = done / (time.perf_counter() - t0)
+    warm = _rate(done, wall0, cpu0)
     _scene._CACHE.clear()
     cold_scenes = [fresh(s, rng) for s in scenes]
-    t0 = time.perf_counter()
+    wall0, cpu0 = time.perf_counter(), time.process_time()
     for s, acts in zip(cold_scenes, actions):
         p = model.predict(s, acts[0])
         p.tower_height, p.noop  # noqa: B018
-    cold = len(cold_scenes) / (time.perf_counter() - t0)
+    cold = _rate(len(cold_scenes), wall0, cpu0)
     return {"warm": warm, "cold": cold, "graphs": graphs}
 
 
@@ -158,11 +164,13 @@ def main() -> None:
 
     print("symbolic benchmark (2-core machine shared with other work: figures as measured)")
     t = throughput(args.speed_n, args.seed)
-    print(f"effect predictions/s (10 actions per scene, all fields): {t['warm']:,.0f}   floor 50,000   "
-          f"ratio to floor {t['warm'] / 50_000:.2f}")
-    print(f"effect predictions/s (cold: new scene each time):        {t['cold']:,.0f}")
-    print(f"scene graphs from poses/s:                               {t['graphs']:,.0f}   floor 10,000   "
-          f"ratio to floor {t['graphs'] / 10_000:.2f}")
+    rows = (("effect predictions/s (10 actions per scene, all fields read)", "warm", 50_000),
+            ("effect predictions/s (cold: a new scene each time)", "cold", None),
+            ("scene graphs from poses/s", "graphs", 10_000))
+    for label, key, floor in rows:
+        wall, cpu = t[key]
+        tail = f"   floor {floor:,}   ratio to floor {wall / floor:.2f} (per CPU-second {cpu / floor:.2f})" if floor else ""
+        print(f"{label}: {wall:,.0f} per wall-second, {cpu:,.0f} per CPU-second{tail}")
     if args.skip_physics:
         return
     floors = {"kinematic": 0.99, "arm": 0.98}

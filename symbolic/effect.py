@@ -198,14 +198,21 @@ def place(lay: Layout, ana: Analysis, source: int, target: int, position: int, d
     hg = h[g]
     land, cz, off = -1, TABLE_TOP_Z + hg, 0.0
     sph = lay.sph
+    sph_g = sph[g]
     for j in range(lay.n):
         if j == g:
             continue
         dx = x[j] - rx
         dy = y[j] - ry
-        c = _contact_z(hg, sph[g], h[j], sph[j], z[j], dx, dy)
-        if c is None:
-            continue
+        if sph_g or sph[j]:
+            c = _contact_z(hg, sph_g, h[j], sph[j], z[j], dx, dy)
+            if c is None:
+                continue
+        else:  # two boxes, the common case, inline
+            e = hg + h[j] - CONTACT_MARGIN
+            if not (-e < dx < e and -e < dy < e):
+                continue
+            c = z[j] + h[j] + hg
         d2 = dx * dx + dy * dy
         # Tops within TOP_TOL of each other (columns built alike, settling noise): the object
         # ends up carried by the one under its centre, so the outcome never depends on mm of

@@ -288,7 +288,7 @@ class Pending:
 # id cannot be reused while its entry exists. Sessions, affordance labels and searches ask about
 # the same state many times (one per candidate action), so this saves most of the work.
 _CACHE: dict[int, tuple] = {}
-_CACHE_MAX = 4096
+_CACHE_MAX = 512
 
 
 def read(state: SceneState, displacement: float = DEFAULT_DISPLACEMENT) -> tuple[Layout, Analysis]:

@@ -160,7 +160,8 @@ def reach_probability(
 ) -> list[float]:
     """P(a tower of target height has stood by step t), t = 1..steps, for i.i.d. actions.
 
-    Each step's action is drawn from `action_probs` (a random policy choosing uniformly among k
+    Each step's action is drawn from `action_probs` (a mapping Action -> probability, or a
+    sampler with `.probabilities(n_objects)`; a random policy choosing uniformly among k
     candidates drawn from a sampler draws exactly the sampler's distribution). Exact dynamic
     programming over the effect model's Markov chain, reaching the target being absorbing.
     When the probabilities treat same-kind objects alike (the samplers do), states that differ
@@ -169,6 +170,8 @@ def reach_probability(
     if not isinstance(steps, int) or isinstance(steps, bool) or steps < 0:
         raise UserError(f"steps must be a non-negative integer, got {steps!r}")
     lay, ana = read(state, displacement)
+    if not isinstance(action_probs, Mapping) and hasattr(action_probs, "probabilities"):
+        action_probs = action_probs.probabilities(lay.n)  # a core.candidates.ActionSampler
     probs = _check_probs(action_probs, lay.n)
     goal = _target(state.objects, target_height)
     if ana.height >= goal:

@@ -166,3 +166,12 @@ def test_asymmetric_probabilities_are_not_lumped():
         if p2.tower_height >= 3:
             expect += probs[a] * probs[b]
     assert got == pytest.approx([0.0, expect], abs=1e-12)
+
+
+def test_reach_accepts_the_core_sampler():
+    from llmscaffold.core.candidates import ActionSampler
+
+    sampler = ActionSampler(positions=("top", "next"), weights={"top": 2.0, "next": 1.0})
+    s = spread(["cube", "cube"])
+    assert reach_probability(s, sampler, 2) == pytest.approx(reach_probability(s, sampler.probabilities(2), 2))
+    assert reach_probability(s, sampler, 2) == pytest.approx([2 / 3, 8 / 9])
