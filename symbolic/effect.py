@@ -11,19 +11,19 @@ Semantics (those of physics.World, see docs/INTERFACES.md):
   its own at the release point, or the table. So "on top of X" lands on top of X's stack, and
   a same-stack action ("put the top of this stack on an object below it", or on itself) puts
   the grasped object back where it was: a no-op, as in the physics.
+- Contact: boxes meet boxes where their square footprints overlap; a sphere touches a box at
+  the box point nearest to it (round, so a sphere beside the target catches nothing its round
+  top does not reach). Supports level within TOP_TOL: the one under the centre carries.
 - Stability: nothing rests on a sphere, so an object released on a sphere falls to the table;
-  a sphere released on a cube's top face stays there. An object whose centre is beyond its
-  support's top face topples; and if the centre of mass of everything above some object of
-  the stack leaves that object's support face, that part of the stack topples.
-- Objects falling off a sphere or toppled with a stack land on the table at a deterministic nearby spot beside the column they fell
-  from (towards the release offset, or towards the robot at -x if released dead centre), upright,
-  chosen so that they touch nothing and form no relation with another object.
-- A cube stays on a cube when its centre is within STABLE_FRAC of the half size from the
-  support's centre (centre of mass over the support face, with a margin: a cube let go with its
-  centre at the very edge tips over in the physics); a sphere stays anywhere on the face.
-- A cube let go over a cube's edge tips off and lands on the table just clear of that cube,
-  pushed out along the axis it overhung most (the physics does the same, so 'next'/'front'
-  relations intended by the release survive).
+  a sphere on a cube stays anywhere on its top face. A cube stays on a cube when its centre is
+  within STABLE_FRAC of the half size from the support's centre (a cube let go with its centre
+  at the very edge tips over in the physics); and if the centre of mass of everything above
+  some object of the stack leaves that object's support face, that part of the stack topples.
+- Where fallen objects go: a cube let go over a cube's edge tips off and lands on the table just
+  clear of it, pushed out along the axis it overhung most (as in the physics, so relations the
+  release intended survive). Objects falling off a sphere, or toppled with a stack, land on the
+  table at a deterministic spot beside the column (towards the release offset, or towards the
+  robot at -x if released dead centre), upright, touching nothing and in no relation.
 - Reach: the UR10 reaches points within REACH_RADIUS of (0, 0, REACH_CENTRE_Z) (fitted to the
   physics' IK with the gripper pointing down); a grasp or release point beyond it gives status
   unreachable and leaves the scene unchanged, as the physics does. A release point off the
@@ -55,7 +55,6 @@ RELEASE_GAP = 0.001  # m: the physics lets go this far above contact
 _OFF_TABLE, _UNREACHABLE = 1, 2
 _OK = OutcomeStatus.ok
 _POSITION_CODE = {"top": 0, "next": 1, "front": 2}
-_DIRECTIONS = tuple((math.cos(k * math.pi / 4), math.sin(k * math.pi / 4)) for k in range(8))
 
 
 class Prediction:
