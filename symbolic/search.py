@@ -156,7 +156,7 @@ def reach_probability(
     steps: int,
     target_height: int | None = None,
     displacement: float = DEFAULT_DISPLACEMENT,
-    max_states: int = 1_000_000,
+    max_states: int = 200_000,
 ) -> list[float]:
     """P(a tower of target height has stood by step t), t = 1..steps, for i.i.d. actions.
 
@@ -196,7 +196,9 @@ def reach_probability(
                 moves = succ[key] = _successors(nodes, key, key_of, probs, goal, displacement)
                 if len(nodes) > max_states:
                     raise UserError(
-                        f"more than {max_states} distinct symbolic states; use fewer steps or objects"
+                        f"more than {max_states} distinct symbolic states by step {t}: the exact "
+                        "statistics are out of reach here; use fewer steps, objects or positions "
+                        "(or raise max_states, at about 1.5 kB of memory per state)"
                     )
             for nxt, q in moves:
                 if nxt is _ABSORBED:
