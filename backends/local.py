@@ -76,7 +76,10 @@ def _load(model: str, path: Path, n_ctx: int, n_threads: int) -> tuple[Any, thre
 
         llama_logger.logger.setLevel(logging.CRITICAL)  # llama.cpp chatters on stderr otherwise
         try:
-            llm = llama_cpp.Llama(model_path=str(path), n_ctx=n_ctx, n_threads=n_threads, verbose=False, seed=0)
+            # Prompt evaluation would otherwise use every core (n_threads_batch defaults to the
+            # CPU count), with the same spinning cost on a busy machine as generation.
+            llm = llama_cpp.Llama(model_path=str(path), n_ctx=n_ctx, n_threads=n_threads,
+                                  n_threads_batch=n_threads, verbose=False, seed=0)
         except Exception as exc:
             raise BackendError(f"model {model!r}: cannot load {path}: {exc}; is it a GGUF file?", model=model) from None
         _LOADED[key] = (llm, threading.Lock())
