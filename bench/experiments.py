@@ -10,7 +10,7 @@ Prints, each with its floor and the ratio to the baseline it names:
   next) with the tallest tower by step T against the exact symbolic reach probability.
 
 Usage: python bench/experiments.py [--small] [--sessions 40] [--arm-sessions 40]
-       [--memory-sessions 1000] [--faith-steps 4] [--faith-sessions symbolic=400,kinematic=200,arm=40]
+       [--memory-sessions 1000] [--faith-steps 10] [--faith-sessions symbolic=400,kinematic=200,arm=40]
 """
 
 from __future__ import annotations
@@ -115,7 +115,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--arm-sessions", type=int, default=None, help="exp3 sessions in arm mode (default 40; 0 skips)")
     ap.add_argument("--steps", type=int, default=10, help="steps per session (default 10)")
     ap.add_argument("--memory-sessions", type=int, default=None, help="sessions of the symbolic memory run (1000)")
-    ap.add_argument("--faith-steps", type=int, default=4, help="reach of the tallest tower by this step (default 4)")
+    ap.add_argument("--faith-steps", type=int, default=None,
+                    help="reach of the tallest tower by this step (default 10; 4 with --small)")
     ap.add_argument("--faith-sessions", default=None,
                     help="sessions per mode for faithfulness (default symbolic=400,kinematic=200,arm=40)")
     ap.add_argument("--exact-states", type=int, default=2, help="initial scenes the exact value averages (default 2)")
@@ -123,6 +124,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--keep", metavar="DIR", help="keep the run stores in DIR (default: a temporary folder)")
     args = ap.parse_args(argv)
     arm_n = args.arm_sessions if args.arm_sessions is not None else (4 if args.small else 40)
+    faith_steps = args.faith_steps if args.faith_steps is not None else (4 if args.small else 10)
     mem_n = args.memory_sessions if args.memory_sessions is not None else (100 if args.small else 1000)
     faith = _parse_faith(args.faith_sessions or ("symbolic=200,kinematic=40,arm=8" if args.small
                                                   else "symbolic=400,kinematic=200,arm=40"))
@@ -155,13 +157,13 @@ def main(argv: list[str] | None = None) -> int:
           f"{mem['peak_rss_mb']:.0f} MB, run {mem['run_s']:.1f} s | floor <= {RSS_FLOOR_MB:.0f} MB: {ok} | "
           f"ratio to floor {mem['peak_rss_mb'] / RSS_FLOOR_MB:.2f}; {mem['reached']} sessions reached 5")
 
-    print(f"faithfulness: exp1 random (4 cubes; top, next), share with a 4-tower by step {args.faith_steps}, "
+    print(f"faithfulness: exp1 random (4 cubes; top, next), share with a 4-tower by step {faith_steps}, "
           f"exact = symbolic.reach_probability averaged over {args.exact_states} initial scene(s); "
           "floor: binomial p >= 0.01")
     for mode, n in faith.items():
         if n <= 0:
             continue
-        res, wall, exact_s = faithfulness(folder / f"faith_{mode}.db", mode, n, args.faith_steps, args.exact_states,
+        res, wall, exact_s = faithfulness(folder / f"faith_{mode}.db", mode, n, faith_steps, args.exact_states,
                                           args.workers)
         a = res.agreement
         print(f"  {mode:9s}: {res.sessions} sessions ({wall:.1f} s): empirical {a.observed:.3f} "

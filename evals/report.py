@@ -41,7 +41,7 @@ class ReportOptions(BaseModel):
     """Render snapshots for at most this many runs."""
     exact: bool = True
     """Compare random runs with the exact symbolic reach probability."""
-    exact_steps: int = Field(4, ge=1)
+    exact_steps: int = Field(10, ge=1)
     """Compare reach by this step (or the run's last, if fewer): the exact cost grows fast with steps."""
     exact_states: int = Field(1, ge=1)
     """Initial scenes the exact value is computed on (the first sessions')."""

@@ -18,8 +18,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-snapshots", action="store_true", help="do not render scene snapshots")
     p.add_argument("--no-exact", action="store_true",
                    help="do not compare random runs with the exact symbolic reach probability")
-    p.add_argument("--exact-steps", type=int, default=4,
-                   help="compare reach of the tallest tower by this step with the exact value (default: 4)")
+    p.add_argument("--exact-steps", type=int, default=10,
+                   help="compare reach of the tallest tower by this step (at most the run's last) with the exact "
+                        "value (default: 10)")
     p.add_argument("--seed", type=int, default=0, help="bootstrap seed (default: 0)")
     p.set_defaults(func=run)
 
