@@ -17,9 +17,9 @@ CLEARANCE = 0.025  # margin between a carried object's bottom and the highest to
 CREEP_FROM = 0.003  # the fast descent ends this far above the predicted contact
 CREEP_SPEED = 0.3  # fraction of the joint speed limits while feeling for contact
 RETREAT = 0.055  # lift the open finger tips SAFETY above the released object
-FREE_ACCEL = 3.0  # x the servo's acceleration limits, for level moves at travel height
-DIAG_ACCEL = 2.0  # for straight moves checked clear of everything
-NEAR_ACCEL = 1.3  # for vertical moves next to objects
+FREE_ACCEL = 1.0  # x the servo's acceleration limits, for level moves at travel height
+DIAG_ACCEL = 1.0  # for straight moves checked clear of everything
+NEAR_ACCEL = 1.0  # for vertical moves next to objects
 PRE_GRASP = 0.012  # finger clearance on each side before closing
 HOVER = 0.025  # vertical lead-in above a grasp or release point
 FINGER_TIP = 0.015  # the finger tips reach this far below the TCP
@@ -79,7 +79,8 @@ def pick_and_place(sim: Sim, robot: Robot, bodies: Sequence[int], before: SceneS
                    grasped: int, release_xy: tuple[float, float]) -> Result:
     """Approach, descend, grasp, lift, transfer, descend to contact, release, retreat."""
     tool = robot.kin.fk(robot.q())
-    yaw = grasp_yaw(before, grasped, math.atan2(tool[1, 0], tool[0, 0]))
+    yaw_now = math.atan2(tool[1, 0], tool[0, 0])
+    yaw = grasp_yaw(before, grasped, yaw_now)
     spec, pose = before.objects[grasped], before.poses[grasped]
     body = bodies[grasped]
     grasp = np.array(pose.position)
@@ -98,7 +99,7 @@ def pick_and_place(sim: Sim, robot: Robot, bodies: Sequence[int], before: SceneS
     # height, across and down (see _route).
     pre_grasp = grasp + np.array([0.0, 0.0, spec.size / 2 + FINGER_TIP + HOVER])
     # The object to grasp counts as an obstacle until the gripper is right above it.
-    approach = _path(robot, _route(before, here, pre_grasp, -1, None) + [grasp], yaw)
+    approach = _path(robot, _route(before, here, pre_grasp, -1, None) + [grasp], yaw, yaw_now)
     if approach is None:
         return OutcomeStatus.unreachable, "no reachable path to the grasp point", None
     robot.grip(opening=spec.size / 2 + PRE_GRASP, max_steps=12)
@@ -150,21 +151,29 @@ def pick_and_place(sim: Sim, robot: Robot, bodies: Sequence[int], before: SceneS
 _DOWN_POINTS = 3  # waypoints of a vertical line (joint interpolation between them is ~straight)
 
 
-def _path(robot: Robot, corners: list[np.ndarray], yaw: float) -> list[list[np.ndarray]] | None:
+def _path(robot: Robot, corners: list[np.ndarray], yaw: float,
+          yaw_from: float | None = None) -> list[list[np.ndarray]] | None:
     """Joint waypoints of the straight TCP lines between corners; None if unreachable.
 
     Each line is tracked on its own (the arm stops at corners): sweeping through a corner at
-    speed lets the servo cut it by centimetres, into the neighbours of a grasped object.
+    speed lets the servo cut it by centimetres, into the neighbours of a grasped object. The
+    wrist turns from yaw_from to yaw along the way, not all at once at the start.
     """
     out: list[list[np.ndarray]] = []
     q = robot.q()
-    for a, b in zip(corners[:-1], corners[1:]):
-        length = float(np.linalg.norm(b - a))
+    lengths = [float(np.linalg.norm(b - a)) for a, b in zip(corners[:-1], corners[1:])]
+    # The turn is complete before the last line (the final descent onto an object).
+    total, done = max(sum(lengths[:-1]) if len(lengths) > 1 else lengths[0], 1e-9), 0.0
+    turn = 0.0 if yaw_from is None else yaw - yaw_from
+    for (a, b), length in zip(zip(corners[:-1], corners[1:]), lengths):
         if length < 1e-4:
             continue
         vertical = abs(a[2] - b[2]) > np.hypot(*(a[:2] - b[:2]))
         n = _DOWN_POINTS if vertical else max(1, int(np.ceil(length / 0.12)))
-        seg = robot.line(a, b, yaw, q, spacing=length / n + 1e-9)
+        y0 = yaw - turn * max(0.0, 1 - done / total)
+        done += length
+        y1 = yaw - turn * max(0.0, 1 - done / total)
+        seg = robot.line(a, b, y0, q, spacing=length / n + 1e-9, yaw_end=y1)
         if seg is None:
             return None
         out.append(seg)
@@ -207,4 +216,4 @@ def _retreat(robot: Robot, z: float, yaw: float) -> None:
     at = robot.tcp_position()
     up = robot.line(at, np.array([at[0], at[1], z]), yaw, robot.q(), 0.05)
     if up:
-        robot.track(up)
+        robot.track(up, accel=NEAR_ACCEL)

@@ -23,7 +23,7 @@ GRIP_FORCE = 40.0
 FINGER_SPEED = 0.5
 _VMAX = np.array(JOINT_SPEED)
 # Acceleration limits (rad/s^2) the position servo can follow without lagging.
-_AMAX = np.array([15.0, 15.0, 20.0, 30.0, 30.0, 30.0])
+_AMAX = np.array([25.0, 15.0, 40.0, 60.0, 60.0, 60.0])
 _KIN = UR10Kinematics(ROBOT_BASE)
 _ZERO6, _ONES6 = [0.0] * 6, [1.0] * 6
 _GAINS = [1.0] * 6  # position gains of the servo: stiff, so tracking lags by millimetres
@@ -122,13 +122,17 @@ class Robot:
 
     # -- planning ------------------------------------------------------------------------
     def line(self, start: np.ndarray, end: np.ndarray, yaw: float, seed: np.ndarray,
-             spacing: float = 0.04) -> list[np.ndarray] | None:
-        """Joint waypoints along the straight TCP line start -> end, or None if unreachable."""
+             spacing: float = 0.04, yaw_end: float | None = None) -> list[np.ndarray] | None:
+        """Joint waypoints along the straight TCP line start -> end, or None if unreachable.
+
+        The tool points down; its yaw turns evenly from yaw to yaw_end (if given) on the way.
+        """
         start, end = np.asarray(start, float), np.asarray(end, float)
         n = max(1, int(math.ceil(np.linalg.norm(end - start) / spacing)))
-        rot = down_rotation(yaw)
+        yaw_end = yaw if yaw_end is None else yaw_end
         out, q = [], np.asarray(seed, float)
         for k in range(1, n + 1):
+            rot = down_rotation(yaw + (yaw_end - yaw) * k / n)
             q, err = self.kin.ik(start + (end - start) * k / n, rot, q)
             if err > IK_POS_TOL:
                 return None
@@ -165,7 +169,12 @@ class Robot:
         cum = np.concatenate([[0.0], np.cumsum(seg)])
         total = float(cum[-1])
         if total > 1e-9:
-            s = _trapezoid(total, float(np.min(_AMAX * accel / _VMAX)) * speed, speed)
+            # Joint j moves rate_j rad per unit of the path parameter, so its acceleration is
+            # rate_j times the parameter's: bound that by each joint's own limit.
+            ok = seg > 1e-12
+            rate = np.max(np.abs(np.diff(pts, axis=0))[ok] / seg[ok, None], axis=0)
+            acc = float(np.min(_AMAX * accel / np.maximum(rate, 1e-9)))
+            s = _trapezoid(total, acc * speed, speed)
             n = len(s)
             targets = np.column_stack([np.interp(s, cum, pts[:, j]) for j in range(6)])
             vel = np.gradient(targets, DT, axis=0)
