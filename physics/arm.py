@@ -17,9 +17,6 @@ CLEARANCE = 0.025  # margin between a carried object's bottom and the highest to
 CREEP_FROM = 0.003  # the fast descent ends this far above the predicted contact
 CREEP_SPEED = 0.3  # fraction of the joint speed limits while feeling for contact
 RETREAT = 0.055  # lift the open finger tips SAFETY above the released object
-FREE_ACCEL = 1.0  # x the servo's acceleration limits, for level moves at travel height
-DIAG_ACCEL = 1.0  # for straight moves checked clear of everything
-NEAR_ACCEL = 1.0  # for vertical moves next to objects
 PRE_GRASP = 0.012  # finger clearance on each side before closing
 HOVER = 0.025  # vertical lead-in above a grasp or release point
 FINGER_TIP = 0.015  # the finger tips reach this far below the TCP
@@ -104,7 +101,7 @@ def pick_and_place(sim: Sim, robot: Robot, bodies: Sequence[int], before: SceneS
         return OutcomeStatus.unreachable, "no reachable path to the grasp point", None
     robot.grip(opening=spec.size / 2 + PRE_GRASP, max_steps=12)
     for seg in approach:
-        robot.track(seg, accel=_accel(seg, robot))
+        robot.track(seg)
     robot.grip(opening=0.0)
     if not all(robot.touching(body)):
         robot.grip(opening=spec.size / 2 + PRE_GRASP)
@@ -127,7 +124,7 @@ def pick_and_place(sim: Sim, robot: Robot, bodies: Sequence[int], before: SceneS
     touching = lambda: _touches_other(sim, body, allowed)  # noqa: E731
     # Contact counts only on the final descent: at first the object still rests on its support.
     for seg in carry[:-1]:
-        robot.track(seg, accel=_accel(seg, robot))
+        robot.track(seg)
     if not any(robot.touching(body)):
         pl.settle(sim, bodies)
         return OutcomeStatus.dropped, f"the {spec.name} slipped out during the transfer", None
@@ -181,15 +178,6 @@ def _path(robot: Robot, corners: list[np.ndarray], yaw: float,
     return out
 
 
-def _accel(seg: list[np.ndarray], robot: Robot) -> float:
-    """Harder acceleration for moves that keep clear of everything, gentler vertical ones."""
-    start = robot.tcp_position()
-    end = robot.kin.fk(seg[-1])[:3, 3]
-    level = abs(end[2] - start[2]) < 1e-3
-    vertical = np.hypot(*(end[:2] - start[:2])) < 1e-3
-    return FREE_ACCEL if level else NEAR_ACCEL if vertical else DIAG_ACCEL
-
-
 def _route(state: SceneState, a: np.ndarray, b: np.ndarray, skip: int,
            held: tuple[float, float] | None) -> list[np.ndarray]:
     """Corners from a to b for the gripper (holding (size, centre offset above the TCP), or
@@ -216,4 +204,4 @@ def _retreat(robot: Robot, z: float, yaw: float) -> None:
     at = robot.tcp_position()
     up = robot.line(at, np.array([at[0], at[1], z]), yaw, robot.q(), 0.05)
     if up:
-        robot.track(up, accel=NEAR_ACCEL)
+        robot.track(up)

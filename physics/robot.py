@@ -22,7 +22,9 @@ HOME_TCP = (0.6, 0.0, 0.8)
 GRIP_FORCE = 40.0
 FINGER_SPEED = 0.5
 _VMAX = np.array(JOINT_SPEED)
-# Acceleration limits (rad/s^2) the position servo can follow without lagging.
+# Acceleration limits (rad/s^2): what each joint's torque limit can give the outstretched arm
+# (the shoulder lifts ~11 kg m^2 against gravity with 330 N m); beyond them the servo lags by
+# centimetres.
 _AMAX = np.array([25.0, 15.0, 40.0, 60.0, 60.0, 60.0])
 _KIN = UR10Kinematics(ROBOT_BASE)
 _ZERO6, _ONES6 = [0.0] * 6, [1.0] * 6
