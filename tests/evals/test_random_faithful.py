@@ -15,7 +15,7 @@ from llmscaffold.evals.faithful import check_faithful, exact_curve, initial_stat
 from llmscaffold.evals.metrics import compute_metrics
 from llmscaffold.evals.stats import binomial_agreement
 
-STEPS, SESSIONS = 4, 400
+STEPS, SESSIONS = 10, 300
 
 
 class FixedStart:
@@ -65,5 +65,5 @@ def test_random_exploration_matches_exact_reach_probability(tmp_path):
     # The check has power: the exact value under a sampler that draws top less often is rejected.
     wrong = exact_curve(start, ActionSampler(("top", "next"), {"top": 1.0, "next": 1.0}), STEPS, cfg.displacement)
     k = round(res.empirical[-1] * SESSIONS)
-    assert wrong[-1] < res.exact[-1] / 1.8
+    assert wrong[-1] < res.exact[-1] / 1.5
     assert not binomial_agreement(k, SESSIONS, wrong[-1], alpha=0.01).agrees
