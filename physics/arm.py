@@ -14,10 +14,10 @@ from llmscaffold.physics.scene import yaw_of
 from llmscaffold.physics.urdf import GRIPPER
 
 CLEARANCE = 0.025  # margin between a carried object's bottom and the highest top
-CREEP_FROM = 0.003  # the fast descent ends this far above the predicted contact
-CREEP_SPEED = 0.3  # fraction of the joint speed limits while feeling for contact
+CREEP_FROM = 0.002  # the fast descent ends this far above the predicted contact
+CREEP_SPEED = 0.5  # fraction of the joint speed limits while feeling for contact
 RETREAT = 0.055  # lift the open finger tips SAFETY above the released object
-PRE_GRASP = 0.012  # finger clearance on each side before closing
+PRE_GRASP = 0.01  # finger clearance on each side before closing
 HOVER = 0.025  # vertical lead-in above a grasp or release point
 FINGER_TIP = 0.015  # the finger tips reach this far below the TCP
 GRIPPER_RADIUS = 0.06  # horizontal half-extent of the open gripper
