@@ -139,7 +139,7 @@ def main() -> None:
     print(f"arm-mode top placements onto reachable targets: {ok}/{trials} = "
           f"{100 * ok / max(trials, 1):.1f}%  floor >= 99%")
     for objects in ("cube,cube,cube,cube,cube", "cube,cube,cube,cube,sphere"):
-        same, total, bad = agreement(max(1, int(6 * k)), objects)
+        same, total, bad = agreement(max(1, int(10 * k)), objects)
         print(f"kinematic vs arm identical relations ({objects}): {same}/{total} = "
               f"{100 * same / max(total, 1):.1f}%  floor >= 98%")
         for line in bad:
