@@ -2,11 +2,21 @@
 
 Abstract state: the effect model's own state, with orientations dropped and positions rounded to
 0.1 mm. This is exact for relations and heights: the effect model's output (landing spots,
-falls, relations, levels) depends only on positions, sizes and shapes, never on orientation,
-and every position it produces is computed from earlier positions, so two states merged by the
-rounding differ by float noise only (far below every tolerance). Nothing coarser is used, because
-where a column stands matters: 'next'/'front' releases land on whatever occupies the spot.
-"""
+falls, relations, levels, reach) depends only on positions, sizes and shapes, never on
+orientation, and every position it produces is computed from earlier positions, so two states
+merged by the rounding differ by float noise only (far below every tolerance). Nothing coarser
+is used, because where a column stands matters: 'next'/'front' releases land on whatever
+occupies the spot, and reach and the table edge depend on absolute positions.
+
+Two further reductions keep the reach statistics exact: (1) when the action probabilities treat
+objects of one kind (shape, size, mass) alike, a state is keyed by the multiset of (kind,
+position), since the effect model does not depend on how identical objects are numbered (up to
+ties at exactly equal distances); (2) at step t a state lower than goal - (steps - t) is dropped:
+one action raises the tallest tower by at most one, so it can no longer contribute.
+The cost still grows fast with objects, positions and steps (the state count explodes once
+columns drift across the table): 4 cubes with top/next over 10 steps take ~15 s here, 5 objects
+over 10 steps exceed max_states and raise a UserError saying so.
+""""""
 
 from __future__ import annotations
 
