@@ -89,7 +89,7 @@ def run_demo(
     runs: dict[str, str] = {}
     with RunStore(db) as store:
         for label, cfg in plans:
-            who = f"{cfg.model} (embedded, CPU)" if label == "llm" else "random baseline"
+            who = f"embedded model {cfg.model} (CPU)" if label == "llm" else "random baseline"
             say(f"running {DEMO_PRESET} ({cfg.objects_text()}; {', '.join(cfg.positions)}) with the {who}: "
                 f"{sessions} sessions x {steps} steps, {mode} mode")
             # resume: running the demo again reuses what is already recorded.
