@@ -16,7 +16,7 @@ one action raises the tallest tower by at most one, so it can no longer contribu
 The cost still grows fast with objects, positions and steps (the state count explodes once
 columns drift across the table): 4 cubes with top/next over 10 steps take ~15 s here, 5 objects
 over 10 steps exceed max_states and raise a UserError saying so.
-""""""
+"""
 
 from __future__ import annotations
 
