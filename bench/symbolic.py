@@ -7,6 +7,8 @@ Prints each figure with its floor:
   step or an affordance label asks, every field of the prediction read (state, moved, fell,
   tower height, noop); also the cold figure (a fresh scene for every prediction);
 - scene graphs from poses per second (floor 10,000): relations and tower height of fresh states;
+  each rate is timed in 7 chunks and printed for the fastest chunk (the code's own speed, as
+  timeit's min of repeats) and overall (what it got while other work shared the cores);
 - agreement with physics (floors 99% kinematic, 98% arm): random 10-action sessions from random
   scenes, alternately 5 cubes and 4 cubes + 1 sphere, positions top/next/front uniform; an
   action agrees when the relations and the tower height of the physics' settled state equal
@@ -63,43 +65,60 @@ def fresh(state: SceneState, rng: np.random.Generator) -> SceneState:
         for p, e in zip(state.poses, noise)))
 
 
-def _rate(count: int, wall0: float, cpu0: float) -> tuple[float, float]:
-    """(per wall second, per CPU second of this process): the second shows the code's own speed
-    when other work shares the cores."""
-    return count / (time.perf_counter() - wall0), count / max(time.process_time() - cpu0, 1e-9)
+def _timed(chunks: list, work) -> tuple[float, float]:
+    """(items per second overall, items per second in the fastest chunk). Other engineers' jobs
+    share the 2 cores: the fastest chunk (timeit's 'min of repeats') shows the code's own speed,
+    the overall figure what it got under the contention of the moment."""
+    total_items, total_s, best = 0, 0.0, 0.0
+    for chunk in chunks:
+        t0 = time.perf_counter()
+        items = work(chunk)
+        dt = time.perf_counter() - t0
+        total_items += items
+        total_s += dt
+        best = max(best, items / dt)
+    return total_items / total_s, best
+
+
+def _split(items: list, k: int = 7) -> list[list]:
+    size = max(1, len(items) // k)
+    return [items[i:i + size] for i in range(0, len(items), size)]
 
 
 def throughput(n: int, seed: int) -> dict[str, tuple[float, float]]:
-    """Predictions and scene graphs per second (wall, CPU)."""
+    """Predictions and scene graphs per second (overall, fastest chunk)."""
     rng = np.random.default_rng(seed)
-    scenes = random_states(rng, max(200, n // 10))
+    scenes = random_states(rng, max(210, n // 10))
     actions = [[random_action(rng, 5) for _ in range(10)] for _ in scenes]
     model = EffectModel()
-    _scene._CACHE.clear()
-    fresh_scenes = [fresh(s, rng) for s in scenes]
-    wall0, cpu0 = time.perf_counter(), time.process_time()
-    for s in fresh_scenes:
-        g = SceneGraph.from_state(s)
-        g.relations()
-        g.tower_height()
-    graphs = _rate(len(fresh_scenes), wall0, cpu0)
-    done = 0
-    wall0, cpu0 = time.perf_counter(), time.process_time()
-    while done < n:
-        for s, acts in zip(scenes, actions):
+
+    def graphs(chunk):
+        for s in chunk:
+            g = SceneGraph.from_state(s)
+            g.relations()
+            g.tower_height()
+        return len(chunk)
+
+    def warm(chunk):
+        for s, acts in chunk:
             for a in acts:
                 p = model.predict(s, a)
                 p.tower_height, p.noop, p.moved, p.fell  # noqa: B018 - read every field
-            done += len(acts)
-    warm = _rate(done, wall0, cpu0)
+        return 10 * len(chunk)
+
+    def cold(chunk):
+        for s, acts in chunk:
+            p = model.predict(s, acts[0])
+            p.tower_height, p.noop  # noqa: B018
+        return len(chunk)
+
     _scene._CACHE.clear()
-    cold_scenes = [fresh(s, rng) for s in scenes]
-    wall0, cpu0 = time.perf_counter(), time.process_time()
-    for s, acts in zip(cold_scenes, actions):
-        p = model.predict(s, acts[0])
-        p.tower_height, p.noop  # noqa: B018
-    cold = _rate(len(cold_scenes), wall0, cpu0)
-    return {"warm": warm, "cold": cold, "graphs": graphs}
+    out = {"graphs": _timed(_split([fresh(s, rng) for s in scenes]), graphs)}
+    _scene._CACHE.clear()  # the first prediction on a scene reads it; the other 9 reuse that
+    out["warm"] = _timed(_split(list(zip(scenes, actions))), warm)
+    _scene._CACHE.clear()
+    out["cold"] = _timed(_split(list(zip([fresh(s, rng) for s in scenes], actions))), cold)
+    return out
 
 
 def agreement(mode: str, n: int, seed: int) -> dict:
@@ -168,9 +187,10 @@ def main() -> None:
             ("effect predictions/s (cold: a new scene each time)", "cold", None),
             ("scene graphs from poses/s", "graphs", 10_000))
     for label, key, floor in rows:
-        wall, cpu = t[key]
-        tail = f"   floor {floor:,}   ratio to floor {wall / floor:.2f} (per CPU-second {cpu / floor:.2f})" if floor else ""
-        print(f"{label}: {wall:,.0f} per wall-second, {cpu:,.0f} per CPU-second{tail}")
+        overall, best = t[key]
+        tail = (f"   floor {floor:,}   ratio to floor {best / floor:.2f} (fastest chunk), "
+                f"{overall / floor:.2f} (overall)") if floor else ""
+        print(f"{label}: {best:,.0f} in the fastest of 7 chunks, {overall:,.0f} overall{tail}")
     if args.skip_physics:
         return
     floors = {"kinematic": 0.99, "arm": 0.98}
