@@ -254,3 +254,14 @@ def test_from_state_refuses_poses_inside_things():
     # Resting contact (a hair of penetration) and objects on the floor are fine.
     World.from_state(scene(["cube", "cube"], [(0.7, 0.0, 0.425), (0.7, 0.0, 0.4749)])).close()
     World.from_state(scene(["cube", "cube"], [(0.7, 0.0, 0.425), (1.8, 0.0, 0.025)])).close()
+
+
+def test_kinematic_settling_stops_early_once_at_rest():
+    with World() as world:
+        world.reset(2)
+        quick = world.execute(Action(source=1, target=0, position="top"))
+    assert 0 < quick.sim_steps < 120 and quick.wall_s > 0  # a cube on a cube settles at once
+    st = scene(["cube", "sphere"], [(0.7, 0.0, 0.425), (0.75, 0.3, 0.425)])
+    with World.from_state(st) as world:
+        falling = world.execute(Action(source=0, target=1, position="top"))
+    assert falling.sim_steps > quick.sim_steps  # a cube sliding off a sphere takes longer
