@@ -9,7 +9,7 @@ import sqlite3
 import threading
 import time
 from pathlib import Path
-from typing import Any, Protocol, runtime_checkable
+from typing import Any, Iterable, NamedTuple, Protocol, Sequence, runtime_checkable
 
 from llmscaffold.backends.types import BackendError, Completion
 
@@ -35,16 +35,66 @@ def public_params(params: dict[str, Any]) -> dict[str, Any]:
     return {k: v for k, v in params.items() if not is_secret(k) and k not in _TRANSPORT}
 
 
+# Built once: json.dumps with options other than the defaults builds an encoder per call.
+_KEY_JSON = json.JSONEncoder(sort_keys=True, separators=(",", ":"), ensure_ascii=False, default=str)
+_REQUEST_JSON = json.JSONEncoder(sort_keys=True, ensure_ascii=False, default=str)
+
+
+def _dumps(value: Any) -> str:
+    return _KEY_JSON.encode(value)
+
+
+def _key_from_parts(model: str, messages_json: str, public: dict[str, Any], sample_index: int) -> str:
+    # Exactly the canonical JSON of {"messages", "model", "params", "sample_index"} (sorted keys,
+    # compact), assembled from parts so that a messages list shared by K samples is dumped once.
+    blob = (f'{{"messages":{messages_json},"model":{_dumps(model)},"params":{_dumps(public)},'
+            f'"sample_index":{int(sample_index)}}}')
+    return hashlib.sha256(blob.encode()).hexdigest()
+
+
 def cache_key(model: str, messages: list[dict[str, Any]], params: dict[str, Any], sample_index: int) -> str:
     """sha256 hex of the canonical JSON of (model, messages, public params, sample index)."""
-    payload = {
-        "model": model,
-        "messages": messages,
-        "params": public_params(params),
-        "sample_index": int(sample_index),
-    }
-    blob = json.dumps(payload, sort_keys=True, separators=(",", ":"), ensure_ascii=False, default=str)
-    return hashlib.sha256(blob.encode()).hexdigest()
+    return _key_from_parts(model, _dumps(messages), public_params(params), sample_index)
+
+
+class CacheEntry(NamedTuple):
+    """One request as the cache sees it: its key and what the key was made from (no secrets)."""
+
+    key: str
+    model: str
+    messages: list[dict[str, Any]]
+    params: dict[str, Any]
+    """The public params (credentials and transport settings already dropped)."""
+    sample_index: int
+
+
+def _messages_sig(messages: list[dict[str, Any]]) -> tuple | None:
+    # A hashable stand-in for a messages list (None when a value is unhashable): equal
+    # signatures serialise to equal JSON, so the JSON can be shared between requests.
+    try:
+        sig = tuple(tuple(sorted(m.items())) for m in messages)
+        hash(sig)
+    except TypeError:
+        return None
+    return sig
+
+
+def cache_entries(model: str, requests: Iterable[tuple[list[dict[str, Any]], dict[str, Any], int]]
+                  ) -> list[CacheEntry]:
+    """Entries (key included) for many (messages, params, sample_index) of one model."""
+    memo: dict[tuple, str] = {}
+    out = []
+    for messages, params, sample_index in requests:
+        sig = _messages_sig(messages)
+        text = memo.get(sig) if sig is not None else None
+        if text is None:
+            text = _dumps(messages)
+            if sig is not None:
+                memo[sig] = text
+        public = public_params(params)
+        out.append(CacheEntry(_key_from_parts(model, text, public, sample_index), model, messages, public,
+                              int(sample_index)))
+    return out
 
 
 @runtime_checkable
@@ -62,8 +112,8 @@ class ResponseCache(Protocol):
         ...
 
 
-def _as_hit(c: Completion) -> Completion:
-    # A hit costs nothing and takes no model time: record it as such.
+def as_hit(c: Completion) -> Completion:
+    """c as a cache hit: it costs nothing and takes no model time."""
     return c.model_copy(update={"cached": True, "latency_s": 0.0, "cost_usd": 0.0, "attempts": 0})
 
 
@@ -83,7 +133,7 @@ class MemoryCache:
         key = cache_key(model, messages, params, sample_index)
         with self._lock:
             hit = self._data.get(key)
-        return _as_hit(hit) if hit is not None else None
+        return as_hit(hit) if hit is not None else None
 
     def put(self, model: str, messages: list[dict[str, Any]], params: dict[str, Any],
             sample_index: int, completion: Completion) -> None:
@@ -93,6 +143,18 @@ class MemoryCache:
         key = cache_key(model, messages, params, sample_index)
         with self._lock:
             self._data[key] = completion
+
+    def get_many(self, entries: Sequence[CacheEntry]) -> list[Completion | None]:
+        """The stored completion (marked cached) or None for each entry, in order."""
+        with self._lock:
+            found = [self._data.get(e.key) for e in entries]
+        return [as_hit(c) if c is not None else None for c in found]
+
+    def put_many(self, items: Iterable[tuple[CacheEntry, Completion]]) -> None:
+        """Keep the successful completions of many entries."""
+        keep = {e.key: c for e, c in items if c.error is None}
+        with self._lock:
+            self._data.update(keep)
 
 
 _SCHEMA = """
@@ -110,6 +172,10 @@ CREATE TABLE IF NOT EXISTS llm_responses (
     created REAL NOT NULL
 )
 """
+
+
+# Keys per "IN (...)" query: well under SQLite's smallest host-parameter limit (999).
+_IN_CHUNK = 500
 
 
 class SQLiteCache:
@@ -165,19 +231,59 @@ class SQLiteCache:
         """Store a successful completion (the request is kept without credentials)."""
         if completion.error is not None:
             return
-        key = cache_key(model, messages, params, sample_index)
-        request = json.dumps(
-            {"model": model, "messages": messages, "params": public_params(params)},
-            sort_keys=True, ensure_ascii=False, default=str,
-        )
+        entry = CacheEntry(cache_key(model, messages, params, sample_index), model, messages,
+                           public_params(params), int(sample_index))
+        self.put_many([(entry, completion)])
+
+    def get_many(self, entries: Sequence[CacheEntry]) -> list[Completion | None]:
+        """The stored completion (marked cached) or None for each entry, in order; few queries."""
+        conn = self._conn()
+        rows: dict[str, tuple] = {}
+        keys = list(dict.fromkeys(e.key for e in entries))
+        for start in range(0, len(keys), _IN_CHUNK):
+            part = keys[start : start + _IN_CHUNK]
+            rows.update((r[0], r[1:]) for r in conn.execute(
+                "SELECT key, text, prompt_tokens, completion_tokens, finish_reason FROM llm_responses"
+                f" WHERE key IN ({','.join('?' * len(part))})", part,
+            ))
+        out: list[Completion | None] = []
+        for e in entries:
+            row = rows.get(e.key)
+            out.append(None if row is None else Completion(
+                text=row[0], model=e.model, prompt_tokens=row[1], completion_tokens=row[2],
+                cost_usd=0.0, latency_s=0.0, cached=True, sample_index=e.sample_index,
+                finish_reason=row[3], attempts=0,
+            ))
+        return out
+
+    def put_many(self, items: Iterable[tuple[CacheEntry, Completion]]) -> None:
+        """Store the successful completions of many entries in one transaction."""
+        memo: dict[tuple, str] = {}
+        now = time.time()
+        rows = []
+        for e, c in items:
+            if c.error is not None:
+                continue
+            rows.append((e.key, e.model, e.sample_index, self._request_json(e, memo), c.text, c.prompt_tokens,
+                         c.completion_tokens, c.cost_usd, c.latency_s, c.finish_reason, now))
+        if not rows:
+            return
         conn = self._conn()
         with conn:
-            conn.execute(
-                "INSERT OR REPLACE INTO llm_responses VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
-                (key, model, sample_index, request, completion.text, completion.prompt_tokens,
-                 completion.completion_tokens, completion.cost_usd, completion.latency_s,
-                 completion.finish_reason, time.time()),
-            )
+            conn.executemany("INSERT OR REPLACE INTO llm_responses VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)", rows)
+
+    @staticmethod
+    def _request_json(e: CacheEntry, memo: dict[tuple, str]) -> str:
+        # The stored request: json.dumps({"messages", "model", "params"}, sort_keys=True) with the
+        # default separators, assembled from parts so that K samples dump their messages once.
+        sig = _messages_sig(e.messages)
+        text = memo.get(sig) if sig is not None else None
+        if text is None:
+            text = _REQUEST_JSON.encode(e.messages)
+            if sig is not None:
+                memo[sig] = text
+        model, params = _REQUEST_JSON.encode(e.model), _REQUEST_JSON.encode(e.params)
+        return f'{{"messages": {text}, "model": {model}, "params": {params}}}'
 
     def __len__(self) -> int:
         return int(self._conn().execute("SELECT COUNT(*) FROM llm_responses").fetchone()[0])

@@ -10,7 +10,7 @@ from typing import Any, Iterable, Mapping
 
 from pydantic import ValidationError
 
-from llmscaffold.backends.cache import ResponseCache, public_params
+from llmscaffold.backends.cache import ResponseCache, as_hit, cache_entries, public_params
 from llmscaffold.backends.registry import get_backend
 from llmscaffold.backends.types import Backend, BackendError, Completion, Request, TransientBackendError
 
@@ -19,7 +19,7 @@ log = logging.getLogger("llmscaffold.backends")
 _ROLES = {"system", "user", "assistant"}
 
 
-def _check_messages(model: str, messages: Any) -> list[dict[str, Any]]:
+def _check_messages(model: str, messages: Any, copy: bool = True) -> list[dict[str, Any]]:
     if not isinstance(messages, list) or not messages:
         raise BackendError(f"model {model!r}: messages must be a non-empty list of "
                            '{"role": ..., "content": ...} dicts', model=model)
@@ -27,7 +27,7 @@ def _check_messages(model: str, messages: Any) -> list[dict[str, Any]]:
         if not isinstance(m, dict) or m.get("role") not in _ROLES or not isinstance(m.get("content"), str):
             raise BackendError(f"model {model!r}: message {i} must be a dict with role in "
                                f"{sorted(_ROLES)} and string content, got {m!r:.80}", model=model)
-    return [dict(m) for m in messages]
+    return [dict(m) for m in messages] if copy else messages
 
 
 class LLMClient:
@@ -84,34 +84,66 @@ class LLMClient:
         """Many completions concurrently (up to max_concurrency), in the order given.
 
         A failed request raises its BackendError once all have finished, unless return_errors,
-        in which case it comes back as a Completion with error set and text ''.
+        in which case it comes back as a Completion with error set and text ''. With a cache that
+        has get_many/put_many, the batch is looked up in one query, only the misses are asked (a
+        key repeated in the batch once) and their answers are written in one transaction.
         """
-        reqs = [self._request(r.model_dump()) if isinstance(r, Request) else self._request(r) for r in requests]
+        reqs = [self._checked(r) if isinstance(r, Request) else self._request(r) for r in requests]
         if not reqs:
             return []
-        results: list[Completion | None] = [None] * len(reqs)
-        errors: list[BackendError | None] = [None] * len(reqs)
+        n = len(reqs)
+        results: list[Completion | None] = [None] * n
+        errors: list[BackendError | None] = [None] * n
+        cache = self.cache
+        batched = cache is not None and hasattr(cache, "get_many") and hasattr(cache, "put_many")
+        if batched:
+            # One lookup for the whole batch; only the misses go to the model, each distinct key
+            # once (a repeat is answered from the first, as the cache would have answered it).
+            entries = cache_entries(self.model, [(r.messages, self._key_params(r), r.sample_index) for r in reqs])
+            first: dict[str, int] = {}
+            todo: list[int] = []
+            repeats: list[tuple[int, int]] = []
+            for i, hit in enumerate(cache.get_many(entries)):
+                if hit is not None:
+                    results[i] = hit
+                elif first.setdefault(entries[i].key, i) == i:
+                    todo.append(i)
+                else:
+                    repeats.append((i, first[entries[i].key]))
+            ask = self._fresh
+        else:
+            todo, repeats, ask = list(range(n)), [], self._complete
 
         def run(i: int) -> None:
             try:
-                results[i] = self._complete(reqs[i])
+                results[i] = ask(reqs[i])
             except BackendError as exc:
                 errors[i] = exc
                 results[i] = exc.completion or Completion(text="", model=self.model, error=str(exc),
                                                           sample_index=reqs[i].sample_index)
 
-        workers = min(self.max_concurrency, len(reqs))
-        if workers == 1:
-            for i in range(len(reqs)):
+        workers = min(self.max_concurrency, len(todo))
+        if workers <= 1:
+            for i in todo:
                 run(i)
         else:
             with ThreadPoolExecutor(max_workers=workers, thread_name_prefix="llm") as pool:
-                list(pool.map(run, range(len(reqs))))
+                list(pool.map(run, todo))
+        if batched:
+            cache.put_many([(entries[i], results[i]) for i in todo if errors[i] is None])
+            for i, j in repeats:
+                errors[i] = errors[j]
+                results[i] = as_hit(results[j]) if errors[j] is None else results[j]
         if not return_errors:
             for exc in errors:
                 if exc is not None:
                     raise exc
         return [r for r in results if r is not None]
+
+    def _checked(self, req: Request) -> Request:
+        # A Request is already validated; only its messages' shape is the client's to check.
+        _check_messages(self.model, req.messages, copy=False)
+        return req
 
     def _request(self, data: Mapping[str, Any]) -> Request:
         if not isinstance(data, Mapping):
@@ -125,21 +157,31 @@ class LLMClient:
             raise BackendError(f"model {self.model!r}: bad request: {'.'.join(map(str, first['loc']))}: "
                                f"{first['msg']}", model=self.model) from None
 
+    def _key_params(self, req: Request) -> dict[str, Any]:
+        # The backend identity plus what is asked: what the cache key is made of.
+        params: dict[str, Any] = {**self._identity, "temperature": req.temperature, "max_tokens": req.max_tokens}
+        if req.json_schema is not None:
+            params["json_schema"] = req.json_schema
+        return params
+
     def _complete(self, req: Request) -> Completion:
-        messages = req.messages
+        key_params = self._key_params(req)
+        if self.cache is not None:
+            hit = self.cache.get(self.model, req.messages, key_params, req.sample_index)
+            if hit is not None:
+                return hit
+        result = self._fresh(req)
+        if self.cache is not None:
+            self.cache.put(self.model, req.messages, key_params, req.sample_index, result)
+        return result
+
+    def _fresh(self, req: Request) -> Completion:
+        """Ask the model (no cache), retrying transient faults; raises BackendError when it fails."""
         params: dict[str, Any] = {"temperature": req.temperature, "max_tokens": req.max_tokens}
         if req.json_schema is not None:
             params["json_schema"] = req.json_schema
-        key_params = {**self._identity, **params}
-        if self.cache is not None:
-            hit = self.cache.get(self.model, messages, key_params, req.sample_index)
-            if hit is not None:
-                return hit
-        result = self._call(messages, {**params, "sample_index": req.sample_index})
-        result = result.model_copy(update={"sample_index": req.sample_index, "model": self.model, "cached": False})
-        if self.cache is not None:
-            self.cache.put(self.model, messages, key_params, req.sample_index, result)
-        return result
+        params["sample_index"] = req.sample_index
+        return self._call(req.messages, params)
 
     def _call(self, messages: list[dict[str, Any]], params: dict[str, Any]) -> Completion:
         start = time.perf_counter()
@@ -153,7 +195,10 @@ class LLMClient:
                         out = self.backend.complete(messages, params)
                     finally:
                         self._leave()
-                return out.model_copy(update={"latency_s": time.perf_counter() - start, "attempts": attempt})
+                return out.model_copy(update={
+                    "latency_s": time.perf_counter() - start, "attempts": attempt,
+                    "sample_index": params["sample_index"], "model": self.model, "cached": False,
+                })
             except TransientBackendError as exc:
                 if attempt > self.retries:
                     raise self._failed(f"{exc} (gave up after {attempt} tries)", start, attempt,

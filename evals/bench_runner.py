@@ -213,9 +213,9 @@ class _Run:
         self.config, self.store, self.suite, self.verifier, self.progress = config, store, suite, verifier, progress
         self.result = BenchResult(bench_id=bench_id(suite, config), suite=suite.name, rows=[])
         self.tasks = build_tasks(suite, config.permutations)
-        self.done = {(r["item_id"], r["model"], r["variant"], r["sample_index"])
-                     for r in store.bench_results(self.result.bench_id)}
+        self.done = store.bench_keys(self.result.bench_id)
         self._rendered: dict[tuple[str, str, bool], list[dict[str, str]]] = {}
+        self._schemas: dict[int, dict[str, Any]] = {}
 
     def _messages(self, task: _Task, variant: str, structured: bool) -> list[dict[str, str]]:
         key = (task.pres.task_id, variant, structured)
@@ -223,10 +223,16 @@ class _Run:
             self._rendered[key] = _render(task, variant, self.config.notes, structured)
         return self._rendered[key]
 
+    def _schema(self, n: int) -> dict[str, Any]:
+        from llmscaffold.core.parsing import choice_schema
+
+        if n not in self._schemas:
+            self._schemas[n] = choice_schema(n)
+        return self._schemas[n]
+
     def model(self, model: str, client: Any) -> None:
         """Ask one model everything not yet stored, batch by batch; stop at a failing batch."""
         from llmscaffold.backends.types import Request
-        from llmscaffold.core.parsing import choice_schema
 
         cfg, structured = self.config, _prefers_structured(client)
         pending = [
@@ -236,34 +242,38 @@ class _Run:
         ]
         for start in range(0, len(pending), cfg.chunk):
             batch = pending[start : start + cfg.chunk]
+            # The config already bounds temperature, max_tokens and samples, and the client checks
+            # the messages: built without re-validation (it copied every prompt per request).
             requests = [
-                Request(
+                Request.model_construct(
                     messages=self._messages(task, variant, structured), temperature=cfg.temperature,
                     max_tokens=cfg.max_tokens, sample_index=k,
-                    json_schema=choice_schema(len(task.shown)) if structured else None,
+                    json_schema=self._schema(len(task.shown)) if structured else None,
                 )
                 for task, variant, k in batch
             ]
             completions = client.complete_many(requests, return_errors=True)
             failed = False
+            rows = []
             for (task, variant, k), comp in zip(batch, completions):
                 if comp.error:
                     self.result.failed_calls += 1
                     self.result.failures.setdefault(model, comp.error)
                     failed = True
                     continue
-                self._record(model, task, variant, k, comp, structured)
+                rows.append(self._row(model, task, variant, k, comp, structured))
+            self.result.new += sum(self.store.add_bench_results(rows))  # one transaction per batch
             if self.progress:
                 self.progress(model, min(start + cfg.chunk, len(pending)), len(pending))
             if failed:  # the model is failing (its retries were spent): stop asking, keep what we have
                 return
 
-    def _record(self, model: str, task: _Task, variant: str, k: int, comp: Any, structured: bool) -> None:
+    def _row(self, model: str, task: _Task, variant: str, k: int, comp: Any, structured: bool) -> dict[str, Any]:
         shown_index, perr = _parse(comp.text, task, structured)
         score = score_answer(task, shown_index, self.verifier)
         score["cached"] = bool(comp.cached)
-        if self.store.add_bench_result(
-            self.result.bench_id, self.suite.name, task.pres.task_id, model, variant, k,
-            raw_response=comp.text, choice_index=shown_index, parse_error=perr, score=score,
-        ):
-            self.result.new += 1
+        return dict(
+            bench_id=self.result.bench_id, suite=self.suite.name, item_id=task.pres.task_id, model=model,
+            variant=variant, sample_index=k, raw_response=comp.text, choice_index=shown_index, parse_error=perr,
+            score=score,
+        )

@@ -9,11 +9,12 @@ import threading
 import uuid
 from datetime import datetime, timezone
 from pathlib import Path
-from typing import Any, Iterator, Literal
+from typing import Any, Iterable, Iterator, Literal, Mapping
 
 from pydantic import BaseModel, ConfigDict
 
 from llmscaffold.core.records import ModelCall, StepRecord
+from llmscaffold.core.store.bench_rows import INSERT_BENCH, bench_values
 from llmscaffold.core.store.db import connect, transaction
 from llmscaffold.core.store.migrations import migrate
 from llmscaffold.core.store.provenance import git_revision, package_versions
@@ -307,17 +308,28 @@ class RunStore:
         score: dict[str, Any] | None = None,
     ) -> bool:
         """Record one benchmark answer; False (and nothing written) if that key is already recorded."""
+        row = dict(bench_id=bench_id, suite=suite, item_id=item_id, model=model, variant=variant,
+                   sample_index=sample_index, raw_response=raw_response, choice_index=choice_index,
+                   parse_error=parse_error, score=score)
+        return self.add_bench_results([row])[0]
+
+    def add_bench_results(self, rows: Iterable[Mapping[str, Any]]) -> list[bool]:
+        """Record many benchmark answers (add_bench_result's arguments as dicts) in one transaction.
+
+        One bool per row, in order: False (and nothing written) where the key was already recorded,
+        by an earlier call or an earlier row of the same call.
+        """
+        values = [bench_values(i, r) for i, r in enumerate(rows)]
+        if not values:
+            return []
+        now = _now()
         with self._lock, transaction(self._conn) as c:
-            cur = c.execute(
-                "INSERT INTO bench_results (bench_id, suite, item_id, model, variant, sample_index, raw_response,"
-                " choice_index, parse_error, score, created) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)"
-                " ON CONFLICT (bench_id, item_id, model, variant, sample_index) DO NOTHING",
-                (
-                    bench_id, suite, item_id, model, variant, sample_index, raw_response, choice_index,
-                    parse_error, json.dumps(score or {}, sort_keys=True), _now(),
-                ),
-            )
-            return cur.rowcount == 1
+            return [c.execute(INSERT_BENCH, (*v, now)).rowcount == 1 for v in values]
+
+    def bench_keys(self, bench_id: str) -> set[tuple[str, str, str, int]]:
+        """(item_id, model, variant, sample_index) of every answer recorded for a bench (resume)."""
+        return {tuple(r) for r in self._conn.execute(  # type: ignore[misc]
+            "SELECT item_id, model, variant, sample_index FROM bench_results WHERE bench_id = ?", (bench_id,))}
 
     def bench_results(self, bench_id: str | None = None, suite: str | None = None) -> list[dict[str, Any]]:
         """Recorded benchmark answers (optionally of one bench id and/or suite), in insertion order."""

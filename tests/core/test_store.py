@@ -172,3 +172,47 @@ def test_response_cache_lives_in_the_same_file():
         assert other.execute("SELECT COUNT(*) FROM llm_responses").fetchone()[0] == 1
     hit = RunStore("s.db").response_cache().get("m", msgs, {"temperature": 0}, 0)
     assert hit is not None and hit.cached and hit.text == "Selected action is : 2"
+
+
+def _bench_row(item: str, k: int = 0, **over):
+    row = dict(bench_id="b1", suite="s", item_id=item, model="m", variant="tower", sample_index=k,
+               raw_response=f"answer {item}", choice_index=1, parse_error=None, score={"hit": True, "z": [1]})
+    return {**row, **over}
+
+
+def test_add_bench_results_matches_the_per_row_path():
+    one, many = RunStore("one.db"), RunStore("many.db")
+    rows = [_bench_row("i1"), _bench_row("i1", 1, choice_index=None, parse_error="no number", score={}),
+            _bench_row("i2", raw_response=None), _bench_row("i1", raw_response="dup")]  # last repeats the first key
+    flags_one = [one.add_bench_result(**r) for r in rows]
+    flags_many = many.add_bench_results(rows)
+    assert flags_one == flags_many == [True, True, True, False]
+
+    def strip(rs):
+        return [{k: v for k, v in r.items() if k != "created"} for r in rs]
+
+    assert strip(one.bench_results("b1")) == strip(many.bench_results("b1"))
+    assert many.bench_results("b1")[0]["raw_response"] == "answer i1"  # the repeat wrote nothing
+    assert many.bench_keys("b1") == {("i1", "m", "tower", 0), ("i1", "m", "tower", 1), ("i2", "m", "tower", 0)}
+    assert many.bench_keys("other") == set() and many.add_bench_results([]) == []
+
+
+def test_add_bench_results_resumes_and_is_one_transaction():
+    store = RunStore("s.db")
+    store.add_bench_results([_bench_row(f"i{i}") for i in range(0, 10, 2)])
+    log: list[str] = []
+    store._conn.set_trace_callback(log.append)
+    flags = store.add_bench_results([_bench_row(f"i{i}") for i in range(10)])
+    assert flags == [i % 2 == 1 for i in range(10)]  # stored rows are skipped, new ones written
+    assert [s for s in log if s.split()[0] in ("BEGIN", "COMMIT")] == ["BEGIN IMMEDIATE", "COMMIT"]
+    assert len(store.bench_results("b1")) == 10
+
+
+def test_bad_bench_rows_are_clear_and_write_nothing():
+    store = RunStore("s.db")
+    bad = {k: v for k, v in _bench_row("i2", colour="red").items() if k != "variant"}
+    with pytest.raises(UserError, match=r"row 1: unknown field\(s\) colour; missing variant"):
+        store.add_bench_results([_bench_row("i1"), bad])
+    with pytest.raises(UserError, match="row 0: expected a dict"):
+        store.add_bench_results(["i1"])
+    assert store.bench_results() == []
