@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import atexit
 import copy
 import importlib.util
 import os
@@ -20,6 +21,23 @@ _INSTALL = ("pip install 'llmscaffold[local]' (on CPUs with AMX build llama-cpp-
 # llama.cpp context is not safe to use from two threads at once, and loading is slow.
 _LOADED: dict[tuple[str, int, int], tuple[Any, threading.Lock]] = {}
 _LOAD_LOCK = threading.Lock()
+
+
+def close_all() -> None:
+    """Free every loaded model now (registered at exit)."""
+    with _LOAD_LOCK:
+        while _LOADED:
+            _, (llm, lock) = _LOADED.popitem()
+            with lock:
+                try:
+                    llm.close()
+                except Exception:  # pragma: no cover - best effort at shutdown
+                    pass
+
+
+# Llama.__del__ at interpreter teardown runs after llama_cpp's module globals are gone and
+# prints a traceback; closing explicitly while the interpreter is whole avoids it.
+atexit.register(close_all)
 
 
 def smollm2_path() -> Path:
