@@ -6,47 +6,25 @@ from typing import Any, Protocol, runtime_checkable
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from llmscaffold.core.records import ModelCall
 from llmscaffold.core.types import UserError
 
 
-class Completion(BaseModel):
-    """One model answer with its accounting (tokens, cost, latency, cache provenance)."""
+class Completion(ModelCall):
+    """One model answer with its accounting: the store's ModelCall fields plus the text."""
 
     model_config = ConfigDict(extra="forbid")
 
     text: str
     """The answer text ('' when the call failed)."""
-    model: str
-    """Model name as the user gave it (e.g. gpt-3.5-turbo, local/smollm2)."""
-    prompt_tokens: int = 0
-    """Tokens in the prompt, as the backend counted them."""
-    completion_tokens: int = 0
-    """Tokens generated."""
-    cost_usd: float = 0.0
-    """What this call cost in US dollars (LiteLLM's completion_cost; 0 for local and cache hits)."""
-    latency_s: float = 0.0
-    """Wall seconds the call took, retries included (0 when served from the cache)."""
-    cached: bool = False
-    """True if served from our response cache."""
-    sample_index: int = 0
-    """Which of K samples this is (distinct samples at temperature > 0 are cached apart)."""
-    error: str | None = None
-    """Why the call failed, if it did (then text is '')."""
     finish_reason: str | None = None
     """Why generation stopped: stop, length (hit max_tokens), ... when the backend says."""
     attempts: int = 1
     """Tries made for this answer (1 + retries after transient faults; 0 for a cache hit)."""
 
-    def to_model_call(self) -> Any:
+    def to_model_call(self) -> ModelCall:
         """The store's ModelCall record for this completion (no text, never a key)."""
-        from llmscaffold.core.records import ModelCall
-
-        return ModelCall(
-            model=self.model, prompt_tokens=self.prompt_tokens,
-            completion_tokens=self.completion_tokens, cost_usd=self.cost_usd,
-            latency_s=self.latency_s, cached=self.cached, sample_index=self.sample_index,
-            error=self.error,
-        )
+        return ModelCall(**self.model_dump(include=set(ModelCall.model_fields)))
 
 
 @runtime_checkable
