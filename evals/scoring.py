@@ -143,7 +143,7 @@ class PhysicsVerifier:
 
             self._world = World.from_state(state)
         else:
-            _rebuild(self._world, state)
+            self._world.load(state)
         return self._world.execute(action, self.mode)
 
     def verify(self, state: SceneState, action: Action, symbolic: Consequence | None = None) -> dict[str, Any]:
@@ -180,18 +180,3 @@ class PhysicsVerifier:
     def __exit__(self, *exc: object) -> None:
         self.close()
 
-
-def _rebuild(world: Any, state: SceneState) -> None:
-    """Put an existing World into exactly the state World.from_state(state) would build.
-
-    physics.World has no public "load this state" yet; this mirrors from_state (config,
-    seed from the state id, Generator) on the same client instead of connecting anew.
-    """
-    import numpy as np
-
-    from llmscaffold.core.types import WorldConfig
-
-    world.config = WorldConfig(objects=state.objects)
-    world.seed = int(state.state_id, 16)
-    world.rng = np.random.default_rng(world.seed)
-    world._build(state)

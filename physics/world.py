@@ -65,17 +65,22 @@ class World:
     def from_state(cls, state: SceneState, config: WorldConfig | None = None,
                    seed: int | None = None) -> "World":
         """A world holding exactly the recorded poses (rebuilt from scratch, not restored)."""
-        if config is None:
-            config = WorldConfig(objects=state.objects)
-        elif tuple(config.objects) != tuple(state.objects):
+        if config is not None and tuple(config.objects) != tuple(state.objects):
             raise UserError("the config's objects differ from the state's objects; "
                             "pass a config with the same objects or none")
-        _check_rebuildable(state)
-        world = cls(config)
-        world.seed = int(state.state_id, 16) if seed is None else int(seed)
-        world.rng = np.random.default_rng(world.seed)
-        world._build(state)
+        world = cls(config or WorldConfig(objects=state.objects))
+        world.load(state, seed)
         return world
+
+    def load(self, state: SceneState, seed: int | None = None) -> SceneState:
+        """Rebuild this world (same client) to hold exactly the state; as from_state, but reused."""
+        _check_rebuildable(state)
+        if tuple(self.config.objects) != tuple(state.objects):
+            self.config = self.config.model_copy(update={"objects": state.objects})
+        self.seed = int(state.state_id, 16) if seed is None else int(seed)
+        self.rng = np.random.default_rng(self.seed)
+        self._build(state)
+        return self.state()
 
     def _build(self, state: SceneState) -> None:
         p, cid = self._p, self._cid
