@@ -11,10 +11,10 @@ from llmscaffold.core.cli.main import main
 from llmscaffold.core.config import ExperimentConfig
 from llmscaffold.core.records import ModelCall
 from llmscaffold.core.store import RunStore
-from llmscaffold.core.types import Action, UserError
+from llmscaffold.core.types import UserError
 from llmscaffold.evals.report import ReportOptions, build_report, experiment_of, run_label
 
-from steps_factory import height_session, record
+from steps_factory import height_session
 
 
 def _fill(store: RunStore, config: ExperimentConfig, sessions: list[list[int]], llm: bool = False) -> str:
