@@ -90,13 +90,21 @@ def bench_id(suite: Suite, config: BenchConfig) -> str:
     return f"{suite.name}-{hashlib.sha256(blob).hexdigest()[:10]}"
 
 
-def make_clients(models: list[str], cache: Any = None, max_concurrency: int = 4) -> dict[str, Any]:
-    """One LLMClient per model; an unknown model fails here, before anything is asked."""
+def make_clients(models: list[str], cache: Any = None, max_concurrency: int = 4,
+                 api_base: str | None = None) -> dict[str, Any]:
+    """One LLMClient per model; an unknown model fails here, before anything is asked.
+
+    api_base goes to the LiteLLM models only (an OpenAI-compatible server: llama.cpp, vLLM).
+    """
     from llmscaffold.backends import LLMClient
 
     # LLMClient builds its backend now: an unknown model or a missing key is a BackendError
     # (a UserError naming the model and the fix) before any model is asked anything.
-    return {m: LLMClient(m, cache=cache, max_concurrency=max_concurrency) for m in models}
+    def options(model: str) -> dict[str, Any]:
+        local = model.startswith("local") or model in ("scripted", "echo", "failing")
+        return {"api_base": api_base} if api_base and not local else {}
+
+    return {m: LLMClient(m, cache=cache, max_concurrency=max_concurrency, **options(m)) for m in models}
 
 
 def _prefers_structured(client: Any) -> bool:

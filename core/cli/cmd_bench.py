@@ -35,6 +35,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="physics: re-execute each chosen action in PyBullet (kinematic mode)")
     p.add_argument("--permutations", type=int, default=None, metavar="P",
                    help="order-bias probe: P permuted presentations per item (default: the suite's own)")
+    p.add_argument("--api-base", metavar="URL",
+                   help="OpenAI-compatible server for openai/<name> models, e.g. http://127.0.0.1:8080/v1")
     p.add_argument("--concurrency", type=int, default=4, help="parallel requests per model")
     p.add_argument("--db", default=None, help="run store file (default: llmscaffold.db)")
     p.add_argument("--out", default=None, metavar="DIR", help="report folder (default: bench-results/<suite>)")
@@ -113,7 +115,7 @@ def run(args: argparse.Namespace) -> int:
     winners: list[tuple[str, str]] = []
     with RunStore(db) as store:
         clients = make_clients(configs[0].models, cache=store.response_cache(),
-                               max_concurrency=max(1, args.concurrency))
+                               max_concurrency=max(1, args.concurrency), api_base=args.api_base)
         for config, suite in zip(configs, suites):
             # one suite: --out is its folder; several: one folder each under --out
             out = args.out if args.out and len(configs) == 1 else f"{args.out or 'bench-results'}/{suite.name}"

@@ -32,6 +32,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="paper: k with replacement (default); unique; no_noop; all")
     p.add_argument("--temperature", type=float, help="sampling temperature (default 0)")
     p.add_argument("--max-tokens", type=int, help="completion token limit per call")
+    p.add_argument("--api-base", metavar="URL",
+                   help="OpenAI-compatible server for --model openai/<name> (llama.cpp server, vLLM, LM Studio)")
     p.add_argument("--policy-option", action="append", metavar="KEY=VALUE",
                    help="extra policy option (VALUE as JSON, else text), e.g. max_reasks=5; repeatable")
     p.add_argument("--name", help="label for an ad-hoc run (default: the preset's name or 'adhoc')")
@@ -65,9 +67,11 @@ def build_config(args: argparse.Namespace):  # -> ExperimentConfig
     overrides = {f: getattr(args, f, None) for f in _CONFIG_FLAGS}
     if overrides["candidates"] is not None and overrides["candidates"] < 1:
         raise UserError(f"--candidates must be at least 1, got {overrides['candidates']}")
-    if args.policy_option:
+    if args.policy_option or args.api_base:
         options = dict(base.policy_options) if base is not None else {}
-        options.update(_policy_options(args.policy_option))
+        options.update(_policy_options(args.policy_option or []))
+        if args.api_base:
+            options["client_options"] = {**options.get("client_options", {}), "api_base": args.api_base}
         overrides["policy_options"] = options
     if base is not None and overrides["policy"] not in (None, base.policy) and overrides["name"] is None:
         # 'exp2 --policy random' is the paper's baseline for exp2: name it so
