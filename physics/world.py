@@ -30,12 +30,37 @@ MIN_SIZE, MAX_SIZE = 0.02, 0.08
 PENETRATION = 0.004  # resting contacts overlap by a millimetre or so; more is an error
 
 
+def _pybullet():
+    """Import pybullet (heavy: only when a world is made) without its build-time banner."""
+    import sys
+
+    if "pybullet" in sys.modules:
+        return sys.modules["pybullet"]
+    import os
+
+    # The C extension prints "pybullet build time: ..." on import, straight to the file
+    # descriptors; silence them for the import only, so CLI output stays clean.
+    sys.stdout.flush()
+    sys.stderr.flush()
+    saved = [os.dup(1), os.dup(2)]
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 1)
+        os.dup2(devnull, 2)
+        import pybullet
+    finally:
+        os.dup2(saved[0], 1)
+        os.dup2(saved[1], 2)
+        for fd in (*saved, devnull):
+            os.close(fd)
+    return pybullet
+
+
 class World:
     """A PyBullet tabletop with a UR10, cubes and spheres; deterministic given seed and actions."""
 
     def __init__(self, config: WorldConfig | None = None):
-        import pybullet as p  # heavy: imported only when a world is made
-
+        p = _pybullet()
         self.config = config if config is not None else WorldConfig()
         for o in self.config.objects:
             if not MIN_SIZE <= o.size <= MAX_SIZE:
