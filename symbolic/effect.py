@@ -140,19 +140,51 @@ class EffectModel:
         """The predicted outcome of `action` in `state`; raises UserError for bad input."""
         if action.__class__ is not Action:
             raise UserError(f"expected an Action, got {type(action).__name__}")
-        lay, ana = read(state, self.displacement)
-        src, tgt = action.source, action.target
-        if src >= lay.n or tgt >= lay.n:
-            action.check(lay.n)
         d = self.displacement
-        step = transition(lay, ana, src, tgt, _POSITION_CODE[action.position], d, lazy=True)
-        if step.__class__ is int:
-            status = OutcomeStatus.off_table if step == _OFF_TABLE else OutcomeStatus.unreachable
-            return Prediction(state, (), False, status, ana.top_of(src), ana, ana)
-        new_lay, pending, moved, fell, grasped = step
+        lay, ana = read(state, d)
+        src, tgt = action.source, action.target
+        n = lay.n
+        if src >= n or tgt >= n:
+            action.check(n)
+        g = ana.top_of(src)
+        released = release(lay, g, tgt, _POSITION_CODE[action.position], d)
+        if released.__class__ is int:
+            status = OutcomeStatus.off_table if released == _OFF_TABLE else OutcomeStatus.unreachable
+            return Prediction(state, (), False, status, g, ana, ana)
+        rx, ry, cz, land = released
+        poses = lay.poses
+        if poses is None or not _stays(lay, ana, g, land, rx, ry):
+            return self._settled(lay, ana, g, land, rx, ry, cz)
+        # The common case, without the general path's copies: only g moves, nothing falls.
+        x, y, z = lay.x, lay.y, lay.z
+        moved = ()
+        ddx, ddy, ddz = rx - x[g], ry - y[g], cz - z[g]
+        if ddx or ddy or ddz:
+            poses = list(poses)
+            poses[g] = _fast.pose((rx, ry, cz))
+            poses = tuple(poses)
+            if ddx * ddx + ddy * ddy + ddz * ddz > MOVED_TOL * MOVED_TOL:
+                moved = (g,)
+            nx, ny, nz = list(x), list(y), list(z)
+            nx[g], ny[g], nz[g] = rx, ry, cz
+            x, y, z = tuple(nx), tuple(ny), tuple(nz)
+        new_lay = Layout(x, y, z, lay.h, lay.sph, lay.objects, poses)
+        pending = Pending(new_lay, ana, g, True, d, True)
+        after = _fast.state(lay.objects, poses)
+        remember(after, new_lay, pending, d)
+        return Prediction(after, moved, False, _OK, g, ana, pending)
+
+    def _settled(self, lay: Layout, ana: Analysis, g: int, land: int, rx: float, ry: float,
+                 cz: float) -> Prediction:
+        """The general case of predict: something may fall or topple."""
+        d = self.displacement
+        nx, ny, nz = list(lay.x), list(lay.y), list(lay.z)
+        nx[g], ny[g], nz[g] = rx, ry, cz
+        falling = _settle(lay, ana, g, land, rx, ry, nx, ny, nz, d)
+        new_lay, pending, moved, fell = _apply(lay, ana, g, nx, ny, nz, falling, d, True, True)
         after = _fast.state(lay.objects, new_lay.poses)
         remember(after, new_lay, pending, d)
-        return Prediction(after, moved, fell, _OK, grasped, ana, pending)
+        return Prediction(after, moved, fell, _OK, g, ana, pending)
 
 
 def transition(lay: Layout, ana: Analysis, source: int, target: int, position: int, displacement: float,
@@ -167,6 +199,14 @@ def transition(lay: Layout, ana: Analysis, source: int, target: int, position: i
     if placed.__class__ is int:
         return placed
     g, nx, ny, nz, falling, _land = placed
+    new_lay, pending, moved, fell = _apply(lay, ana, g, nx, ny, nz, falling, displacement, near, lazy)
+    return new_lay, pending, moved, fell, g
+
+
+def _apply(lay: Layout, ana: Analysis, g: int, nx, ny, nz, falling: list[int], displacement: float,
+           near: bool, lazy: bool):
+    """The layout after g and the fallen objects went to nx, ny, nz: (layout, analysis or
+    Pending, moved, fell)."""
     x, y, z = lay.x, lay.y, lay.z
     poses = list(lay.poses) if lay.poses is not None else [None] * lay.n
     moved = []
@@ -179,14 +219,26 @@ def transition(lay: Layout, ana: Analysis, source: int, target: int, position: i
     moved.sort()
     new_lay = lay.moved(tuple(nx), tuple(ny), tuple(nz), tuple(poses))
     pending = Pending(new_lay, ana, g, not falling or falling == [g], displacement, near)
-    return new_lay, (pending if lazy else pending.get()), tuple(moved), bool(falling), g
+    return new_lay, (pending if lazy else pending.get()), tuple(moved), bool(falling)
 
 
 def place(lay: Layout, ana: Analysis, source: int, target: int, position: int, displacement: float):
     """Where everything ends up: (grasped, xs, ys, zs, fallen objects, what it landed on or -1),
     or an int failure code (1 off the table, 2 unreachable)."""
-    x, y, z, h = lay.x, lay.y, lay.z, lay.h
     g = ana.top_of(source)
+    released = release(lay, g, target, position, displacement)
+    if released.__class__ is int:
+        return released
+    rx, ry, cz, land = released
+    nx, ny, nz = list(lay.x), list(lay.y), list(lay.z)
+    nx[g], ny[g], nz[g] = rx, ry, cz
+    return g, nx, ny, nz, _settle(lay, ana, g, land, rx, ry, nx, ny, nz, displacement), land
+
+
+def release(lay: Layout, g: int, target: int, position: int, displacement: float):
+    """Where the grasped object g is let go: (x, y, centre z on contact, what it touches or -1),
+    or an int failure code (1 off the table, 2 unreachable)."""
+    x, y, z, h = lay.x, lay.y, lay.z, lay.h
     rx, ry = x[target], y[target]
     if position == 1:
         ry += displacement
@@ -227,8 +279,26 @@ def place(lay: Layout, ana: Analysis, source: int, target: int, position: int, d
     reach2 = REACH_RADIUS * REACH_RADIUS
     if x[g] * x[g] + y[g] * y[g] + gz * gz > reach2 or rx * rx + ry * ry + rz * rz > reach2:
         return _UNREACHABLE
-    nx, ny, nz = list(x), list(y), list(z)
-    nx[g], ny[g], nz[g] = rx, ry, cz
+    return rx, ry, cz, land
+
+
+def _stays(lay: Layout, ana: Analysis, g: int, land: int, rx: float, ry: float) -> bool:
+    """True when g released at (rx, ry) on `land` surely stays and topples nothing (the common
+    case, decided without copying the layout); False means _settle decides."""
+    if land < 0:
+        return True
+    if lay.sph[land] or ana.support[land] >= 0:
+        return False
+    # a sphere touches a face at the point below its centre: it rests anywhere on the face
+    lim = lay.h[land] if lay.sph[g] else STABLE_FRAC * lay.h[land]
+    return abs(rx - lay.x[land]) <= lim and abs(ry - lay.y[land]) <= lim
+
+
+def _settle(lay: Layout, ana: Analysis, g: int, land: int, rx: float, ry: float, nx, ny, nz,
+            displacement: float) -> list[int]:
+    """What falls when g is let go at (rx, ry) on `land` (or the table): the fallen objects,
+    whose new places are written into nx, ny, nz."""
+    x, y, h = lay.x, lay.y, lay.h
     falling: list[int] = []
     if land >= 0:
         # a sphere touches a face at the point below its centre: it rests anywhere on the face
@@ -247,7 +317,7 @@ def place(lay: Layout, ana: Analysis, source: int, target: int, position: int, d
             if falling:
                 column = ana.base_of(land)
                 _drop_beside(lay, falling, x[column], y[column], rx - x[land], ry - y[land], nx, ny, nz, displacement)
-    return g, nx, ny, nz, falling, land
+    return falling
 
 
 def _contact_z(hg: float, g_sphere: bool, hj: float, j_sphere: bool, zj: float, dx: float, dy: float):

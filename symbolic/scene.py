@@ -23,6 +23,7 @@ objects) raises UserError naming the object and what to fix.
 from __future__ import annotations
 
 import math
+import weakref
 from typing import Any
 
 from llmscaffold.core.types import DEFAULT_DISPLACEMENT, SHAPES, TABLE_TOP_Z, SceneState, UserError
@@ -36,6 +37,9 @@ PENETRATION_TOL = 0.004  # m: resting contacts in PyBullet penetrate by ~0.1 to 
 BELOW_TABLE_TOL = 0.005  # m
 
 ON, NEXT, FRONT = 0, 1, 2
+# Pairs apart by at least this many e in both x and y can be in no relation: the contact test
+# needs both below e, 'on' both below ON_XY_FRAC * e, next/front one below NEAR_PERP * e.
+_FAR = max(1.0, ON_XY_FRAC, NEAR_PERP)
 
 
 class Layout:
@@ -59,7 +63,8 @@ class Layout:
 
 
 class Analysis:
-    """Supports, stacks, levels and relations of one layout."""
+    """Supports, stacks, levels and relations of one layout (all tuples: read-only, shared
+    between analyses, and of numbers only, which the garbage collector stops tracking)."""
 
     __slots__ = ("support", "child", "level", "rels", "height", "best")
 
@@ -148,12 +153,14 @@ def _reject(i: int, obj: Any, pose: Any) -> None:
 
 def _relate(a, b, x, y, z, h, support, best, rels, near_lo, near_hi, near) -> None:
     """Record the relation between objects a and b (support candidates go to support/best)."""
+    e = h[a] + h[b]
     dx = x[a] - x[b]
     dy = y[a] - y[b]
-    dz = z[a] - z[b]
-    e = h[a] + h[b]
     adx = dx if dx >= 0 else -dx
     ady = dy if dy >= 0 else -dy
+    if adx >= _FAR * e and ady >= _FAR * e:
+        return  # apart in both x and y: no relation (all windows below are narrower), no contact
+    dz = z[a] - z[b]
     adz = dz if dz >= 0 else -dz
     if adx < e and ady < e and adz < e:
         # Each object contains the ball of radius h around its centre, whatever its
@@ -213,38 +220,78 @@ def analyse_moved(lay: Layout, old: Analysis, g: int, displacement: float = DEFA
     """
     n = lay.n
     x, y, z, h = lay.x, lay.y, lay.z, lay.h
+    xg, yg, zg, hg = x[g], y[g], z[g], h[g]
+    old_support = old.support[g]
+    s, bs = -1, math.inf  # g's new support and squared offset from it
+    mine = []  # g's next/front relations
+    lo, hi = displacement * (1.0 - NEAR_TOL), displacement * (1.0 + NEAR_TOL)
+    # _relate(g, b) inlined (this loop is the effect model's hot path); the pair order
+    # changes nothing: every rule below is symmetric in (g, b) or picks the direction itself
+    for b in range(n):
+        if b == g:
+            continue
+        e = hg + h[b]
+        dx = xg - x[b]
+        dy = yg - y[b]
+        adx = dx if dx >= 0 else -dx
+        ady = dy if dy >= 0 else -dy
+        if adx >= _FAR * e and ady >= _FAR * e:
+            continue  # most pairs: apart in both x and y, so in no relation and not touching
+        dz = zg - z[b]
+        adz = dz if dz >= 0 else -dz
+        if adx < e and ady < e and adz < e:
+            gap = e - PENETRATION_TOL
+            if dx * dx + dy * dy + dz * dz < gap * gap:
+                _relate(g, b, x, y, z, h, [-1] * n, [math.inf] * n, [], lo, hi, near)  # raises
+        xy_lim = ON_XY_FRAC * e
+        if adx < xy_lim and ady < xy_lim:
+            if (1.0 - ON_DZ_TOL) * e < adz < (1.0 + ON_DZ_TOL) * e:
+                d2 = dx * dx + dy * dy
+                if dz < 0:  # b would rest on g: not the case this shortcut handles
+                    ob = old.best[b]
+                    if d2 < ob or (d2 == ob and g < old.support[b]):
+                        return analyse(lay, displacement, near)
+                elif d2 < bs or (d2 == bs and b < s):
+                    s, bs = b, d2
+            continue
+        if near and adz < LEVEL_TOL * e:
+            perp = NEAR_PERP * e
+            if adx < perp:
+                if lo < dy < hi:
+                    mine.append((NEXT, g, b))
+                elif lo < -dy < hi:
+                    mine.append((NEXT, b, g))
+            if ady < perp:
+                if lo < dx < hi:
+                    mine.append((FRONT, g, b))
+                elif lo < -dx < hi:
+                    mine.append((FRONT, b, g))
     support = list(old.support)
     best = list(old.best)
-    old_support = support[g]
-    support[g] = -1
-    best[g] = math.inf
+    support[g], best[g] = s, bs
     rels = [r for r in old.rels if r[1] != g and r[2] != g]
-    lo, hi = displacement * (1.0 - NEAR_TOL), displacement * (1.0 + NEAR_TOL)
-    for b in range(n):
-        if b != g:
-            _relate(g, b, x, y, z, h, support, best, rels, lo, hi, near)
-    if g in support:  # g ended under something: not the case this shortcut handles
-        return analyse(lay, displacement, near)
-    child = list(old.child)
-    level = list(old.level)
+    rels += mine
+    child = old.child
+    level = old.level
     if old_support >= 0 and child[old_support] == g:
         # the next best of the old support's other children (if any) continues its stack
-        child[old_support] = -1
+        c = -1
         for i in range(n):
-            if support[i] == old_support and (child[old_support] < 0 or best[i] < best[child[old_support]]
-                                              or (best[i] == best[child[old_support]] and i < child[old_support])):
-                child[old_support] = i
-    s = support[g]
+            if support[i] == old_support and (c < 0 or best[i] < best[c] or (best[i] == best[c] and i < c)):
+                c = i
+        child = child[:old_support] + (c,) + child[old_support + 1:]
     if s >= 0:
         rels.append((ON, g, s))
-        level[g] = level[s] + 1
+        lv = level[s] + 1
         c = child[s]
-        if c < 0 or best[g] < best[c] or (best[g] == best[c] and g < c):
-            child[s] = g
+        if c < 0 or bs < best[c] or (bs == best[c] and g < c):
+            child = child[:s] + (g,) + child[s + 1:]
     else:
-        level[g] = 1
+        lv = 1
+    if level[g] != lv:
+        level = level[:g] + (lv,) + level[g + 1:]
     rels.sort()
-    return Analysis(support, child, level, tuple(rels), best)
+    return Analysis(tuple(support), child, level, tuple(rels), tuple(best))
 
 
 def _finish(support, best, rels, z) -> Analysis:
@@ -261,7 +308,7 @@ def _finish(support, best, rels, z) -> Analysis:
             if c < 0 or best[i] < best[c] or (best[i] == best[c] and i < c):
                 child[s] = i
     rels.sort()
-    return Analysis(support, child, level, tuple(rels), best)
+    return Analysis(tuple(support), tuple(child), tuple(level), tuple(rels), tuple(best))
 
 
 class Pending:
@@ -284,22 +331,38 @@ class Pending:
         return self._ana
 
 
-# Analyses of recently seen states, keyed by id(state); the value keeps the state alive so an
-# id cannot be reused while its entry exists. Sessions, affordance labels and searches ask about
-# the same state many times (one per candidate action), so this saves most of the work.
-_CACHE: dict[int, tuple] = {}
-_CACHE_MAX = 512
+class _Ref(weakref.ref):
+    """A cache entry: a weak reference to a state, with the state's id, layout and analysis."""
+
+    __slots__ = ("key", "lay", "ana", "displacement")
+
+
+def _forget(ref: _Ref) -> None:
+    # the state died: drop its entry, unless the slot already holds a newer one
+    if _CACHE.get(ref.key) is ref:
+        _CACHE.pop(ref.key, None)
+
+
+# Analyses of live states, keyed by id(state), each entry a weak reference to its state: an entry
+# goes when its state is freed, so states the caller dropped (most predicted ones) are not kept
+# alive, nor pushed into the collector's old generations. (A strong cache of predicted states
+# made the collector run full collections over the whole heap: about a third of the effect
+# model's time in the benchmark.) An entry is a single tracked object besides the layout and
+# the analysis, whose tuples of numbers the collector stops tracking. Sessions, affordance labels
+# and searches ask about the same state many times (one per candidate action), so this saves most
+# of the work. Bounded as well, for callers holding very many states.
+_CACHE: dict[int, _Ref] = {}
+_CACHE_MAX = 1024
 
 
 def read(state: SceneState, displacement: float = DEFAULT_DISPLACEMENT) -> tuple[Layout, Analysis]:
     """Layout and analysis of a state (validated), cached per state object."""
     hit = _CACHE.get(id(state))
-    if hit is not None and hit[0] is state and hit[3] == displacement:
-        ana = hit[2]
+    if hit is not None and hit() is state and hit.displacement == displacement:
+        ana = hit.ana
         if ana.__class__ is Pending:
-            ana = ana.get()
-            _CACHE[id(state)] = (state, hit[1], ana, displacement)
-        return hit[1], ana
+            ana = hit.ana = ana.get()
+        return hit.lay, ana
     lay = layout_of(state)
     ana = analyse(lay, displacement)
     remember(state, lay, ana, displacement)
@@ -310,4 +373,7 @@ def remember(state: SceneState, lay: Layout, ana: "Analysis | Pending", displace
     """Store an analysis (or a pending one) computed elsewhere, e.g. for a predicted state."""
     if len(_CACHE) >= _CACHE_MAX:
         _CACHE.clear()
-    _CACHE[id(state)] = (state, lay, ana, displacement)
+    ref = _Ref(state, _forget)
+    ref.key = key = id(state)
+    ref.lay, ref.ana, ref.displacement = lay, ana, displacement
+    _CACHE[key] = ref
