@@ -7,6 +7,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Iterator
 
+from llmscaffold.core.store.migrations import check_is_store
 from llmscaffold.core.types import UserError
 
 BUSY_TIMEOUT_MS = 30_000
@@ -28,11 +29,16 @@ def connect(path: str | Path) -> sqlite3.Connection:
             str(p), timeout=BUSY_TIMEOUT_MS / 1000, isolation_level=None, check_same_thread=False
         )
         conn.execute(f"PRAGMA busy_timeout = {BUSY_TIMEOUT_MS}")
+        # Before WAL mode, which rewrites the file header: another program's file stays untouched.
+        check_is_store(conn, str(p))
         conn.execute("PRAGMA journal_mode = WAL")
         conn.execute("PRAGMA foreign_keys = ON")
         # NORMAL is durable across application crashes in WAL mode (only an OS crash can
         # lose the last commits), and much faster than FULL for one commit per step.
         conn.execute("PRAGMA synchronous = NORMAL")
+    except UserError:
+        conn.close()
+        raise
     except sqlite3.DatabaseError as exc:
         raise UserError(f"cannot open --db {p}: {exc}") from None
     return conn

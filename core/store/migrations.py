@@ -128,9 +128,31 @@ def check_not_newer(conn: sqlite3.Connection, path: str) -> None:
         )
 
 
+# Tables another part of llmscaffold may create before the store's own migrations ran.
+_OURS_WITHOUT_MIGRATIONS = {"llm_responses", "sqlite_sequence"}
+
+
+def check_is_store(conn: sqlite3.Connection, path: str) -> None:
+    """Raise UserError if the file is some other program's SQLite database (nothing is written)."""
+    tables = {r[0] for r in conn.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+    foreign = sorted(tables - _OURS_WITHOUT_MIGRATIONS)
+    if "migrations" not in tables and foreign:
+        raise UserError(
+            f"{path} is an SQLite database but not an llmscaffold run store "
+            f"(it has tables {', '.join(foreign[:5])}); pass another --db"
+        )
+
+
 def migrate(conn: sqlite3.Connection, path: str) -> list[str]:
     """Apply the pending migrations (each in its own transaction); return the names applied."""
-    check_not_newer(conn, path)
+    try:
+        check_not_newer(conn, path)
+        return _apply(conn)
+    except sqlite3.DatabaseError as exc:
+        raise UserError(f"{path}: cannot apply the run-store schema ({exc}); pass another --db") from None
+
+
+def _apply(conn: sqlite3.Connection) -> list[str]:
     conn.execute(
         "CREATE TABLE IF NOT EXISTS migrations ("
         "id INTEGER PRIMARY KEY AUTOINCREMENT, name TEXT NOT NULL UNIQUE, applied TEXT NOT NULL)"

@@ -73,3 +73,31 @@ def test_not_a_database_is_a_user_error(tmp_path):
         RunStore("no/such/folder/x.db")
     with pytest.raises(UserError, match="is a directory"):
         RunStore(str(tmp_path))
+
+
+def test_foreign_sqlite_file_is_refused_untouched(tmp_path):
+    import hashlib
+    import sqlite3
+
+    from llmscaffold.core.store import RunStore
+    from llmscaffold.core.types import UserError
+
+    path = tmp_path / "other.db"
+    conn = sqlite3.connect(path)
+    conn.execute("CREATE TABLE runs (x INTEGER)")
+    conn.commit()
+    conn.close()
+    before = hashlib.sha256(path.read_bytes()).hexdigest()
+    with pytest.raises(UserError, match="not an llmscaffold run store"):
+        RunStore(str(path))
+    assert hashlib.sha256(path.read_bytes()).hexdigest() == before
+
+
+def test_file_with_only_the_response_cache_becomes_a_store(tmp_path):
+    from llmscaffold.backends import SQLiteCache
+    from llmscaffold.core.store import RunStore
+
+    path = str(tmp_path / "cache-first.db")
+    SQLiteCache(path).close() if hasattr(SQLiteCache, "close") else SQLiteCache(path)
+    with RunStore(path) as store:
+        assert store.runs() == []
