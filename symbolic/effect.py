@@ -146,7 +146,10 @@ class EffectModel:
         n = lay.n
         if src >= n or tgt >= n:
             action.check(n)
-        g = ana.top_of(src)
+        child = ana.child
+        g = src
+        while child[g] >= 0:  # ana.top_of(src), inlined
+            g = child[g]
         released = release(lay, g, tgt, _POSITION_CODE[action.position], d)
         if released.__class__ is int:
             status = OutcomeStatus.off_table if released == _OFF_TABLE else OutcomeStatus.unreachable

@@ -68,7 +68,7 @@ class Analysis:
 
     __slots__ = ("support", "child", "level", "rels", "height", "best")
 
-    def __init__(self, support, child, level, rels, best) -> None:
+    def __init__(self, support, child, level, rels, best, height: int | None = None) -> None:
         self.best = best
         """Squared horizontal distance of each object to its support's centre (inf: none)."""
         self.support = support
@@ -79,7 +79,8 @@ class Analysis:
         """1 for an object on the table, 1 + its support's level otherwise."""
         self.rels = rels
         """Sorted (kind code, subject, object) triples; kind codes ON, NEXT, FRONT."""
-        self.height = max(level) if level else 0
+        self.height = height if height is not None else (max(level) if level else 0)
+        """The tallest tower: max(level) (given by callers that know it)."""
 
     def top_of(self, i: int) -> int:
         """The top of the stack above object i (i itself if nothing rests on it)."""
@@ -288,10 +289,14 @@ def analyse_moved(lay: Layout, old: Analysis, g: int, displacement: float = DEFA
             child = child[:s] + (g,) + child[s + 1:]
     else:
         lv = 1
+    height = old.height
     if level[g] != lv:
+        was = level[g]
         level = level[:g] + (lv,) + level[g + 1:]
+        # only g's level changed: the maximum moves only if g rises above it or was it
+        height = lv if lv > height else (max(level) if was == height else height)
     rels.sort()
-    return Analysis(tuple(support), child, level, tuple(rels), tuple(best))
+    return Analysis(tuple(support), child, level, tuple(rels), tuple(best), height)
 
 
 def _finish(support, best, rels, z) -> Analysis:
