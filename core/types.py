@@ -131,6 +131,16 @@ class Pose(_Frozen):
             raise ValueError(f"pose components must be finite numbers, got {list(v)}")
         return v
 
+    @field_validator("orientation")
+    @classmethod
+    def _unit(cls, v: tuple[float, float, float, float]) -> tuple[float, float, float, float]:
+        norm = math.sqrt(sum(c * c for c in v))
+        if norm < 1e-6:
+            raise ValueError(f"orientation {list(v)} is not a rotation: a quaternion (x, y, z, w) needs a non-zero norm")
+        if abs(norm - 1.0) > 1e-9:
+            return tuple(c / norm for c in v)  # type: ignore[return-value]
+        return v
+
     @classmethod
     def from_list(cls, values: Sequence[float]) -> "Pose":
         """From [x, y, z] or [x, y, z, qx, qy, qz, qw]."""

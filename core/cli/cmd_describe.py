@@ -108,8 +108,10 @@ def run(args: argparse.Namespace) -> int:
         variants = prompts.load_variants(args.variants_file) if args.variants_file else None
         print(prompts.system_prompt(args.variant, args.note, variants=variants))
         print()
-    if args.candidates < 0:
-        raise UserError(f"--candidates must be >= 0, got {args.candidates}")
+    if not 0 <= args.candidates <= 1000:
+        raise UserError(f"--candidates must be between 0 and 1000, got {args.candidates}")
+    if args.seed < 0:
+        raise UserError(f"--seed must be >= 0, got {args.seed}")
     if args.candidates == 0:
         print(prompts.scene_description(state, order, rels))
         return 0

@@ -117,3 +117,17 @@ def test_subprocess(state_file):
     bad = subprocess.run([sys.executable, "-m", "llmscaffold.core.cli.main", "describe", "missing.json"],
                          capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and "Traceback" not in bad.stderr and "not found" in bad.stderr
+
+
+@pytest.mark.parametrize("flags", [["--seed", "-1"], ["--candidates", "100000000"]])
+def test_out_of_range_flags_are_one_line(tmp_path, capsys, flags):
+    import json as _json
+
+    from llmscaffold.core.cli.main import main as _main
+
+    state = {"objects": [{"shape": "cube", "color": "red"}, {"shape": "cube", "color": "green"}],
+             "poses": [[0.6, 0.0, 0.425], [0.8, 0.0, 0.425]]}
+    (tmp_path / "s.json").write_text(_json.dumps(state))
+    assert _main(["describe", str(tmp_path / "s.json"), *flags]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "must be" in err

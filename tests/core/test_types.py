@@ -54,3 +54,10 @@ def test_state_minimal_round_trip_and_errors():
 def test_unknown_shape_rejected():
     with pytest.raises(ValueError):
         ObjectSpec(shape="cone", color="red")
+
+
+def test_orientation_must_be_a_rotation_and_is_normalised():
+    with pytest.raises(UserError, match="non-zero norm"):
+        SceneState.from_minimal({"objects": [{"shape": "cube", "color": "red"}], "poses": [[0.6, 0, 0.425, 0, 0, 0, 0]]})
+    p = Pose(position=(0.6, 0.0, 0.425), orientation=(0.0, 0.0, 0.0, 2.0))
+    assert p.orientation == (0.0, 0.0, 0.0, 1.0)
