@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+
 import hashlib
 import json
 import sqlite3
@@ -269,7 +271,9 @@ class RunStore:
                 for (blob,) in rows:
                     yield StepRecord.model_validate_json(blob)
         finally:
-            cur.close()
+            # A caller that stops iterating after closing the store: the cursor is gone with it.
+            with contextlib.suppress(sqlite3.ProgrammingError):
+                cur.close()
 
     def last_step(self, run_id: str, session_index: int) -> StepRecord | None:
         """The last committed step of a session, or None."""

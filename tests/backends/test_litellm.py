@@ -41,7 +41,8 @@ def test_key_from_the_environment_is_enough(monkeypatch):
 
 
 def test_ollama_needs_no_key():
-    get_backend("ollama_chat/llama3")  # has a default base URL: no error
+    backend = get_backend("ollama_chat/llama3")  # has a default base URL: no key check fails
+    assert backend.model == "ollama_chat/llama3" and backend.prefers_structured is False
 
 
 def test_litellm_prefix_is_stripped():
