@@ -88,7 +88,10 @@ class Prediction:
     @property
     def tower_height(self) -> int:
         """Height of the tallest tower standing afterwards."""
-        return self.analysis.height
+        after = self._after  # self.analysis, inlined: read for every candidate action
+        if after.__class__ is Pending:
+            after = self._after = after.get()
+        return after.height
 
     @property
     def heights(self) -> int:
@@ -103,7 +106,10 @@ class Prediction:
     @property
     def noop(self) -> bool:
         """True if the relations afterwards equal the relations before."""
-        return self.analysis.rels == self._before.rels
+        after = self._after  # self.analysis, inlined: read for every candidate action
+        if after.__class__ is Pending:
+            after = self._after = after.get()
+        return after.rels == self._before.rels
 
     @property
     def rels(self) -> tuple[tuple[int, int, int], ...]:
