@@ -3,7 +3,8 @@
 `run_experiment` runs a config's sessions in this process or in a pool of worker processes
 (each opens its own world, policy and store connection and commits every step), and resumes
 an interrupted run from its last committed steps. Seeds derive from (run seed, session index)
-and (session seed, step), so the records do not depend on the worker count or on resuming.
+and (session seed, step), and in physics modes every step runs in a world rebuilt from its
+recorded state_before, so the records do not depend on the worker count or on resuming.
 """
 
 from __future__ import annotations
@@ -28,7 +29,8 @@ class World(Protocol):
     """What the runner needs of a world (llmscaffold.physics.World provides it)."""
 
     def reset(self, seed: int) -> SceneState: ...
-    def execute(self, action: Action, mode: str = ...) -> Outcome: ...
+    def execute(self, action: Action, mode: str = ..., seed: int | None = None) -> Outcome: ...
+    def load(self, state: SceneState) -> SceneState: ...
     def close(self) -> None: ...
 
 
@@ -55,6 +57,11 @@ def session_seed(run_seed: int, session_index: int) -> int:
 def step_seed(session_seed_: int, step: int) -> int:
     """The seed of one step of a session (candidates, random choices)."""
     return int(np.random.SeedSequence([session_seed_, step]).generate_state(1)[0])
+
+
+def action_seed(session_seed_: int, step: int) -> int:
+    """The seed of one step's physics randomness (release jitter): apart from the policy's stream."""
+    return int(np.random.SeedSequence([session_seed_, step, 1]).generate_state(1)[0])
 
 
 def default_world(config: ExperimentConfig, state: SceneState | None = None) -> World:
@@ -96,8 +103,11 @@ class _Kept:
     def reset(self, seed: int) -> SceneState:
         return self._world.reset(seed)
 
-    def execute(self, action: Action, mode: str = "kinematic") -> Outcome:
-        return self._world.execute(action, mode=mode)
+    def execute(self, action: Action, mode: str = "kinematic", seed: int | None = None) -> Outcome:
+        return self._world.execute(action, mode=mode, seed=seed)
+
+    def load(self, state: SceneState) -> SceneState:
+        return self._world.load(state)
 
     def close(self) -> None:
         pass
@@ -169,7 +179,7 @@ def run_session(
             decision: Decision = policy.choose(obs)
             if not decision.policy_s:
                 decision = decision.model_copy(update={"policy_s": time.perf_counter() - t0})
-            outcome = _execute(world, state, decision.action, config.mode)
+            outcome = _execute(world, state, decision.action, config.mode, action_seed(seed, step))
             rel_after, h_after = relations(outcome.state_after), tower_height(outcome.state_after)
             store.add_step(StepRecord(
                 run_id=run_id, session_index=session_index, step=step, state_before=state,
@@ -197,11 +207,18 @@ def run_session(
     return ran
 
 
-def _execute(world: World, state: SceneState, action: Action | None, mode: str) -> Outcome:
+def _execute(world: World, state: SceneState, action: Action | None, mode: str, seed: int) -> Outcome:
     if action is None:  # the policy could not choose (every answer unparsable): nothing moves
         return Outcome(status=OutcomeStatus.invalid, state_after=state, mode=mode,  # type: ignore[arg-type]
                        detail="no action chosen")
-    return world.execute(action, mode=mode)
+    if mode == "symbolic":  # no randomness and no physics state to carry: any world will do
+        return world.execute(action, mode=mode)
+    # Rebuild from the recorded state_before: residual velocities, contacts and the arm's pose
+    # would otherwise carry over, and a resumed session (rebuilt from its last record) would
+    # drift from an uninterrupted one. Each step then depends on (state_before, action, seed)
+    # only, and anyone can replay it with World.load(state_before).execute(action, mode, seed).
+    world.load(state)
+    return world.execute(action, mode=mode, seed=seed)
 
 
 # -- the pool -------------------------------------------------------------------------------

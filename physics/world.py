@@ -134,12 +134,19 @@ class World:
             raise UserError("the world is empty: call reset(seed) or use World.from_state(state)")
 
     # -- acting ------------------------------------------------------------------------
-    def execute(self, action: Action, mode: Mode = "kinematic") -> Outcome:
-        """Carry out the action in the given mode; failures come back as an Outcome status."""
+    def execute(self, action: Action, mode: Mode = "kinematic", seed: int | None = None) -> Outcome:
+        """Carry out the action in the given mode; failures come back as an Outcome status.
+
+        seed: draw this action's randomness (the release jitter) from its own Generator, so the
+        outcome depends on the scene, the action and the seed only, not on earlier actions;
+        None draws from the world's Generator (seeded by reset/load) and advances it.
+        """
         if mode not in MODES:
             raise UserError(f"unknown mode {mode!r}; use one of: {', '.join(MODES)}")
         if not isinstance(action, Action):
             raise UserError(f"expected an Action, got {type(action).__name__}")
+        if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0):
+            raise UserError(f"an action seed is a non-negative integer, got {seed!r}")
         self._require_built()
         t0, steps0 = time.perf_counter(), self._sim.steps
         before = self.state()
@@ -160,8 +167,9 @@ class World:
                 return outcome(OutcomeStatus.off_table,
                                f"the {before.objects[idx].name} is off the table")
         # Drawn before anything can fail, so every mode consumes the Generator alike.
-        radius = self.rng.uniform(*JITTER)
-        angle = self.rng.uniform(0.0, 2 * math.pi)
+        rng = self.rng if seed is None else np.random.default_rng(int(seed))
+        radius = rng.uniform(*JITTER)
+        angle = rng.uniform(0.0, 2 * math.pi)
         grasped = pl.top_of_stack(before, action.source)
         tgt = before.poses[action.target].position
         d = self.config.displacement

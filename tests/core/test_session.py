@@ -25,6 +25,12 @@ def _trace(store, run_id):
     ]
 
 
+def _full_trace(store, run_id):
+    """The trace with the relations before and after each step."""
+    return [(*t, tuple(r.relations_before), tuple(r.relations_after))
+            for t, r in zip(_trace(store, run_id), store.steps(run_id))]
+
+
 class FlakyPolicy:
     """Random actions, but raises at (session seed, step) while the marker file exists."""
 
@@ -208,10 +214,42 @@ def test_kinematic_resume_matches_an_uninterrupted_run():
     run_id = run_experiment(cfg, store, resume=True, progress=False, policy_factory=factory)
     clean = RunStore("clean.db")
     ref = run_experiment(cfg, clean, progress=False)
-    # actions depend only on seeds; rebuilt physics must settle to the same relations and heights
-    mine = [(t[0], t[1], t[3], t[4], t[6]) for t in _trace(store, run_id)]
-    theirs = [(t[0], t[1], t[3], t[4], t[6]) for t in _trace(clean, ref)]
-    assert mine == theirs
+    # each physics step runs from its recorded state_before with its own seed: a resumed session
+    # gives the same states, relations and heights as an uninterrupted one, not just the same actions
+    mine, theirs = _full_trace(store, run_id), _full_trace(clean, ref)
+    assert len(mine) == 8 and mine == theirs
+    assert any(t[4] == OutcomeStatus.ok and t[-1] for t in mine)  # something was stacked: a real check
+
+
+@pytest.mark.slow
+def test_resuming_a_physics_session_after_deleting_its_last_steps_gives_the_same_records():
+    cfg = CFG.model_copy(update={"mode": "kinematic", "sessions": 2, "steps": 5})
+    store = RunStore("r.db")
+    run_id = run_experiment(cfg, store, progress=False)
+    ref, ref_states = _full_trace(store, run_id), [r.state_after for r in store.steps(run_id)]
+    store.close()
+    with sqlite3.connect("r.db") as conn:  # as if session 0 had stopped after two steps
+        conn.execute("DELETE FROM steps WHERE run_id = ? AND session_index = 0 AND step >= 2", (run_id,))
+        conn.execute("UPDATE sessions SET status = 'running' WHERE run_id = ? AND session_index = 0", (run_id,))
+        conn.execute("UPDATE runs SET status = 'interrupted' WHERE run_id = ?", (run_id,))
+    conn.close()
+    store = RunStore("r.db")
+    assert len(list(store.steps(run_id))) == 7
+    assert run_experiment(cfg, store, resume=True, progress=False) == run_id
+    assert _full_trace(store, run_id) == ref
+    # bit for bit, not only up to the state hash's rounding
+    assert [r.state_after for r in store.steps(run_id)] == ref_states
+
+
+def test_kinematic_records_do_not_depend_on_the_worker_count():
+    cfg = CFG.model_copy(update={"mode": "kinematic", "sessions": 2, "steps": 3})
+    one, two = RunStore("one.db"), RunStore("two.db")
+    r1 = run_experiment(cfg, one, workers=1, progress=False)
+    r2 = run_experiment(cfg, two, workers=2, progress=False)
+    a, b = list(one.steps(r1)), list(two.steps(r2))
+    assert len(a) == 6
+    assert [(r.state_before, r.decision.action, r.status, r.state_after, r.relations_after) for r in a] == \
+        [(r.state_before, r.decision.action, r.status, r.state_after, r.relations_after) for r in b]
 
 
 _KILLER = """

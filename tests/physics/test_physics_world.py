@@ -101,6 +101,40 @@ def test_from_state_rebuilds_the_recorded_poses_exactly():
     again.close()
 
 
+def test_a_seeded_action_depends_on_the_scene_and_seed_only():
+    with World() as world:
+        state = world.reset(3)
+        world.execute(ACTIONS[1])  # history that the seeded action must not see
+        world.load(state)
+        after_history = world.execute(ACTIONS[0], seed=7)
+        world.load(state)
+        fresh = world.execute(ACTIONS[0], seed=7)
+        world.load(state)
+        other = world.execute(ACTIONS[0], seed=8)
+        world.load(state)
+        rng_before = world.rng.bit_generator.state
+        world.execute(ACTIONS[0], seed=7)
+        assert world.rng.bit_generator.state == rng_before  # the world's own stream is untouched
+        with pytest.raises(UserError, match="non-negative integer"):
+            world.execute(ACTIONS[0], seed=-1)
+    assert after_history.state_after == fresh.state_after
+    # the seed draws the release jitter: another seed releases the cube elsewhere
+    assert other.state_after.poses[1].position != fresh.state_after.poses[1].position
+    assert {r.kind for r in relations(other.state_after)} == {r.kind for r in relations(fresh.state_after)}
+
+
+def test_unseeded_actions_draw_from_the_worlds_generator():
+    with World() as a, World() as b:
+        state = a.reset(3)
+        b.load(state)
+        a.load(state)
+        first, second = a.execute(ACTIONS[0]), b.execute(ACTIONS[0])
+        assert first.state_after == second.state_after  # same state, same stream
+        a.load(state, seed=5)
+        b.load(state, seed=6)
+        assert a.execute(ACTIONS[0]).state_after != b.execute(ACTIONS[0]).state_after
+
+
 def test_kinematic_top_stacks_and_reports_moves():
     with World() as world:
         state = world.reset(2)
@@ -108,7 +142,8 @@ def test_kinematic_top_stacks_and_reports_moves():
     assert out.status == OutcomeStatus.ok and out.mode == "kinematic"
     assert out.moved == (1,) and not out.fell and out.sim_steps > 0
     assert any(r.kind == "on" and (r.subject, r.object) == (1, 0) for r in relations(out.state_after))
-    assert out.state_after.poses[0] == state.poses[0] or out.moved == (1,)
+    # the target bears the placed cube without being shoved (settling nudges it by far less than a mm)
+    assert np.allclose(out.state_after.poses[0].position, state.poses[0].position, atol=5e-4)
 
 
 def test_next_and_front_displace_along_y_and_x():
