@@ -4,7 +4,8 @@ Results go to the run store's bench_results table, keyed by (bench_id, task, mod
 sample_index); a re-run skips what is recorded, and the response cache makes repeated
 questions free. The bench id hashes what changes the answers' meaning (suite content,
 temperature, token limit, notes, verification, permutations), not the model list, so adding
-a model to a finished bench only runs that model.
+a model to a finished bench only runs that model. The stored model is the client's identity
+(see model_key): the same name behind another server (--api-base) is another row.
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ from __future__ import annotations
 import hashlib
 import json
 import time
+from urllib.parse import urlsplit, urlunsplit
 from typing import Any, Callable, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator
@@ -107,10 +109,25 @@ def make_clients(models: list[str], cache: Any = None, max_concurrency: int = 4,
     return {m: LLMClient(m, cache=cache, max_concurrency=max_concurrency, **options(m)) for m in models}
 
 
-def _prefers_structured(client: Any) -> bool:
-    if hasattr(client, "prefers_structured"):
-        return bool(client.prefers_structured)
-    return bool(getattr(getattr(client, "backend", None), "prefers_structured", False))
+def model_key(model: str, client: Any) -> str:
+    """The model as stored and reported: its name, plus the options that choose who answers.
+
+    'openai/m' alone; 'openai/m@http://host:8080/v1' behind --api-base; other identifying
+    options (a GGUF path, a mock answer) add '#' and a short hash of their canonical JSON.
+    """
+    # LLMClient._identity is what its response cache keys on (credentials and transport
+    # settings already removed); backends has no public accessor for it.
+    ident = dict(getattr(client, "_identity", None) or {})
+    key = model
+    base = ident.pop("api_base", None)
+    if base:
+        parts = urlsplit(str(base))
+        host = parts.netloc.rpartition("@")[2]  # user:password@ never goes into a stored row
+        key += "@" + urlunsplit(parts._replace(netloc=host))
+    if ident:
+        blob = json.dumps(ident, sort_keys=True, separators=(",", ":"), default=str).encode()
+        key += "#" + hashlib.sha256(blob).hexdigest()[:8]
+    return key
 
 
 class _Task:
@@ -203,7 +220,7 @@ def run_bench(
         if own_verifier and run.verifier is not None:
             run.verifier.close()
     result = run.result
-    models, variants = set(config.models), set(config.variants)
+    models, variants = {model_key(m, clients[m]) for m in config.models}, set(config.variants)
     result.rows = [
         r for r in store.bench_results(result.bench_id)
         if r["model"] in models and r["variant"] in variants and r["sample_index"] < config.samples
@@ -242,11 +259,13 @@ class _Run:
         """Ask one model everything not yet stored, batch by batch; stop at a failing batch."""
         from llmscaffold.backends.types import Request
 
-        cfg, structured = self.config, _prefers_structured(client)
+        # LLMClient.prefers_structured already falls back to its backend's preference
+        cfg, structured = self.config, bool(getattr(client, "prefers_structured", False))
+        key = model_key(model, client)
         pending = [
             (task, variant, k)
             for variant in cfg.variants for task in self.tasks for k in range(cfg.samples)
-            if (task.pres.task_id, model, variant, k) not in self.done
+            if (task.pres.task_id, key, variant, k) not in self.done
         ]
         for start in range(0, len(pending), cfg.chunk):
             batch = pending[start : start + cfg.chunk]
@@ -269,7 +288,7 @@ class _Run:
                     self.result.failures.setdefault(model, comp.error)
                     failed = True
                     continue
-                rows.append(self._row(model, task, variant, k, comp, structured))
+                rows.append(self._row(key, task, variant, k, comp, structured))
             self.result.new += sum(self.store.add_bench_results(rows))  # one transaction per batch
             if self.progress:
                 self.progress(model, min(start + cfg.chunk, len(pending)), len(pending))

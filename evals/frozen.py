@@ -1,7 +1,7 @@
 """Frozen state sets selected from recorded runs (by run, experiment, step, condition).
 
 A condition is a comma-separated list of clauses, all of which must hold:
-``key=value`` on the run's config (policy, model, variant, mode, name, ...), or a step
+``key=value`` on the run's config (one of CONFIG_KEYS: policy, model, variant, mode, ...), or a step
 predicate: ``height>=N`` / ``height<=N`` / ``height=N`` (tower height before the step),
 ``sphere`` (the scene has a sphere), ``fell`` (the recorded action made something fall).
 """
@@ -22,6 +22,33 @@ _OPS: dict[str, Callable[[int, int], bool]] = {
     ">": operator.gt, "<": operator.lt,
 }
 StepPredicate = Callable[[Any, dict[str, Any]], bool]
+CONFIG_KEYS = (
+    "name", "policy", "model", "variant", "mode", "seed", "steps", "sessions", "candidates",
+    "candidate_mode", "temperature", "max_tokens",
+)
+"""Run config fields a key=value clause may test: the scalar ones (lists compare badly as text)."""
+
+
+def _config_equals(cfg: dict[str, Any], key: str, value: str) -> bool:
+    have = cfg.get(key)
+    if isinstance(have, (int, float)) and not isinstance(have, bool):
+        try:  # temperature=0 matches a recorded 0.0
+            return float(value) == float(have)
+        except ValueError:
+            return False
+    return str(have) == value
+
+
+def _config_clause(clause: str) -> StepPredicate:
+    key, _, value = (p.strip() for p in clause.partition("="))
+    if key not in CONFIG_KEYS:
+        raise UserError(
+            f"condition clause {clause!r}: unknown run config key {key!r}; "
+            f"known keys: {', '.join(CONFIG_KEYS)}"
+        )
+    if not value:
+        raise UserError(f"condition clause {clause!r}: give a value after '=', e.g. {key}=...")
+    return lambda rec, cfg: _config_equals(cfg, key, value)
 
 
 def parse_condition(text: str | None) -> list[StepPredicate]:
@@ -39,9 +66,13 @@ def parse_condition(text: str | None) -> list[StepPredicate]:
             preds.append(lambda rec, cfg: any(o.shape == "sphere" for o in rec.state_before.objects))
         elif clause == "fell":
             preds.append(lambda rec, cfg: bool(rec.fell))
+        elif clause.startswith("height"):  # 'height>=x' must not read as the config key 'height>'
+            raise UserError(
+                f"cannot read condition clause {clause!r}; a height clause is height>=N, height<=N, "
+                "height=N, height>N or height<N with N a whole number"
+            )
         elif "=" in clause:
-            key, value = (p.strip() for p in clause.split("=", 1))
-            preds.append(lambda rec, cfg, key=key, value=value: str(cfg.get(key)) == value)
+            preds.append(_config_clause(clause))
         else:
             raise UserError(
                 f"cannot read condition clause {clause!r}; use key=value (e.g. policy=llm), "
@@ -68,6 +99,8 @@ def select_states(
     candidates it was offered. Steps without candidates (non-LLM policies) are skipped."""
     if run_id is None and experiment is None:
         raise UserError("select states from a run (--run RUN_ID) or an experiment (--experiment exp5)")
+    if limit is not None and limit < 1:
+        raise UserError(f"--limit must be at least 1 (states to write), got {limit}")
     runs = [store.run(run_id)] if run_id else store.runs(name=experiment)
     if experiment and run_id and runs[0].name != experiment:
         raise UserError(f"run {run_id!r} belongs to experiment {runs[0].name!r}, not {experiment!r}")
@@ -101,7 +134,7 @@ def select_states(
                     **{k: info.config.get(k) for k in ("policy", "model", "variant") if k in info.config},
                 },
             ))
-            if limit is not None and len(items) >= limit:
+            if limit is not None and len(items) >= limit:  # limit >= 1 (checked above): exactly limit
                 return items
     if not items:
         raise UserError(

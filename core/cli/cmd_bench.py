@@ -62,9 +62,15 @@ def _list() -> int:
 
 
 def _freeze(args: argparse.Namespace, db: str) -> int:
+    from pathlib import Path
+
     from llmscaffold.core.store import RunStore
+    from llmscaffold.core.types import UserError
     from llmscaffold.evals.frozen import freeze
 
+    if not Path(db).exists():  # RunStore would create an empty store, then find no runs in it
+        raise UserError(f"--db {db} does not exist; freeze states from a store that "
+                        "`llmscaffold run` recorded (give its path with --db)")
     with RunStore(db) as store:
         path, n = freeze(store, args.freeze, run_id=args.run_id, experiment=args.experiment,
                          step=args.step, condition=args.condition, limit=args.limit)

@@ -1,5 +1,6 @@
 """`run --api-base` and `bench --api-base` reach an OpenAI-compatible server through LiteLLM."""
 
+import csv
 import json
 
 from llmscaffold.backends import LoopbackServer
@@ -31,3 +32,29 @@ def test_bench_against_a_loopback_server(tmp_path):
         assert rc == 0
         assert len(server.requests) > 0
     assert (tmp_path / "out" / "report.md").exists()
+
+
+def test_bench_keeps_the_results_of_each_server_apart(tmp_path, capsys):
+    # Two servers answer for the same model name; one's answers must never stand for the other's.
+    with LoopbackServer(reply="Selected action is : 1") as a, LoopbackServer(reply="Selected action is : 2") as b:
+        def bench(server, out):
+            rc = main(["bench", "sphere-top-v1", "--models", "openai/same", "--api-base", server.url,
+                       "--db", "b.db", "--out", str(tmp_path / out), "--no-plot"])
+            assert rc == 0
+            return capsys.readouterr().out
+
+        assert "24 new answers, 0 already recorded" in bench(a, "a")
+        assert "24 new answers, 0 already recorded" in bench(b, "b")  # not A's 24, reused
+        assert len(b.requests) == 24
+        again = bench(b, "b2")  # a plain re-run resumes: nothing asked, nothing recomputed
+        assert "0 new answers, 24 already recorded" in again and len(b.requests) == 24
+        assert f"openai/same@{b.url}" in again and a.url not in again
+        choices = {}
+        for out, server in (("a", a), ("b", b)):
+            rows = list(csv.DictReader((tmp_path / out / "results.csv").read_text(encoding="utf-8").splitlines()))
+            assert len(rows) == 24 and {r["model"] for r in rows} == {f"openai/same@{server.url}"}
+            choices[out] = {r["choice_index"] for r in rows}
+        assert choices == {"a": {"1"}, "b": {"2"}}
+        keys = {f"openai/same@{a.url}", f"openai/same@{b.url}"}  # url: only while the servers run
+    with RunStore("b.db") as store:
+        assert {r["model"] for r in store.bench_results()} == keys

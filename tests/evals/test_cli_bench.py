@@ -106,7 +106,8 @@ def test_usage_errors_and_list(capsys):
     assert all(s in listed for s in ("sphere-top-v1", "sphere-base-v1", "tower-continue-v1", "order-bias-v1"))
 
 
-def test_freeze_from_a_recorded_run(capsys):
+def _record_run(db="r.db"):
+    """A run of two sessions, three steps each, every step offering candidates; returns its id."""
     from llmscaffold.core.records import Decision, StepRecord
     from llmscaffold.core.store import RunStore
     from llmscaffold.core.types import OutcomeStatus
@@ -123,11 +124,48 @@ def test_freeze_from_a_recorded_run(capsys):
                     height_before=1, decision=Decision(action=item.candidates[0], candidates=list(item.candidates)),
                     status=OutcomeStatus.ok, state_after=item.state, relations_after=[], height_after=1,
                 ))
+    return run_id
+
+
+def test_freeze_from_a_recorded_run(capsys):
+    run_id = _record_run()
     assert main(["bench", "--freeze", "mine.jsonl", "--run", run_id, "--step", "1,2", "--db", "r.db"]) == 0
     assert "wrote 4 states to mine.jsonl" in capsys.readouterr().out
     assert main(["bench", "mine.jsonl", "--models", "benchfake-first", "--db", "r.db", "--out", "m",
                  "--no-plot"]) == 0
     assert "| benchfake-first | interesting | 4 |" in capsys.readouterr().out
+
+
+def test_freeze_limit_below_one_is_refused(capsys):
+    from pathlib import Path
+
+    run_id = _record_run()
+    for bad in ("0", "-1"):
+        assert main(["bench", "--freeze", "few.jsonl", "--run", run_id, "--limit", bad, "--db", "r.db"]) == 2
+        err = capsys.readouterr().err
+        assert "--limit must be at least 1" in err and f"got {bad}" in err
+    assert not Path("few.jsonl").exists()
+    assert main(["bench", "--freeze", "few.jsonl", "--run", run_id, "--limit", "1", "--db", "r.db"]) == 0
+    assert "wrote 1 states" in capsys.readouterr().out
+
+
+def test_freeze_from_a_missing_store_creates_nothing(capsys):
+    from pathlib import Path
+
+    rc = main(["bench", "--freeze", "x.jsonl", "--experiment", "exp6b", "--db", "missing.db"])
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert err.count("\n") == 1 and "--db missing.db does not exist" in err
+    assert not Path("missing.db").exists() and not Path("x.jsonl").exists()
+
+
+def test_freeze_condition_errors_name_the_fix(capsys):
+    run_id = _record_run()
+    assert main(["bench", "--freeze", "c.jsonl", "--run", run_id, "--condition", "height>=x", "--db", "r.db"]) == 2
+    assert "height clause is height>=N" in capsys.readouterr().err
+    assert main(["bench", "--freeze", "c.jsonl", "--run", run_id, "--condition", "polcy=llm", "--db", "r.db"]) == 2
+    err = capsys.readouterr().err
+    assert "unknown run config key 'polcy'" in err and "policy" in err and "no recorded step" not in err
 
 
 @pytest.mark.slow  # PyBullet

@@ -6,7 +6,7 @@ from llmscaffold.backends import LLMClient, MemoryCache, ScriptedBackend
 from llmscaffold.backends.types import BackendError
 from llmscaffold.core.store import RunStore
 from llmscaffold.core.types import Outcome, OutcomeStatus, UserError
-from llmscaffold.evals.bench_runner import BenchConfig, bench_id, run_bench
+from llmscaffold.evals.bench_runner import BenchConfig, bench_id, model_key, run_bench
 from llmscaffold.evals.scoring import PhysicsVerifier
 from llmscaffold.evals.suite import load_suite
 
@@ -152,3 +152,31 @@ def test_answers_naming_the_action_are_read():
     with RunStore("b.db") as store:
         res = run_bench(BenchConfig(suite="sphere-top-v1", models=["namer"]), store, clients={"namer": client})
     assert {r["choice_index"] for r in res.rows} == {2}
+
+
+def test_model_key_names_the_server_and_never_a_credential():
+    def client(**options):
+        return LLMClient("m", backend=ScriptedBackend(["x"], model="m"), **options)
+
+    assert model_key("m", client()) == "m"
+    assert model_key("m", client(api_key="sk-1", timeout=3)) == "m"  # credentials, transport: not identity
+    assert model_key("m", client(api_base="http://u:pw@h:1/v1", api_key="sk-1")) == "m@http://h:1/v1"
+    assert model_key("m", client(api_base="http://h:1/v1")) != model_key("m", client(api_base="http://h:2/v1"))
+    a, b = model_key("m", client(gguf="a.gguf")), model_key("m", client(gguf="b.gguf"))
+    assert a.startswith("m#") and b.startswith("m#") and a != b
+    assert model_key("m", client(gguf="a.gguf")) == a  # deterministic: a re-run resumes
+
+
+def test_same_name_other_options_are_other_rows_and_a_rerun_resumes():
+    cfg = BenchConfig(suite="sphere-top-v1", models=["m"])
+    cache = MemoryCache()  # shared: only the identity tells the two apart
+    ob, tb = (ScriptedBackend([f"Selected action is : {n}"], model="m", cycle=True) for n in (1, 2))
+    one = LLMClient("m", cache=cache, backend=ob, api_base="http://h:1/v1")
+    two = LLMClient("m", cache=cache, backend=tb, api_base="http://h:2/v1")
+    with RunStore("b.db") as store:
+        first = run_bench(cfg, store, clients={"m": one})
+        second = run_bench(cfg, store, clients={"m": two})
+        assert first.new == second.new == 24 and len(tb.calls) == 24
+        assert {r["choice_index"] for r in second.rows} == {2} and {r["model"] for r in second.rows} == {"m@http://h:2/v1"}
+        again = run_bench(cfg, store, clients={"m": two})
+        assert again.new == 0 and len(again.rows) == 24 and len(tb.calls) == 24

@@ -88,3 +88,35 @@ def test_condition_parsing():
     assert parse_condition(None) == []
     with pytest.raises(UserError, match="cannot read condition clause 'tall'"):
         parse_condition("tall")
+
+
+@pytest.mark.parametrize("bad", ["height>=x", "height=>2", "height>=2.5", "heights=2", "height"])
+def test_malformed_height_clause_is_refused(bad):
+    with pytest.raises(UserError, match="height clause is height>=N"):
+        parse_condition(bad)
+
+
+@pytest.mark.parametrize("bad, key", [("polcy=llm", "polcy"), ("objects=x", "objects"), ("=llm", "")])
+def test_unknown_config_key_is_refused_with_the_known_keys(bad, key):
+    with pytest.raises(UserError, match=f"unknown run config key '{key}'.*policy, model, variant"):
+        parse_condition(bad)
+
+
+def test_config_clause_needs_a_value_and_compares_numbers_as_numbers():
+    with pytest.raises(UserError, match="give a value after '='"):
+        parse_condition("policy=")
+    (pred,) = parse_condition("temperature=0")
+    assert pred(None, {"temperature": 0.0}) and not pred(None, {"temperature": 0.7})
+    (pred,) = parse_condition("seed=abc")
+    assert not pred(None, {"seed": 0})
+    (pred,) = parse_condition(" model = local/smollm2 ")
+    assert pred(None, {"model": "local/smollm2"}) and not pred(None, {"model": "gpt-4o"})
+
+
+@pytest.mark.parametrize("limit", [0, -1])
+def test_limit_below_one_is_refused(limit):
+    with RunStore("r.db") as store:
+        run_id = record_run(store)
+        with pytest.raises(UserError, match=f"--limit must be at least 1.*got {limit}"):
+            select_states(store, run_id=run_id, limit=limit)
+        assert [len(select_states(store, run_id=run_id, limit=n)) for n in (1, 2, 6, 7)] == [1, 2, 6, 6]
