@@ -216,7 +216,7 @@ def _execute(world: World, state: SceneState, action: Action | None, mode: str, 
     # Rebuild from the recorded state_before: residual velocities, contacts and the arm's pose
     # would otherwise carry over, and a resumed session (rebuilt from its last record) would
     # drift from an uninterrupted one. Each step then depends on (state_before, action, seed)
-    # only, and anyone can replay it with World.load(state_before).execute(action, mode, seed).
+    # only: World.load(state_before).execute(action, mode, action_seed(session seed, step)) replays it.
     world.load(state)
     return world.execute(action, mode=mode, seed=seed)
 
