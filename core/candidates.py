@@ -4,14 +4,14 @@ The sampler is the released code's: source uniform, target uniform among the oth
 by weights (top 2/3, next 1/3 with two positions; equal weights by default otherwise, since
 the released code never drew `front`). Candidate modes: `paper` (k draws with replacement,
 duplicates and no-ops possible), `unique` (k distinct), `no_noop` (k distinct, none predicted
-to change nothing by the symbolic effect model), `all` (every action).
+to change nothing by the symbolic effect model), `all` (every action). Weights given
+explicitly must give every allowed position a weight > 0 (check_weights).
 """
 
 from __future__ import annotations
 
-from typing import Any, Literal, Sequence
-
 from dataclasses import dataclass
+from typing import Any, Literal, Sequence
 
 import numpy as np
 
@@ -31,23 +31,60 @@ def default_weights(positions: Sequence[str]) -> dict[str, float]:
     return {p: 1.0 for p in positions}
 
 
+_WEIGHTS_EXAMPLE = "e.g. 'top=2,next=1'"
+
+
 def parse_weights(text: str) -> dict[str, float]:
-    """'top=2,next=1' -> {'top': 2.0, 'next': 1.0}; raises UserError."""
+    """'top=2,next=1' -> {'top': 2.0, 'next': 1.0}; UserError naming the part it cannot read.
+
+    The one parser of weights text (run's --position-weights, describe's, text in a config);
+    which positions need a weight is check_weights' rule, applied once positions are known.
+    """
     out: dict[str, float] = {}
-    for part in text.split(","):
-        part = part.strip()
+    for part in (p.strip() for p in text.split(",")):
         if not part:
             continue
-        name, sep, value = part.partition("=")
-        name = name.strip()
+        name, sep, value = (x.strip() for x in part.partition("="))
+        if not sep or name not in POSITIONS:
+            raise UserError(f"cannot read position weights {text!r}: write name=weight, {_WEIGHTS_EXAMPLE} "
+                            f"(positions: {', '.join(POSITIONS)})")
+        if name in out:
+            raise UserError(f"position weights {text!r} give {name!r} twice; give each position once")
         try:
-            out[name] = float(value) if sep else float("nan")
+            out[name] = float(value)
         except ValueError:
-            out[name] = float("nan")
-        if not sep or name not in POSITIONS or not np.isfinite(out[name]) or out[name] < 0:
-            raise UserError(f"cannot read position weights {text!r}; write e.g. 'top=2,next=1'")
+            raise UserError(f"position weight for {name!r} must be a number, got {value!r}") from None
     if not out:
-        raise UserError(f"cannot read position weights {text!r}; write e.g. 'top=2,next=1'")
+        raise UserError(f"cannot read position weights {text!r}: write name=weight, {_WEIGHTS_EXAMPLE}")
+    return out
+
+
+def check_weights(positions: Sequence[str], weights: dict[str, float]) -> dict[str, float]:
+    """Weights given explicitly, as floats in positions' order; UserError unless valid.
+
+    The rule (run, describe and the sampler alike): every allowed position has a finite weight
+    > 0 and no other position is named. A partial set is refused rather than filled with 0,
+    which would silently never draw (nor offer) the missing position; leave the weights out to
+    get default_weights(positions), or drop a position from positions to exclude it.
+    """
+    extra = sorted(set(weights) - set(positions))
+    if extra:
+        raise UserError(f"position weights name {extra}, not in use: the positions are {list(positions)}; "
+                        "add them to the positions or drop their weights")
+    missing = [p for p in positions if p not in weights]
+    if missing:
+        raise UserError(f"position weights give no weight for {missing}; give a weight > 0 for every one of "
+                        f"the positions {list(positions)}, or give no weights for the defaults")
+    out: dict[str, float] = {}
+    for p in positions:
+        try:
+            w = float(weights[p])
+        except (TypeError, ValueError):
+            raise UserError(f"position weight for {p!r} must be a number, got {weights[p]!r}") from None
+        if not (0.0 < w < float("inf")):
+            raise UserError(f"position weight for {p!r} must be a finite number > 0, got {weights[p]!r} "
+                            "(to never draw a position, drop it from the positions)")
+        out[p] = w
     return out
 
 
@@ -69,18 +106,7 @@ class ActionSampler:
         if not self.positions or len(set(self.positions)) != len(self.positions):
             raise UserError(f"positions must be distinct and non-empty, got {list(self.positions)}")
         if self.weights is not None:
-            extra = set(self.weights) - set(self.positions)
-            if extra:
-                raise UserError(f"weights given for positions not in use: {sorted(extra)}; "
-                                f"positions are {list(self.positions)}")
-            missing = [p for p in self.positions if p not in self.weights]
-            if missing:
-                raise UserError(f"no weight given for position(s) {missing}; give one per position, "
-                                "e.g. 'top=1,next=1,front=1'")
-            w = [self.weights[p] for p in self.positions]
-            if any(not np.isfinite(x) or x < 0 for x in w) or sum(w) <= 0:
-                raise UserError(f"position weights must be >= 0 with a positive sum, got {self.weights}")
-            object.__setattr__(self, "weights", {p: float(self.weights.get(p, 0.0)) for p in self.positions})
+            object.__setattr__(self, "weights", check_weights(self.positions, self.weights))
 
     def __hash__(self) -> int:
         return hash((self.positions, tuple(sorted((self.weights or {}).items()))))

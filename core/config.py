@@ -7,8 +7,7 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from llmscaffold.core.types import (
-    DEFAULT_DISPLACEMENT, POSITIONS, ObjectSpec, Position, UserError, WorldConfig, make_objects,
-    parse_object_counts,
+    DEFAULT_DISPLACEMENT, ObjectSpec, Position, UserError, WorldConfig, make_objects, parse_object_counts,
 )
 
 Mode = Literal["arm", "kinematic", "symbolic"]
@@ -27,8 +26,9 @@ class ExperimentConfig(BaseModel):
     positions: tuple[Position, ...] = ("top", "next")
     """Placement positions the action space allows."""
     position_weights: dict[str, float] | None = None
-    """Relative sampling weight per position, e.g. {"top": 2, "next": 1}; None: top 2 : next 1
-    for the paper's two positions, equal weights otherwise (core.candidates.default_weights)."""
+    """Relative sampling weight per position, e.g. {"top": 2, "next": 1}: a weight > 0 for every
+    allowed position (core.candidates.check_weights); None: top 2 : next 1 for the paper's two
+    positions, equal weights otherwise (core.candidates.default_weights)."""
     steps: int = Field(10, ge=1, le=1000)
     """Interactions per session."""
     sessions: int = Field(40, ge=1, le=100_000)
@@ -56,9 +56,18 @@ class ExperimentConfig(BaseModel):
     displacement: float = Field(DEFAULT_DISPLACEMENT, gt=0.0, le=0.5)
     """Offset of next/front placements, metres."""
     policy_options: dict[str, Any] = Field(default_factory=dict)
-    """Extra keyword options passed to make_policy (e.g. actions for scripted, max_attempts)."""
-    workers: int = Field(1, ge=1, le=256)
-    """Worker processes (does not change results, nor the run's identity)."""
+    """Extra keyword options passed to make_policy (e.g. actions for scripted, max_attempts); never
+    credentials (api_key, token, headers...): the config is stored, so those are refused."""
+
+    @model_validator(mode="before")
+    @classmethod
+    def _legacy_fields(cls, v: Any) -> Any:
+        # Runs stored before `workers` left the config carry it: it never changed what a run
+        # computes (run_experiment takes workers), so it is read and dropped. User-facing entry
+        # points (make_config, --config files) refuse it instead (see refuse_workers).
+        if isinstance(v, dict) and "workers" in v:
+            v = {k: x for k, x in v.items() if k != "workers"}
+        return v
 
     @field_validator("objects", mode="before")
     @classmethod
@@ -72,14 +81,16 @@ class ExperimentConfig(BaseModel):
     @field_validator("positions", mode="before")
     @classmethod
     def _positions_text(cls, v: Any) -> Any:
-        if isinstance(v, str):
-            v = [p.strip() for p in v.split(",") if p.strip()]
-        return v
+        return _positions(v) if isinstance(v, str) else v
 
     @field_validator("position_weights", mode="before")
     @classmethod
     def _weights_text(cls, v: Any) -> Any:
-        return parse_position_weights(v) if isinstance(v, str) else v
+        if isinstance(v, str):
+            from llmscaffold.core.candidates import parse_weights
+
+            return parse_weights(v)
+        return v
 
     @field_validator("notes", mode="before")
     @classmethod
@@ -96,6 +107,18 @@ class ExperimentConfig(BaseModel):
         except (TypeError, ValueError) as exc:
             raise ValueError(f"policy options must be JSON values: {exc}") from None
 
+    @field_validator("policy_options", mode="after")
+    @classmethod
+    def _no_secrets(cls, v: dict[str, Any]) -> dict[str, Any]:
+        # runs.config is stored verbatim and exported: a credential here would be written to disk
+        where = _secret_key(v) if v else None
+        if where is not None:
+            raise ValueError(
+                f"{where!r} looks like a credential, and the config is recorded in the run store; "
+                "set the provider's environment variable instead (e.g. OPENAI_API_KEY, ANTHROPIC_API_KEY)"
+            )
+        return v
+
     @model_validator(mode="after")
     def _consistent(self) -> "ExperimentConfig":
         if not self.positions:
@@ -105,22 +128,19 @@ class ExperimentConfig(BaseModel):
         if len(self.objects) < 2:
             raise ValueError("objects: need at least two objects")
         if self.position_weights is not None:
-            extra = sorted(set(self.position_weights) - set(self.positions))
-            if extra:
-                raise ValueError(f"position_weights: {extra} not among positions {list(self.positions)}")
-            bad = {k: w for k, w in self.position_weights.items() if not (w >= 0 and w < float("inf"))}
-            if bad or sum(self.position_weights.get(p, 0.0) for p in self.positions) <= 0:
-                raise ValueError("position_weights: weights must be finite, >= 0, and not all zero")
+            from llmscaffold.core.candidates import check_weights
+
+            check_weights(self.positions, self.position_weights)  # the one rule, shared with describe
         WorldConfig(objects=self.objects, displacement=self.displacement)  # colours unique, >= 2 objects
         return self
 
     def weights(self) -> dict[str, float]:
-        """The sampling weight of every allowed position (missing ones 0; None: the sampler's default)."""
-        if self.position_weights is None:
-            from llmscaffold.core.candidates import default_weights
+        """The sampling weight of every allowed position (None given: the sampler's defaults)."""
+        from llmscaffold.core.candidates import check_weights, default_weights
 
+        if self.position_weights is None:
             return default_weights(self.positions)
-        return {p: float(self.position_weights.get(p, 0.0)) for p in self.positions}
+        return check_weights(self.positions, self.position_weights)
 
     def world_config(self) -> WorldConfig:
         """The physics world's config for this experiment."""
@@ -134,42 +154,65 @@ class ExperimentConfig(BaseModel):
         return " + ".join(f"{n} {s}{'s' if n != 1 else ''}" for s, n in counts.items())
 
 
+def _secret_key(v: Any, path: str = "") -> str | None:
+    """The dotted path of the first credential-like key in nested options, or None."""
+    # the backends' word-wise rule (api_key, extra_headers, azure_ad_token; not max_tokens)
+    from llmscaffold.backends.cache import is_secret
+
+    if isinstance(v, dict):
+        for k, x in v.items():
+            here = f"{path}.{k}" if path else str(k)
+            if is_secret(str(k)):
+                return here
+            found = _secret_key(x, here)
+            if found is not None:
+                return found
+    elif isinstance(v, list):
+        for i, x in enumerate(v):
+            found = _secret_key(x, f"{path}[{i}]")
+            if found is not None:
+                return found
+    return None
+
+
 def _jsonable(v: Any) -> Any:
     if isinstance(v, BaseModel):  # e.g. Action objects in a scripted policy's list
         return v.model_dump(mode="json")
     raise TypeError(f"{type(v).__name__} is not JSON-serialisable")
 
 
-def parse_position_weights(text: str) -> dict[str, float]:
-    """'top=2,next=1' -> {"top": 2.0, "next": 1.0}; UserError on anything else."""
-    out: dict[str, float] = {}
-    for part in (p.strip() for p in text.split(",")):
-        if not part:
-            continue
-        name, sep, value = part.partition("=")
-        name = name.strip()
-        if not sep or name not in POSITIONS:
-            raise UserError(
-                f"cannot read position weights {text!r}: write e.g. 'top=2,next=1' "
-                f"(positions: {', '.join(POSITIONS)})"
-            )
-        try:
-            out[name] = float(value)
-        except ValueError:
-            raise UserError(f"position weight for {name!r} must be a number, got {value.strip()!r}") from None
-    if not out:
-        raise UserError(f"cannot read position weights {text!r}: write e.g. 'top=2,next=1'")
-    return out
-
-
 def make_config(base: ExperimentConfig | None = None, **overrides: Any) -> ExperimentConfig:
-    """A validated config from a base (or the defaults) and overrides; UserError on bad values."""
+    """A validated config from a base (or the defaults) and overrides; UserError on bad values.
+
+    Overrides of None are not given. New positions without new position_weights drop the
+    base's weights for the defaults of the new positions (default_weights): the base's were
+    chosen for its positions, and kept they would leave a new position at weight 0 or name
+    one no longer allowed.
+    """
+    refuse_workers(overrides, "make_config")
     data = base.model_dump() if base is not None else {}
-    data.update({k: v for k, v in overrides.items() if v is not None})
+    given = {k: v for k, v in overrides.items() if v is not None}
+    new_positions = "positions" in given and (base is None or _positions(given["positions"]) != base.positions)
+    if new_positions and "position_weights" not in given:
+        data["position_weights"] = None
+    data.update(given)
     try:
         return ExperimentConfig.model_validate(data)
     except ValidationError as exc:
         raise UserError(f"invalid experiment config: {_first_error(exc)}") from None
+
+
+def refuse_workers(data: dict[str, Any], source: str) -> None:
+    """UserError if user-given config data names workers (an argument of the run, not the config)."""
+    if data.get("workers") is not None:
+        raise UserError(f"{source}: workers is not part of an experiment config (it does not change the "
+                        "results); give --workers to `llmscaffold run` (run_experiment(workers=...))")
+
+
+def _positions(v: Any) -> tuple[str, ...]:
+    if isinstance(v, str):
+        return tuple(p.strip() for p in v.split(",") if p.strip())
+    return tuple(v)
 
 
 def load_config(data: Any, source: str = "config") -> ExperimentConfig:

@@ -17,8 +17,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("preset", nargs="?", help="a paper experiment: exp1..exp5, exp6a, exp6b")
     p.add_argument("--config", metavar="FILE", help="an ExperimentConfig as .json or .toml (flags override it)")
     p.add_argument("--objects", help="e.g. '5 cubes' or '4 cubes + 1 sphere'")
-    p.add_argument("--positions", help="comma-separated subset of top,next,front")
-    p.add_argument("--position-weights", help="sampling weights, e.g. top=2,next=1")
+    p.add_argument("--positions", help="comma-separated subset of top,next,front "
+                   "(without --position-weights: the default weights for them)")
+    p.add_argument("--position-weights", help="sampling weights, a weight > 0 for every position, e.g. top=2,next=1")
     p.add_argument("--steps", type=int, help="interactions per session (default 10)")
     p.add_argument("--sessions", type=int, help="sessions (default 40)")
     p.add_argument("--seed", type=int, help="run seed (default 0)")
@@ -35,7 +36,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--api-base", metavar="URL",
                    help="OpenAI-compatible server for --model openai/<name> (llama.cpp server, vLLM, LM Studio)")
     p.add_argument("--policy-option", action="append", metavar="KEY=VALUE",
-                   help="extra policy option (VALUE as JSON, else text), e.g. max_reasks=5; repeatable")
+                   help="extra policy option (VALUE as JSON, else text), e.g. max_reasks=5; repeatable; "
+                   "no credentials (they would be stored): use the provider's environment variable")
     p.add_argument("--name", help="label for an ad-hoc run (default: the preset's name or 'adhoc')")
     p.add_argument("--db", default="llmscaffold.db", help="run store file (default: llmscaffold.db here)")
     p.add_argument("--workers", type=int, default=1, help="worker processes (results do not depend on it)")
@@ -55,7 +57,7 @@ _CONFIG_FLAGS = (
 
 def build_config(args: argparse.Namespace):  # -> ExperimentConfig
     """The config from the preset or --config file (if any) and the flags given."""
-    from llmscaffold.core.config import load_config, make_config
+    from llmscaffold.core.config import load_config, make_config, refuse_workers
     from llmscaffold.core.presets import get_preset
     from llmscaffold.core.types import UserError
 
@@ -63,7 +65,9 @@ def build_config(args: argparse.Namespace):  # -> ExperimentConfig
         raise UserError("give a preset or --config FILE, not both")
     base = get_preset(args.preset).config if args.preset else None
     if args.config:
-        base = load_config(_read_config_file(args.config), f"config file {args.config}")
+        data = _read_config_file(args.config)
+        refuse_workers(data, f"config file {args.config}")
+        base = load_config(data, f"config file {args.config}")
     overrides = {f: getattr(args, f, None) for f in _CONFIG_FLAGS}
     if overrides["candidates"] is not None and overrides["candidates"] < 1:
         raise UserError(f"--candidates must be at least 1, got {overrides['candidates']}")
@@ -76,7 +80,9 @@ def build_config(args: argparse.Namespace):  # -> ExperimentConfig
     if base is not None and overrides["policy"] not in (None, base.policy) and overrides["name"] is None:
         # 'exp2 --policy random' is the paper's baseline for exp2: name it so
         overrides["name"] = f"{base.name}-{overrides['policy']}"
-    return make_config(base, workers=args.workers, **overrides)
+    # --positions without --position-weights: make_config drops the base's weights for the
+    # defaults of the new positions; workers is run_experiment's argument, not the config's
+    return make_config(base, **overrides)
 
 
 def _read_config_file(path: str) -> dict:

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from llmscaffold.core.candidates import (
-    ActionSampler, make_candidates, order_candidates, parse_weights,
+    ActionSampler, check_weights, make_candidates, order_candidates, parse_weights,
 )
 from llmscaffold.core.types import Action, Pose, SceneState, UserError, make_objects
 
@@ -36,15 +36,15 @@ def test_number_of_actions():
 
 
 def test_probabilities_exact_and_match_sampling():
-    sampler = ActionSampler(positions=("top", "next", "front"), weights={"top": 3, "next": 1, "front": 0})
+    sampler = ActionSampler(positions=("top", "next", "front"), weights={"top": 3, "next": 1, "front": 2})
     probs = sampler.probabilities(4)
     assert sum(probs.values()) == pytest.approx(1.0)
-    assert probs[Action(source=0, target=1, position="top")] == pytest.approx(1 / 12 * 3 / 4)
-    assert probs[Action(source=2, target=3, position="front")] == 0.0
+    assert probs[Action(source=0, target=1, position="top")] == pytest.approx(1 / 12 * 3 / 6)
+    assert probs[Action(source=2, target=3, position="front")] == pytest.approx(1 / 12 * 2 / 6)
     rng = np.random.default_rng(7)
     n = 40_000
     counts = Counter(sampler.sample(rng, 4) for _ in range(n))
-    assert not any(a.position == "front" for a in counts)
+    assert len(counts) == 36  # every action, front included, is drawn
     for action, p in probs.items():
         # 5 standard deviations of a binomial count
         assert abs(counts[action] - n * p) <= 5 * np.sqrt(n * p * (1 - p)) + 1, action
@@ -64,10 +64,13 @@ def test_sampling_deterministic_per_seed():
     ({"positions": ()}, "non-empty"),
     ({"positions": ("top", "top")}, "distinct"),
     ({"positions": ("up",)}, "unknown position"),
-    ({"weights": {"top": 1, "front": 1}}, "not in use"),
-    ({"positions": ("top", "next", "front"), "weights": {"top": 2, "next": 1}}, "no weight given"),
-    ({"weights": {"top": 0, "next": 0}}, "positive sum"),
-    ({"weights": {"top": -1, "next": 2}}, ">= 0"),
+    ({"weights": {"top": 1, "front": 1}}, "not in use: the positions are"),
+    ({"positions": ("top", "next", "front"), "weights": {"top": 2, "next": 1}}, "no weight for"),
+    ({"weights": {"top": 0, "next": 0}}, "> 0"),
+    ({"weights": {"top": 1, "next": 0}}, "'next' must be a finite number > 0"),
+    ({"weights": {"top": -1, "next": 2}}, "'top' must be a finite number > 0"),
+    ({"weights": {"top": float("inf"), "next": 2}}, "> 0"),
+    ({"weights": {"top": float("nan"), "next": 2}}, "> 0"),
 ])
 def test_bad_sampler_is_user_error(kwargs, match):
     with pytest.raises(UserError, match=match):
@@ -76,9 +79,52 @@ def test_bad_sampler_is_user_error(kwargs, match):
 
 def test_parse_weights():
     assert parse_weights("top=2, next=1") == {"top": 2.0, "next": 1.0}
-    for bad in ("top", "top=x", "up=1", "", "top=-1"):
-        with pytest.raises(UserError, match="position weights"):
-            parse_weights(bad)
+    assert parse_weights("front=0.5,") == {"front": 0.5}  # which positions need one: check_weights
+
+
+@pytest.mark.parametrize("text, match", [
+    ("top", "cannot read position weights 'top'"),
+    ("up=1", "cannot read position weights 'up=1'"),
+    ("", "cannot read position weights ''"),
+    (" , ", "cannot read position weights"),
+    ("top=x", "position weight for 'top' must be a number, got 'x'"),
+    ("top=1,top=2", "'top' twice"),
+])
+def test_parse_weights_refuses_with_one_line(text, match):
+    with pytest.raises(UserError, match=match) as info:
+        parse_weights(text)
+    assert "\n" not in str(info.value)
+
+
+def test_check_weights_is_the_one_rule():
+    assert check_weights(("next", "top"), {"top": 2, "next": 1}) == {"next": 1.0, "top": 2.0}
+    assert list(check_weights(("next", "top"), {"top": 2, "next": 1})) == ["next", "top"]
+    with pytest.raises(UserError, match=r"no weight for \['front'\].*every one of the positions"):
+        check_weights(("top", "next", "front"), {"top": 2, "next": 1})
+    with pytest.raises(UserError, match=r"name \['front'\], not in use: the positions are"):
+        check_weights(("top", "next"), {"top": 2, "next": 1, "front": 1})
+    with pytest.raises(UserError, match="'front' must be a finite number > 0"):
+        check_weights(("top", "next", "front"), {"top": 2, "next": 1, "front": 0})
+    with pytest.raises(UserError, match="'top' must be a number"):
+        check_weights(("top",), {"top": "lots"})  # type: ignore[dict-item]
+
+
+@pytest.mark.parametrize("weights, match", [
+    ("top=2,next=1", "no weight for ['front']"),
+    ("top=2,next=1,front=0", "'front' must be a finite number > 0"),
+])
+def test_describe_uses_the_same_rule(tmp_path, capsys, weights, match):
+    from llmscaffold.core.cli.main import main
+
+    state = {"objects": [{"shape": "cube", "color": c, "size": 0.05} for c in ("red", "green", "blue")],
+             "poses": [[0.6 + 0.15 * i, 0.0, 0.425, 0, 0, 0, 1] for i in range(3)]}
+    (tmp_path / "s.json").write_text(__import__("json").dumps(state))
+    argv = ["describe", "s.json", "--positions", "top,next,front", "--candidates", "60"]
+    assert main(argv + ["--position-weights", weights]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and match in err
+    assert main(argv + ["--position-weights", "top=2,next=1,front=1"]) == 0
+    assert "in front of" in capsys.readouterr().out  # front is offered once it has a weight
 
 
 def test_paper_mode_draws_with_replacement():
@@ -96,8 +142,8 @@ def test_unique_mode_has_no_duplicates_and_caps_at_pool():
     assert sorted(small, key=str) == sorted(s.all_actions(2), key=str)
 
 
-def test_unique_mode_skips_zero_weight_positions():
-    s = ActionSampler(positions=("top", "next"), weights={"top": 1, "next": 0})
+def test_unique_mode_with_one_position_offers_only_it():
+    s = ActionSampler(positions=("top",), weights={"top": 1})
     cands = make_candidates(np.random.default_rng(0), _state(3), s, k=10, mode="unique")
     assert len(cands) == 6 and {a.position for a in cands} == {"top"}
 

@@ -17,16 +17,73 @@ def _json(capsys, argv):
     return json.loads(capsys.readouterr().out)
 
 
+def _trajectory(db: str, run_id: str) -> list[tuple]:
+    with RunStore(db) as store:
+        return [(r.session_index, r.step, r.decision.action.source, r.decision.action.target,
+                 r.decision.action.position, r.height_after) for r in store.steps(run_id)]
+
+
+_RUN_SPECIFIC = ("run_id",)
+
+
 def test_run_preset_json_summary(capsys):
-    s = _json(capsys, ["run", "exp1", *FAST, "--sessions", "3", "--steps", "4", "--json"])
+    argv = ["run", "exp1", *FAST, "--sessions", "3", "--steps", "4", "--json"]
+    s = _json(capsys, argv)
     assert s["sessions"] == 3 and s["steps"] == 4 and s["tallest_possible"] == 4
     assert s["objects"] == "4 cubes" and s["policy"] == "random" and s["name"] == "exp1-random"
-    assert len(s["mean_max_height_per_step"]) == 4 and all(1 <= h <= 4 for h in s["mean_max_height_per_step"])
-    assert 0 <= s["sessions_reaching_tallest"] <= 3 and s["sessions_done"] == 3
+    assert s["sessions_done"] == 3 and s["steps_recorded"] == 12
     with RunStore("llmscaffold.db") as store:  # default --db in the working directory
         (run,) = store.runs()
         assert run.run_id == s["run_id"] and run.n_steps == 12
         assert run.config["positions"] == ["top", "next"] and run.config["position_weights"] == {"top": 2.0, "next": 1.0}
+    traj = _trajectory("llmscaffold.db", s["run_id"])
+    # the summary's curve is the recorded heights' mean per step
+    for step in range(4):
+        heights = [t[5] for t in traj if t[1] == step]
+        assert len(heights) == 3 and s["mean_max_height_per_step"][step] == pytest.approx(sum(heights) / 3, abs=1e-4)
+    assert s["sessions_reaching_tallest"] == sum(f is not None for f in s["first_step_reaching_tallest"])
+    assert sum(s["best_height_histogram"].values()) == 3
+    # the same seed in a fresh store: the same run, step for step; another seed: another trajectory
+    again = _json(capsys, argv + ["--db", "again.db"])
+    assert {k: v for k, v in again.items() if k not in _RUN_SPECIFIC} == \
+        {k: v for k, v in s.items() if k not in _RUN_SPECIFIC}
+    assert _trajectory("again.db", again["run_id"]) == traj
+    other = _json(capsys, argv + ["--db", "other.db", "--seed", "1"])
+    assert other["seed"] == 1 and _trajectory("other.db", other["run_id"]) != traj
+
+
+def test_positions_flag_resets_a_presets_weights(capsys):
+    s = _json(capsys, ["run", "exp1", *FAST, "--positions", "top,next,front", "--sessions", "1", "--steps", "50",
+                       "--json"])
+    with RunStore("llmscaffold.db") as store:
+        info = store.run(s["run_id"])
+        assert info.config["position_weights"] is None
+        assert info.experiment_config().weights() == {"top": 1.0, "next": 1.0, "front": 1.0}
+    drawn = [t[4] for t in _trajectory("llmscaffold.db", s["run_id"])]
+    assert all(drawn.count(p) >= 5 for p in ("top", "next", "front")), drawn  # each expected ~17 times
+    # exp3 (top 2 : next 1 : front 1) limited to top,next: the two-position defaults, not a refusal
+    s = _json(capsys, ["run", "exp3", *FAST, "--positions", "top,next", "--sessions", "1", "--steps", "2",
+                       "--db", "x.db", "--json"])
+    with RunStore("x.db") as store:
+        assert store.run(s["run_id"]).experiment_config().weights() == {"top": 2.0, "next": 1.0}
+
+
+def test_resume_with_other_workers_finds_the_run(capsys):
+    import sqlite3
+
+    argv = ["run", "exp1", *FAST, "--sessions", "2", "--steps", "2", "--json"]
+    first = _json(capsys, argv + ["--workers", "1"])
+    again = _json(capsys, argv + ["--workers", "2", "--resume"])
+    assert again["run_id"] == first["run_id"] and again["steps_recorded"] == 4
+    with RunStore("llmscaffold.db") as store:
+        assert len(store.runs()) == 1 and "workers" not in store.run(first["run_id"]).config
+    # a run stored when the config still had `workers` loads and resumes
+    with sqlite3.connect("llmscaffold.db") as c:
+        (cfg,) = c.execute("SELECT config FROM runs WHERE run_id = ?", (first["run_id"],)).fetchone()
+        c.execute("UPDATE runs SET config = ? WHERE run_id = ?", (json.dumps({**json.loads(cfg), "workers": 3}),
+                                                                   first["run_id"]))
+    assert _json(capsys, ["run", "--run", first["run_id"], "--workers", "2", "--json"])["run_id"] == first["run_id"]
+    assert _json(capsys, argv + ["--resume"])["run_id"] == first["run_id"]
 
 
 def test_run_adhoc_flags_reach_the_config(capsys):
@@ -69,6 +126,9 @@ def test_text_output(capsys):
     (["run", "--objects", "3 pyramids"], "pyramid"),
     (["run", "--positions", "top,up"], "positions"),
     (["run", "--position-weights", "top=lots"], "position weight"),
+    (["run", "exp1", "--positions", "top,next,front", "--position-weights", "top=2,next=1"],
+     "no weight for ['front']"),
+    (["run", "--positions", "top,next", "--position-weights", "top=2,next=0"], "'next' must be a finite number > 0"),
     (["run", "--steps", "0"], "steps"),
     (["run", "--candidates", "0"], "candidates"),
     (["run", "--workers", "0", "--policy", "random"], "workers"),
@@ -126,6 +186,13 @@ def test_unusable_model_records_nothing(capsys, model):
         assert store.runs() == []
 
 
+def test_workers_in_a_config_file_is_refused(capsys, tmp_path):
+    (tmp_path / "w.json").write_text('{"policy": "random", "workers": 2}')
+    assert main(["run", "--config", "w.json"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "workers is not part of an experiment config" in err and "--workers" in err
+
+
 def test_config_file_and_policy_options(capsys, tmp_path):
     (tmp_path / "c.toml").write_text('objects = "3 cubes"\npolicy = "random"\nmode = "symbolic"\nsessions = 2\nsteps = 2\n')
     s = _json(capsys, ["run", "--config", "c.toml", "--steps", "3", "--json", "--no-progress"])
@@ -149,3 +216,32 @@ def test_malformed_config_file_exit_2(capsys, tmp_path, content, match):
     assert main(["run", "--config", "bad.json"]) == 2
     err = capsys.readouterr().err
     assert match in err and len(err.strip().splitlines()) == 1
+
+
+SECRET = "sk-test-0123456789abcdef"
+
+
+@pytest.mark.parametrize("how", ["flag", "config file"])
+def test_api_key_in_policy_options_is_refused_and_not_recorded(capsys, tmp_path, how):
+    if how == "flag":
+        argv = ["run", "exp1", *FAST, "--policy-option", f'client_options={{"api_key": "{SECRET}"}}']
+    else:
+        (tmp_path / "c.json").write_text(json.dumps({"policy": "random", "mode": "symbolic",
+                                                     "policy_options": {"client_options": {"api_key": SECRET}}}))
+        argv = ["run", "--config", "c.json", "--no-progress"]
+    assert main(argv + ["--db", "k.db"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "client_options.api_key" in err and "environment variable" in err
+    assert SECRET not in err and "Traceback" not in err
+    assert not any(tmp_path.glob("k.db*"))  # refused before the store is opened: nothing recorded
+
+
+def test_a_normal_run_stores_no_key(capsys, tmp_path, monkeypatch):
+    monkeypatch.setenv("OPENAI_API_KEY", SECRET)
+    s = _json(capsys, ["run", "exp1", "--mode", "symbolic", "--model", "scripted", "--sessions", "1", "--steps", "2",
+                       "--policy-option", 'client_options={"replies": ["Selected action is : 1"], "cycle": true}',
+                       "--db", "n.db", "--no-progress", "--json"])
+    assert s["model_calls"] == 2
+    files = list(tmp_path.glob("n.db*"))
+    assert files and all(SECRET.encode() not in f.read_bytes() for f in files)
+    assert b"Selected action is : 1" in b"".join(f.read_bytes() for f in files)  # the search does see the rows

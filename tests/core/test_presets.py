@@ -2,7 +2,8 @@
 
 import pytest
 
-from llmscaffold.core.config import ExperimentConfig, make_config, parse_position_weights
+from llmscaffold.core.candidates import parse_weights
+from llmscaffold.core.config import ExperimentConfig, make_config
 from llmscaffold.core.presets import PRESETS, get_preset, preset_table
 from llmscaffold.core.types import UserError
 
@@ -68,8 +69,10 @@ def test_config_defaults_and_default_weights():
     ({"positions": "top,top"}, "repeats"),
     ({"objects": "3 pyramids"}, "pyramid"),
     ({"objects": "1 cube"}, "two objects"),
-    ({"position_weights": {"front": 1.0}}, "not among positions"),
-    ({"position_weights": {"top": 0.0, "next": 0.0}}, "not all zero"),
+    ({"position_weights": {"front": 1.0}}, "not in use: the positions are"),
+    ({"position_weights": {"top": 0.0, "next": 0.0}}, "> 0"),
+    ({"position_weights": {"top": 2.0}}, r"no weight for \['next'\]"),
+    ({"position_weights": "top=1,next=0"}, "'next' must be a finite number > 0"),
     ({"mode": "fast"}, "mode"),
     ({"candidate_mode": "best"}, "candidate_mode"),
 ])
@@ -87,8 +90,16 @@ def test_make_config_overrides_a_preset():
 @pytest.mark.parametrize("text", ["top", "top=x", "up=1", "", "top=2,,next"])
 def test_bad_position_weights_text(text):
     with pytest.raises(UserError, match="weight"):
-        parse_position_weights(text)
+        make_config(None, position_weights=text)
+    with pytest.raises(UserError, match="weight"):
+        parse_weights(text)  # the config parses text with the same function
 
 
 def test_position_weights_text():
-    assert parse_position_weights("top=2, next=1") == {"top": 2.0, "next": 1.0}
+    assert make_config(None, position_weights="top=2, next=1").position_weights == {"top": 2.0, "next": 1.0}
+
+
+@pytest.mark.parametrize("name", sorted(PAPER))
+def test_every_preset_weights_every_position(name):
+    c = get_preset(name).config
+    assert set(c.weights()) == set(c.positions) and all(w > 0 for w in c.weights().values())
