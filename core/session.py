@@ -104,6 +104,9 @@ class _Kept:
         return self._world.reset(seed)
 
     def execute(self, action: Action, mode: str = "kinematic", seed: int | None = None) -> Outcome:
+        # Symbolic steps pass no seed: a user's world for that mode need not take one.
+        if seed is None:
+            return self._world.execute(action, mode=mode)
         return self._world.execute(action, mode=mode, seed=seed)
 
     def load(self, state: SceneState) -> SceneState:
