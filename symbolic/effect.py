@@ -263,12 +263,15 @@ def release(lay: Layout, g: int, target: int, position: int, displacement: float
             continue
         dx = x[j] - rx
         dy = y[j] - ry
+        e = hg + h[j]
+        if not (-e < dx < e and -e < dy < e):
+            continue  # beside it whatever the shapes: no contact reaches beyond the half sizes
         if sph_g or sph[j]:
             c = _contact_z(hg, sph_g, h[j], sph[j], z[j], dx, dy)
             if c is None:
                 continue
         else:  # two boxes, the common case, inline
-            e = hg + h[j] - CONTACT_MARGIN
+            e -= CONTACT_MARGIN
             if not (-e < dx < e and -e < dy < e):
                 continue
             c = z[j] + h[j] + hg
