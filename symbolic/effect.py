@@ -176,7 +176,7 @@ class EffectModel:
             nx, ny, nz = list(x), list(y), list(z)
             nx[g], ny[g], nz[g] = rx, ry, cz
             x, y, z = tuple(nx), tuple(ny), tuple(nz)
-        new_lay = Layout(x, y, z, lay.h, lay.sph, lay.objects, poses)
+        new_lay = Layout(x, y, z, lay.h, lay.sph, lay.objects, poses, lay.pairs)
         pending = Pending(new_lay, ana, g, True, d, True)
         after = _fast.state(lay.objects, poses)
         remember(after, new_lay, pending, d)
@@ -258,23 +258,22 @@ def release(lay: Layout, g: int, target: int, position: int, displacement: float
     land, cz, off = -1, TABLE_TOP_Z + hg, 0.0
     sph = lay.sph
     sph_g = sph[g]
-    for j in range(lay.n):
-        if j == g:
-            continue
+    for j, e, hj in lay.pairs[2][g]:  # e = hg + hj: beyond it no contact, whatever the shapes
         dx = x[j] - rx
+        if not -e < dx < e:
+            continue
         dy = y[j] - ry
-        e = hg + h[j]
-        if not (-e < dx < e and -e < dy < e):
-            continue  # beside it whatever the shapes: no contact reaches beyond the half sizes
+        if not -e < dy < e:
+            continue
         if sph_g or sph[j]:
-            c = _contact_z(hg, sph_g, h[j], sph[j], z[j], dx, dy)
+            c = _contact_z(hg, sph_g, hj, sph[j], z[j], dx, dy)
             if c is None:
                 continue
         else:  # two boxes, the common case, inline
             e -= CONTACT_MARGIN
             if not (-e < dx < e and -e < dy < e):
                 continue
-            c = z[j] + h[j] + hg
+            c = z[j] + hj + hg
         d2 = dx * dx + dy * dy
         # Tops within TOP_TOL of each other (columns built alike, settling noise): the object
         # ends up carried by the one under its centre, so the outcome never depends on mm of

@@ -45,9 +45,9 @@ _FAR = max(1.0, ON_XY_FRAC, NEAR_PERP)
 class Layout:
     """The numbers of a scene that the symbolic layer needs, as plain tuples."""
 
-    __slots__ = ("n", "x", "y", "z", "h", "sph", "objects", "poses")
+    __slots__ = ("n", "x", "y", "z", "h", "sph", "objects", "poses", "pairs")
 
-    def __init__(self, x, y, z, h, sph, objects, poses) -> None:
+    def __init__(self, x, y, z, h, sph, objects, poses, pairs=None) -> None:
         self.n = len(x)
         self.x, self.y, self.z = x, y, z
         self.h = h
@@ -56,10 +56,12 @@ class Layout:
         """True where the object is a sphere."""
         self.objects = objects
         self.poses = poses
+        self.pairs = pairs if pairs is not None else _pairs(h)
+        """_pairs(h): the pair constants of the hot loops (passed on by layouts of the same objects)."""
 
     def moved(self, x, y, z, poses) -> "Layout":
         """The same objects at new positions."""
-        return Layout(x, y, z, self.h, self.sph, self.objects, poses)
+        return Layout(x, y, z, self.h, self.sph, self.objects, poses, self.pairs)
 
 
 class Analysis:
@@ -122,6 +124,63 @@ def layout_of(state: SceneState) -> Layout:
     poses = state.poses
     if len(objects) != len(poses):
         raise UserError(f"invalid scene: {len(objects)} objects but {len(poses)} poses")
+    known = _sizes(objects)
+    if known is None:
+        return _layout_checked(objects, poses)
+    hs, sph, pairs = known
+    xs, ys, zs = [], [], []
+    i = 0
+    # the objects are valid (checked once per objects tuple): only the poses are read here,
+    # with the same tests and messages as _layout_checked
+    for pose in poses:
+        x, y, z = pose.position
+        qx, qy, qz, qw = pose.orientation
+        if not -1e9 < x + y + z + qx + qy + qz + qw < 1e9:
+            _reject(i, objects[i], pose)
+        if z < TABLE_TOP_Z + hs[i] - BELOW_TABLE_TOL:
+            _below(i, objects[i], z, hs[i])
+        xs.append(x), ys.append(y), zs.append(z)
+        i += 1
+    return Layout(tuple(xs), tuple(ys), tuple(zs), hs, sph, objects, poses, pairs)
+
+
+# Half sizes, sphere flags and pair constants per objects tuple (the same tuple is shared by every state of a
+# session or search), keyed by id and holding the tuple, so its id is not reused while the
+# entry lives; ObjectSpec is frozen and a tuple cannot change. None for objects that fail a
+# check (their layout is read the long way, which names the fault). Bounded.
+_SIZES: dict[int, tuple] = {}
+
+
+def _sizes(objects) -> "tuple[tuple, tuple, tuple] | None":
+    hit = _SIZES.get(id(objects))
+    if hit is not None and hit[0] is objects:
+        return hit[1]
+    if objects.__class__ is not tuple:
+        return None
+    hs, sph = [], []
+    for obj in objects:
+        size = obj.size
+        if not (0 < size < 1e9) or obj.shape not in SHAPES:
+            return None
+        hs.append(0.5 * size), sph.append(obj.shape == "sphere")
+    if len(_SIZES) >= 256:
+        _SIZES.clear()
+    hs = tuple(hs)
+    out = (hs, tuple(sph), _pairs(hs))
+    _SIZES[id(objects)] = (objects, out)
+    return out
+
+
+def _below(i: int, obj: Any, z: float, half: float) -> None:
+    raise _bad(
+        i, obj,
+        f"is below the table top (centre z = {z:.4f} m, lowest allowed {TABLE_TOP_Z + half:.4f} m); "
+        "lift it onto the table (z >= table top + half its size)",
+    )
+
+
+def _layout_checked(objects, poses) -> Layout:
+    """layout_of for objects not known valid: every object and pose checked in turn."""
     xs, ys, zs, hs, sph = [], [], [], [], []
     for i, (obj, pose) in enumerate(zip(objects, poses)):
         shape = obj.shape
@@ -133,11 +192,7 @@ def layout_of(state: SceneState) -> Layout:
             _reject(i, obj, pose)
         half = 0.5 * size
         if z < TABLE_TOP_Z + half - BELOW_TABLE_TOL:
-            raise _bad(
-                i, obj,
-                f"is below the table top (centre z = {z:.4f} m, lowest allowed {TABLE_TOP_Z + half:.4f} m); "
-                "lift it onto the table (z >= table top + half its size)",
-            )
+            _below(i, obj, z, half)
         xs.append(x), ys.append(y), zs.append(z), hs.append(half)
         sph.append(shape == "sphere")
     return Layout(tuple(xs), tuple(ys), tuple(zs), tuple(hs), tuple(sph), objects, poses)
@@ -206,10 +261,54 @@ def analyse(lay: Layout, displacement: float = DEFAULT_DISPLACEMENT, near: bool 
     best = [math.inf] * n
     rels: list[tuple[int, int, int]] = []
     lo, hi = displacement * (1.0 - NEAR_TOL), displacement * (1.0 + NEAR_TOL)
-    for a in range(n):
-        for b in range(a + 1, n):
-            _relate(a, b, x, y, z, h, support, best, rels, lo, hi, near)
+    # The far test of _relate inlined: most pairs are apart in both x and y, and the call
+    # (12 arguments) costs more than the test
+    for a, b, far in lay.pairs[0]:
+        dx = x[a] - x[b]
+        dy = y[a] - y[b]
+        if (dx >= far or dx <= -far) and (dy >= far or dy <= -far):
+            continue
+        _relate(a, b, x, y, z, h, support, best, rels, lo, hi, near)
     return _finish(support, best, rels, z)
+
+
+# Per tuple of half sizes (the same for every state of one set of objects): the pairs (a, b,
+# far) with a < b, and for each g a row of the others with the constants of the pair (see
+# _row). Spares the hot loops the index arithmetic and the products of tolerances and sizes.
+# Keyed by value, and by id for the tuples met (layouts of one set of objects share theirs),
+# which saves hashing the floats; bounded, for callers with very many object sets.
+_PAIRS: dict[tuple, tuple] = {}
+_PAIRS_BY_ID: dict[int, tuple] = {}
+
+
+def _row(g: int, b: int, h: tuple) -> tuple:
+    # the same expressions as _relate and effect.release compute, so the same floats
+    e = h[g] + h[b]
+    gap = e - PENETRATION_TOL
+    return (b, _FAR * e, e, gap * gap, ON_XY_FRAC * e, (1.0 - ON_DZ_TOL) * e, (1.0 + ON_DZ_TOL) * e,
+            LEVEL_TOL * e, NEAR_PERP * e)
+
+
+def _pairs(h: tuple) -> tuple:
+    """For half sizes h: (pairs (a, b, far) with a < b, rows[g] of _row(g, b) for b != g,
+    rows[g] of (b, h_g + h_b, h_b) for b != g)."""
+    hit = _PAIRS_BY_ID.get(id(h))
+    if hit is not None and hit[0] is h:
+        return hit[1]
+    out = _PAIRS.get(h)
+    if out is None:
+        n = len(h)
+        if len(_PAIRS) >= 256:
+            _PAIRS.clear()
+        out = _PAIRS[h] = (
+            tuple((a, b, _FAR * (h[a] + h[b])) for a in range(n) for b in range(a + 1, n)),
+            tuple(tuple(_row(g, b, h) for b in range(n) if b != g) for g in range(n)),
+            tuple(tuple((b, h[g] + h[b], h[b]) for b in range(n) if b != g) for g in range(n)),
+        )
+    if len(_PAIRS_BY_ID) >= 256:
+        _PAIRS_BY_ID.clear()
+    _PAIRS_BY_ID[id(h)] = (h, out)  # holds h: its id is not reused while the entry lives
+    return out
 
 
 def analyse_moved(lay: Layout, old: Analysis, g: int, displacement: float = DEFAULT_DISPLACEMENT,
@@ -219,34 +318,28 @@ def analyse_moved(lay: Layout, old: Analysis, g: int, displacement: float = DEFA
     Equal to analyse(lay) in that case (checked by the tests), in O(n) instead of O(n^2): no
     pair without g changes, and g supports nothing, so only g's own relations are new.
     """
-    n = lay.n
     x, y, z, h = lay.x, lay.y, lay.z, lay.h
-    xg, yg, zg, hg = x[g], y[g], z[g], h[g]
+    xg, yg, zg = x[g], y[g], z[g]
     old_support = old.support[g]
     s, bs = -1, math.inf  # g's new support and squared offset from it
-    mine = []  # g's next/front relations
-    lo, hi = displacement * (1.0 - NEAR_TOL), displacement * (1.0 + NEAR_TOL)
+    mine = None  # g's next/front relations
     # _relate(g, b) inlined (this loop is the effect model's hot path); the pair order
     # changes nothing: every rule below is symmetric in (g, b) or picks the direction itself
-    for b in range(n):
-        if b == g:
-            continue
-        e = hg + h[b]
+    for b, far, e, gap2, xy_lim, on_lo, on_hi, level_lim, perp in lay.pairs[1][g]:
         dx = xg - x[b]
         dy = yg - y[b]
+        if (dx >= far or dx <= -far) and (dy >= far or dy <= -far):
+            continue  # most pairs: apart in both x and y, so in no relation and not touching
         adx = dx if dx >= 0 else -dx
         ady = dy if dy >= 0 else -dy
-        if adx >= _FAR * e and ady >= _FAR * e:
-            continue  # most pairs: apart in both x and y, so in no relation and not touching
         dz = zg - z[b]
         adz = dz if dz >= 0 else -dz
-        if adx < e and ady < e and adz < e:
-            gap = e - PENETRATION_TOL
-            if dx * dx + dy * dy + dz * dz < gap * gap:
-                _relate(g, b, x, y, z, h, [-1] * n, [math.inf] * n, [], lo, hi, near)  # raises
-        xy_lim = ON_XY_FRAC * e
+        if adx < e and ady < e and adz < e and dx * dx + dy * dy + dz * dz < gap2:
+            n = lay.n
+            lo, hi = displacement * (1.0 - NEAR_TOL), displacement * (1.0 + NEAR_TOL)
+            _relate(g, b, x, y, z, h, [-1] * n, [math.inf] * n, [], lo, hi, near)  # raises
         if adx < xy_lim and ady < xy_lim:
-            if (1.0 - ON_DZ_TOL) * e < adz < (1.0 + ON_DZ_TOL) * e:
+            if on_lo < adz < on_hi:
                 d2 = dx * dx + dy * dy
                 if dz < 0:  # b would rest on g: not the case this shortcut handles
                     ob = old.best[b]
@@ -255,8 +348,10 @@ def analyse_moved(lay: Layout, old: Analysis, g: int, displacement: float = DEFA
                 elif d2 < bs or (d2 == bs and b < s):
                     s, bs = b, d2
             continue
-        if near and adz < LEVEL_TOL * e:
-            perp = NEAR_PERP * e
+        if near and adz < level_lim:
+            lo, hi = displacement * (1.0 - NEAR_TOL), displacement * (1.0 + NEAR_TOL)
+            if mine is None:
+                mine = []
             if adx < perp:
                 if lo < dy < hi:
                     mine.append((NEXT, g, b))
@@ -267,17 +362,22 @@ def analyse_moved(lay: Layout, old: Analysis, g: int, displacement: float = DEFA
                     mine.append((FRONT, g, b))
                 elif lo < -dx < hi:
                     mine.append((FRONT, b, g))
-    support = list(old.support)
-    best = list(old.best)
-    support[g], best[g] = s, bs
+    # tuples rebuilt only where g's entries changed (slices: no list round trip)
+    support = old.support
+    if s != old_support:
+        support = support[:g] + (s,) + support[g + 1:]
+    best = old.best
+    if bs != best[g]:
+        best = best[:g] + (bs,) + best[g + 1:]
     rels = [r for r in old.rels if r[1] != g and r[2] != g]
-    rels += mine
+    if mine is not None:
+        rels += mine
     child = old.child
     level = old.level
     if old_support >= 0 and child[old_support] == g:
         # the next best of the old support's other children (if any) continues its stack
         c = -1
-        for i in range(n):
+        for i in range(lay.n):
             if support[i] == old_support and (c < 0 or best[i] < best[c] or (best[i] == best[c] and i < c)):
                 c = i
         child = child[:old_support] + (c,) + child[old_support + 1:]
@@ -296,7 +396,7 @@ def analyse_moved(lay: Layout, old: Analysis, g: int, displacement: float = DEFA
         # only g's level changed: the maximum moves only if g rises above it or was it
         height = lv if lv > height else (max(level) if was == height else height)
     rels.sort()
-    return Analysis(tuple(support), child, level, tuple(rels), tuple(best), height)
+    return Analysis(support, child, level, tuple(rels), best, height)
 
 
 def _finish(support, best, rels, z) -> Analysis:
