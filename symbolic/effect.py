@@ -40,8 +40,8 @@ from llmscaffold.core.types import (
 )
 
 from . import _fast
-from .falls import FALL_GAP, STABLE_FRAC, settle as _settle
-from .scene import Analysis, Layout, Pending, read, remember
+from .falls import FALL_GAP, STABLE_FRAC, _toppling, settle as _settle
+from .scene import _CACHE, Analysis, Layout, Pending, read, remember, remember_moved
 
 __all__ = ["EffectModel", "Prediction", "FALL_GAP", "STABLE_FRAC", "place", "release", "transition"]
 
@@ -63,7 +63,7 @@ class Prediction:
     __slots__ = ("state_after", "moved", "fell", "status", "grasped", "_before", "_after")
 
     def __init__(self, state_after: SceneState, moved: tuple[int, ...], fell: bool, status: OutcomeStatus,
-                 grasped: int, before: Analysis, after: "Analysis | Pending") -> None:
+                 grasped: int, before: Analysis, after) -> None:
         self.state_after = state_after
         """The predicted settled scene."""
         self.moved = moved
@@ -81,7 +81,7 @@ class Prediction:
     def analysis(self) -> Analysis:
         """Supports, levels and relations of the predicted state."""
         after = self._after
-        if after.__class__ is Pending:
+        if after.__class__ is not Analysis:  # a Pending or a cache entry
             after = self._after = after.get()
         return after
 
@@ -89,7 +89,7 @@ class Prediction:
     def tower_height(self) -> int:
         """Height of the tallest tower standing afterwards."""
         after = self._after  # self.analysis, inlined: read for every candidate action
-        if after.__class__ is Pending:
+        if after.__class__ is not Analysis:  # a Pending or a cache entry
             after = self._after = after.get()
         return after.height
 
@@ -107,7 +107,7 @@ class Prediction:
     def noop(self) -> bool:
         """True if the relations afterwards equal the relations before."""
         after = self._after  # self.analysis, inlined: read for every candidate action
-        if after.__class__ is Pending:
+        if after.__class__ is not Analysis:  # a Pending or a cache entry
             after = self._after = after.get()
         return after.rels == self._before.rels
 
@@ -146,7 +146,13 @@ class EffectModel:
         if action.__class__ is not Action:
             raise UserError(f"expected an Action, got {type(action).__name__}")
         d = self.displacement
-        lay, ana = read(state, d)
+        hit = _CACHE.get(id(state))  # read(state, d), its cache hit inlined
+        if hit is not None and hit() is state and hit.displacement == d:
+            lay, ana = hit.lay, hit.ana
+            if ana.__class__ is not Analysis:
+                ana = hit.get()
+        else:
+            lay, ana = read(state, d)
         src, tgt = action.source, action.target
         n = lay.n
         if src >= n or tgt >= n:
@@ -161,26 +167,38 @@ class EffectModel:
             return Prediction(state, (), False, status, g, ana, ana)
         rx, ry, cz, land = released
         poses = lay.poses
-        if poses is None or not _stays(lay, ana, g, land, rx, ry):
+        if poses is None:
             return self._settled(lay, ana, g, land, rx, ry, cz)
+        if land >= 0:  # does g surely stay where it lands? (else _settled decides what falls)
+            if lay.sph[land]:
+                return self._settled(lay, ana, g, land, rx, ry, cz)
+            # a sphere touches a face at the point below its centre: it rests anywhere on the face
+            lim = lay.h[land] if lay.sph[g] else STABLE_FRAC * lay.h[land]
+            if not (abs(rx - lay.x[land]) <= lim and abs(ry - lay.y[land]) <= lim):
+                return self._settled(lay, ana, g, land, rx, ry, cz)
+            on_stack = ana.support[land] >= 0
+        else:
+            on_stack = False
         # The common case, without the general path's copies: only g moves, nothing falls.
         x, y, z = lay.x, lay.y, lay.z
         moved = ()
         ddx, ddy, ddz = rx - x[g], ry - y[g], cz - z[g]
         if ddx or ddy or ddz:
+            nx, ny, nz = list(x), list(y), list(z)
+            nx[g], ny[g], nz[g] = rx, ry, cz
+            if on_stack and _toppling(lay, ana, g, land, nx, ny):
+                return self._settled(lay, ana, g, land, rx, ry, cz)
             poses = list(poses)
             poses[g] = _fast.pose((rx, ry, cz))
             poses = tuple(poses)
             if ddx * ddx + ddy * ddy + ddz * ddz > MOVED_TOL * MOVED_TOL:
                 moved = (g,)
-            nx, ny, nz = list(x), list(y), list(z)
-            nx[g], ny[g], nz[g] = rx, ry, cz
             x, y, z = tuple(nx), tuple(ny), tuple(nz)
-        new_lay = Layout(x, y, z, lay.h, lay.sph, lay.objects, poses, lay.pairs)
-        pending = Pending(new_lay, ana, g, True, d, True)
+        elif on_stack and _toppling(lay, ana, g, land, x, y):
+            return self._settled(lay, ana, g, land, rx, ry, cz)
         after = _fast.state(lay.objects, poses)
-        remember(after, new_lay, pending, d)
-        return Prediction(after, moved, False, _OK, g, ana, pending)
+        entry = remember_moved(after, Layout(x, y, z, lay.h, lay.sph, lay.objects, poses, lay.pairs), ana, g, d)
+        return Prediction(after, moved, False, _OK, g, ana, entry)
 
     def _settled(self, lay: Layout, ana: Analysis, g: int, land: int, rx: float, ry: float,
                  cz: float) -> Prediction:
@@ -290,18 +308,6 @@ def release(lay: Layout, g: int, target: int, position: int, displacement: float
     if x[g] * x[g] + y[g] * y[g] + gz * gz > reach2 or rx * rx + ry * ry + rz * rz > reach2:
         return _UNREACHABLE
     return rx, ry, cz, land
-
-
-def _stays(lay: Layout, ana: Analysis, g: int, land: int, rx: float, ry: float) -> bool:
-    """True when g released at (rx, ry) on `land` surely stays and topples nothing (the common
-    case, decided without copying the layout); False means _settle decides."""
-    if land < 0:
-        return True
-    if lay.sph[land] or ana.support[land] >= 0:
-        return False
-    # a sphere touches a face at the point below its centre: it rests anywhere on the face
-    lim = lay.h[land] if lay.sph[g] else STABLE_FRAC * lay.h[land]
-    return abs(rx - lay.x[land]) <= lim and abs(ry - lay.y[land]) <= lim
 
 
 def _contact_z(hg: float, g_sphere: bool, hj: float, j_sphere: bool, zj: float, dx: float, dy: float):

@@ -263,17 +263,22 @@ def analyse(lay: Layout, displacement: float = DEFAULT_DISPLACEMENT, near: bool 
     lo, hi = displacement * (1.0 - NEAR_TOL), displacement * (1.0 + NEAR_TOL)
     # The far test of _relate inlined: most pairs are apart in both x and y, and the call
     # (12 arguments) costs more than the test
-    for a, b, far in lay.pairs[0]:
+    for a, b, far, e in lay.pairs[0]:
         dx = x[a] - x[b]
         dy = y[a] - y[b]
         if (dx >= far or dx <= -far) and (dy >= far or dy <= -far):
             continue
+        adx = dx if dx >= 0 else -dx
+        ady = dy if dy >= 0 else -dy
+        m = adx if adx > ady else ady
+        if m >= e and m >= hi:
+            continue  # in line but apart: touching needs both below e, next/front one below hi
         _relate(a, b, x, y, z, h, support, best, rels, lo, hi, near)
     return _finish(support, best, rels, z)
 
 
 # Per tuple of half sizes (the same for every state of one set of objects): the pairs (a, b,
-# far) with a < b, and for each g a row of the others with the constants of the pair (see
+# far, e) with a < b, and for each g a row of the others with the constants of the pair (see
 # _row). Spares the hot loops the index arithmetic and the products of tolerances and sizes.
 # Keyed by value, and by id for the tuples met (layouts of one set of objects share theirs),
 # which saves hashing the floats; bounded, for callers with very many object sets.
@@ -290,7 +295,7 @@ def _row(g: int, b: int, h: tuple) -> tuple:
 
 
 def _pairs(h: tuple) -> tuple:
-    """For half sizes h: (pairs (a, b, far) with a < b, rows[g] of _row(g, b) for b != g,
+    """For half sizes h: (pairs (a, b, far, h_a + h_b) with a < b, rows[g] of _row(g, b) for b != g,
     rows[g] of (b, h_g + h_b, h_b) for b != g)."""
     hit = _PAIRS_BY_ID.get(id(h))
     if hit is not None and hit[0] is h:
@@ -301,7 +306,7 @@ def _pairs(h: tuple) -> tuple:
         if len(_PAIRS) >= 256:
             _PAIRS.clear()
         out = _PAIRS[h] = (
-            tuple((a, b, _FAR * (h[a] + h[b])) for a in range(n) for b in range(a + 1, n)),
+            tuple((a, b, _FAR * (h[a] + h[b]), h[a] + h[b]) for a in range(n) for b in range(a + 1, n)),
             tuple(tuple(_row(g, b, h) for b in range(n) if b != g) for g in range(n)),
             tuple(tuple((b, h[g] + h[b], h[b]) for b in range(n) if b != g) for g in range(n)),
         )
@@ -323,6 +328,7 @@ def analyse_moved(lay: Layout, old: Analysis, g: int, displacement: float = DEFA
     old_support = old.support[g]
     s, bs = -1, math.inf  # g's new support and squared offset from it
     mine = None  # g's next/front relations
+    lo, hi = displacement * (1.0 - NEAR_TOL), displacement * (1.0 + NEAR_TOL)
     # _relate(g, b) inlined (this loop is the effect model's hot path); the pair order
     # changes nothing: every rule below is symmetric in (g, b) or picks the direction itself
     for b, far, e, gap2, xy_lim, on_lo, on_hi, level_lim, perp in lay.pairs[1][g]:
@@ -332,11 +338,13 @@ def analyse_moved(lay: Layout, old: Analysis, g: int, displacement: float = DEFA
             continue  # most pairs: apart in both x and y, so in no relation and not touching
         adx = dx if dx >= 0 else -dx
         ady = dy if dy >= 0 else -dy
+        m = adx if adx > ady else ady
+        if m >= e and m >= hi:
+            continue  # in line but apart: touching needs both below e, next/front one below hi
         dz = zg - z[b]
         adz = dz if dz >= 0 else -dz
         if adx < e and ady < e and adz < e and dx * dx + dy * dy + dz * dz < gap2:
             n = lay.n
-            lo, hi = displacement * (1.0 - NEAR_TOL), displacement * (1.0 + NEAR_TOL)
             _relate(g, b, x, y, z, h, [-1] * n, [math.inf] * n, [], lo, hi, near)  # raises
         if adx < xy_lim and ady < xy_lim:
             if on_lo < adz < on_hi:
@@ -349,7 +357,6 @@ def analyse_moved(lay: Layout, old: Analysis, g: int, displacement: float = DEFA
                     s, bs = b, d2
             continue
         if near and adz < level_lim:
-            lo, hi = displacement * (1.0 - NEAR_TOL), displacement * (1.0 + NEAR_TOL)
             if mine is None:
                 mine = []
             if adx < perp:
@@ -369,7 +376,10 @@ def analyse_moved(lay: Layout, old: Analysis, g: int, displacement: float = DEFA
     best = old.best
     if bs != best[g]:
         best = best[:g] + (bs,) + best[g + 1:]
-    rels = [r for r in old.rels if r[1] != g and r[2] != g]
+    rels = []
+    for r in old.rels:  # a plain loop: a comprehension's own frame costs more for so few
+        if r[1] != g and r[2] != g:
+            rels.append(r)
     if mine is not None:
         rels += mine
     child = old.child
@@ -437,9 +447,21 @@ class Pending:
 
 
 class _Ref(weakref.ref):
-    """A cache entry: a weak reference to a state, with the state's id, layout and analysis."""
+    """A cache entry: a weak reference to a state, with the state's id, layout and analysis (an
+    Analysis, a Pending, or None with `old` and `g` when only g moved from the analysis `old`:
+    the effect model's common case, which so needs no Pending of its own)."""
 
-    __slots__ = ("key", "lay", "ana", "displacement")
+    __slots__ = ("key", "lay", "ana", "displacement", "old", "g")
+
+    def get(self) -> Analysis:
+        """The analysis (computed once)."""
+        ana = self.ana
+        if ana is None:
+            ana = self.ana = analyse_moved(self.lay, self.old, self.g, self.displacement, True)
+            self.old = None
+        elif ana.__class__ is Pending:
+            ana = self.ana = ana.get()
+        return ana
 
 
 def _forget(ref: _Ref) -> None:
@@ -465,8 +487,8 @@ def read(state: SceneState, displacement: float = DEFAULT_DISPLACEMENT) -> tuple
     hit = _CACHE.get(id(state))
     if hit is not None and hit() is state and hit.displacement == displacement:
         ana = hit.ana
-        if ana.__class__ is Pending:
-            ana = hit.ana = ana.get()
+        if ana.__class__ is not Analysis:
+            ana = hit.get()
         return hit.lay, ana
     lay = layout_of(state)
     ana = analyse(lay, displacement)
@@ -482,3 +504,16 @@ def remember(state: SceneState, lay: Layout, ana: "Analysis | Pending", displace
     ref.key = key = id(state)
     ref.lay, ref.ana, ref.displacement = lay, ana, displacement
     _CACHE[key] = ref
+
+
+def remember_moved(state: SceneState, lay: Layout, old: Analysis, g: int, displacement: float) -> _Ref:
+    """Store a state in which only object g moved from the analysis `old`, g having nothing on it
+    before and after (analysed on first use, as analyse_moved); the entry, whose get() gives
+    the analysis."""
+    if len(_CACHE) >= _CACHE_MAX:
+        _CACHE.clear()
+    ref = _Ref(state, _forget)
+    ref.key = key = id(state)
+    ref.lay, ref.ana, ref.displacement, ref.old, ref.g = lay, None, displacement, old, g
+    _CACHE[key] = ref
+    return ref
