@@ -17,51 +17,23 @@ objects; d = the displacement of next/front placements, 15 cm):
 - front(a, b): the same along +x (dx in 12 to 18 cm, |dy| < 3 cm, same level).
 
 Bad input (non-finite numbers, unknown shapes, objects below the table top, interpenetrating
-objects) raises UserError naming the object and what to fix.
+objects) raises UserError naming the object and what to fix. The tolerances, the Layout and its
+reading from a SceneState live in symbolic/layout.py (re-exported here).
 """
 
 from __future__ import annotations
 
 import math
 import weakref
-from typing import Any
 
-from llmscaffold.core.types import DEFAULT_DISPLACEMENT, SHAPES, TABLE_TOP_Z, SceneState, UserError
+from llmscaffold.core.types import DEFAULT_DISPLACEMENT, SceneState, UserError
 
-ON_DZ_TOL = 0.4
-ON_XY_FRAC = 0.9
-NEAR_TOL = 0.2
-NEAR_PERP = 0.6
-LEVEL_TOL = 0.5
-PENETRATION_TOL = 0.004  # m: resting contacts in PyBullet penetrate by ~0.1 to 1 mm
-BELOW_TABLE_TOL = 0.005  # m
+from .layout import (  # noqa: F401 - the tolerances and layout reading, re-exported
+    _FAR, BELOW_TABLE_TOL, LEVEL_TOL, NEAR_PERP, NEAR_TOL, ON_DZ_TOL, ON_XY_FRAC, PENETRATION_TOL, Layout,
+    layout_of,
+)
 
 ON, NEXT, FRONT = 0, 1, 2
-# Pairs apart by at least this many e in both x and y can be in no relation: the contact test
-# needs both below e, 'on' both below ON_XY_FRAC * e, next/front one below NEAR_PERP * e.
-_FAR = max(1.0, ON_XY_FRAC, NEAR_PERP)
-
-
-class Layout:
-    """The numbers of a scene that the symbolic layer needs, as plain tuples."""
-
-    __slots__ = ("n", "x", "y", "z", "h", "sph", "objects", "poses", "pairs")
-
-    def __init__(self, x, y, z, h, sph, objects, poses, pairs=None) -> None:
-        self.n = len(x)
-        self.x, self.y, self.z = x, y, z
-        self.h = h
-        """Half sizes: a cube's half edge, a sphere's radius."""
-        self.sph = sph
-        """True where the object is a sphere."""
-        self.objects = objects
-        self.poses = poses
-        self.pairs = pairs if pairs is not None else _pairs(h)
-        """_pairs(h): the pair constants of the hot loops (passed on by layouts of the same objects)."""
-
-    def moved(self, x, y, z, poses) -> "Layout":
-        """The same objects at new positions."""
-        return Layout(x, y, z, self.h, self.sph, self.objects, poses, self.pairs)
 
 
 class Analysis:
@@ -111,100 +83,6 @@ class Analysis:
                 chain.append(child[chain[-1]])
             out.append(chain)
         return out
-
-
-def _bad(i: int, obj: Any, what: str) -> UserError:
-    name = getattr(obj, "name", f"object {i}")
-    return UserError(f"invalid scene: object {i} ({name}) {what}")
-
-
-def layout_of(state: SceneState) -> Layout:
-    """Read a SceneState into a Layout, raising UserError for numbers that make no sense."""
-    objects = state.objects
-    poses = state.poses
-    if len(objects) != len(poses):
-        raise UserError(f"invalid scene: {len(objects)} objects but {len(poses)} poses")
-    known = _sizes(objects)
-    if known is None:
-        return _layout_checked(objects, poses)
-    hs, sph, pairs = known
-    xs, ys, zs = [], [], []
-    i = 0
-    # the objects are valid (checked once per objects tuple): only the poses are read here,
-    # with the same tests and messages as _layout_checked
-    for pose in poses:
-        x, y, z = pose.position
-        qx, qy, qz, qw = pose.orientation
-        if not -1e9 < x + y + z + qx + qy + qz + qw < 1e9:
-            _reject(i, objects[i], pose)
-        if z < TABLE_TOP_Z + hs[i] - BELOW_TABLE_TOL:
-            _below(i, objects[i], z, hs[i])
-        xs.append(x), ys.append(y), zs.append(z)
-        i += 1
-    return Layout(tuple(xs), tuple(ys), tuple(zs), hs, sph, objects, poses, pairs)
-
-
-# Half sizes, sphere flags and pair constants per objects tuple (the same tuple is shared by every state of a
-# session or search), keyed by id and holding the tuple, so its id is not reused while the
-# entry lives; ObjectSpec is frozen and a tuple cannot change. None for objects that fail a
-# check (their layout is read the long way, which names the fault). Bounded.
-_SIZES: dict[int, tuple] = {}
-
-
-def _sizes(objects) -> "tuple[tuple, tuple, tuple] | None":
-    hit = _SIZES.get(id(objects))
-    if hit is not None and hit[0] is objects:
-        return hit[1]
-    if objects.__class__ is not tuple:
-        return None
-    hs, sph = [], []
-    for obj in objects:
-        size = obj.size
-        if not (0 < size < 1e9) or obj.shape not in SHAPES:
-            return None
-        hs.append(0.5 * size), sph.append(obj.shape == "sphere")
-    if len(_SIZES) >= 256:
-        _SIZES.clear()
-    hs = tuple(hs)
-    out = (hs, tuple(sph), _pairs(hs))
-    _SIZES[id(objects)] = (objects, out)
-    return out
-
-
-def _below(i: int, obj: Any, z: float, half: float) -> None:
-    raise _bad(
-        i, obj,
-        f"is below the table top (centre z = {z:.4f} m, lowest allowed {TABLE_TOP_Z + half:.4f} m); "
-        "lift it onto the table (z >= table top + half its size)",
-    )
-
-
-def _layout_checked(objects, poses) -> Layout:
-    """layout_of for objects not known valid: every object and pose checked in turn."""
-    xs, ys, zs, hs, sph = [], [], [], [], []
-    for i, (obj, pose) in enumerate(zip(objects, poses)):
-        shape = obj.shape
-        size = obj.size
-        x, y, z = pose.position
-        qx, qy, qz, qw = pose.orientation
-        # NaN fails every comparison and inf fails the bound: one chained test covers both.
-        if not (-1e9 < x + y + z + qx + qy + qz + qw < 1e9 and 0 < size < 1e9) or shape not in SHAPES:
-            _reject(i, obj, pose)
-        half = 0.5 * size
-        if z < TABLE_TOP_Z + half - BELOW_TABLE_TOL:
-            _below(i, obj, z, half)
-        xs.append(x), ys.append(y), zs.append(z), hs.append(half)
-        sph.append(shape == "sphere")
-    return Layout(tuple(xs), tuple(ys), tuple(zs), tuple(hs), tuple(sph), objects, poses)
-
-
-def _reject(i: int, obj: Any, pose: Any) -> None:
-    if obj.shape not in SHAPES:
-        raise _bad(i, obj, f"has unknown shape {obj.shape!r}; use one of: {', '.join(SHAPES)}")
-    if not (isinstance(obj.size, (int, float)) and math.isfinite(obj.size) and obj.size > 0):
-        raise _bad(i, obj, f"has size {obj.size!r}; sizes must be positive finite numbers")
-    raise _bad(i, obj, f"has a non-finite pose {list(pose.position) + list(pose.orientation)}; "
-                       "poses must be finite numbers")
 
 
 def _relate(a, b, x, y, z, h, support, best, rels, near_lo, near_hi, near) -> None:
@@ -275,45 +153,6 @@ def analyse(lay: Layout, displacement: float = DEFAULT_DISPLACEMENT, near: bool 
             continue  # in line but apart: touching needs both below e, next/front one below hi
         _relate(a, b, x, y, z, h, support, best, rels, lo, hi, near)
     return _finish(support, best, rels, z)
-
-
-# Per tuple of half sizes (the same for every state of one set of objects): the pairs (a, b,
-# far, e) with a < b, and for each g a row of the others with the constants of the pair (see
-# _row). Spares the hot loops the index arithmetic and the products of tolerances and sizes.
-# Keyed by value, and by id for the tuples met (layouts of one set of objects share theirs),
-# which saves hashing the floats; bounded, for callers with very many object sets.
-_PAIRS: dict[tuple, tuple] = {}
-_PAIRS_BY_ID: dict[int, tuple] = {}
-
-
-def _row(g: int, b: int, h: tuple) -> tuple:
-    # the same expressions as _relate and effect.release compute, so the same floats
-    e = h[g] + h[b]
-    gap = e - PENETRATION_TOL
-    return (b, _FAR * e, e, gap * gap, ON_XY_FRAC * e, (1.0 - ON_DZ_TOL) * e, (1.0 + ON_DZ_TOL) * e,
-            LEVEL_TOL * e, NEAR_PERP * e)
-
-
-def _pairs(h: tuple) -> tuple:
-    """For half sizes h: (pairs (a, b, far, h_a + h_b) with a < b, rows[g] of _row(g, b) for b != g,
-    rows[g] of (b, h_g + h_b, h_b) for b != g)."""
-    hit = _PAIRS_BY_ID.get(id(h))
-    if hit is not None and hit[0] is h:
-        return hit[1]
-    out = _PAIRS.get(h)
-    if out is None:
-        n = len(h)
-        if len(_PAIRS) >= 256:
-            _PAIRS.clear()
-        out = _PAIRS[h] = (
-            tuple((a, b, _FAR * (h[a] + h[b]), h[a] + h[b]) for a in range(n) for b in range(a + 1, n)),
-            tuple(tuple(_row(g, b, h) for b in range(n) if b != g) for g in range(n)),
-            tuple(tuple((b, h[g] + h[b], h[b]) for b in range(n) if b != g) for g in range(n)),
-        )
-    if len(_PAIRS_BY_ID) >= 256:
-        _PAIRS_BY_ID.clear()
-    _PAIRS_BY_ID[id(h)] = (h, out)  # holds h: its id is not reused while the entry lives
-    return out
 
 
 def analyse_moved(lay: Layout, old: Analysis, g: int, displacement: float = DEFAULT_DISPLACEMENT,
