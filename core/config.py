@@ -8,6 +8,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from llmscaffold.core.types import (
     DEFAULT_DISPLACEMENT, ObjectSpec, Position, UserError, WorldConfig, make_objects, parse_object_counts,
+    short_error,
 )
 
 Mode = Literal["arm", "kinematic", "symbolic"]
@@ -199,7 +200,7 @@ def make_config(base: ExperimentConfig | None = None, **overrides: Any) -> Exper
     try:
         return ExperimentConfig.model_validate(data)
     except ValidationError as exc:
-        raise UserError(f"invalid experiment config: {_first_error(exc)}") from None
+        raise UserError(f"invalid experiment config: {short_error(exc)}") from None
 
 
 def refuse_workers(data: dict[str, Any], source: str) -> None:
@@ -220,11 +221,5 @@ def load_config(data: Any, source: str = "config") -> ExperimentConfig:
     try:
         return ExperimentConfig.model_validate(data)
     except ValidationError as exc:
-        raise UserError(f"invalid {source}: {_first_error(exc)}") from None
+        raise UserError(f"invalid {source}: {short_error(exc)}") from None
 
-
-def _first_error(exc: ValidationError) -> str:
-    err = exc.errors()[0]
-    loc = ".".join(str(p) for p in err.get("loc", ()))
-    msg = str(err.get("msg", "")).removeprefix("Value error, ")
-    return f"{loc}: {msg}" if loc else msg

@@ -19,7 +19,7 @@ from llmscaffold.core import prompts
 from llmscaffold.core.candidates import ActionSampler, CandidateMode, make_candidates, order_candidates
 from llmscaffold.core.parsing import ParseError, choice_schema, parse_choice, parse_structured
 from llmscaffold.core.records import Decision, ModelCall, Observation, ParseFailure
-from llmscaffold.core.types import Action, Choice, Position, UserError
+from llmscaffold.core.types import Action, Choice, Position, UserError, short_error
 
 
 class LLMPolicyConfig(BaseModel):
@@ -66,9 +66,7 @@ class LLMPolicyConfig(BaseModel):
 
 
 def _config_error(exc: ValidationError) -> UserError:
-    err = exc.errors()[0]
-    where = ".".join(str(p) for p in err.get("loc", ())) or "options"
-    return UserError(f"llm policy option {where}: {err.get('msg', 'invalid')}")
+    return UserError(f"llm policy option {short_error(exc)}")
 
 
 class LLMPolicy:

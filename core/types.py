@@ -212,20 +212,22 @@ class SceneState(_Frozen):
         except (TypeError, ValueError) as exc:
             if isinstance(exc, UserError):
                 raise
-            raise UserError(f"invalid state: {_short_error(exc)}") from None
+            raise UserError(f"invalid state: {short_error(exc)}") from None
 
     def names(self) -> list[str]:
         """Object names ('red cube', ...) in canonical order."""
         return [o.name for o in self.objects]
 
 
-def _short_error(exc: Exception) -> str:
+def short_error(exc: Exception) -> str:
+    """The first problem of a (pydantic) validation error as 'field.path: message', one line."""
     errors = getattr(exc, "errors", None)
     if callable(errors):
         try:
             first = errors()[0]
             loc = ".".join(str(p) for p in first.get("loc", ()))
-            return f"{loc}: {first.get('msg')}" if loc else str(first.get("msg"))
+            msg = str(first.get("msg", "invalid")).removeprefix("Value error, ")
+            return f"{loc}: {msg}" if loc else msg
         except Exception:  # pragma: no cover - fall back to the plain text
             pass
     return str(exc).splitlines()[0]

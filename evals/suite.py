@@ -17,7 +17,7 @@ from typing import Any, Iterable
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from llmscaffold.core.types import Action, SceneState, UserError, _short_error
+from llmscaffold.core.types import Action, SceneState, UserError, short_error
 
 CURATED_IDS: tuple[str, ...] = ("sphere-top-v1", "sphere-base-v1", "tower-continue-v1", "order-bias-v1")
 HASH_LEN = 16
@@ -102,7 +102,7 @@ def _parse_line(raw: dict[str, Any], where: str) -> SuiteItem:
     try:
         item = SuiteItem.model_validate(data)
     except ValidationError as exc:
-        raise UserError(f"{where}: {_short_error(exc)}") from None
+        raise UserError(f"{where}: {short_error(exc)}") from None
     n = len(state.objects)
     for label, actions in (("history", item.history), ("candidates", item.candidates)):
         for k, action in enumerate(actions):

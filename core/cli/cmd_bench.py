@@ -98,7 +98,7 @@ def run(args: argparse.Namespace) -> int:
     from pydantic import ValidationError
 
     from llmscaffold.core.store import RunStore
-    from llmscaffold.core.types import _short_error
+    from llmscaffold.core.types import short_error
     from llmscaffold.evals.bench_runner import BenchConfig, make_clients
     from llmscaffold.evals.suite import CURATED_IDS, load_suite
 
@@ -112,7 +112,7 @@ def run(args: argparse.Namespace) -> int:
             chunk=max(16, 4 * args.concurrency),
         ) for ref in dict.fromkeys(refs)]
     except ValidationError as exc:
-        raise UserError(f"bad bench option: {_short_error(exc)}") from None
+        raise UserError(f"bad bench option: {short_error(exc)}") from None
     suites = [load_suite(c.suite) for c in configs]  # every file is checked before any model is built
     names = [s.name for s in suites]
     if len(set(names)) != len(names):
