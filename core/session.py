@@ -9,6 +9,7 @@ recorded state_before, so the records do not depend on the worker count or on re
 
 from __future__ import annotations
 
+import multiprocessing
 import sys
 import time
 from concurrent.futures import FIRST_EXCEPTION, ProcessPoolExecutor, wait
@@ -314,8 +315,12 @@ def _run_pool(
     config: ExperimentConfig, store: RunStore, run_id: str, todo: list[int], workers: int,
     policy_factory: PolicyFactory, world_factory: WorldFactory, bar: Any,
 ) -> None:
+    # fork where the OS has it: workers inherit policies and backends registered at run time
+    # (register_policy / register_backend), which spawn or forkserver would not carry over.
+    methods = multiprocessing.get_all_start_methods()
+    context = multiprocessing.get_context("fork" if "fork" in methods else None)
     with ProcessPoolExecutor(
-        max_workers=min(workers, len(todo)), initializer=_init_worker,
+        max_workers=min(workers, len(todo)), initializer=_init_worker, mp_context=context,
         initargs=(store.path, config.model_dump_json(), policy_factory, world_factory),
     ) as pool:
         futures = {pool.submit(_worker_session, run_id, i): i for i in todo}
