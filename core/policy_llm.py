@@ -104,11 +104,8 @@ class LLMPolicy:
         """Whether answers are asked for as JSON (the option, else the backend's preference)."""
         if self.config.structured is not None:
             return self.config.structured
-        client = self.client
-        pref = getattr(client, "prefers_structured", None)
-        if pref is None:
-            pref = getattr(getattr(client, "backend", None), "prefers_structured", False)
-        return bool(pref)
+        # LLMClient.prefers_structured already falls back to its backend's flag
+        return bool(getattr(self.client, "prefers_structured", False))
 
     def _object_order(self, rng: np.random.Generator, n: int) -> list[int] | None:
         order = self.config.object_order
