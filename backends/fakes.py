@@ -122,3 +122,21 @@ class FailingBackend:
         if self.kind == "auth":
             raise BackendError(f"model {self.model!r} refused the credentials (injected fault)", model=self.model)
         raise TransientBackendError(f"injected {self.kind} fault", kind=self.kind)
+
+
+class RowOnlyCache:
+    """A response cache with only get and put (no batch methods), in memory: it makes
+    LLMClient take its request-by-request path, for tests that compare it with batching."""
+
+    def __init__(self) -> None:
+        from llmscaffold.backends.cache import MemoryCache
+
+        self.inner = MemoryCache()
+
+    def get(self, *args: Any) -> Any:
+        """Look an answer up, as MemoryCache.get."""
+        return self.inner.get(*args)
+
+    def put(self, *args: Any) -> None:
+        """Store an answer, as MemoryCache.put."""
+        self.inner.put(*args)

@@ -6,10 +6,17 @@ import threading
 import time
 
 import pytest
-
 from llmscaffold.backends import (
-    BackendError, Completion, LLMClient, MemoryCache, Request, ScriptedBackend, SQLiteCache, TransientBackendError,
+    BackendError,
+    Completion,
+    LLMClient,
+    MemoryCache,
+    Request,
+    ScriptedBackend,
+    SQLiteCache,
+    TransientBackendError,
 )
+from llmscaffold.backends.fakes import RowOnlyCache
 
 
 def _msgs(i: int) -> list[dict]:
@@ -27,19 +34,6 @@ def _numbered():
             return f"n{n['i']}:{messages[-1]['content']}:{params['sample_index']}"
 
     return ScriptedBackend([reply], cycle=True)
-
-
-class RowOnlyCache:
-    """A cache with only the ResponseCache protocol (get, put): the client's per-row path."""
-
-    def __init__(self) -> None:
-        self.inner = MemoryCache()
-
-    def get(self, *a):
-        return self.inner.get(*a)
-
-    def put(self, *a):
-        self.inner.put(*a)
 
 
 def _requests(n: int, k: int = 1, temperature: float = 0.7) -> list[Request]:

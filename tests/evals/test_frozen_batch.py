@@ -2,24 +2,12 @@
 
 from __future__ import annotations
 
-from llmscaffold.backends import LLMClient, MemoryCache, ScriptedBackend
+from llmscaffold.backends import LLMClient, ScriptedBackend
+from llmscaffold.backends.fakes import RowOnlyCache
 from llmscaffold.core.store import RunStore
 from llmscaffold.evals.bench_runner import BenchConfig, run_bench
 
 REPLIES = ["Selected action is : 1", "<reasoning>x</reasoning>\nSelected action is : 3", "no idea"]
-
-
-class RowOnlyCache:
-    """Only get and put: the client answers request by request, as before batching."""
-
-    def __init__(self) -> None:
-        self.inner = MemoryCache()
-
-    def get(self, *a):
-        return self.inner.get(*a)
-
-    def put(self, *a):
-        self.inner.put(*a)
 
 
 def _rows(res):
