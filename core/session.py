@@ -10,6 +10,7 @@ recorded state_before, so the records do not depend on the worker count or on re
 from __future__ import annotations
 
 import multiprocessing
+import os
 import sys
 import time
 from concurrent.futures import FIRST_EXCEPTION, ProcessPoolExecutor, wait
@@ -229,7 +230,10 @@ def _execute(world: World, state: SceneState, action: Action | None, mode: str, 
 _WORKER: dict[str, Any] = {}
 
 
-def _init_worker(db_path: str, config_json: str, policy_factory: PolicyFactory, world_factory: WorldFactory) -> None:
+def _init_worker(db_path: str, config_json: str, policy_factory: PolicyFactory, world_factory: WorldFactory,
+                 share: int = 1) -> None:
+    # an embedded model in each worker takes its share of the cores, not all of them
+    os.environ["LLMSCAFFOLD_PROCESS_SHARE"] = str(share)
     config = ExperimentConfig.model_validate_json(config_json)
     store = RunStore(db_path)
     _WORKER.update(config=config, store=store, policy=policy_factory(config, store),
@@ -319,9 +323,10 @@ def _run_pool(
     # (register_policy / register_backend), which spawn or forkserver would not carry over.
     methods = multiprocessing.get_all_start_methods()
     context = multiprocessing.get_context("fork" if "fork" in methods else None)
+    size = min(workers, len(todo))
     with ProcessPoolExecutor(
-        max_workers=min(workers, len(todo)), initializer=_init_worker, mp_context=context,
-        initargs=(store.path, config.model_dump_json(), policy_factory, world_factory),
+        max_workers=size, initializer=_init_worker, mp_context=context,
+        initargs=(store.path, config.model_dump_json(), policy_factory, world_factory, size),
     ) as pool:
         futures = {pool.submit(_worker_session, run_id, i): i for i in todo}
         remaining = set(futures)
