@@ -20,7 +20,9 @@ import numpy as np
 
 from llmscaffold.core.config import ExperimentConfig
 from llmscaffold.core.records import Decision, Observation, StepRecord
-from llmscaffold.core.store import RunStore
+from llmscaffold.core.store import RunStore, config_hash
+from llmscaffold.core.store.errors import StoreError
+from llmscaffold.core.store.resume import check_resumable, resume_command
 from llmscaffold.core.types import Action, Outcome, OutcomeStatus, SceneState, UserError
 
 PolicyFactory = Callable[[ExperimentConfig, RunStore], Any]
@@ -199,6 +201,8 @@ def run_session(
             if decision.action is not None:
                 history.append(decision.action)
             state, rel_before, h_before = outcome.state_after, rel_after, h_after
+    except StoreError:  # the store cannot be written (full, damaged, taken over): write nothing more
+        raise
     except UserError as exc:  # a backend down, a missing key: fixable, then --resume
         msg = f"session {session_index} failed at step {step}: {exc}"
         store.finish_session(run_id, session_index, "failed", str(exc))
@@ -231,11 +235,13 @@ _WORKER: dict[str, Any] = {}
 
 
 def _init_worker(db_path: str, config_json: str, policy_factory: PolicyFactory, world_factory: WorldFactory,
-                 share: int = 1) -> None:
+                 share: int = 1, lease: tuple[str, str] | None = None) -> None:
     # an embedded model in each worker takes its share of the cores, not all of them
     os.environ["LLMSCAFFOLD_PROCESS_SHARE"] = str(share)
     config = ExperimentConfig.model_validate_json(config_json)
     store = RunStore(db_path)
+    if lease is not None:  # write under the driver's lease, which it alone releases
+        store.adopt_lease(*lease)
     _WORKER.update(config=config, store=store, policy=policy_factory(config, store),
                    world_factory=WorldCache(world_factory))
 
@@ -254,41 +260,63 @@ def run_experiment(
     run_id: str | None = None,
     policy_factory: PolicyFactory = default_policy,
     world_factory: WorldFactory = default_world,
+    takeover: bool = False,
 ) -> str:
     """Run every session of a config (or resume a run) and return the run id.
 
-    resume: continue the latest run with the same config (or `run_id`): done sessions are
+    resume: continue the latest run with the same config (or `run_id`, with its stored config,
+    or with `config` if it has the same identity, e.g. another api_base): done sessions are
     skipped, a partial one continues after its last committed step. With no run to resume a
     new one starts. A session failing on a UserError (backend down, missing key) marks the
-    session and the run failed and raises UserError; fix the cause and resume.
+    session and the run failed and raises UserError; fix the cause and resume. The run's
+    lease makes this process its one writer: RunBusy while another live process writes it,
+    unless `takeover`.
     """
     if workers < 1:
         raise UserError(f"--workers must be at least 1, got {workers}")
     if run_id is not None:
         info = store.run(run_id)
-        config = info.experiment_config()
+        if config is not None and config_hash(config.model_dump(mode="json")) != info.config_hash:
+            raise UserError(f"run {run_id} was recorded with another config; resume it with its stored one")
+        config = config if config is not None else info.experiment_config()
         resume = True
     elif config is None:
         raise UserError("give a config or the id of a run to resume")
     else:
         info = store.latest_run(config) if resume else None
     assert config is not None
+    if info is not None:
+        check_resumable(store, info.run_id, config.sessions, takeover)  # before any write
     policy = policy_factory(config, store)  # unknown policy, model or variant fails here, before any write
     if info is None:
         run_id = store.start_run(config)
-        todo = list(range(config.sessions))
-        pending_steps = config.sessions * config.steps
+        store.acquire_lease(run_id)
+        todo, pending_steps = list(range(config.sessions)), config.sessions * config.steps
     else:
         run_id = info.run_id
-        status = {s.session_index: s for s in store.sessions(run_id)}
-        todo = [i for i in range(config.sessions) if i not in status or status[i].status != "done"]
-        pending_steps = sum(config.steps - (status[i].n_steps if i in status else 0) for i in todo)
-        if not todo:
-            if info.status != "done":
-                store.set_run_status(run_id, "done")
-            return run_id
-        store.set_run_status(run_id, "running")
+        store.acquire_lease(run_id, takeover=takeover)
+    try:
+        if info is not None:  # the sessions again, now that no other process writes them
+            status = {s.session_index: s for s in store.sessions(run_id)}
+            todo = [i for i in range(config.sessions) if i not in status or status[i].status != "done"]
+            pending_steps = sum(config.steps - (status[i].n_steps if i in status else 0) for i in todo)
+            if not todo:
+                if store.run(run_id).status != "done":
+                    store.set_run_status(run_id, "done")
+                return run_id
+            store.set_run_status(run_id, "running")
+        _run_todo(config, store, run_id, todo, pending_steps, workers, progress, policy, policy_factory,
+                  world_factory)
+    finally:
+        store.release_lease(run_id)
+    return run_id
 
+
+def _run_todo(
+    config: ExperimentConfig, store: RunStore, run_id: str, todo: list[int], pending_steps: int, workers: int,
+    progress: bool, policy: Any, policy_factory: PolicyFactory, world_factory: WorldFactory,
+) -> None:
+    """Run the sessions to do under this process's lease, and record how the run ended."""
     bar = _progress_bar(pending_steps, f"{config.name} {run_id}", progress)
     worlds = WorldCache(world_factory)
     try:
@@ -297,10 +325,12 @@ def run_experiment(
                 run_session(config, store, run_id, i, policy, worlds, on_step=lambda: bar.update(1))
         else:
             _run_pool(config, store, run_id, todo, workers, policy_factory, world_factory, bar)
+    except StoreError:  # nothing more can be written (full, damaged, taken over): the lease goes stale
+        raise
     except SessionFailed as exc:
         store.set_run_status(run_id, "failed")
         if exc.user_error:
-            raise UserError(f"{exc}; fix it and continue with `llmscaffold run --resume --run {run_id}`") from None
+            raise UserError(f"{exc}; fix it and continue with {resume_command(run_id, store.path)}") from None
         raise
     except KeyboardInterrupt:
         store.set_run_status(run_id, "interrupted")
@@ -312,7 +342,6 @@ def run_experiment(
         worlds.close()
         bar.close()
     store.set_run_status(run_id, "done")
-    return run_id
 
 
 def _run_pool(
@@ -326,7 +355,8 @@ def _run_pool(
     size = min(workers, len(todo))
     with ProcessPoolExecutor(
         max_workers=size, initializer=_init_worker, mp_context=context,
-        initargs=(store.path, config.model_dump_json(), policy_factory, world_factory, size),
+        initargs=(store.path, config.model_dump_json(), policy_factory, world_factory, size,
+                  store.lease_of(run_id)),
     ) as pool:
         futures = {pool.submit(_worker_session, run_id, i): i for i in todo}
         remaining = set(futures)

@@ -3,14 +3,15 @@
 from __future__ import annotations
 
 import sqlite3
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from pathlib import Path
 from typing import Iterator
 
+from llmscaffold.core.store.errors import LOCK_WAIT_S, StoreError, describe
 from llmscaffold.core.store.migrations import check_is_store
 from llmscaffold.core.types import UserError
 
-BUSY_TIMEOUT_MS = 30_000
+BUSY_TIMEOUT_MS = LOCK_WAIT_S * 1000
 
 
 def connect(path: str | Path) -> sqlite3.Connection:
@@ -20,10 +21,14 @@ def connect(path: str | Path) -> sqlite3.Connection:
         raise UserError(f"--db {p} is a directory; give a file path such as {p / 'llmscaffold.db'}")
     if not p.parent.exists():
         raise UserError(f"--db {p}: folder {p.parent} does not exist; create it or choose another path")
-    if p.exists() and p.stat().st_size > 0:
-        with open(p, "rb") as fh:
-            if fh.read(16) != b"SQLite format 3\x00":
-                raise UserError(f"--db {p} is not an SQLite database; choose another path")
+    try:
+        if p.exists() and p.stat().st_size > 0:
+            with open(p, "rb") as fh:
+                if fh.read(16) != b"SQLite format 3\x00":
+                    raise UserError(f"--db {p} is not an SQLite database; choose another path")
+    except OSError as exc:
+        raise UserError(f"cannot read --db {p}: {exc.strerror or exc}") from None
+    conn = None
     try:
         conn = sqlite3.connect(
             str(p), timeout=BUSY_TIMEOUT_MS / 1000, isolation_level=None, check_same_thread=False
@@ -37,10 +42,13 @@ def connect(path: str | Path) -> sqlite3.Connection:
         # lose the last commits), and much faster than FULL for one commit per step.
         conn.execute("PRAGMA synchronous = NORMAL")
     except UserError:
-        conn.close()
+        if conn is not None:
+            conn.close()
         raise
     except sqlite3.DatabaseError as exc:
-        raise UserError(f"cannot open --db {p}: {exc}") from None
+        if conn is not None:
+            conn.close()
+        raise StoreError(describe(exc, f"--db {p}")) from None
     return conn
 
 
@@ -50,7 +58,9 @@ def transaction(conn: sqlite3.Connection, immediate: bool = True) -> Iterator[sq
     conn.execute("BEGIN IMMEDIATE" if immediate else "BEGIN")
     try:
         yield conn
+        conn.execute("COMMIT")  # a full disk can fail the COMMIT itself: roll back then too
     except BaseException:
-        conn.execute("ROLLBACK")
+        # SQLite may have rolled back already (a full disk, I/O error): the first error is the one to tell
+        with suppress(sqlite3.Error):
+            conn.execute("ROLLBACK")
         raise
-    conn.execute("COMMIT")

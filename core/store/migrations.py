@@ -5,6 +5,7 @@ from __future__ import annotations
 import sqlite3
 from datetime import datetime, timezone
 
+from llmscaffold.core.store.errors import StoreError, describe
 from llmscaffold.core.types import UserError
 
 # Append only: never edit or reorder an entry once released; add a new one instead.
@@ -97,6 +98,21 @@ MIGRATIONS: list[tuple[str, str]] = [
         CREATE INDEX bench_results_suite ON bench_results (suite, model);
         """,
     ),
+    (
+        # One writing process per run (core/store/lease.py): a second resume sees the holder and refuses.
+        "003_run_leases",
+        """
+        CREATE TABLE run_leases (
+            run_id     TEXT PRIMARY KEY REFERENCES runs (run_id) ON DELETE CASCADE,
+            token      TEXT NOT NULL,
+            pid        INTEGER NOT NULL,
+            host       TEXT NOT NULL,
+            proc_start TEXT,
+            acquired   TEXT NOT NULL,
+            heartbeat  TEXT NOT NULL
+        );
+        """,
+    ),
 ]
 
 
@@ -149,7 +165,7 @@ def migrate(conn: sqlite3.Connection, path: str) -> list[str]:
         check_not_newer(conn, path)
         return _apply(conn)
     except sqlite3.DatabaseError as exc:
-        raise UserError(f"{path}: cannot apply the run-store schema ({exc}); pass another --db") from None
+        raise StoreError(f"cannot apply the run-store schema: {describe(exc, path)}") from None
 
 
 def _apply(conn: sqlite3.Connection) -> list[str]:

@@ -12,20 +12,26 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any, Iterable, Iterator, Literal, Mapping
 
-from pydantic import BaseModel, ConfigDict
+from pydantic import BaseModel, ValidationError
 
 from llmscaffold.core.records import ModelCall, StepRecord
 from llmscaffold.core.store.bench_rows import INSERT_BENCH, bench_values
+from llmscaffold.core.store import lease
 from llmscaffold.core.store.db import connect, transaction
+from llmscaffold.core.store.errors import StoreError, guarded, to_store_error
+from llmscaffold.core.store.infos import RunInfo, SessionInfo
 from llmscaffold.core.store.migrations import migrate
+from llmscaffold.core.store.outputs import register_store, unregister_store
 from llmscaffold.core.store.provenance import git_revision, package_versions
-from llmscaffold.core.types import UserError
+from llmscaffold.core.types import UserError, short_error
 
 DEFAULT_DB = "llmscaffold.db"
 RunStatus = Literal["running", "done", "failed", "interrupted"]
 SessionStatus = Literal["running", "done", "failed"]
 # Fields of a config that do not change what a run computes, so they do not change its identity.
 _NOT_IDENTITY = ("workers",)
+# Policy client options that only say where to reach the model: a run may move to another server.
+_CLIENT_NOT_IDENTITY = ("api_base",)
 
 
 def _now() -> str:
@@ -35,6 +41,12 @@ def _now() -> str:
 def config_hash(config: dict[str, Any]) -> str:
     """A stable hash of a config's identity (everything except execution details like workers)."""
     ident = {k: v for k, v in config.items() if k not in _NOT_IDENTITY}
+    options = ident.get("policy_options")
+    if isinstance(options, dict) and isinstance(options.get("client_options"), dict):
+        client = {k: v for k, v in options["client_options"].items() if k not in _CLIENT_NOT_IDENTITY}
+        ident["policy_options"] = {**options, "client_options": client}
+        if not client:
+            del ident["policy_options"]["client_options"]
     blob = json.dumps(ident, sort_keys=True, separators=(",", ":")).encode()
     return hashlib.sha256(blob).hexdigest()[:16]
 
@@ -47,64 +59,6 @@ def _config_dict(config: Any) -> dict[str, Any]:
     raise TypeError(f"a run config is a pydantic model or a dict, got {type(config).__name__}")
 
 
-class RunInfo(BaseModel):
-    """One recorded run: its config and provenance, status and progress counts."""
-
-    model_config = ConfigDict(extra="forbid")
-
-    run_id: str
-    """Unique id of the run."""
-    name: str
-    """The config's name (a preset such as exp1, or 'adhoc')."""
-    config: dict[str, Any]
-    """The ExperimentConfig as JSON."""
-    config_hash: str
-    """Hash of the config's identity (resume finds runs by it)."""
-    seed: int
-    """The run seed."""
-    versions: dict[str, str | None]
-    """Python and package versions that produced it."""
-    git_rev: str | None
-    """Git revision of the code, if run from a checkout."""
-    created: str
-    """UTC ISO time the run started."""
-    finished: str | None
-    """UTC ISO time it last finished (None while running or interrupted)."""
-    status: str
-    """running, done, failed or interrupted."""
-    n_sessions: int = 0
-    """Sessions started so far."""
-    sessions_done: int = 0
-    """Sessions completed."""
-    n_steps: int = 0
-    """Steps recorded."""
-
-    def experiment_config(self) -> Any:
-        """The stored config parsed back into an ExperimentConfig."""
-        from llmscaffold.core.config import ExperimentConfig
-
-        return ExperimentConfig.model_validate(self.config)
-
-
-class SessionInfo(BaseModel):
-    """One session of a run: its seed, status, error and recorded step count."""
-
-    model_config = ConfigDict(extra="forbid")
-
-    run_id: str
-    """Run it belongs to."""
-    session_index: int
-    """0-based session number."""
-    seed: int
-    """Session seed (derived from the run seed and index)."""
-    status: str
-    """running, done or failed."""
-    error: str | None
-    """Why it failed, if it did."""
-    n_steps: int
-    """Steps recorded."""
-
-
 class RunStore:
     """The SQLite run store; one connection per instance (open one per process)."""
 
@@ -112,15 +66,25 @@ class RunStore:
         self.path = str(path)
         self._conn = connect(self.path)
         self._lock = threading.RLock()
+        self._leases: dict[str, str] = {}  # run_id -> token of the leases this store took (and releases)
+        self._tokens: dict[str, str] = {}  # the tokens it writes under: its own and those adopted
         try:
             migrate(self._conn, self.path)
         except BaseException:
             self._conn.close()
             raise
+        register_store(self.path)
+        self._open = True
 
     # -- lifecycle -------------------------------------------------------------------
     def close(self) -> None:
-        """Close the connection."""
+        """Close the connection (releasing the leases it holds)."""
+        if not getattr(self, "_open", False):
+            return
+        for run_id in list(self._leases):
+            self.release_lease(run_id)
+        self._open = False
+        unregister_store(self.path)
         self._conn.close()
 
     def __enter__(self) -> "RunStore":
@@ -136,6 +100,7 @@ class RunStore:
         return SQLiteCache(self.path)
 
     # -- runs ------------------------------------------------------------------------
+    @guarded
     def start_run(self, config: Any, run_id: str | None = None) -> str:
         """Record a new run (config, seed, versions, git revision); return its id."""
         cfg = _config_dict(config)
@@ -151,17 +116,21 @@ class RunStore:
             )
         return run_id
 
+    @guarded
     def set_run_status(self, run_id: str, status: RunStatus) -> None:
         """Mark a run running, done, failed or interrupted."""
         finished = None if status == "running" else _now()
         with self._lock, transaction(self._conn) as c:
+            self._may_write(c, run_id)
             c.execute("UPDATE runs SET status = ?, finished = ? WHERE run_id = ?", (status, finished, run_id))
 
+    @guarded
     def runs(self, name: str | None = None) -> list[RunInfo]:
         """All runs (optionally of one config name), oldest first."""
         where, args = ("WHERE r.name = ?", (name,)) if name else ("", ())
         return [self._run_info(row) for row in self._query_runs(where, args)]
 
+    @guarded
     def run(self, run_id: str) -> RunInfo:
         """One run; UserError naming the known runs if there is no such id."""
         rows = self._query_runs("WHERE r.run_id = ?", (run_id,))
@@ -171,6 +140,7 @@ class RunStore:
             raise UserError(f"no run {run_id!r} in {self.path}; {hint}")
         return self._run_info(rows[0])
 
+    @guarded
     def latest_run(self, config: Any) -> RunInfo | None:
         """The most recent run with the same config identity, if any."""
         h = config_hash(_config_dict(config))
@@ -196,10 +166,65 @@ class RunStore:
             n_sessions=row[10], sessions_done=row[11], n_steps=row[12],
         )
 
+    # -- leases: one writing process per run (core/store/lease.py) ---------------------
+    @guarded
+    def acquire_lease(self, run_id: str, takeover: bool = False) -> str:
+        """Become the run's one writer (RunBusy if a live process is); return the lease token."""
+        with self._lock, transaction(self._conn) as c:
+            token = lease.acquire(c, run_id, takeover=takeover)
+        self._leases[run_id] = self._tokens[run_id] = token
+        return token
+
+    def lease_of(self, run_id: str) -> tuple[str, str] | None:
+        """(run_id, token) of the lease this store writes the run under, for its worker processes."""
+        token = self._tokens.get(run_id)
+        return (run_id, token) if token is not None else None
+
+    def adopt_lease(self, run_id: str, token: str) -> None:
+        """Write under a lease another store of this run's writer took (a worker process)."""
+        self._tokens[run_id] = token
+
+    def release_lease(self, run_id: str) -> None:
+        """Give up a lease this store took; a store that cannot be written keeps it (it goes stale)."""
+        token = self._leases.pop(run_id, None)
+        self._tokens.pop(run_id, None)
+        if token is None:
+            return
+        with contextlib.suppress(sqlite3.Error), self._lock, transaction(self._conn) as c:
+            lease.release(c, run_id, token)
+
+    @guarded
+    def run_writer(self, run_id: str) -> lease.Holder | None:
+        """The live process writing the run, if any."""
+        h = lease.holder(self._conn, run_id)
+        return h if h is not None and h.token != self._tokens.get(run_id) and lease.alive(h) else None
+
+    def _may_write(self, c: sqlite3.Connection, run_id: str, beat: bool = False) -> None:
+        lease.check(c, run_id, self._tokens.get(run_id), beat=beat)
+
+    @guarded
+    def quick_check(self) -> None:
+        """StoreError if SQLite finds the file damaged (reads every page; writes nothing)."""
+        problems = [r[0] for r in self._conn.execute("PRAGMA quick_check")]
+        if problems != ["ok"]:
+            raise to_store_error(sqlite3.DatabaseError(f"integrity check: {problems[0]}"), self.path)
+
+    @contextlib.contextmanager
+    def snapshot(self) -> Iterator["RunStore"]:
+        """Reads inside the block see one consistent state of the store (a read transaction)."""
+        with self._lock:
+            self._conn.execute("BEGIN")
+            try:
+                yield self
+            finally:
+                self._conn.execute("COMMIT")
+
     # -- sessions --------------------------------------------------------------------
+    @guarded
     def start_session(self, run_id: str, session_index: int, seed: int) -> None:
         """Mark a session running (new, or resumed after a failure or interruption)."""
         with self._lock, transaction(self._conn) as c:
+            self._may_write(c, run_id)
             c.execute(
                 "INSERT INTO sessions (run_id, session_index, seed, status, started) VALUES (?, ?, ?, 'running', ?)"
                 " ON CONFLICT (run_id, session_index) DO UPDATE SET status = 'running', error = NULL,"
@@ -207,16 +232,19 @@ class RunStore:
                 (run_id, session_index, seed, _now()),
             )
 
+    @guarded
     def finish_session(
         self, run_id: str, session_index: int, status: SessionStatus = "done", error: str | None = None
     ) -> None:
         """Mark a session done or failed (with the error text)."""
         with self._lock, transaction(self._conn) as c:
+            self._may_write(c, run_id)
             c.execute(
                 "UPDATE sessions SET status = ?, error = ?, finished = ? WHERE run_id = ? AND session_index = ?",
                 (status, error, _now(), run_id, session_index),
             )
 
+    @guarded
     def sessions(self, run_id: str) -> list[SessionInfo]:
         """The run's sessions with their recorded step counts, by index."""
         rows = self._conn.execute(
@@ -231,10 +259,12 @@ class RunStore:
         ]
 
     # -- steps -----------------------------------------------------------------------
+    @guarded
     def add_step(self, record: StepRecord, calls: list[ModelCall] | None = None) -> None:
         """Write one step and its model calls (default: the decision's) in one committed transaction."""
         calls = record.decision.calls if calls is None else calls
         with self._lock, transaction(self._conn) as c:
+            self._may_write(c, record.run_id, beat=True)
             c.execute(
                 "INSERT INTO steps (run_id, session_index, step, record, status, height_before, height_after,"
                 " fell, state_before, state_after, created) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
@@ -257,9 +287,10 @@ class RunStore:
                 ],
             )
 
+    @guarded
     def steps(self, run_id: str, session_index: int | None = None) -> Iterator[StepRecord]:
         """The run's steps in (session, step) order, streamed from a cursor (constant memory)."""
-        sql, args = "SELECT record FROM steps WHERE run_id = ?", [run_id]
+        sql, args = "SELECT record, session_index, step FROM steps WHERE run_id = ?", [run_id]
         if session_index is not None:
             sql, args = sql + " AND session_index = ?", args + [session_index]
         # A cursor of its own: callers may write to the store while they iterate.
@@ -267,21 +298,31 @@ class RunStore:
         try:
             cur.execute(sql + " ORDER BY session_index, step", args)
             while rows := cur.fetchmany(64):
-                for (blob,) in rows:
-                    yield StepRecord.model_validate_json(blob)
+                for blob, session, step in rows:
+                    yield self._step_record(blob, run_id, session, step)
         finally:
             # A caller that stops iterating after closing the store: the cursor is gone with it.
             with contextlib.suppress(sqlite3.ProgrammingError):
                 cur.close()
 
+    @guarded
     def last_step(self, run_id: str, session_index: int) -> StepRecord | None:
         """The last committed step of a session, or None."""
         row = self._conn.execute(
-            "SELECT record FROM steps WHERE run_id = ? AND session_index = ? ORDER BY step DESC LIMIT 1",
+            "SELECT record, step FROM steps WHERE run_id = ? AND session_index = ? ORDER BY step DESC LIMIT 1",
             (run_id, session_index),
         ).fetchone()
-        return StepRecord.model_validate_json(row[0]) if row else None
+        return self._step_record(row[0], run_id, session_index, row[1]) if row else None
 
+    def _step_record(self, blob: Any, run_id: str, session_index: int, step: int) -> StepRecord:
+        try:
+            return StepRecord.model_validate_json(blob)
+        except ValidationError as exc:
+            where = f"step {step} of session {session_index} of run {run_id}"
+            raise StoreError(f"{self.path}: the record of {where} does not read back ({short_error(exc)}); "
+                             "the store was edited or damaged: restore it from a backup or use another --db") from None
+
+    @guarded
     def heights(self, run_id: str) -> Iterator[tuple[int, int, int, int]]:
         """(session_index, step, height_before, height_after) per step, without decoding records."""
         cur = self._conn.execute(
@@ -291,6 +332,7 @@ class RunStore:
         )
         yield from cur
 
+    @guarded
     def model_calls(self, run_id: str) -> Iterator[tuple[int, int, ModelCall]]:
         """(session_index, step, ModelCall) for every recorded call of the run."""
         cur = self._conn.execute(
@@ -316,6 +358,7 @@ class RunStore:
                    parse_error=parse_error, score=score)
         return self.add_bench_results([row])[0]
 
+    @guarded
     def add_bench_results(self, rows: Iterable[Mapping[str, Any]]) -> list[bool]:
         """Record many benchmark answers (add_bench_result's arguments as dicts) in one transaction.
 
@@ -329,11 +372,13 @@ class RunStore:
         with self._lock, transaction(self._conn) as c:
             return [c.execute(INSERT_BENCH, (*v, now)).rowcount == 1 for v in values]
 
+    @guarded
     def bench_keys(self, bench_id: str) -> set[tuple[str, str, str, int]]:
         """(item_id, model, variant, sample_index) of every answer recorded for a bench (resume)."""
         return {tuple(r) for r in self._conn.execute(  # type: ignore[misc]
             "SELECT item_id, model, variant, sample_index FROM bench_results WHERE bench_id = ?", (bench_id,))}
 
+    @guarded
     def bench_results(self, bench_id: str | None = None, suite: str | None = None) -> list[dict[str, Any]]:
         """Recorded benchmark answers (optionally of one bench id and/or suite), in insertion order."""
         clauses, args = [], []

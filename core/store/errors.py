@@ -1,0 +1,86 @@
+"""Faults of the store itself (damaged, locked, full, taken over) as one-line StoreErrors."""
+
+from __future__ import annotations
+
+import errno
+import functools
+import inspect
+import json
+import sqlite3
+from typing import Any, Callable, TypeVar
+
+from pydantic import ValidationError
+
+from llmscaffold.core.types import UserError, short_error
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+# The busy timeout db.connect sets (kept here: this module imports nothing of the store).
+LOCK_WAIT_S = 30
+
+
+class StoreError(UserError):
+    """The run store cannot be read or written; whoever catches it writes nothing more to it."""
+
+
+class RunBusy(StoreError):
+    """Another live process holds the run's lease."""
+
+
+class LeaseLost(StoreError):
+    """This process's lease on a run was taken over by another process."""
+
+
+def describe(exc: BaseException, path: str) -> str:
+    """One line saying what went wrong with the store at path and what to do."""
+    text = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+    if isinstance(exc, OSError) and exc.errno == errno.ENOSPC or "database or disk is full" in text:
+        return (f"the disk holding {path} is full ({text}); free some space and run the command again "
+                "(every committed record is kept)")
+    if isinstance(exc, sqlite3.OperationalError) and ("locked" in text or "busy" in text):
+        return (f"{path} is locked by another program (waited {LOCK_WAIT_S} s: {text}); close the program "
+                "holding it (an open `sqlite3` shell, a viewer) and run the command again")
+    if "disk I/O error" in text:
+        return (f"cannot read or write {path} ({text}); check that its disk is present and not full, "
+                "then run the command again")
+    if isinstance(exc, ValidationError):
+        return (f"{path}: a recorded row does not read back ({short_error(exc)}); the store was edited or "
+                "damaged: restore it from a backup or use another --db")
+    if isinstance(exc, (json.JSONDecodeError, sqlite3.DatabaseError)):
+        return (f"{path} is damaged ({text}); copy what is readable with `sqlite3 {path} .recover` "
+                "into a new file, or use another --db")
+    return f"{path}: {text}"
+
+
+def to_store_error(exc: BaseException, path: str) -> StoreError:
+    """The StoreError for a sqlite, validation or decoding fault (or a full disk)."""
+    return StoreError(describe(exc, path))
+
+
+_FAULTS = (sqlite3.DatabaseError, ValidationError, json.JSONDecodeError)
+# Not faults of the store but of the code using it (a duplicate key, a closed connection).
+_BUGS = (sqlite3.IntegrityError, sqlite3.ProgrammingError)
+
+
+def guarded(method: F) -> F:
+    """Turn store faults raised by a RunStore method (or generator method) into StoreError."""
+    if inspect.isgeneratorfunction(method):
+        @functools.wraps(method)
+        def gen(self: Any, *args: Any, **kwargs: Any) -> Any:
+            try:
+                yield from method(self, *args, **kwargs)
+            except (StoreError, *_BUGS):
+                raise
+            except _FAULTS as exc:
+                raise to_store_error(exc, self.path) from None
+        return gen  # type: ignore[return-value]
+
+    @functools.wraps(method)
+    def plain(self: Any, *args: Any, **kwargs: Any) -> Any:
+        try:
+            return method(self, *args, **kwargs)
+        except (StoreError, *_BUGS):
+            raise
+        except _FAULTS as exc:
+            raise to_store_error(exc, self.path) from None
+    return plain  # type: ignore[return-value]
