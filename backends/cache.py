@@ -11,6 +11,7 @@ import time
 from pathlib import Path
 from typing import Any, Iterable, NamedTuple, Protocol, Sequence, runtime_checkable
 
+from llmscaffold.backends.scrub import scrub
 from llmscaffold.backends.types import BackendError, Completion
 
 # Option names that are transport or credentials, not part of what is asked: they never
@@ -112,6 +113,12 @@ class ResponseCache(Protocol):
         ...
 
 
+def _scrubbed(c: Completion) -> Completion:
+    # The client scrubs what it hands over; a cache filled by other code is scrubbed as well.
+    text = scrub(c.text)
+    return c if text is c.text else c.model_copy(update={"text": text})
+
+
 def as_hit(c: Completion) -> Completion:
     """c as a cache hit: it costs nothing and takes no model time."""
     return c.model_copy(update={"cached": True, "latency_s": 0.0, "cost_usd": 0.0, "attempts": 0})
@@ -142,7 +149,7 @@ class MemoryCache:
             return
         key = cache_key(model, messages, params, sample_index)
         with self._lock:
-            self._data[key] = completion
+            self._data[key] = _scrubbed(completion)
 
     def get_many(self, entries: Sequence[CacheEntry]) -> list[Completion | None]:
         """The stored completion (marked cached) or None for each entry, in order."""
@@ -152,7 +159,7 @@ class MemoryCache:
 
     def put_many(self, items: Iterable[tuple[CacheEntry, Completion]]) -> None:
         """Keep the successful completions of many entries."""
-        keep = {e.key: c for e, c in items if c.error is None}
+        keep = {e.key: _scrubbed(c) for e, c in items if c.error is None}
         with self._lock:
             self._data.update(keep)
 
@@ -221,7 +228,7 @@ class SQLiteCache:
         if row is None:
             return None
         return Completion(
-            text=row[0], model=model, prompt_tokens=row[1], completion_tokens=row[2],
+            text=scrub(row[0]), model=model, prompt_tokens=row[1], completion_tokens=row[2],
             cost_usd=0.0, latency_s=0.0, cached=True, sample_index=sample_index,
             finish_reason=row[3], attempts=0,
         )
@@ -250,7 +257,7 @@ class SQLiteCache:
         for e in entries:
             row = rows.get(e.key)
             out.append(None if row is None else Completion(
-                text=row[0], model=e.model, prompt_tokens=row[1], completion_tokens=row[2],
+                text=scrub(row[0]), model=e.model, prompt_tokens=row[1], completion_tokens=row[2],
                 cost_usd=0.0, latency_s=0.0, cached=True, sample_index=e.sample_index,
                 finish_reason=row[3], attempts=0,
             ))
@@ -264,8 +271,9 @@ class SQLiteCache:
         for e, c in items:
             if c.error is not None:
                 continue
-            rows.append((e.key, e.model, e.sample_index, self._request_json(e, memo), c.text, c.prompt_tokens,
-                         c.completion_tokens, c.cost_usd, c.latency_s, c.finish_reason, now))
+            # Credentials never reach the file: not in the answer, not in the request kept with it.
+            rows.append((e.key, e.model, e.sample_index, scrub(self._request_json(e, memo)), scrub(c.text),
+                         c.prompt_tokens, c.completion_tokens, c.cost_usd, c.latency_s, c.finish_reason, now))
         if not rows:
             return
         conn = self._conn()

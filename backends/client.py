@@ -12,11 +12,37 @@ from pydantic import ValidationError
 
 from llmscaffold.backends.cache import ResponseCache, as_hit, cache_entries, public_params
 from llmscaffold.backends.registry import get_backend
+from llmscaffold.backends.scrub import check_api_base, redact_url, register_secret, reveal_url, scrub
 from llmscaffold.backends.types import Backend, BackendError, Completion, Request, TransientBackendError
 
 log = logging.getLogger("llmscaffold.backends")
 
 _ROLES = {"system", "user", "assistant"}
+
+
+def scrub_completion(c: Completion) -> Completion:
+    """c with every credential scrubbed from its text, error and retry errors (c itself if none)."""
+    text, error = scrub(c.text), scrub(c.error)
+    retried = [scrub(e) for e in c.retry_errors]
+    if text is c.text and error is c.error and all(a is b for a, b in zip(retried, c.retry_errors)):
+        return c
+    return c.model_copy(update={"text": text, "error": error, "retry_errors": retried})
+
+
+def _client_options(model: str, options: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
+    # (what the backend is built with, what may be stored): the real api_base goes to the
+    # backend only; its redacted form (user-info password masked) is what keys and rows see.
+    real, public = dict(options), dict(options)
+    for name in ("api_key", "key", "token"):
+        register_secret(options.get(name))
+    if "api_base" in options:
+        try:
+            given = check_api_base(options["api_base"], f"model {model!r}: api_base")
+            real["api_base"] = reveal_url(given)
+        except BackendError as exc:
+            raise BackendError(str(exc), model=model) from None
+        public["api_base"] = redact_url(real["api_base"])
+    return real, public
 
 
 def _check_messages(model: str, messages: Any, copy: bool = True) -> list[dict[str, Any]]:
@@ -42,7 +68,11 @@ class LLMClient:
             raise BackendError(f"model {model!r}: retries must be >= 0, got {retries}", model=model)
         self.model = model
         """The model name as the user gave it."""
-        self.backend: Backend = backend if backend is not None else get_backend(model, **options)
+        options, public = _client_options(model, options)
+        try:
+            self.backend: Backend = backend if backend is not None else get_backend(model, **options)
+        except BackendError as exc:  # a message naming a real api_base must not show its password
+            raise BackendError(scrub(str(exc)), model=exc.model) from None
         """The backend answering (built from the registry unless given)."""
         self.cache = cache
         """Our response cache (None: every call goes to the model)."""
@@ -56,7 +86,7 @@ class LLMClient:
         """Cap on one retry delay."""
         # What identifies the answering model beyond its name (api_base, a GGUF path, a mock
         # answer) belongs in the cache key; credentials and transport settings never do.
-        self._identity = public_params(options)
+        self._identity = public_params(public)
         self._sem = threading.BoundedSemaphore(self.max_concurrency)
         self._in_flight = 0
         self._peak = 0
@@ -119,7 +149,7 @@ class LLMClient:
                 results[i] = ask(reqs[i])
             except BackendError as exc:
                 errors[i] = exc
-                results[i] = exc.completion or Completion(text="", model=self.model, error=str(exc),
+                results[i] = exc.completion or Completion(text="", model=self.model, error=scrub(str(exc)),
                                                           sample_index=reqs[i].sample_index)
 
         workers = min(self.max_concurrency, len(todo))
@@ -186,6 +216,7 @@ class LLMClient:
     def _call(self, messages: list[dict[str, Any]], params: dict[str, Any]) -> Completion:
         start = time.perf_counter()
         attempt = 0
+        retried: list[str] = []  # each retried fault, kept with the answer: retries leave a trace
         while True:
             attempt += 1
             try:
@@ -195,26 +226,35 @@ class LLMClient:
                         out = self.backend.complete(messages, params)
                     finally:
                         self._leave()
-                return out.model_copy(update={
-                    "latency_s": time.perf_counter() - start, "attempts": attempt,
+                if not isinstance(out, Completion):
+                    raise TypeError(f"complete() returned {type(out).__name__}, not a Completion")
+                # Scrubbed here, where an answer enters: a key echoed by the model reaches no
+                # record, cache row, export or report.
+                return scrub_completion(out.model_copy(update={
+                    "latency_s": time.perf_counter() - start, "attempts": attempt, "retry_errors": retried,
                     "sample_index": params["sample_index"], "model": self.model, "cached": False,
-                })
+                }))
             except TransientBackendError as exc:
+                fault = scrub(str(exc))
                 if attempt > self.retries:
-                    raise self._failed(f"{exc} (gave up after {attempt} tries)", start, attempt,
-                                       params["sample_index"]) from None
+                    raise self._failed(f"{fault} (gave up after {attempt} tries)", start, attempt,
+                                       params["sample_index"], retried) from None
+                retried.append(fault)
                 delay = min(self.max_backoff_s, self.backoff_s * 2 ** (attempt - 1))
-                log.warning("model %s: %s; retry %d/%d in %.2fs", self.model, exc, attempt, self.retries, delay)
+                log.warning("model %s: %s; retry %d/%d in %.2fs", self.model, fault, attempt, self.retries, delay)
                 time.sleep(delay)
             except BackendError as exc:
-                raise self._failed(str(exc), start, attempt, params["sample_index"]) from None
+                raise self._failed(str(exc), start, attempt, params["sample_index"], retried) from None
             except Exception as exc:  # a third-party backend's bug still becomes one clear line
                 raise self._failed(f"model {self.model!r} failed: {type(exc).__name__}: {exc}",
-                                   start, attempt, params["sample_index"]) from None
+                                   start, attempt, params["sample_index"], retried) from None
 
-    def _failed(self, message: str, start: float, attempts: int, sample_index: int) -> BackendError:
+    def _failed(self, message: str, start: float, attempts: int, sample_index: int,
+                retried: list[str]) -> BackendError:
+        message = scrub(message)
         record = Completion(text="", model=self.model, latency_s=time.perf_counter() - start,
-                            sample_index=sample_index, error=message, attempts=attempts)
+                            sample_index=sample_index, error=message, attempts=attempts,
+                            retry_errors=retried)
         return BackendError(message, model=self.model, completion=record)
 
     def _enter(self) -> None:

@@ -6,6 +6,7 @@ import os
 import time
 from typing import Any
 
+from llmscaffold.backends.scrub import redact_url, scrub
 from llmscaffold.backends.types import BackendError, Completion, TransientBackendError
 
 _HINT = "or use --model local/smollm2"
@@ -95,7 +96,7 @@ class LiteLLMBackend:
             text = None
         if not isinstance(text, str):
             raise BackendError(f"model {self.model!r} answered without any text: check the server "
-                               f"at {self._options.get('api_base', 'its default address')}", model=self.model)
+                               f"at {self._where()}", model=self.model)
         usage = getattr(resp, "usage", None)
         return Completion(
             text=text, model=self.model,
@@ -105,10 +106,15 @@ class LiteLLMBackend:
             finish_reason=getattr(choice, "finish_reason", None),
         )
 
+    def _where(self) -> str:
+        # The server as messages name it: never with the password of its user-info.
+        base = self._options.get("api_base")
+        return redact_url(str(base), remember=False) if base else "its default address"
+
     def _translate(self, exc: Exception) -> Exception:
         litellm = load_litellm()
         msg = _scrub(str(exc).splitlines()[0] if str(exc) else type(exc).__name__, self._options)
-        where = self._options.get("api_base")
+        where = self._where()
         if isinstance(exc, litellm.AuthenticationError):
             env = _key_env(self.model)
             return BackendError(f"model {self.model!r}: the API key was refused; check {env} {_HINT}", model=self.model)
@@ -118,11 +124,11 @@ class LiteLLMBackend:
             return TransientBackendError(f"model {self.model!r} timed out: {msg}", kind="timeout")
         if "Connection error" in msg or isinstance(exc, litellm.APIConnectionError):
             return TransientBackendError(
-                f"model {self.model!r}: cannot reach the server at {where or 'its default address'}: "
+                f"model {self.model!r}: cannot reach the server at {where}: "
                 f"is it running? set api_base {_HINT}", kind="connection")
         if "Expecting value" in msg or "Received response" in msg:
             return TransientBackendError(
-                f"model {self.model!r}: the server at {where or 'its default address'} answered garbage "
+                f"model {self.model!r}: the server at {where} answered garbage "
                 f"(not an OpenAI-style JSON answer): check api_base points at a chat-completions server",
                 kind="server")
         status = getattr(exc, "status_code", None)
@@ -164,7 +170,4 @@ def _scrub(text: str, options: dict[str, Any]) -> str:
     for name, value in options.items():
         if isinstance(value, str) and len(value) >= 6 and "key" in name.lower():
             text = text.replace(value, "***")
-    for name, value in os.environ.items():
-        if value and len(value) >= 8 and name.endswith(("_API_KEY", "_TOKEN", "_SECRET")):
-            text = text.replace(value, "***")
-    return text
+    return scrub(text)  # and every credential of the environment

@@ -19,8 +19,6 @@ class Completion(ModelCall):
     """The answer text ('' when the call failed)."""
     finish_reason: str | None = None
     """Why generation stopped: stop, length (hit max_tokens), ... when the backend says."""
-    attempts: int = 1
-    """Tries made for this answer (1 + retries after transient faults; 0 for a cache hit)."""
 
     def to_model_call(self) -> ModelCall:
         """The store's ModelCall record for this completion (no text, never a key)."""

@@ -7,15 +7,20 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from llmscaffold.core.types import (
-    DEFAULT_DISPLACEMENT, ObjectSpec, Position, UserError, WorldConfig, make_objects, parse_object_counts,
+    DEFAULT_DISPLACEMENT, ObjectSpec, Position, Record, UserError, WorldConfig, make_objects, parse_object_counts,
     short_error,
 )
+
+MAX_SEED = 2**63 - 1
+"""The largest run seed: a signed 64-bit integer, as SQLite stores it."""
+MAX_NAME = 200
+"""The longest run name a user may give (run ids and file names derive from it)."""
 
 Mode = Literal["arm", "kinematic", "symbolic"]
 CandidateMode = Literal["paper", "unique", "no_noop", "all"]
 
 
-class ExperimentConfig(BaseModel):
+class ExperimentConfig(Record):
     """A run: objects, action space, session shape, seed, policy and execution fidelity."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
@@ -34,8 +39,8 @@ class ExperimentConfig(BaseModel):
     """Interactions per session."""
     sessions: int = Field(40, ge=1, le=100_000)
     """Sessions in the run."""
-    seed: int = Field(0, ge=0)
-    """Run seed; session and step seeds derive from it."""
+    seed: int = Field(0, ge=0, le=MAX_SEED)
+    """Run seed (0 to 2^63 - 1, what the store's integers hold); session and step seeds derive from it."""
     policy: str = "llm"
     """Policy name: llm, random, oracle, scripted (or a registered one)."""
     model: str = "local/smollm2"
@@ -50,11 +55,11 @@ class ExperimentConfig(BaseModel):
     """Candidate actions offered per step (k)."""
     candidate_mode: CandidateMode = "paper"
     """paper (k with replacement), unique, no_noop or all."""
-    temperature: float = Field(0.0, ge=0.0, le=2.0)
+    temperature: float = Field(0.0, ge=0.0, le=2.0, allow_inf_nan=False)
     """Sampling temperature for the model."""
     max_tokens: int = Field(512, ge=1, le=32_768)
     """Completion token limit per model call."""
-    displacement: float = Field(DEFAULT_DISPLACEMENT, gt=0.0, le=0.5)
+    displacement: float = Field(DEFAULT_DISPLACEMENT, gt=0.0, le=0.5, allow_inf_nan=False)
     """Offset of next/front placements, metres."""
     policy_options: dict[str, Any] = Field(default_factory=dict)
     """Extra keyword options passed to make_policy (e.g. actions for scripted, max_attempts); never
@@ -107,6 +112,20 @@ class ExperimentConfig(BaseModel):
             return json.loads(json.dumps(v, default=_jsonable))
         except (TypeError, ValueError) as exc:
             raise ValueError(f"policy options must be JSON values: {exc}") from None
+
+    @field_validator("policy_options", mode="after")
+    @classmethod
+    def _redacted_server(cls, v: dict[str, Any]) -> dict[str, Any]:
+        # runs.config is stored and printed: a password in --api-base's user-info stays in this
+        # process's memory (the client gets it back there), the config holds user:***@host
+        client = v.get("client_options")
+        if isinstance(client, dict) and isinstance(client.get("api_base"), str):
+            from llmscaffold.backends.scrub import redact_url
+
+            redacted = redact_url(client["api_base"])
+            if redacted != client["api_base"]:
+                v = {**v, "client_options": {**client, "api_base": redacted}}
+        return v
 
     @field_validator("policy_options", mode="after")
     @classmethod
@@ -193,6 +212,7 @@ def make_config(base: ExperimentConfig | None = None, **overrides: Any) -> Exper
     refuse_workers(overrides, "make_config")
     data = base.model_dump() if base is not None else {}
     given = {k: v for k, v in overrides.items() if v is not None}
+    check_user_fields(given)
     new_positions = "positions" in given and (base is None or _positions(given["positions"]) != base.positions)
     if new_positions and "position_weights" not in given:
         data["position_weights"] = None
@@ -201,6 +221,32 @@ def make_config(base: ExperimentConfig | None = None, **overrides: Any) -> Exper
         return ExperimentConfig.model_validate(data)
     except ValidationError as exc:
         raise UserError(f"invalid experiment config: {short_error(exc)}") from None
+
+
+def check_user_fields(data: dict[str, Any]) -> None:
+    """UserError for user-given values that stored runs may hold but new runs may not (one line each).
+
+    A name is non-empty, at most MAX_NAME characters, one line, and does not begin with '-' (a run
+    id begins with it, and argparse reads '-...' as a flag); an api_base is an http(s) URL.
+    """
+    name = data.get("name")
+    if name is not None:
+        if not isinstance(name, str) or not name.strip():
+            raise UserError("the run name is empty: give --name a label such as 'exp3-gpt4', or leave it out")
+        if name.lstrip().startswith("-"):
+            raise UserError(f"the run name {name[:40]!r} begins with '-'; a run id begins with the name, "
+                            "and '-...' reads as an option: start it with a letter or digit")
+        if len(name) > MAX_NAME:
+            raise UserError(f"the run name is {len(name)} characters long; at most {MAX_NAME}")
+        if any(ord(c) < 32 or ord(c) == 127 for c in name):
+            raise UserError(f"the run name {name[:40]!r} holds control characters (a newline, a tab); "
+                            "give a one-line name")
+    client = (data.get("policy_options") or {}).get("client_options") if isinstance(
+        data.get("policy_options"), dict) else None
+    if isinstance(client, dict) and "api_base" in client:
+        from llmscaffold.backends.scrub import check_api_base
+
+        check_api_base(client["api_base"], "api_base")
 
 
 def refuse_workers(data: dict[str, Any], source: str) -> None:

@@ -25,7 +25,10 @@ _WORDS = {
     "fifteen": 15, "sixteen": 16, "seventeen": 17, "eighteen": 18, "nineteen": 19, "twenty": 20,
 }
 # a number word only counts at the end of its line ("is three."), so "is one that ..." is no 3
-_NUM = r"(\d+(?![\d.,]\d)|(?:" + "|".join(_WORDS) + r")(?=\s*[.)\]>!]*\s*$))"
+# a digit run is a whole number only if no decimal, thousands or exponent part follows ("2.5",
+# "1,000" and "1e1" are not the action 1)
+_NUM = (r"(\d+(?![\d.,]\d)(?![eE][+\-]?\d)|(?:" + "|".join(_WORDS)
+        + r")(?=\s*[.)\]>!]*\s*$))")
 # what may sit between the key phrase and the number: 'is', ':', '=', '#', brackets, 'action'.
 # Punctuation runs and keywords alternate, so the pattern cannot backtrack exponentially.
 _PUNCT = r"[\s:=#<\[\(\-]*"
@@ -39,7 +42,11 @@ _CHOOSE = re.compile(
 )
 _ACTION = re.compile(r"\b(?:action|option)\s*(?:number\s*|no\.\s*|#\s*)?" + _NUM,
                      re.IGNORECASE | re.MULTILINE)
-_BARE = re.compile(r"^\s*[\(\[<#]?\s*(\d+)\s*[\)\]>.]?\s*$")
+_BARE = re.compile(r"^\s*[\(\[<#]?\s*(-?\d+)\s*[\)\]>.]?\s*$")
+# "3 or 4", "3/4", "3 and 4": two actions named where one is asked for
+_ALTERNATIVE = re.compile(r"\s*(?:,\s*)?(?:\bor\b|\band\b|/|&)\s*(?:(?:action|option)\s*)?#?\s*(\d+)\b",
+                          re.IGNORECASE)
+_MINUS = ("-", "\u2212", "\u2013")
 _REASONING = re.compile(r"<reasoning>(.*?)(?:</reasoning>|$)", re.IGNORECASE | re.DOTALL)
 _FENCE = re.compile(r"```[a-zA-Z]*")
 _REFUSAL = re.compile(
@@ -57,15 +64,37 @@ def _clean(text: str) -> str:
 
 
 def _to_int(tok: str) -> int:
-    if tok.isdigit():
-        # a huge number is out of range anyway; int() refuses strings over 4300 digits
-        return int(tok) if len(tok) <= 9 else 10**9
+    if tok.lstrip("-").isdigit():
+        # a huge number is out of range anyway (and int() refuses strings over 4300 digits):
+        # any stand-in above every candidate number does
+        return int(tok) if len(tok) <= 30 else 10**30
     return _WORDS[tok.lower()]
 
 
-def _checked(number: int, n_candidates: int, where: str) -> int:
+def _shown(tok: str) -> str:
+    digits = tok.lstrip("-")
+    return tok if len(digits) <= 20 else f"{tok[:12]}... (a number of {len(digits)} digits)"
+
+
+def _checked(tok: str | int, n_candidates: int, where: str) -> int:
+    number = tok if isinstance(tok, int) else _to_int(tok)
+    if isinstance(tok, int):
+        tok = str(tok) if abs(tok) < 10**30 else "a number of more than 30 digits"
     if not 1 <= number <= n_candidates:
-        raise ParseError(f"{where} selects action {number}, outside 1..{n_candidates}")
+        raise ParseError(f"{where} selects action {_shown(tok)}, outside 1..{n_candidates}")
+    return number
+
+
+def _number(clean: str, m: re.Match, n_candidates: int, where: str) -> int:
+    """The action a match of a key phrase and _NUM selects: a sign and a second number count."""
+    tok = m.group(1)
+    start = m.start(1)
+    if start > 0 and clean[start - 1] in _MINUS and tok.isdigit():  # "-3" is minus three, not the action 3
+        tok = "-" + tok
+    number = _checked(tok, n_candidates, where)
+    alt = _ALTERNATIVE.match(clean, m.end(1))
+    if alt and _to_int(alt.group(1)) != number:
+        raise ParseError(f"{where} names two actions ({number} and {_shown(alt.group(1))}); one is asked for")
     return number
 
 
@@ -114,7 +143,7 @@ def parse_choice(text: str | None, n_candidates: int, sentences: Sequence[str] |
         raise ParseError(f"'Selected action is' is not followed by a number: {tail.strip()[:60]!r}")
     if hits:
         m = hits[-1]
-        index = _checked(_to_int(m.group(1)), n_candidates, "'Selected action is'")
+        index = _number(clean, m, n_candidates, "'Selected action is'")
         return Choice(index=index, reasoning=_reasoning(text, clean, m.span()))
     return _fallback(text, clean, n_candidates)
 
@@ -130,11 +159,11 @@ def _match_sentence(tail: str, sentences: Sequence[str] | None) -> int | None:
 def _fallback(text: str, clean: str, n_candidates: int) -> Choice:
     bare = _BARE.match(clean)
     if bare:
-        return Choice(index=_checked(_to_int(bare.group(1)), n_candidates, "the answer"), reasoning="")
+        return Choice(index=_checked(bare.group(1), n_candidates, "the answer"), reasoning="")
     chosen = list(_CHOOSE.finditer(clean))
     if chosen:
         m = chosen[-1]
-        index = _checked(_to_int(m.group(1)), n_candidates, "the answer")
+        index = _number(clean, m, n_candidates, "the answer")
         return Choice(index=index, reasoning=_reasoning(text, clean, m.span()))
     if _REFUSAL.search(clean):
         raise ParseError("the answer refuses to select an action")
@@ -142,7 +171,7 @@ def _fallback(text: str, clean: str, n_candidates: int) -> Choice:
     numbers = {_to_int(m.group(1)) for m in mentions}
     if len(numbers) == 1:
         m = mentions[-1]
-        index = _checked(numbers.pop(), n_candidates, "the answer")
+        index = _number(clean, m, n_candidates, "the answer")
         return Choice(index=index, reasoning=_reasoning(text, clean, m.span()))
     if len(numbers) > 1:
         raise ParseError(f"the answer mentions several actions ({', '.join(map(str, sorted(numbers)))}) "
@@ -186,6 +215,8 @@ def parse_structured(text: str | dict | None, n_candidates: int) -> Choice:
             data = json.loads(body[start : end + 1])
         except json.JSONDecodeError as exc:
             raise ParseError(f"the answer is not valid JSON: {exc.msg}") from None
+        except (ValueError, RecursionError) as exc:  # an integer of 4300+ digits, nesting thousands deep
+            raise ParseError(f"the answer's JSON cannot be read: {type(exc).__name__}") from None
     if not isinstance(data, dict):
         raise ParseError("the JSON answer is not an object")
     if "selected_action" not in data:

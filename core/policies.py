@@ -7,6 +7,7 @@ derives from `obs.seed`, so a step's decision depends only on the observation.
 
 from __future__ import annotations
 
+import re
 import time
 from typing import Any, Callable, Iterable, Protocol, Sequence, runtime_checkable
 
@@ -50,8 +51,9 @@ def make_policy(name: str, **opts: Any) -> Policy:
     try:
         return _REGISTRY[name](**opts)
     except TypeError as exc:
-        # a misspelt option: name it instead of showing a traceback
-        raise UserError(f"policy {name!r}: {exc}") from None
+        # a misspelt option: name it, without Python's "SomeClass.__init__()" wording
+        why = re.sub(r"^\S*__init__\(\) ", "", str(exc).splitlines()[0] if str(exc) else "bad options")
+        raise UserError(f"policy {name!r}: {why.replace('keyword argument', 'option')}") from None
 
 
 def _sampler(positions: Sequence[str] | None, weights: dict[str, float] | None,
@@ -98,13 +100,16 @@ class ScriptedPolicy:
 
     name = "scripted"
 
-    def __init__(self, actions: Iterable[Any], cycle: bool = False) -> None:
+    def __init__(self, actions: Iterable[Any] = (), cycle: bool = False) -> None:
+        if isinstance(actions, (str, bytes)) or not hasattr(actions, "__iter__"):
+            raise UserError(f"the scripted policy's actions must be a list of actions, got {actions!r:.60}")
         self.actions = [_as_action(a) for a in actions]
         """The actions to play, by step."""
         self.cycle = cycle
         """Start again from the first action after the last one."""
         if not self.actions:
-            raise UserError("the scripted policy needs at least one action")
+            raise UserError("the scripted policy needs at least one action: give e.g. "
+                            "--policy-option 'actions=[[1, 0, \"top\"]]'")
 
     def choose(self, obs: Observation) -> Decision:
         """The action scheduled for obs.step."""

@@ -4,12 +4,12 @@ from __future__ import annotations
 
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import ConfigDict, Field
 
-from llmscaffold.core.types import Action, Choice, OutcomeStatus, Relation, SceneState
+from llmscaffold.core.types import Action, Choice, OutcomeStatus, Record, Relation, SceneState
 
 
-class ModelCall(BaseModel):
+class ModelCall(Record):
     """One call to a model, as recorded in the store (never an API key)."""
 
     model_config = ConfigDict(extra="forbid")
@@ -30,9 +30,13 @@ class ModelCall(BaseModel):
     """Which of K samples this was (temperature > 0)."""
     error: str | None = None
     """Why the call failed, if it did."""
+    attempts: int = 1
+    """Tries made (1 + retries after transient faults; 0 for a cache hit)."""
+    retry_errors: list[str] = Field(default_factory=list)
+    """The fault of each try that was retried, oldest first (a success after two HTTP 500s has two)."""
 
 
-class Observation(BaseModel):
+class Observation(Record):
     """What a policy sees at one step."""
 
     model_config = ConfigDict(extra="forbid", arbitrary_types_allowed=True)
@@ -47,7 +51,7 @@ class Observation(BaseModel):
     """Seed for this step's randomness (candidates, random choices), derived from the session seed."""
 
 
-class ParseFailure(BaseModel):
+class ParseFailure(Record):
     """One answer that selected no valid candidate, kept for the audit trail."""
 
     model_config = ConfigDict(extra="forbid")
@@ -62,7 +66,7 @@ class ParseFailure(BaseModel):
     """The candidates that attempt offered."""
 
 
-class Decision(BaseModel):
+class Decision(Record):
     """What a policy chose, and everything needed to audit the choice."""
 
     model_config = ConfigDict(extra="forbid")
@@ -91,7 +95,7 @@ class Decision(BaseModel):
     """How the action was chosen when no answer could be parsed (e.g. 'random'), else None."""
 
 
-class StepRecord(BaseModel):
+class StepRecord(Record):
     """One executed step of a session: the full audit trail, as stored."""
 
     model_config = ConfigDict(extra="forbid")

@@ -9,10 +9,11 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import numbers
 from enum import Enum
 from typing import Any, Literal, Sequence
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 Shape = Literal["cube", "sphere"]
 Position = Literal["top", "next", "front"]
@@ -45,8 +46,48 @@ class UserError(ValueError):
     """Bad input from a user: the CLI prints the message in one line and exits with code 2."""
 
 
-class _Frozen(BaseModel):
+class RecordError(UserError):
+    """A record built with bad fields: a UserError (and a ValueError) whose errors() are pydantic's."""
+
+    def __init__(self, model: str, exc: ValidationError) -> None:
+        super().__init__(f"invalid {model}: {short_error(exc)}")
+        self._exc = exc
+
+    def errors(self) -> list[dict[str, Any]]:
+        """The validation errors, as pydantic's ValidationError.errors() gives them."""
+        return self._exc.errors()
+
+
+class Record(BaseModel):
+    """A pydantic model whose constructor raises RecordError: library users catch UserError."""
+
+    def __init__(self, /, **data: Any) -> None:
+        try:
+            super().__init__(**data)
+        except ValidationError as exc:
+            raise RecordError(type(self).__name__, exc) from None
+
+
+class _Frozen(Record):
     model_config = ConfigDict(frozen=True, extra="forbid")
+
+
+def _no_bool(v: Any) -> Any:
+    # pydantic reads True as 1.0 and "1.5" as 1.5 for a float; a pose or size is a number, never
+    # a flag or text, so such input is a mistake to name, not to guess at.
+    if isinstance(v, (list, tuple)):
+        for c in v:
+            if c.__class__ is not float:
+                _no_bool(c)
+    elif isinstance(v, bool) or not isinstance(v, numbers.Real):
+        raise ValueError(f"expected a number, got {v!r:.40}")
+    return v
+
+
+MAX_SIZE = 1.0
+"""Largest object size (m) a scene may hold: the table is 1.4 m x 2 m."""
+MAX_MASS = 100.0
+"""Largest object mass (kg)."""
 
 
 class ObjectSpec(_Frozen):
@@ -68,17 +109,30 @@ class ObjectSpec(_Frozen):
             raise ValueError(f"unknown colour {v!r}; known colours: {', '.join(COLORS)}")
         return v
 
+    @field_validator("size", "mass", mode="before")
+    @classmethod
+    def _number(cls, v: Any) -> Any:
+        return _no_bool(v)
+
     @field_validator("size", "mass")
     @classmethod
-    def _positive(cls, v: float) -> float:
+    def _positive(cls, v: float, info: Any) -> float:
         if not (math.isfinite(v) and v > 0):
             raise ValueError(f"must be a positive finite number, got {v}")
+        top = MAX_SIZE if info.field_name == "size" else MAX_MASS
+        if v > top:
+            unit = "m (the table is 1.4 m x 2 m)" if info.field_name == "size" else "kg"
+            raise ValueError(f"must be at most {top:g} {unit}, got {v:g}")
         return v
 
     @property
     def name(self) -> str:
         """'red cube', as the prompts say it."""
         return f"{self.color} {self.shape}"
+
+
+def _too_many(n: int | str) -> UserError:
+    return UserError(f"at most {len(COLORS)} objects are supported, got {n}")
 
 
 def make_objects(shapes: Sequence[str], size: float = DEFAULT_SIZE) -> tuple[ObjectSpec, ...]:
@@ -104,13 +158,17 @@ def parse_object_counts(text: str, size: float = DEFAULT_SIZE) -> tuple[ObjectSp
         while part and part[0].isdigit():
             count_txt, part = count_txt + part[0], part[1:]
         name = part.strip().rstrip("s")
-        count = int(count_txt) if count_txt else 1
         if name not in SHAPES:
             raise UserError(
-                f"cannot read objects {text!r}: unknown shape {name!r}; "
+                f"cannot read objects {text[:80]!r}: unknown shape {name[:40]!r}; "
                 "write e.g. '4 cubes + 1 sphere' or 'cube,cube,sphere'"
             )
-        shapes += [name] * count
+        # the count is checked before any list is built: '2000000000 cubes' must not build one
+        digits = count_txt.lstrip("0") or ("0" if count_txt else "1")
+        if len(digits) > 3 or len(shapes) + int(digits) > len(COLORS):
+            raise _too_many(f"{len(shapes)} + {digits[:20]}{'...' if len(digits) > 20 else ''}"
+                            if shapes else digits[:20] + ("..." if len(digits) > 20 else ""))
+        shapes += [name] * int(digits)
     if len(shapes) < 2:
         raise UserError(f"objects {text!r}: need at least two objects")
     return make_objects(shapes, size)
@@ -123,6 +181,11 @@ class Pose(_Frozen):
     """World position of the object's centre, metres."""
     orientation: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 1.0)
     """Quaternion (x, y, z, w), PyBullet's order."""
+
+    @field_validator("position", "orientation", mode="before")
+    @classmethod
+    def _numbers(cls, v: Any) -> Any:
+        return _no_bool(v)
 
     @field_validator("position", "orientation")
     @classmethod
@@ -144,7 +207,7 @@ class Pose(_Frozen):
     @classmethod
     def from_list(cls, values: Sequence[float]) -> "Pose":
         """From [x, y, z] or [x, y, z, qx, qy, qz, qw]."""
-        vals = [float(v) for v in values]
+        vals = [float(v) for v in _no_bool(list(values))]
         if len(vals) == 3:
             return cls(position=tuple(vals))  # type: ignore[arg-type]
         if len(vals) == 7:

@@ -28,6 +28,11 @@ def _pyplot():
     return plt
 
 
+def legend_label(label: str, limit: int = 60) -> str:
+    """A run's label as a legend shows it: a very long one would make the figure too large to draw."""
+    return label if len(label) <= limit else label[: limit - 3] + "..."
+
+
 def save_figure(fig, out_dir: Path, name: str) -> dict[str, Path]:
     """Write fig as NAME.png and NAME.svg under out_dir, close it, and return both paths."""
     plt = _pyplot()
@@ -59,13 +64,13 @@ def height_distributions(runs: Sequence[RunMetrics], title: str = ""):
             bottom += frac
     for k, run in enumerate(runs):
         ax.bar([0], [0], color="white", edgecolor="black", hatch=HATCHES[k % len(HATCHES)],
-               label=f"{run.label} (n={run.n_sessions})")
+               label=f"{legend_label(run.label)} (n={run.n_sessions})")
     ax.set_xticks(steps)
     ax.set_xlim(0.5, n_steps + 0.5)
     ax.set_ylim(0, 1)
     ax.set_xlabel("step")
     ax.set_ylabel("share of sessions")
-    ax.set_title(title or "Tallest tower after each step")
+    ax.set_title(legend_label(title, 100) or "Tallest tower after each step")
     ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize=8, frameon=False)
     return fig
 
@@ -85,14 +90,14 @@ def mean_height_curves(runs: Sequence[RunMetrics], rng: np.random.Generator, tit
         ci = bootstrap_curve(cols, rng, n_boot=n_boot)
         x = np.arange(1, len(ci) + 1)
         color = LINE_COLORS[k % len(LINE_COLORS)]
-        ax.plot(x, [c.estimate for c in ci], marker="o", ms=3, color=color, label=f"{run.label} (n={run.n_sessions})")
+        ax.plot(x, [c.estimate for c in ci], marker="o", ms=3, color=color, label=f"{legend_label(run.label)} (n={run.n_sessions})")
         ax.fill_between(x, [c.low for c in ci], [c.high for c in ci], color=color, alpha=0.18, linewidth=0)
         top = max(top, run.tallest_possible)
     ax.axhline(top, color="gray", linestyle=":", linewidth=1, label=f"tallest possible ({top})")
     ax.set_ylim(0.8, top + 0.3)
     ax.set_xlabel("step")
     ax.set_ylabel("mean tallest tower")
-    ax.set_title(title or "Average tower height per step")
+    ax.set_title(legend_label(title, 100) or "Average tower height per step")
     ax.legend(fontsize=8, frameon=False)
     return fig
 
@@ -110,18 +115,18 @@ def reach_curves(runs: Sequence[RunMetrics], exact: dict[str, Sequence[float]] |
         reached = np.array(run.reached_by_step(), dtype=float)
         x = np.arange(1, len(reached) + 1)
         color = LINE_COLORS[k % len(LINE_COLORS)]
-        ax.plot(x, reached / n, marker="o", ms=3, color=color, label=f"{run.label} (n={n})")
+        ax.plot(x, reached / n, marker="o", ms=3, color=color, label=f"{legend_label(run.label)} (n={n})")
         # Clopper-Pearson 95% band.
         lo = np.where(reached > 0, beta.ppf(0.025, reached, n - reached + 1), 0.0)
         hi = np.where(reached < n, beta.ppf(0.975, reached + 1, n - reached), 1.0)
         ax.fill_between(x, lo, hi, color=color, alpha=0.15, linewidth=0)
         if exact and run.label in exact:
             ex = list(exact[run.label])
-            ax.plot(np.arange(1, len(ex) + 1), ex, linestyle="--", color=color, label=f"{run.label}: exact")
+            ax.plot(np.arange(1, len(ex) + 1), ex, linestyle="--", color=color, label=f"{legend_label(run.label)}: exact")
     ax.set_ylim(-0.02, 1.02)
     ax.set_xlabel("step")
     ax.set_ylabel("share of sessions with the tallest tower so far")
-    ax.set_title(title or "Sessions reaching the tallest possible tower")
+    ax.set_title(legend_label(title, 100) or "Sessions reaching the tallest possible tower")
     ax.legend(fontsize=8, frameon=False)
     return fig
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import hashlib
+import json
 import re
 from pathlib import Path
 from typing import Any, Sequence
@@ -74,6 +76,28 @@ class ReportResult(BaseModel):
 
 def _slug(text: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", text).strip("_") or "run"
+
+
+def file_stem(run_id: str) -> str:
+    """A file name for a run's figures: its id made safe, at most 60 characters, and a hash of the
+    exact id, so that ids differing only in characters the slug drops ('x y', 'x_y') never collide."""
+    return f"{_slug(run_id)[:48].rstrip('_.-') or 'run'}-{hashlib.sha256(run_id.encode()).hexdigest()[:10]}"
+
+
+def task_key(run: LoadedRun) -> str:
+    """What a run ran, whatever its label: experiment, objects, positions, weights, displacement."""
+    cfg = run.config
+    task = {
+        "experiment": run.experiment, "objects": [[o.shape, o.size, o.mass] for o in cfg.objects],
+        "positions": list(cfg.positions), "weights": cfg.weights(), "displacement": cfg.displacement,
+    }
+    return json.dumps(task, sort_keys=True)
+
+
+def _short(text: str, limit: int = 80) -> str:
+    # headings, titles and legends show a label; a 5,000-character one would make a figure
+    # too large to draw
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def experiment_of(config: Any) -> str:
@@ -155,7 +179,7 @@ def _figures(doc: Document, runs: list[RunMetrics], out: Path, name: str, title:
          "Share of sessions that had built the tallest possible tower by each step (dashed: exact, random)."),
     ]
     for kind, fig, caption in specs:
-        paths = plots.save_figure(fig, figs_dir, f"{_slug(name)}_{kind}")
+        paths = plots.save_figure(fig, figs_dir, f"{name}_{kind}")
         made.append(paths["png"])
         doc.add(Image(path=f"figures/{paths['png'].name}", caption=caption))
     return made
@@ -176,7 +200,7 @@ def _snapshots(doc: Document, runs: Sequence[LoadedRun], out: Path, limit: int, 
         for n in run.metrics.notable:
             when = "after" if n.kind == "tallest" else "before"
             state = n.state_after if n.kind == "tallest" else n.state_before
-            path = out / "snapshots" / f"{_slug(run.run_id)}_s{n.session_index}_t{n.step}_{n.kind}.png"
+            path = out / "snapshots" / f"{file_stem(run.run_id)}_s{n.session_index}_t{n.step}_{n.kind}.png"
             why = snapshot(state, path, run.config.world_config())
             if why is not None:
                 notes.append(f"snapshots left out: {why}")
@@ -188,7 +212,7 @@ def _snapshots(doc: Document, runs: Sequence[LoadedRun], out: Path, limit: int, 
                 if snapshot(n.state_after, after, run.config.world_config()) is None:
                     images.append(Image(path=f"snapshots/{after.name}", caption="... and after it"))
         if images:
-            doc.add(Heading(run.label, 3), Gallery(images=images))
+            doc.add(Heading(_short(run.label), 3), Gallery(images=images))
     if len(runs) > limit:
         notes.append(f"snapshots rendered for the first {limit} runs only")
 
@@ -241,15 +265,25 @@ def _write(store: Any, runs: list[LoadedRun], notes: list[str], db_path: Path, o
     exact_by_label = {f.label: f.exact for f in faith}
 
     figures: list[Path] = []
-    groups: dict[str, list[LoadedRun]] = {}
+    # Runs are compared only with runs of the same task: grouped by what they ran, not by label
+    # (two runs named alike with other objects are two groups, each with its own figures).
+    by_task: dict[str, list[LoadedRun]] = {}
     for r in runs:
-        groups.setdefault(r.experiment, []).append(r)
-    for name, group in groups.items():
+        by_task.setdefault(task_key(r), []).append(r)
+    groups: dict[str, list[LoadedRun]] = {}
+    for group in by_task.values():
+        groups.setdefault(group[0].experiment, []).extend(group)
+    headings = [f"{_short(g[0].experiment)}: {g[0].objects}; {g[0].positions}" for g in by_task.values()]
+    for heading, group in zip(headings, by_task.values()):
         first = group[0]
-        doc.add(Heading(f"{name}: {first.objects}; {first.positions}", 2))
+        name = first.experiment
+        if headings.count(heading) > 1:  # same label and objects text, another task (sizes, weights)
+            heading += f" (run {first.run_id[-6:]}, weights {first.config.weights()})"
+        doc.add(Heading(heading, 2))
         if name in PAPER:
             doc.add(Para(f"Paper: {PAPER[name].outcome}."))
-        figures += _figures(doc, [g.metrics for g in group], out, name, name, rng, opts.n_boot, exact_by_label)
+        figures += _figures(doc, [g.metrics for g in group], out, file_stem(first.run_id), _short(name), rng,
+                            opts.n_boot, exact_by_label)
         doc.add(heights_table(group), reach_table(group))
         pairs = [(a, b) for i, a in enumerate(group) for b in group[i + 1:]]
         sig = significance_table(pairs)

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from llmscaffold.core.types import DEFAULT_DISPLACEMENT, Relation, SceneState, UserError
+from llmscaffold.core.types import DEFAULT_DISPLACEMENT, TABLE_TOP_Z, Relation, SceneState, UserError
 
 from . import _fast
-from .scene import Analysis, Layout, read
+from .scene import ON_DZ_TOL, Analysis, Layout, read
 
 if TYPE_CHECKING:  # networkx is imported only when .graph is asked for
     import networkx as nx
@@ -112,3 +112,35 @@ def tower_height(state: SceneState) -> int:
 def validate_state(state: SceneState) -> None:
     """Raise UserError if the state is physically impossible (NaN, below table, interpenetration)."""
     SceneGraph.from_state(state)
+
+
+CONTACT_TOL = 0.005  # m: slack of a side contact (a cube bridging two cubes touches their edges)
+
+
+def unsupported(state: SceneState) -> list[tuple[int, str, str]]:
+    """Objects that cannot stay where the state puts them: (index, 'floating' | 'falls', why).
+
+    Floating: above the table with nothing under it (not on the table, not touching an object
+    below, as a bridge does). Falls: resting on a sphere only (nothing rests on a sphere). Objects
+    below the table top (on the floor) are not judged here.
+    """
+    lay, _ = read(state)
+    x, y, z, h, sph = lay.x, lay.y, lay.z, lay.h, lay.sph
+    names = state.names()
+    out = []
+    for i in range(lay.n):
+        if z[i] < TABLE_TOP_Z or z[i] - TABLE_TOP_Z < h[i] + ON_DZ_TOL * 2 * h[i]:
+            continue  # on the floor (someone else's question) or on the table, tilted at most
+        below = []
+        for j in range(lay.n):
+            e = h[i] + h[j]
+            if (j != i and (1.0 - ON_DZ_TOL) * e < z[i] - z[j] < (1.0 + ON_DZ_TOL) * e
+                    and abs(x[i] - x[j]) <= e + CONTACT_TOL and abs(y[i] - y[j]) <= e + CONTACT_TOL):
+                below.append(j)
+        if not below:
+            out.append((i, "floating", f"the {names[i]} is floating: nothing is under it "
+                                       f"(its bottom is {z[i] - h[i] - TABLE_TOP_Z:.3f} m above the table); it falls"))
+        elif all(sph[j] for j in below):
+            out.append((i, "falls", f"the {names[i]} rests on the {names[below[0]]}: nothing rests on a sphere; "
+                                    "it falls"))
+    return out

@@ -41,14 +41,24 @@ def read_state(path: str):  # -> SceneState
     from llmscaffold.core.types import SceneState, UserError
 
     p = Path(path)
-    if path != "-" and not p.is_file():
+    if path != "-" and p.is_dir():
+        raise UserError(f"state file {path!r} is a folder; give a JSON file of the state")
+    if path != "-" and not p.exists():
         raise UserError(f"state file {path!r} not found")
+    if path != "-" and not p.is_file():
+        raise UserError(f"state file {path!r} is not a regular file; give a JSON file of the state")
     try:
         data = json.loads(sys.stdin.read() if path == "-" else p.read_text(encoding="utf-8"))
+    except RecursionError:
+        raise UserError(f"state file {path!r} is nested too deeply to read; a state is two flat lists") from None
+    except OSError as exc:
+        raise UserError(f"cannot read state file {path!r}: {exc.strerror or exc}") from None
     except UnicodeDecodeError:
         raise UserError(f"state file {path!r} is not a text file") from None
     except json.JSONDecodeError as exc:
         raise UserError(f"state file {path!r} is not valid JSON: {exc.msg} (line {exc.lineno})") from None
+    except ValueError as exc:  # e.g. an integer of more than 4300 digits
+        raise UserError(f"state file {path!r} cannot be read: {str(exc).splitlines()[0]}") from None
     state = SceneState.from_minimal(data)
     from llmscaffold.symbolic import validate_state
 
@@ -67,11 +77,14 @@ def _ints(text: str, what: str) -> list[int]:
 
 def describe_json(state) -> dict:
     """{"objects", "relations" (colour names), "stacks" (bottom to top), "tower_height", ...}."""
-    from llmscaffold.symbolic import SceneGraph, tallest_possible
+    from llmscaffold.symbolic import SceneGraph, tallest_possible, unsupported
 
     graph = SceneGraph.from_state(state)
     color = [o.color for o in state.objects]
+    problems = unsupported(state)
     return {
+        "resting": not problems,
+        "unsupported": [{"object": color[i], "state": kind, "why": why} for i, kind, why in problems],
         "state_id": state.state_id,
         "objects": [{"index": i, "shape": o.shape, "color": o.color, "size": o.size}
                     for i, o in enumerate(state.objects)],
@@ -99,7 +112,13 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(describe_json(state), indent=2))
         return 0
-    from llmscaffold.symbolic import relations
+    from llmscaffold.symbolic import relations, unsupported
+
+    # a state that cannot stand is described as it is, never as a normal scene
+    problems = [why for _, _, why in unsupported(state)]
+    if problems:
+        print("Not a resting state: " + "; ".join(problems) + ".")
+        print()
 
     order = prompts.check_order(_ints(args.object_order, "object order"), len(state.objects)) \
         if args.object_order else None

@@ -39,15 +39,39 @@ def main(argv: list[str] | None = None) -> int:
     from llmscaffold.core.types import UserError
 
     try:
+        _check_common(args)
         return int(args.func(args) or 0)
     except UserError as exc:
-        print(f"llmscaffold {args.command}: error: {exc}", file=sys.stderr)
+        _error(args.command, str(exc))
+        return 2
+    except RecursionError:
+        # json and tomllib recurse per nesting level: input nested thousands deep ends here
+        _error(args.command, "the input is nested too deeply to read (JSON or TOML nested thousands of "
+                             "levels deep); give a flat file")
         return 2
     except KeyboardInterrupt:
         print(f"llmscaffold {args.command}: interrupted; recorded steps are kept (use --resume)", file=sys.stderr)
         return 130
     except BrokenPipeError:
         return 0
+
+
+def _check_common(args: argparse.Namespace) -> None:
+    """Checks of options several commands share, before a command runs."""
+    if getattr(args, "api_base", None) is not None:
+        # an empty --api-base (an unset variable in a script) would send the key to the
+        # provider's public address: refused here, for every command that takes it
+        from llmscaffold.backends.scrub import check_api_base
+
+        check_api_base(args.api_base)
+
+
+def _error(command: str, message: str) -> None:
+    from llmscaffold.backends.scrub import scrub
+
+    # one line, whatever the message holds, and never a credential of the environment
+    line = " ".join(scrub(message).split())
+    print(f"llmscaffold {command}: error: {line}", file=sys.stderr)
 
 
 if __name__ == "__main__":  # pragma: no cover
