@@ -33,6 +33,10 @@ class LLMPolicyConfig(BaseModel):
     """System prompt variant: interesting, novel, tower, a name from variants_file, or a file."""
     variants_file: str | None = None
     """File of user-defined variants (.txt/.md/.json/.toml; see prompts.load_variants)."""
+    variants: dict[str, str] = Field(default_factory=dict)
+    """Variant texts by name (or file path), pinned in a run's config so a resume rereads no file."""
+    variant_files: dict[str, str] = Field(default_factory=dict)
+    """sha256 of each variant file whose text is pinned in `variants` (provenance)."""
     notes: list[str] = Field(default_factory=list)
     """Notes appended to the system prompt: 'colors', 'sphere', or free sentences."""
     positions: tuple[Position, ...] = ("top", "next")
@@ -53,8 +57,8 @@ class LLMPolicyConfig(BaseModel):
     """Sampling temperature (paper: 0)."""
     max_tokens: int = Field(512, ge=1)
     """Cap on generated tokens per answer."""
-    max_reasks: int = Field(3, ge=0)
-    """Re-asks after unparseable answers (the released code tried up to 20 times)."""
+    max_reasks: int = Field(3, ge=0, le=100)
+    """Re-asks after unparseable answers, at most 100 (the released code tried up to 20 times)."""
     reask: Literal["fresh", "same_then_fresh", "same"] = "fresh"
     """Candidates for a re-ask: fresh ones, the same once then fresh, or always the same."""
     fallback: Literal["none", "random"] = "none"
@@ -84,7 +88,8 @@ class LLMPolicy:
         cfg = self.config
         self.sampler = ActionSampler(positions=cfg.positions, weights=cfg.weights)
         """Where candidates come from."""
-        self.variants = prompts.load_variants(cfg.variants_file) if cfg.variants_file else None
+        loaded = prompts.load_variants(cfg.variants_file) if cfg.variants_file else {}
+        self.variants = {**loaded, **cfg.variants} or None
         # fail now, not at step 1, on an unknown variant or empty note
         prompts.system_prompt(cfg.variant, cfg.notes, variants=self.variants)
         self._client = client

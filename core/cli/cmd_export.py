@@ -16,7 +16,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--db", default="llmscaffold.db", help="run store file (default: llmscaffold.db here)")
     p.add_argument("--run", dest="run_id", metavar="RUN_ID", help="run to export (default: the latest run)")
     p.add_argument("--out", required=True, help="output file ending in .jsonl or .parquet")
-    p.add_argument("--json", action="store_true", help="print {run_id, rows, out} as JSON")
+    p.add_argument("--json", action="store_true", help="print {run_id, rows, out, status} as JSON")
     p.set_defaults(func=run)
 
 
@@ -25,7 +25,7 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from llmscaffold.core.store import RunStore
-    from llmscaffold.core.store.export import export_run
+    from llmscaffold.core.store.export import export
     from llmscaffold.core.types import UserError
 
     if not Path(args.db).exists():
@@ -37,10 +37,27 @@ def run(args: argparse.Namespace) -> int:
             if not runs:
                 raise UserError(f"{args.db} has no runs; record one with `llmscaffold run`")
             run_id = runs[-1].run_id
-        n = export_run(store, run_id, args.out)
+        done = export(store, run_id, args.out)
+    note = _partial_note(run_id, done.status, done.writer, args.db)
+    if note:
+        print(f"llmscaffold export: note: {note}", file=sys.stderr)
     if args.json:
-        json.dump({"run_id": run_id, "rows": n, "out": args.out}, sys.stdout)
+        json.dump({"run_id": run_id, "rows": done.rows, "out": args.out, "status": done.status}, sys.stdout)
         sys.stdout.write("\n")
     else:
-        print(f"wrote {n} rows of run {run_id} to {args.out}")
+        print(f"wrote {done.rows} rows of run {run_id} ({done.status}) to {args.out}")
     return 0
+
+
+def _partial_note(run_id: str, status: str, writer, db: str) -> str | None:
+    """One line when the export holds less than a finished run (every row records the status)."""
+    from llmscaffold.core.store.resume import resume_command
+
+    if status == "running":
+        who = f" by {writer.describe()}" if writer is not None else ""
+        return (f"run {run_id} is still being written{who}: the export holds the steps recorded so far "
+                "(run_status 'running' in every row); export again when the run is done")
+    if status in ("interrupted", "failed"):
+        return (f"run {run_id} is {status}: the export holds only its recorded steps (run_status "
+                f"'{status}' in every row); finish it with {resume_command(run_id, db)}")
+    return None

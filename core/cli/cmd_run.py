@@ -43,7 +43,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--workers", type=int, default=1, help="worker processes (results do not depend on it)")
     p.add_argument("--resume", action="store_true",
                    help="continue the latest run with this config (skip done sessions, continue partial ones)")
-    p.add_argument("--run", dest="run_id", metavar="RUN_ID", help="resume this run (its stored config)")
+    p.add_argument("--run", dest="run_id", metavar="RUN_ID",
+                   help="resume this run with its stored config (only --api-base may change: the server)")
+    p.add_argument("--takeover", action="store_true",
+                   help="resume even though another live process holds the run (that process then stops)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print a machine-readable summary")
     p.set_defaults(func=run)
@@ -71,6 +74,7 @@ def build_config(args: argparse.Namespace):  # -> ExperimentConfig
     overrides = {f: getattr(args, f, None) for f in _CONFIG_FLAGS}
     if overrides["candidates"] is not None and overrides["candidates"] < 1:
         raise UserError(f"--candidates must be at least 1, got {overrides['candidates']}")
+    _check_api_base(args.api_base)
     if args.policy_option or args.api_base:
         options = dict(base.policy_options) if base is not None else {}
         options.update(_policy_options(args.policy_option or []))
@@ -82,7 +86,51 @@ def build_config(args: argparse.Namespace):  # -> ExperimentConfig
         overrides["name"] = f"{base.name}-{overrides['policy']}"
     # --positions without --position-weights: make_config drops the base's weights for the
     # defaults of the new positions; workers is run_experiment's argument, not the config's
-    return make_config(base, **overrides)
+    from llmscaffold.core.store.variants import pin_variant_files
+
+    return pin_variant_files(make_config(base, **overrides))
+
+
+def _check_api_base(url: str | None) -> None:
+    from llmscaffold.core.types import UserError
+
+    # an empty value (an unset variable in a script) would send the key to the provider's default server
+    if url is not None and not url.strip():
+        raise UserError("--api-base is empty; give the server's URL, e.g. http://127.0.0.1:8080/v1, or drop it")
+
+
+def _refuse_changes_on_resume(args: argparse.Namespace) -> None:
+    """UserError for --run ID with flags that would change the recorded run (all but --api-base)."""
+    from pathlib import Path
+
+    from llmscaffold.core.types import UserError
+
+    given = [f"--{f.replace('_', '-')}" for f in _CONFIG_FLAGS if getattr(args, f, None) is not None]
+    given += ["--policy-option"] if args.policy_option else []
+    given += ["--config"] if args.config else []
+    if args.preset or given:
+        what = ", ".join(([args.preset] if args.preset else []) + given)
+        raise UserError(f"--run {args.run_id} resumes a recorded run with its stored config (only --api-base "
+                        f"may change); drop {what}, or start a new run without --run")
+    _check_api_base(args.api_base)
+    if not Path(args.db).exists():
+        raise UserError(f"--db {args.db} does not exist, so it holds no run {args.run_id!r}; "
+                        "give the store the run was recorded in with --db PATH")
+
+
+def _resumed_config(store, args: argparse.Namespace):  # -> ExperimentConfig | None
+    """For --run ID: None (the stored config), or the stored config pointed at another --api-base."""
+    from llmscaffold.core.config import ExperimentConfig
+    from llmscaffold.core.types import UserError
+
+    if args.api_base is None:
+        return None
+    stored = store.run(args.run_id).experiment_config()
+    if stored.policy != "llm":
+        raise UserError(f"--api-base: run {args.run_id} uses the {stored.policy} policy, which asks no model")
+    options = dict(stored.policy_options)
+    options["client_options"] = {**options.get("client_options", {}), "api_base": args.api_base}
+    return ExperimentConfig.model_validate({**stored.model_dump(mode="json"), "policy_options": options})
 
 
 def _read_config_file(path: str) -> dict:
@@ -130,20 +178,19 @@ def run(args: argparse.Namespace) -> int:
     """Run (or resume) the sessions, then print the summary."""
     from llmscaffold.core.session import run_experiment
     from llmscaffold.core.store import RunStore, run_summary
-    from llmscaffold.core.types import UserError
+    from llmscaffold.core.store.variants import check_variants_unchanged
 
     if args.run_id is not None:
-        given = [f"--{f.replace('_', '-')}" for f in _CONFIG_FLAGS if getattr(args, f, None) is not None]
-        if args.preset or given:
-            what = ", ".join(([args.preset] if args.preset else []) + given)
-            raise UserError(f"--run {args.run_id} resumes a recorded run with its stored config; drop {what}")
-        config = None
-    else:
-        config = build_config(args)
+        _refuse_changes_on_resume(args)
+    config = build_config(args) if args.run_id is None else None
     with RunStore(args.db) as store:
+        if args.run_id is not None:
+            config = _resumed_config(store, args)
+        elif args.resume:
+            check_variants_unchanged(store, config)
         run_id = run_experiment(
             config, store, workers=args.workers, resume=args.resume or args.run_id is not None,
-            progress=not args.no_progress, run_id=args.run_id,
+            progress=not args.no_progress, run_id=args.run_id, takeover=args.takeover,
         )
         summary = run_summary(store, run_id)
     if args.json:

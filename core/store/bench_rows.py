@@ -1,10 +1,15 @@
-"""Benchmark result rows for the run store: the insert statement and a row's column values."""
+"""Benchmark result rows of the run store: the RunStore methods that write and read them."""
 
 from __future__ import annotations
 
 import json
-from typing import Any, Mapping
+import sqlite3
+import threading
+from datetime import datetime, timezone
+from typing import Any, Iterable, Mapping
 
+from llmscaffold.core.store.db import transaction
+from llmscaffold.core.store.errors import guarded
 from llmscaffold.core.types import UserError
 
 INSERT_BENCH = (
@@ -38,3 +43,68 @@ def bench_values(i: int, row: Mapping[str, Any]) -> tuple:
         get["bench_id"], get["suite"], get["item_id"], get["model"], get["variant"], get["sample_index"],
         get["raw_response"], get["choice_index"], get["parse_error"], _SCORE_JSON.encode(get["score"] or {}),
     )
+
+
+def _now() -> str:
+    return datetime.now(timezone.utc).isoformat(timespec="milliseconds")
+
+
+class BenchResults:
+    """RunStore's benchmark-result methods (they need its path, connection and lock)."""
+
+    path: str
+    _conn: sqlite3.Connection
+    _lock: threading.RLock
+
+    def add_bench_result(
+        self, bench_id: str, suite: str, item_id: str, model: str, variant: str, sample_index: int = 0,
+        raw_response: str | None = None, choice_index: int | None = None, parse_error: str | None = None,
+        score: dict[str, Any] | None = None,
+    ) -> bool:
+        """Record one benchmark answer; False (and nothing written) if that key is already recorded."""
+        row = dict(bench_id=bench_id, suite=suite, item_id=item_id, model=model, variant=variant,
+                   sample_index=sample_index, raw_response=raw_response, choice_index=choice_index,
+                   parse_error=parse_error, score=score)
+        return self.add_bench_results([row])[0]
+
+    @guarded
+    def add_bench_results(self, rows: Iterable[Mapping[str, Any]]) -> list[bool]:
+        """Record many benchmark answers (add_bench_result's arguments as dicts) in one transaction.
+
+        One bool per row, in order: False (and nothing written) where the key was already recorded,
+        by an earlier call or an earlier row of the same call.
+        """
+        values = [bench_values(i, r) for i, r in enumerate(rows)]
+        if not values:
+            return []
+        now = _now()
+        with self._lock, transaction(self._conn) as c:
+            return [c.execute(INSERT_BENCH, (*v, now)).rowcount == 1 for v in values]
+
+    @guarded
+    def bench_keys(self, bench_id: str) -> set[tuple[str, str, str, int]]:
+        """(item_id, model, variant, sample_index) of every answer recorded for a bench (resume)."""
+        return {tuple(r) for r in self._conn.execute(  # type: ignore[misc]
+            "SELECT item_id, model, variant, sample_index FROM bench_results WHERE bench_id = ?", (bench_id,))}
+
+    @guarded
+    def bench_results(self, bench_id: str | None = None, suite: str | None = None) -> list[dict[str, Any]]:
+        """Recorded benchmark answers (optionally of one bench id and/or suite), in insertion order."""
+        clauses, args = [], []
+        for column, value in (("bench_id", bench_id), ("suite", suite)):
+            if value is not None:
+                clauses.append(f"{column} = ?")
+                args.append(value)
+        where = f"WHERE {' AND '.join(clauses)}" if clauses else ""
+        cur = self._conn.execute(
+            "SELECT bench_id, suite, item_id, model, variant, sample_index, raw_response, choice_index,"
+            f" parse_error, score, created FROM bench_results {where} ORDER BY id",
+            args,
+        )
+        cols = [d[0] for d in cur.description]
+        out = []
+        for row in cur:
+            item = dict(zip(cols, row))
+            item["score"] = json.loads(item["score"])
+            out.append(item)
+        return out

@@ -3,10 +3,13 @@
 from __future__ import annotations
 
 import json
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterator
 
 from llmscaffold.core.records import StepRecord
+from llmscaffold.core.store.lease import Holder
+from llmscaffold.core.store.outputs import atomic_output, store_files
 from llmscaffold.core.store.store import RunStore
 from llmscaffold.core.types import UserError
 
@@ -18,7 +21,16 @@ def _relation(r: Any) -> dict[str, Any]:
     return {"kind": r.kind, "subject": r.subject, "object": r.object}
 
 
-def step_row(rec: StepRecord) -> dict[str, Any] | None:
+@dataclass(frozen=True)
+class Exported:
+    """What an export wrote: rows, the run's status then, and its live writer (if still being written)."""
+
+    rows: int
+    status: str
+    writer: Holder | None
+
+
+def step_row(rec: StepRecord, run_status: str | None = None) -> dict[str, Any] | None:
     """One learning example from a step (None when the policy chose no action)."""
     action = rec.decision.action
     if action is None:
@@ -35,6 +47,7 @@ def step_row(rec: StepRecord) -> dict[str, Any] | None:
 
     return {
         "run_id": rec.run_id,
+        "run_status": run_status,
         "session_index": rec.session_index,
         "step": rec.step,
         "mode": rec.mode,
@@ -52,10 +65,10 @@ def step_row(rec: StepRecord) -> dict[str, Any] | None:
     }
 
 
-def rows(store: RunStore, run_id: str) -> Iterator[dict[str, Any]]:
-    """The run's examples in (session, step) order, streamed."""
+def rows(store: RunStore, run_id: str, run_status: str | None = None) -> Iterator[dict[str, Any]]:
+    """The run's examples in (session, step) order, streamed (run_status: recorded in each row)."""
     for rec in store.steps(run_id):
-        row = step_row(rec)
+        row = step_row(rec, run_status)
         if row is not None:
             yield row
 
@@ -70,7 +83,7 @@ def _schema() -> Any:
         ("state_id", pa.string()), ("relations", rel),
     ])
     return pa.schema([
-        ("run_id", pa.string()), ("session_index", pa.int32()), ("step", pa.int32()), ("mode", pa.string()),
+        ("run_id", pa.string()), ("run_status", pa.string()), ("session_index", pa.int32()), ("step", pa.int32()), ("mode", pa.string()),
         ("state", state),
         ("action", pa.struct([("source", pa.int32()), ("target", pa.int32()), ("position", pa.string()),
                               ("text", pa.string())])),
@@ -85,38 +98,42 @@ def _schema() -> Any:
 
 def export_run(store: RunStore, run_id: str, out: str | Path) -> int:
     """Write the run's examples to out (.jsonl or .parquet); return the number of rows."""
+    return export(store, run_id, out).rows
+
+
+def export(store: RunStore, run_id: str, out: str | Path) -> Exported:
+    """Write the run's examples to out, whole or not at all, never onto the store; say what was written."""
     out = Path(out)
     if out.suffix not in FORMATS:
         raise UserError(f"--out {out}: the file name must end in .jsonl or .parquet")
     if not out.parent.exists():
         raise UserError(f"--out {out}: folder {out.parent} does not exist")
     store.run(run_id)  # UserError for an unknown run, before creating the file
-    tmp = out.with_name(out.name + ".partial")
-    try:
-        n = _write_jsonl(store, run_id, tmp) if out.suffix == ".jsonl" else _write_parquet(store, run_id, tmp)
-        tmp.replace(out)  # a complete file or none: never a truncated dataset
-    finally:
-        tmp.unlink(missing_ok=True)
-    return n
+    write = _write_jsonl if out.suffix == ".jsonl" else _write_parquet
+    with atomic_output(out, store_files(store.path)) as tmp, store.snapshot():
+        # one read transaction: the status recorded is the status of the steps written
+        status, writer = store.live_status(run_id)
+        n = write(store, run_id, tmp, status)
+    return Exported(rows=n, status=status, writer=writer)
 
 
-def _write_jsonl(store: RunStore, run_id: str, path: Path) -> int:
+def _write_jsonl(store: RunStore, run_id: str, path: Path, status: str) -> int:
     n = 0
     with open(path, "w", encoding="utf-8") as fh:
-        for row in rows(store, run_id):
+        for row in rows(store, run_id, status):
             fh.write(json.dumps(row, separators=(",", ":")) + "\n")
             n += 1
     return n
 
 
-def _write_parquet(store: RunStore, run_id: str, path: Path) -> int:
+def _write_parquet(store: RunStore, run_id: str, path: Path, status: str) -> int:
     import pyarrow as pa
     import pyarrow.parquet as pq
 
     schema = _schema()
     n, batch = 0, []
     with pq.ParquetWriter(str(path), schema) as writer:
-        for row in rows(store, run_id):
+        for row in rows(store, run_id, status):
             batch.append(row)
             if len(batch) >= _BATCH:
                 writer.write_table(pa.Table.from_pylist(batch, schema=schema))

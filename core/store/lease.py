@@ -77,11 +77,15 @@ def _pid_alive(pid: int, proc_start: str | None) -> bool:
     return proc_start is None or len(fields) <= 19 or fields[19] == proc_start
 
 
+def is_self(holder: Holder) -> bool:
+    """Whether the holder is this very process (an earlier run_experiment that did not release)."""
+    return (holder.host == this_host() and holder.pid == os.getpid()
+            and holder.proc_start == process_start(os.getpid()))
+
+
 def alive(holder: Holder) -> bool:
-    """Whether the holder may still be writing (a different live process, or a fresh heartbeat)."""
+    """Whether the holder may still be writing (a live process here, or a fresh heartbeat elsewhere)."""
     if holder.host == this_host():
-        if holder.pid == os.getpid() and holder.proc_start == process_start(os.getpid()):
-            return False  # this very process: an earlier run_experiment that did not release
         return _pid_alive(holder.pid, holder.proc_start)
     try:
         beat = datetime.fromisoformat(holder.heartbeat)
@@ -98,6 +102,11 @@ def holder(conn: sqlite3.Connection, run_id: str) -> Holder | None:
     return Holder(*row) if row else None
 
 
+def blocks(holder: Holder) -> bool:
+    """Whether the holder keeps this process from writing the run: another live process."""
+    return not is_self(holder) and alive(holder)
+
+
 def busy_message(run_id: str, h: Holder) -> str:
     """The one line a second writer gets."""
     return f"run {run_id} is being written by {h.describe()}; wait or pass --takeover"
@@ -106,7 +115,7 @@ def busy_message(run_id: str, h: Holder) -> str:
 def acquire(conn: sqlite3.Connection, run_id: str, takeover: bool = False) -> str:
     """Take the run's lease (inside the caller's write transaction); return its token."""
     current = holder(conn, run_id)
-    if current is not None and not takeover and alive(current):
+    if current is not None and not takeover and blocks(current):
         raise RunBusy(busy_message(run_id, current))
     token, now, pid = uuid.uuid4().hex, _now(), os.getpid()
     conn.execute(
@@ -139,5 +148,5 @@ def check(conn: sqlite3.Connection, run_id: str, token: str | None, beat: bool =
     if token is not None:
         raise LeaseLost(f"run {run_id} was taken over by {current.describe()}; this process stops here "
                         "(its committed steps are kept)")
-    if alive(current):
+    if blocks(current):
         raise RunBusy(busy_message(run_id, current))

@@ -10,12 +10,12 @@ import threading
 import uuid
 from datetime import datetime, timezone
 from pathlib import Path
-from typing import Any, Iterable, Iterator, Literal, Mapping
+from typing import Any, Iterator, Literal
 
 from pydantic import BaseModel, ValidationError
 
 from llmscaffold.core.records import ModelCall, StepRecord
-from llmscaffold.core.store.bench_rows import INSERT_BENCH, bench_values
+from llmscaffold.core.store.bench_rows import BenchResults
 from llmscaffold.core.store import lease
 from llmscaffold.core.store.db import connect, transaction
 from llmscaffold.core.store.errors import StoreError, guarded, to_store_error
@@ -59,7 +59,7 @@ def _config_dict(config: Any) -> dict[str, Any]:
     raise TypeError(f"a run config is a pydantic model or a dict, got {type(config).__name__}")
 
 
-class RunStore:
+class RunStore(BenchResults):
     """The SQLite run store; one connection per instance (open one per process)."""
 
     def __init__(self, path: str | Path = DEFAULT_DB) -> None:
@@ -195,9 +195,21 @@ class RunStore:
 
     @guarded
     def run_writer(self, run_id: str) -> lease.Holder | None:
-        """The live process writing the run, if any."""
+        """The other live process writing the run, if any."""
         h = lease.holder(self._conn, run_id)
-        return h if h is not None and h.token != self._tokens.get(run_id) and lease.alive(h) else None
+        return h if h is not None and h.token != self._tokens.get(run_id) and lease.blocks(h) else None
+
+    @guarded
+    def live_status(self, run_id: str) -> tuple[str, lease.Holder | None]:
+        """The run's status as it stands, and its live writer: 'running' whose writer died is 'interrupted'."""
+        row = self._conn.execute("SELECT status FROM runs WHERE run_id = ?", (run_id,)).fetchone()
+        if row is None:
+            self.run(run_id)  # the UserError naming the known runs
+        h = lease.holder(self._conn, run_id)
+        writer = h if h is not None and lease.alive(h) else None
+        if row[0] == "running" and h is not None and writer is None:
+            return "interrupted", None
+        return row[0], writer
 
     def _may_write(self, c: sqlite3.Connection, run_id: str, beat: bool = False) -> None:
         lease.check(c, run_id, self._tokens.get(run_id), beat=beat)
@@ -345,60 +357,6 @@ class RunStore:
                 model=r[2], prompt_tokens=r[3], completion_tokens=r[4], cost_usd=r[5], latency_s=r[6],
                 cached=bool(r[7]), sample_index=r[8], error=r[9],
             )
-
-    # -- benchmark results -----------------------------------------------------------
-    def add_bench_result(
-        self, bench_id: str, suite: str, item_id: str, model: str, variant: str, sample_index: int = 0,
-        raw_response: str | None = None, choice_index: int | None = None, parse_error: str | None = None,
-        score: dict[str, Any] | None = None,
-    ) -> bool:
-        """Record one benchmark answer; False (and nothing written) if that key is already recorded."""
-        row = dict(bench_id=bench_id, suite=suite, item_id=item_id, model=model, variant=variant,
-                   sample_index=sample_index, raw_response=raw_response, choice_index=choice_index,
-                   parse_error=parse_error, score=score)
-        return self.add_bench_results([row])[0]
-
-    @guarded
-    def add_bench_results(self, rows: Iterable[Mapping[str, Any]]) -> list[bool]:
-        """Record many benchmark answers (add_bench_result's arguments as dicts) in one transaction.
-
-        One bool per row, in order: False (and nothing written) where the key was already recorded,
-        by an earlier call or an earlier row of the same call.
-        """
-        values = [bench_values(i, r) for i, r in enumerate(rows)]
-        if not values:
-            return []
-        now = _now()
-        with self._lock, transaction(self._conn) as c:
-            return [c.execute(INSERT_BENCH, (*v, now)).rowcount == 1 for v in values]
-
-    @guarded
-    def bench_keys(self, bench_id: str) -> set[tuple[str, str, str, int]]:
-        """(item_id, model, variant, sample_index) of every answer recorded for a bench (resume)."""
-        return {tuple(r) for r in self._conn.execute(  # type: ignore[misc]
-            "SELECT item_id, model, variant, sample_index FROM bench_results WHERE bench_id = ?", (bench_id,))}
-
-    @guarded
-    def bench_results(self, bench_id: str | None = None, suite: str | None = None) -> list[dict[str, Any]]:
-        """Recorded benchmark answers (optionally of one bench id and/or suite), in insertion order."""
-        clauses, args = [], []
-        for column, value in (("bench_id", bench_id), ("suite", suite)):
-            if value is not None:
-                clauses.append(f"{column} = ?")
-                args.append(value)
-        where = f"WHERE {' AND '.join(clauses)}" if clauses else ""
-        cur = self._conn.execute(
-            "SELECT bench_id, suite, item_id, model, variant, sample_index, raw_response, choice_index,"
-            f" parse_error, score, created FROM bench_results {where} ORDER BY id",
-            args,
-        )
-        cols = [d[0] for d in cur.description]
-        out = []
-        for row in cur:
-            item = dict(zip(cols, row))
-            item["score"] = json.loads(item["score"])
-            out.append(item)
-        return out
 
     def execute(self, sql: str, args: tuple | list = ()) -> sqlite3.Cursor:
         """A read-only escape hatch for ad-hoc queries (evals, debugging)."""

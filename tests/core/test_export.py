@@ -61,7 +61,7 @@ def test_parquet_has_the_same_rows(recorded):
 def test_export_cli_and_bad_input(recorded, capsys):
     store, run_id = recorded
     assert main(["export", "--db", "e.db", "--run", run_id, "--out", "x.parquet", "--json"]) == 0
-    assert json.loads(capsys.readouterr().out) == {"run_id": run_id, "rows": 8, "out": "x.parquet"}
+    assert json.loads(capsys.readouterr().out) == {"run_id": run_id, "rows": 8, "out": "x.parquet", "status": "done"}
     assert main(["export", "--db", "e.db", "--out", "latest.jsonl"]) == 0  # default: the latest run
     assert "wrote 8 rows" in capsys.readouterr().out
     for argv, match in [
