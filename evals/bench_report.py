@@ -9,6 +9,7 @@ percentile bootstraps over items (an item's samples and permutations resample to
 from __future__ import annotations
 
 import csv
+import io
 import json
 import math
 from collections import defaultdict
@@ -17,6 +18,7 @@ from typing import Any, Iterable
 
 import numpy as np
 
+from llmscaffold.core.store.outputs import atomic_output, write_text_atomic
 from llmscaffold.evals.order_bias import order_stats
 
 # hit and parse_ok are over all answers, the others over parsed ones (see _value).
@@ -182,24 +184,35 @@ def write_report(suite: str, bench_id: str, rows: list[dict[str, Any]], out_dir:
     chance = chance_hit_rate(rows)
     paths = {"report": out / "report.md", "summary_json": out / "summary.json",
              "summary_csv": out / "summary.csv", "results_csv": out / "results.csv"}
-    paths["report"].write_text(markdown(suite, bench_id, summary, chance), encoding="utf-8")
+    # each file whole or not at all, never onto a store (core.store.outputs)
+    write_text_atomic(paths["report"], markdown(suite, bench_id, summary, chance), what="bench --out")
     doc = {"suite": suite, "bench_id": bench_id, "best": top and {"model": top["model"], "variant": top["variant"]},
            "chance_hit_rate": chance, "summary": summary}
-    paths["summary_json"].write_text(json.dumps(_no_nan(doc), indent=2, allow_nan=False) + "\n", encoding="utf-8")
-    with paths["summary_csv"].open("w", newline="", encoding="utf-8") as fh:
-        w = csv.writer(fh)
-        w.writerow(["model", "variant", "n", "items"] + [f"{m}{x}" for m in METRICS for x in ("", "_lo", "_hi")])
-        for s in summary:
-            w.writerow([s["model"], s["variant"], s["n"], s["items"]]
-                       + [v for m in METRICS for v in (s.get(m) or ["", "", ""])])
+    write_text_atomic(paths["summary_json"], json.dumps(_no_nan(doc), indent=2, allow_nan=False) + "\n",
+                      what="bench --out")
+    buf = io.StringIO(newline="")
+    w = csv.writer(buf)
+    w.writerow(["model", "variant", "n", "items"] + [f"{m}{x}" for m in METRICS for x in ("", "_lo", "_hi")])
+    for s in summary:
+        w.writerow([s["model"], s["variant"], s["n"], s["items"]]
+                   + [v for m in METRICS for v in (s.get(m) or ["", "", ""])])
+    _write_csv(paths["summary_csv"], buf)
     flat = _flat_rows(rows)
-    with paths["results_csv"].open("w", newline="", encoding="utf-8") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(flat[0]) if flat else ["item_id"])
-        w.writeheader()
-        w.writerows(flat)
+    buf = io.StringIO(newline="")
+    w = csv.DictWriter(buf, fieldnames=list(flat[0]) if flat else ["item_id"])
+    w.writeheader()
+    w.writerows(flat)
+    _write_csv(paths["results_csv"], buf)
     if plot and summary:
-        paths["plot"] = plot_summary(summary, suite, out / "plot.png", chance=chance)
+        with atomic_output(out / "plot.png", what="bench --out") as tmp:
+            plot_summary(summary, suite, tmp, chance=chance)
+        paths["plot"] = out / "plot.png"
     return paths
+
+
+def _write_csv(path: Path, buf: io.StringIO) -> None:
+    with atomic_output(path, what="bench --out") as tmp, tmp.open("w", newline="", encoding="utf-8") as fh:
+        fh.write(buf.getvalue())
 
 
 def _no_nan(o: Any) -> Any:

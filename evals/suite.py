@@ -17,6 +17,7 @@ from typing import Any, Iterable
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
+from llmscaffold.core.store.outputs import write_text_atomic
 from llmscaffold.core.types import Action, SceneState, UserError, short_error
 
 CURATED_IDS: tuple[str, ...] = ("sphere-top-v1", "sphere-base-v1", "tower-continue-v1", "order-bias-v1")
@@ -192,5 +193,6 @@ def write_suite(items: Iterable[SuiteItem], path: str | Path) -> Path:
         raise UserError("refusing to write an empty suite")
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text("".join(i.to_json() + "\n" for i in items), encoding="utf-8")
+    # whole or not at all, and never onto an open run store (core.store.outputs)
+    write_text_atomic(out, "".join(i.to_json() + "\n" for i in items), what="suite file")
     return out

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
+from typing import Iterator
 
 
 def _csv(text: str) -> list[str]:
@@ -65,12 +67,14 @@ def _freeze(args: argparse.Namespace, db: str) -> int:
     from pathlib import Path
 
     from llmscaffold.core.store import RunStore
+    from llmscaffold.core.store.outputs import check_output, store_files
     from llmscaffold.core.types import UserError
     from llmscaffold.evals.frozen import freeze
 
     if not Path(db).exists():  # RunStore would create an empty store, then find no runs in it
         raise UserError(f"--db {db} does not exist; freeze states from a store that "
                         "`llmscaffold run` recorded (give its path with --db)")
+    check_output(args.freeze, store_files(db), what="--freeze")  # before reading anything
     with RunStore(db) as store:
         path, n = freeze(store, args.freeze, run_id=args.run_id, experiment=args.experiment,
                          step=args.step, condition=args.condition, limit=args.limit)
@@ -93,6 +97,8 @@ def run(args: argparse.Namespace) -> int:
         raise UserError("give a suite (a curated id such as sphere-top-v1, or a JSONL path); see --list")
     if not args.models:
         raise UserError("give the models to compare with --models M1,M2")
+    if args.concurrency < 1:
+        raise UserError(f"--concurrency must be at least 1, got {args.concurrency}")
     if args.samples > 1 and args.temperature == 0:
         print("note: --samples > 1 at temperature 0 asks the same question K times", file=sys.stderr)
     from pydantic import ValidationError
@@ -117,18 +123,65 @@ def run(args: argparse.Namespace) -> int:
     names = [s.name for s in suites]
     if len(set(names)) != len(names):
         raise UserError(f"two suites share a name ({', '.join(names)}); rename one file")
+    # one suite: --out is its folder; several: one folder each under --out
+    outs = [args.out if args.out and len(configs) == 1 else f"{args.out or 'bench-results'}/{s.name}"
+            for s in suites]
+    _check_outputs(args, db, outs, [c.suite for c in configs])  # before any model is asked
     failed = False
     winners: list[tuple[str, str]] = []
-    with RunStore(db) as store:
+    with RunStore(db) as store, _one_retry_line_per_model():
         clients = make_clients(configs[0].models, cache=store.response_cache(),
-                               max_concurrency=max(1, args.concurrency), api_base=args.api_base)
-        for config, suite in zip(configs, suites):
-            # one suite: --out is its folder; several: one folder each under --out
-            out = args.out if args.out and len(configs) == 1 else f"{args.out or 'bench-results'}/{suite.name}"
+                               max_concurrency=args.concurrency, api_base=args.api_base)
+        for config, suite, out in zip(configs, suites, outs):
             failed |= _one_suite(config, store, clients, out, db, not args.no_plot, winners)
     if len(configs) > 1:
         _write_index(args.out or "bench-results", winners)
-    return 1 if failed else 0
+    return 2 if failed else 0  # as `run` does when a model fails: fix it, re-run, nothing is asked twice
+
+
+_REPORT_FILES = ("report.md", "summary.json", "summary.csv", "results.csv", "plot.png")
+
+
+def _check_outputs(args: argparse.Namespace, db: str, outs: list[str], suites: list[str]) -> None:
+    """UserError if a report folder is a file or would overwrite the store or a suite file."""
+    from pathlib import Path
+
+    from llmscaffold.core.store.outputs import check_output_dir, store_files
+
+    inputs = [*store_files(db), *(s for s in suites if Path(s).is_file())]
+    for out in outs:
+        check_output_dir(out, _REPORT_FILES, inputs, what="--out")
+    if len(outs) > 1:
+        check_output_dir(args.out or "bench-results", ["best.md"], inputs, what="--out")
+
+
+class _OnceFilter:
+    """A logging filter passing one retry warning per model: concurrent requests repeat it."""
+
+    def __init__(self) -> None:
+        self.seen: set[str] = set()
+
+    def filter(self, record) -> bool:  # noqa: A003 (logging's protocol)
+        if "retry" not in str(record.msg):
+            return True
+        model = str(record.args[0]) if isinstance(record.args, tuple) and record.args else ""
+        if model in self.seen:
+            return False
+        self.seen.add(model)
+        return True
+
+
+@contextlib.contextmanager
+def _one_retry_line_per_model() -> Iterator[None]:
+    """While benchmarking, the backends log one retry line per model, not one per request."""
+    import logging
+
+    log, flt = logging.getLogger("llmscaffold.backends"), _OnceFilter()
+    log.addFilter(flt)
+    try:
+        yield
+    finally:
+        log.removeFilter(flt)
 
 
 def _one_suite(config, store, clients, out: str, db: str, plot: bool, winners: list) -> bool:
@@ -159,8 +212,10 @@ def _write_index(out: str, winners: list[tuple[str, str]]) -> None:
     from pathlib import Path
 
     lines = ["# Best model per suite", ""] + [f"- {line}" for _, line in winners]
+    from llmscaffold.core.store.outputs import write_text_atomic
+
     path = Path(out) / "best.md"
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    write_text_atomic(path, "\n".join(lines) + "\n", what="--out")
     print("\n".join(lines))
     print(f"(also in {path})")

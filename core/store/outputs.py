@@ -97,7 +97,8 @@ def atomic_output(out: str | Path, inputs: Iterable[str | Path] = (), what: str 
     if not target.parent.is_dir():
         raise UserError(f"{what} {out}: folder {target.parent} does not exist; create it first")
     try:
-        fd, name = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".partial")
+        # the temporary name keeps the suffix: writers that pick a format by it (savefig) still can
+        fd, name = tempfile.mkstemp(dir=target.parent, prefix=f".{target.stem}.partial-", suffix=target.suffix)
     except OSError as exc:
         raise UserError(f"cannot write {what} {out}: {exc.strerror or exc}") from None
     os.close(fd)
