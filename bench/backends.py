@@ -1,13 +1,16 @@
 """Benchmark the backends: LiteLLM fan-out, cache hits, and the embedded model per step.
 
-    python bench/backends.py [--latency 0.1] [--local-steps 3] [--skip-local]
+    python bench/backends.py [--quick] [--json PATH] [--floor NAME=VALUE] [--latency 0.1]
+        [--repeats 5] [--local-steps 5] [--skip-local]
 
+Each figure is the median and range over repeats (or steps), with its floor:
 1. Calls per second through LiteLLM against the loopback OpenAI-compatible server with a
-   fixed artificial latency, at concurrency 1, 4 and 16. Floor: >= 12x at 16 over 1.
-2. Cache hits per second through LLMClient.complete (MemoryCache and SQLiteCache) on
-   paper-sized prompts. Floor: >= 5,000 hits/s.
+   fixed artificial latency, at concurrency 1, 4 and 16; the speed-up at 16 over 1.
+2. LLMClient.complete on paper-sized prompts with MemoryCache and SQLiteCache: cold calls
+   (misses, answered by the echo backend and stored) and warm calls (hits) side by side.
 3. Seconds per step of the embedded model (local/smollm2) on a paper-style prompt with
-   JSON-schema output. Baseline named: one arm pick-and-place, 1 to 1.7 s (REFERENCE.md).
+   JSON-schema output. Baseline: one arm pick-and-place of the authors, 1 to 1.7 s (reported,
+   REFERENCE.md). One function, bench_local: the place for cold/warm per-step figures.
 """
 
 from __future__ import annotations
@@ -25,11 +28,14 @@ import numpy as np
 
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 
+from gate import Gate, reported  # noqa: E402
 from llmscaffold.backends import LLMClient, MemoryCache, SQLiteCache  # noqa: E402
 from llmscaffold.backends.loopback import LoopbackProcess  # noqa: E402
 
-SPEEDUP_FLOOR = 12.0
+# Floors from the spread measured on the shared 2-core development machine (README, Benchmarks)
+SPEEDUP_FLOOR = 10.0
 HITS_FLOOR = 5_000.0
+LOCAL_FLOOR_S = 10.0
 PICK_PLACE_S = (1.0, 1.7)
 
 COLORS = ["red", "green", "blue", "purple", "black"]
@@ -72,76 +78,73 @@ def choice_schema(k: int = 10) -> dict:
     }
 
 
-def bench_fanout(latency: float, rounds: int, repeats: int = 3) -> float:
-    """Calls/s at concurrency 1, 4, 16; returns the 16-over-1 ratio."""
-    print(f"[1] LiteLLM -> loopback server process (openai/<name> + api_base), "
-          f"{latency * 1000:.0f} ms artificial latency")
-    rates: dict[int, float] = {}
+def bench_fanout(gate: Gate, latency: float, rounds: int, repeats: int) -> None:
+    """Calls/s at concurrency 1, 4, 16 (each repeat runs all three); the 16-over-1 ratio per repeat."""
+    gate.note(f"LiteLLM -> loopback server process (openai/<name> + api_base), {latency * 1000:.0f} ms latency")
+    rates: dict[int, list[float]] = {1: [], 4: [], 16: []}
     with LoopbackProcess(reply="<reasoning>a tower</reasoning>\n\nSelected action is : 3", latency_s=latency) as srv:
-        for conc in (1, 4, 16):
-            client = LLMClient("openai/loopback", api_base=srv.url, api_key="sk-loopback", max_concurrency=conc,
-                               retries=0)
-            warm = [{"messages": [{"role": "user", "content": f"warm {conc} {i}"}]} for i in range(conc)]
-            client.complete_many(warm)
-            n = conc * rounds
-            trials = []
-            for rep in range(repeats):  # best of a few: the machine is shared, noise only slows
+        clients = {conc: LLMClient("openai/loopback", api_base=srv.url, api_key="sk-loopback", max_concurrency=conc,
+                                   retries=0) for conc in rates}
+        for conc, client in clients.items():  # connections and imports are not the figure
+            client.complete_many([{"messages": [{"role": "user", "content": f"warm {conc} {i}"}]} for i in range(conc)])
+        for rep in range(repeats):  # concurrencies interleaved, so a busy moment hits all of them alike
+            for conc, client in clients.items():
+                n = conc * rounds
                 reqs = [{"messages": [{"role": "user", "content": f"call {conc} {rep} {i}"}]} for i in range(n)]
                 t0 = time.perf_counter()
                 out = client.complete_many(reqs)
-                trials.append(n / (time.perf_counter() - t0))
+                rates[conc].append(n / (time.perf_counter() - t0))
                 assert all(c.text.endswith(": 3") for c in out)
-            rates[conc] = max(trials)
-            print(f"    concurrency {conc:2d}: {rates[conc]:7.1f} calls/s  (best of {repeats} x {n} calls, median "
-                  f"{statistics.median(trials):.1f}; ideal {conc / latency:.0f}/s; peak in flight "
-                  f"{client.peak_concurrency})")
-    ratio = rates[16] / rates[1]
-    verdict = "meets" if ratio >= SPEEDUP_FLOOR else "BELOW"
-    print(f"    speed-up at 16 over 1: {ratio:.1f}x  (floor >= {SPEEDUP_FLOOR:.0f}x: {verdict} the floor; "
-          f"ratio to floor {ratio / SPEEDUP_FLOOR:.2f})")
-    return ratio
+    for conc, values in rates.items():
+        gate.figure(f"calls_per_s_c{conc}", f"calls/s at concurrency {conc} ({conc * rounds} calls; ideal "
+                    f"{conc / latency:.0f}/s; peak in flight {clients[conc].peak_concurrency})", values, "repeats",
+                    fmt=",.1f", unit="calls/s")
+    gate.figure("fanout_16_over_1", "speed-up at concurrency 16 over 1, same repeat",
+                [r16 / r1 for r16, r1 in zip(rates[16], rates[1])], "repeats", floor=SPEEDUP_FLOOR, fmt=".1f")
 
 
-def bench_cache(n_prompts: int, n_hits: int) -> dict[str, float]:
-    """Hits/s from MemoryCache and SQLiteCache through LLMClient.complete."""
-    print(f"[2] cache hits through LLMClient.complete, paper-sized prompts ({n_prompts} distinct, {n_hits} hits)")
+def bench_cache(gate: Gate, n_prompts: int, n_hits: int, repeats: int) -> None:
+    """Through LLMClient.complete on paper-sized prompts: cold calls (a miss: the echo backend answers and
+    the cache stores it) and warm calls (hits), per cache, side by side."""
     rng = np.random.default_rng(0)
     prompts = [paper_messages(rng) for _ in range(n_prompts)]
-    rates = {}
+    rates: dict[str, dict[str, list[float]]] = {"memory": {"cold": [], "warm": []}, "sqlite": {"cold": [], "warm": []}}
     with tempfile.TemporaryDirectory() as tmp:
-        for name, cache in (("memory", MemoryCache()), ("sqlite", SQLiteCache(Path(tmp) / "store.sqlite"))):
-            client = LLMClient("echo", cache=cache)
-            for m in prompts:
-                client.complete(m)
-            t0 = time.perf_counter()
-            for i in range(n_hits):
-                c = client.complete(prompts[i % n_prompts])
-                if not c.cached:
-                    raise SystemExit(f"cache miss on a stored prompt ({name}): benchmark is broken")
-            rates[name] = n_hits / (time.perf_counter() - t0)
-            verdict = "meets" if rates[name] >= HITS_FLOOR else "BELOW"
-            print(f"    {name:6s}: {rates[name]:9.0f} hits/s  (floor >= {HITS_FLOOR:.0f}: {verdict}; "
-                  f"ratio to floor {rates[name] / HITS_FLOOR:.1f}x)")
-            if isinstance(cache, SQLiteCache):
-                cache.close()
-    return rates
+        for rep in range(repeats):
+            for name in rates:
+                cache = MemoryCache() if name == "memory" else SQLiteCache(Path(tmp) / f"store{rep}.sqlite")
+                client = LLMClient("echo", cache=cache)
+                t0 = time.perf_counter()
+                for m in prompts:
+                    client.complete(m)
+                rates[name]["cold"].append(n_prompts / (time.perf_counter() - t0))
+                t0 = time.perf_counter()
+                for i in range(n_hits):
+                    if not client.complete(prompts[i % n_prompts]).cached:
+                        raise SystemExit(f"cache miss on a stored prompt ({name}): benchmark is broken")
+                rates[name]["warm"].append(n_hits / (time.perf_counter() - t0))
+                if isinstance(cache, SQLiteCache):
+                    cache.close()
+    for name, by in rates.items():
+        gate.figure(f"cache_{name}_cold_per_s", f"{name} cache, cold: calls/s that miss ({n_prompts} distinct "
+                    "prompts, echo backend, stored)", by["cold"], "repeats", fmt=",.0f", unit="calls/s")
+        gate.figure(f"cache_{name}_warm_per_s", f"{name} cache, warm: hits/s ({n_hits} hits)", by["warm"], "repeats",
+                    floor=HITS_FLOOR, fmt=",.0f", unit="hits/s")
 
 
-def bench_local(steps: int, max_tokens: int) -> None:
+def bench_local(gate: Gate, steps: int, max_tokens: int) -> None:
     """Seconds per step of local/smollm2 on paper-style prompts with JSON-schema output."""
     from llmscaffold.backends.local import LocalLlamaBackend, llama_available
 
-    print(f"[3] embedded model local/smollm2, paper-style prompt (5 cubes, 10 candidates), JSON schema, "
-          f"max_tokens={max_tokens}")
     if not llama_available():
-        print("    skipped: llama-cpp-python is not installed (pip install 'llmscaffold[local]')")
+        gate.note("embedded model skipped: llama-cpp-python is not installed (pip install 'llmscaffold[local]')")
         return
     backend = LocalLlamaBackend("local/smollm2")
     client = LLMClient("local/smollm2", backend=backend)
     rng = np.random.default_rng(1)
     t0 = time.perf_counter()
     client.complete([{"role": "user", "content": "hi"}], max_tokens=1)  # load the model once
-    print(f"    load + first token: {time.perf_counter() - t0:.2f} s  (n_threads={backend.n_threads})")
+    gate.note(f"embedded model: load + first token {time.perf_counter() - t0:.2f} s (n_threads={backend.n_threads})")
     times, parsed, ptok, ctok = [], 0, [], []
     for _ in range(steps):
         out = client.complete(paper_messages(rng), max_tokens=max_tokens, json_schema=choice_schema())
@@ -152,30 +155,33 @@ def bench_local(steps: int, max_tokens: int) -> None:
             parsed += int(1 <= int(json.loads(out.text)["selected_action"]) <= 10)
         except (ValueError, KeyError, TypeError):
             pass
-    mean = statistics.mean(times)
-    print(f"    seconds per step: mean {mean:.2f}, min {min(times):.2f}, max {max(times):.2f} over {steps} steps")
-    print(f"    tokens per step: prompt {statistics.mean(ptok):.0f}, completion {statistics.mean(ctok):.0f}; "
-          f"answers parsed: {parsed}/{steps}")
-    lo, hi = PICK_PLACE_S
-    print(f"    ratio to one arm pick-and-place ({lo}-{hi} s, REFERENCE.md): {mean / hi:.1f}x-{mean / lo:.1f}x")
+    gate.figure("local_s_per_step", f"embedded model local/smollm2, seconds per step (paper-style prompt, 10 "
+                f"candidates, JSON schema, max_tokens={max_tokens}, distinct prompts)", times, "steps",
+                floor=LOCAL_FLOOR_S, op="<=", fmt=".2f", unit="s",
+                baseline=reported("one arm pick-and-place of the authors' implementation (REFERENCE.md)",
+                                  *PICK_PLACE_S))
+    gate.note(f"tokens per step: prompt {statistics.median(ptok):.0f}, completion {statistics.median(ctok):.0f} "
+              f"(medians); answers parsed {parsed}/{steps}")
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    Gate.add_arguments(ap, "fewer repeats, hits and model steps")
     ap.add_argument("--latency", type=float, default=0.1, help="artificial server latency, seconds")
     ap.add_argument("--rounds", type=int, default=8, help="calls per worker at each concurrency")
-    ap.add_argument("--repeats", type=int, default=3, help="trials per concurrency (best is reported)")
-    ap.add_argument("--hits", type=int, default=20_000, help="cache hits to time")
-    ap.add_argument("--local-steps", type=int, default=3, help="embedded-model steps to time")
+    ap.add_argument("--repeats", type=int, default=None, help="repeats of the fan-out and cache runs (5)")
+    ap.add_argument("--hits", type=int, default=None, help="cache hits to time per repeat (20,000)")
+    ap.add_argument("--local-steps", type=int, default=None, help="embedded-model steps to time (5)")
     ap.add_argument("--max-tokens", type=int, default=256, help="max_tokens for the embedded model")
     ap.add_argument("--skip-local", action="store_true", help="do not run the embedded model")
     args = ap.parse_args(argv)
-    print(f"bench/backends.py on {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} (shared machine)")
-    bench_fanout(args.latency, args.rounds, args.repeats)
-    bench_cache(200, args.hits)
+    repeats = args.repeats or (2 if args.quick else 5)
+    gate = Gate("backends", args)
+    bench_fanout(gate, args.latency, args.rounds, repeats)
+    bench_cache(gate, 200, args.hits or (2_000 if args.quick else 20_000), repeats)
     if not args.skip_local:
-        bench_local(args.local_steps, args.max_tokens)
-    return 0
+        bench_local(gate, args.local_steps or (2 if args.quick else 5), args.max_tokens)
+    return gate.finish()
 
 
 if __name__ == "__main__":

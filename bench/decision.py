@@ -1,26 +1,36 @@
-"""Benchmark the decision layer: answer-parsing accuracy and the LLM policy's own overhead.
+"""Benchmark the decision layer: answer-parsing accuracy on answers written elsewhere, policy overhead.
 
-Run: python bench/decision.py [--quick]. Prints each figure with its floor and the ratio to
-the baseline it names:
-- parse accuracy on a seeded corpus of answers in the styles models write (the paper's exact
-  format, markdown, bold, 'Action 3', numbers >= 10, several mentions, refusals, out-of-range),
-  against the released code's rule (first digit after the last 'selected action is');
-- parse throughput (answers per second);
+Run: python bench/decision.py [--quick] [--json PATH] [--floor NAME=VALUE]. Figures:
+- parse accuracy on answers no template of ours wrote, each labelled with the candidate it
+  selects or "none" (bench/data/): free-text answers of the embedded model (SmolLM2) on real
+  prompts of every preset, recorded once by bench/record_answers.py and labelled by hand
+  (median and range over the presets), and the two answers the paper prints; against the
+  released code's rule (first digit 1..k after the last 'selected action is');
+- parse throughput on those answers (answers per second, over repeats);
 - LLM-policy overhead per decision with an instant scripted model (relations, candidates,
-  prompt, parse), against the floor of 1 pick-and-place in arm mode (1 s): the policy must
-  cost a small fraction of one action.
+  prompt, parse), against one arm pick-and-place of the authors (reported, 1 to 1.7 s).
+A reading counts as right when it selects the labelled candidate or one with the same action
+(the paper's candidates are drawn with replacement), or nothing when the label is "none".
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import statistics
+import sys
 import time
+from collections import defaultdict
+from pathlib import Path
 
 import numpy as np
 
+from gate import Gate, measured, reported
 from llmscaffold.core.parsing import ParseError, parse_choice
 from llmscaffold.core.types import Pose, SceneState, make_objects
 
+DATA = Path(__file__).resolve().parent / "data"
+AUTHORS_S = (1.0, 1.7)  # REFERENCE.md: one pick-and-place of the released implementation
 K = 10
 
 
@@ -43,50 +53,87 @@ def released_rule(text: str, k: int) -> int | None:
     return index
 
 
-def corpus(rng: np.random.Generator, n: int) -> list[tuple[str, int | None]]:
-    """(answer, true 1-based index or None for answers that select nothing valid)."""
-    why = ["Stacking makes a taller structure.", "This creates a new spatial relation.",
-           "Placing it next to another object is novel.", "Action 4 would undo the previous step."]
-    styles = [
-        lambda i, r: f"<reasoning> {r} </reasoning>\n\nSelected action is : {i}",
-        lambda i, r: f"<reasoning>{r}</reasoning>\nSelected action is: {i}",
-        lambda i, r: f"{r}\n\n**Selected action is: {i}**",
-        lambda i, r: f"### Reasoning\n{r}\n\n### Selected action is : `{i}`",
-        lambda i, r: f"<reasoning> {r} </reasoning>\n\nSelected action is : Action {i}",
-        lambda i, r: f"{r} Selected action is : {i}) Put the red cube on top of the blue cube",
-        lambda i, r: f"Selected action is : {(i % K) + 1}\nWait, {r.lower()}\nSelected action is : {i}",
-        lambda i, r: f"I choose action {i}. {r}",
-        lambda i, r: f"<reasoning> {r} </reasoning>\nSelected action is :\n{i}",
-    ]
-    bad = [
-        lambda r: f"<reasoning> {r} </reasoning>\n\nSelected action is : {K + 1 + int(rng.integers(20))}",
-        lambda r: "I'm sorry, but none of these actions seems interesting.",
-        lambda r: f"<reasoning> {r} </reasoning>\n\nSelected action is : none",
-        lambda r: f"{r} Action 2 or action 5 would both work.",
-    ]
-    out: list[tuple[str, int | None]] = []
-    for _ in range(n):
-        r = why[int(rng.integers(len(why)))]
-        if rng.random() < 0.15:
-            out.append((bad[int(rng.integers(len(bad)))](r), None))
-        else:
-            i = int(rng.integers(1, K + 1))
-            out.append((styles[int(rng.integers(len(styles)))](i, r), i))
-    return out
-
-
-def ours(text: str) -> int | None:
+def ours(text: str, candidates: list[str] | None) -> int | None:
+    """The project parser, as the LLM policy calls it (with the candidates' sentences)."""
     try:
-        return parse_choice(text, K).index
+        return parse_choice(text, len(candidates) if candidates else K, candidates).index
     except ParseError:
         return None
 
 
-def accuracy(items: list[tuple[str, int | None]], reader) -> float:
-    return sum(1 for text, truth in items if reader(text) == truth) / len(items)
+def load_answers(name: str) -> list[dict]:
+    """Rows of bench/data/<name>; SystemExit if one has no label yet."""
+    path = DATA / name
+    rows = [json.loads(line) for line in path.read_text(encoding="utf-8").splitlines() if line.strip()]
+    unlabelled = [r["id"] for r in rows if r.get("expected") is None]
+    if unlabelled:
+        raise SystemExit(f"{path}: {len(unlabelled)} answers have no label yet ({', '.join(unlabelled[:5])}, ...); "
+                         "label them by hand (an int or \"none\")")
+    return rows
 
 
-def policy_overhead(n: int) -> float:
+def right(row: dict, index: int | None) -> bool:
+    """Whether a reading matches the label (an identical action at another number counts)."""
+    expected = row["expected"]
+    if expected == "none":
+        return index is None
+    if index is None:
+        return False
+    cands = row.get("candidates")
+    if cands and 1 <= index <= len(cands):
+        return cands[index - 1] == cands[int(expected) - 1]
+    return index == int(expected)
+
+
+def grouped_accuracy(rows: list[dict], key: str, reader) -> tuple[dict[str, float], list[str]]:
+    """Accuracy per group ({group: share right}) and the ids read wrong."""
+    hits: dict[str, list[bool]] = defaultdict(list)
+    wrong = []
+    for r in rows:
+        ok = right(r, reader(r))
+        hits[r.get(key, "all")].append(ok)
+        if not ok:
+            wrong.append(r["id"])
+    return {g: sum(v) / len(v) for g, v in hits.items()}, wrong
+
+
+def accuracy_figures(gate: Gate) -> list[dict]:
+    """The two accuracy figures; returns every answer (for the throughput figure)."""
+    parser = lambda r: ours(r["text"], r.get("candidates"))  # noqa: E731
+    rule = lambda r: released_rule(r["text"], len(r["candidates"]) if r.get("candidates") else K)  # noqa: E731
+    smol = load_answers("answers_smollm2.jsonl")
+    acc, wrong = grouped_accuracy(smol, "preset", parser)
+    base, base_wrong = grouped_accuracy(smol, "preset", rule)
+    n_none = sum(r["expected"] == "none" for r in smol)
+    gate.figure("parse_accuracy_smollm2", f"parse accuracy, SmolLM2 free-text answers ({len(smol)}, "
+                f"{n_none} select nothing)", acc.values(), f"presets", floor=0.95, fmt=".3f",
+                baseline=measured("the released code's rule on the same answers", base.values()))
+    gate.note(f"pooled: parser {len(smol) - len(wrong)}/{len(smol)}, released rule "
+              f"{len(smol) - len(base_wrong)}/{len(smol)}; parser wrong on: {', '.join(wrong) or 'none'}")
+    paper = load_answers("answers_paper.jsonl")
+    acc_p, wrong_p = grouped_accuracy(paper, "all", parser)
+    base_p, _ = grouped_accuracy(paper, "all", rule)
+    gate.figure("parse_accuracy_paper", f"parse accuracy, the answers the paper prints ({len(paper)}, reasoning "
+                "only: none selects a number)", acc_p.values(), f"set of {len(paper)}", floor=1.0, fmt=".3f",
+                baseline=measured("the released code's rule on the same answers", base_p.values()))
+    if wrong_p:
+        gate.note(f"parser wrong on: {', '.join(wrong_p)}")
+    return smol + paper
+
+
+def throughput(rows: list[dict], repeats: int, loops: int) -> list[float]:
+    """Answers parsed per second, one value per repeat."""
+    items = [(r["text"], r.get("candidates")) for r in rows] * loops
+    rates = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for text, cands in items:
+            ours(text, cands)
+        rates.append(len(items) / (time.perf_counter() - t0))
+    return rates
+
+
+def policy_overhead(n: int, seed: int) -> float:
     """Mean seconds per LLM-policy decision with an instant scripted model, 5 cubes."""
     from llmscaffold.backends import LLMClient, ScriptedBackend
     from llmscaffold.core.policies import make_policy
@@ -94,37 +141,37 @@ def policy_overhead(n: int) -> float:
 
     backend = ScriptedBackend(["<reasoning> r </reasoning>\n\nSelected action is : 3"], cycle=True)
     policy = make_policy("llm", client=LLMClient("scripted", backend=backend))
-    rng = np.random.default_rng(5)
+    rng = np.random.default_rng(seed)
     objs = make_objects(["cube"] * 5)
     states = []
     for _ in range(n):
         xs = rng.permutation(5) * 0.12 + 0.5
         states.append(SceneState(objects=objs, poses=tuple(
             Pose(position=(float(x), float(rng.uniform(-0.4, 0.4)), 0.425)) for x in xs)))
+    policy.choose(Observation(state=states[0], step=0, seed=0))  # first-use imports are not the figure
     t0 = time.perf_counter()
     for i, st in enumerate(states):
         policy.choose(Observation(state=st, step=0, seed=i))
     return (time.perf_counter() - t0) / n
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="smaller corpus and fewer decisions")
-    args = ap.parse_args()
-    n = 500 if args.quick else 3000
-    items = corpus(np.random.default_rng(2023), n)
-    acc, base = accuracy(items, ours), accuracy(items, lambda t: released_rule(t, K))
-    print(f"parse accuracy: {acc:.3f} on {n} answers (floor 0.99); released rule {base:.3f}; "
-          f"ratio {acc / base:.2f}x")
-    t0 = time.perf_counter()
-    for text, _ in items:
-        ours(text)
-    rate = n / (time.perf_counter() - t0)
-    print(f"parse throughput: {rate:,.0f} answers/s (floor 5,000/s)")
-    per = policy_overhead(50 if args.quick else 300)
-    print(f"llm policy overhead: {per * 1000:.2f} ms/decision (floor < 50 ms); "
-          f"{per / 1.0:.4f} of one arm pick-and-place (1 s, baseline)")
+    Gate.add_arguments(ap, "fewer repeats and decisions (seconds)")
+    args = ap.parse_args(argv)
+    gate = Gate("decision", args)
+    rows = accuracy_figures(gate)
+    repeats = 3 if args.quick else 7
+    gate.figure("parse_throughput", "parse throughput on those answers", throughput(rows, repeats, 5 if args.quick else 20),
+                "repeats", floor=5_000, fmt=",.0f", unit="answers/s")
+    per = [policy_overhead(30 if args.quick else 200, seed) for seed in range(repeats)]
+    gate.figure("policy_overhead_ms", "LLM-policy overhead per decision (instant scripted model, 5 cubes)",
+                [p * 1000 for p in per], "seeds", floor=50.0, op="<=", fmt=".2f", unit="ms",
+                baseline=reported("one arm pick-and-place of the authors' implementation (REFERENCE.md)",
+                                  AUTHORS_S[0] * 1000, AUTHORS_S[1] * 1000))
+    gate.note(f"mean over seeds {statistics.mean(per) * 1000:.2f} ms")
+    return gate.finish()
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

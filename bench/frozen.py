@@ -1,8 +1,10 @@
 """Benchmark the frozen-state bench: item evaluations per second, physics verification rate.
 
-Run: python bench/frozen.py [--quick]. Prints each figure with its floor and the ratio to it:
+Run: python bench/frozen.py [--quick] [--json PATH] [--floor NAME=VALUE]. Prints each figure as
+the median and range over repeats, with its floor and the baseline it names:
 - item evaluations per second with fake backends and symbolic scoring, end to end through
-  run_bench (render, client with the SQLite response cache, parse, score, store) and for the
+  run_bench (render, client with the SQLite response cache, parse, score, store), with the
+  cache cold (empty) and warm (every answer cached) side by side, and for the
   in-memory core (render, fake answer, parse, score), against a naive scorer that runs the
   effect model for every answer instead of once per candidate;
 - physics verification in kinematic mode (distinct states per second), one reused world
@@ -12,9 +14,14 @@ Run: python bench/frozen.py [--quick]. Prints each figure with its floor and the
 from __future__ import annotations
 
 import argparse
+import statistics
+import sys
 import tempfile
 import time
+from contextlib import nullcontext
 from pathlib import Path
+
+from gate import Gate, measured
 
 FLOOR_EVALS = 2000.0
 FLOOR_PHYSICS = 50.0
@@ -30,24 +37,29 @@ def _clients(names, cache):
             for n in names}
 
 
-def end_to_end(samples: int) -> tuple[int, float, float]:
-    """(evaluations, wall s, CPU s) of run_bench over every curated suite, two fake models."""
+def end_to_end(samples: int) -> dict[str, tuple[int, float, float]]:
+    """{'cold': ..., 'warm': ...}: (evaluations, wall s, CPU s) of run_bench over every curated suite, two
+    fake models; cold with an empty response cache, warm into a fresh store with every answer in the cache."""
     from llmscaffold.core.store import RunStore
     from llmscaffold.evals.bench_runner import BenchConfig, run_bench
 
     models = ["fake-first", "fake-third"]
-    n, t, cpu = 0, 0.0, 0.0
-    with tempfile.TemporaryDirectory() as tmp, RunStore(Path(tmp) / "bench.db") as store:
-        clients = _clients(models, store.response_cache())
-        for suite in SUITES:
-            cfg = BenchConfig(suite=suite, models=models, variants=VARIANTS, samples=samples, temperature=0.7,
-                              chunk=256)
-            t0, c0 = time.perf_counter(), time.process_time()
-            res = run_bench(cfg, store, clients=clients)
-            t += time.perf_counter() - t0
-            cpu += time.process_time() - c0
-            n += res.new
-    return n, t, cpu
+    out = {}
+    with tempfile.TemporaryDirectory() as tmp, RunStore(Path(tmp) / "cold.db") as first:
+        clients = _clients(models, first.response_cache())  # the warm run reads the answers the cold one cached
+        for phase in ("cold", "warm"):
+            with RunStore(Path(tmp) / "warm.db") if phase == "warm" else nullcontext(first) as store:
+                n, t, cpu = 0, 0.0, 0.0
+                for suite in SUITES:
+                    cfg = BenchConfig(suite=suite, models=models, variants=VARIANTS, samples=samples,
+                                      temperature=0.7, chunk=256)
+                    t0, c0 = time.perf_counter(), time.process_time()
+                    res = run_bench(cfg, store, clients=clients)
+                    t += time.perf_counter() - t0
+                    cpu += time.process_time() - c0
+                    n += res.new
+                out[phase] = (n, t, cpu)
+    return out
 
 
 def core_loop(samples: int, naive: bool) -> tuple[int, float, float]:
@@ -93,35 +105,39 @@ def physics_rate(n_items: int, reuse: bool) -> tuple[int, float, float, int]:
         return v.executed, time.perf_counter() - t0, time.process_time() - c0, agree
 
 
-def _line(label: str, n: int, wall: float, cpu: float, floor: float, unit: str) -> str:
-    rate = n / wall
-    # On a shared machine the wall rate depends on the neighbours; the CPU rate does not.
-    return (f"{label}: {rate:,.1f} {unit}/s  floor >= {floor:,.0f}/s  ratio {rate / floor:.2f}x  "
-            f"(per CPU second: {n / cpu:,.1f}/s, ratio {n / cpu / floor:.2f}x; {n} {unit})")
-
-
-def main() -> None:
+def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="a smaller workload (smoke run)")
-    args = ap.parse_args()
+    Gate.add_arguments(ap, "a smaller workload, fewer repeats (smoke run)")
+    args = ap.parse_args(argv)
     samples = 1 if args.quick else 3
     n_items = 2 if args.quick else 6
+    repeats = 2 if args.quick else 5
     from llmscaffold.physics import World  # noqa: F401  (import and PyBullet start-up are not timed)
 
-    print(_line("item evaluations, end to end (run_bench: SQLite cache + store)", *end_to_end(samples),
-                FLOOR_EVALS, "evals"))
-    n, wall, cpu = core_loop(samples, naive=False)
-    print(_line("item evaluations, core (render + fake answer + parse + score)", n, wall, cpu, FLOOR_EVALS, "evals"))
-    n2, wall2, cpu2 = core_loop(samples, naive=True)
-    print(f"  baseline: naive scorer (effect model per answer) {n2 / wall2:,.0f}/s; "
-          f"core is {(n / cpu) / (n2 / cpu2):.1f}x faster per CPU second")
-    m, wall, cpu, agree = physics_rate(n_items, reuse=True)
-    print(_line("physics verification, kinematic, one reused world", m, wall, cpu, FLOOR_PHYSICS, "states"))
-    m2, wall2, cpu2, _ = physics_rate(max(1, n_items // 2), reuse=False)
-    print(f"  baseline: a fresh PyBullet world per state {m2 / wall2:.1f} states/s; "
-          f"reuse is {(m / cpu) / (m2 / cpu2):.1f}x faster per CPU second")
-    print(f"symbolic vs physics agreement (height and fell) on those states: {agree}/{m} = {100 * agree / m:.1f}%")
+    gate = Gate("frozen", args)
+    end_to_end(1), core_loop(1, naive=False)  # warm-up: first-use imports and caches are not the figures
+    runs = [end_to_end(samples) for _ in range(repeats)]
+    n_e2e = runs[0]["cold"][0]
+    for phase in ("cold", "warm"):  # side by side: an empty response cache, then every answer cached
+        gate.figure(f"evals_per_s_{phase}", f"item evaluations/s end to end (run_bench, SQLite store), {phase} "
+                    f"response cache ({n_e2e} evaluations)", [r[phase][0] / r[phase][1] for r in runs], "repeats",
+                    floor=FLOOR_EVALS, fmt=",.0f", unit="evals/s")
+    gate.note("per CPU second: " + ", ".join(
+        f"{phase} {statistics.median(r[phase][0] / r[phase][2] for r in runs):,.0f}/s" for phase in ("cold", "warm")))
+    core = [core_loop(samples, naive=False) for _ in range(repeats)]
+    naive = [core_loop(samples, naive=True) for _ in range(repeats)]
+    gate.figure("core_evals_per_s", f"item evaluations/s, core (render + fake answer + parse + score, "
+                f"{core[0][0]} evaluations)", [n / w for n, w, _ in core], "repeats", floor=FLOOR_EVALS, fmt=",.0f",
+                unit="evals/s", baseline=measured("a naive scorer (the effect model per answer)", [n / w for n, w, _ in naive]))
+    phys = [physics_rate(n_items, reuse=True) for _ in range(repeats)]
+    fresh = [physics_rate(max(1, n_items // 2), reuse=False) for _ in range(repeats)]
+    gate.figure("physics_states_per_s", f"physics verification, kinematic, one reused world ({phys[0][0]} states)",
+                [m / w for m, w, _, _ in phys], "repeats", floor=FLOOR_PHYSICS, fmt=",.1f", unit="states/s",
+                baseline=measured("a fresh PyBullet world per state", [m / w for m, w, _, _ in fresh]))
+    m, _, _, agree = phys[0]
+    gate.note(f"symbolic vs physics agreement (height and fell) on those states: {agree}/{m} = {agree / m:.1%}")
+    return gate.finish()
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -1,7 +1,7 @@
 """Benchmark the session runner and the run store: throughput, workers, streaming memory.
 
-Run: python bench/runtime.py [--quick]. Prints each figure with its floor and the ratio to the
-baseline it names:
+Run: python bench/runtime.py [--quick] [--json PATH] [--floor NAME=VALUE]. Figures, each as the
+median and range over seeds or repeats, with its floor and the baseline it names:
 - runner steps/s (symbolic mode, random policy, every step committed) vs the bare loop
   (the same world and actions, relations and heights, no records, no store);
 - workers=2 vs workers=1 (same run; on a shared 2-core machine expect no gain);
@@ -14,11 +14,13 @@ from __future__ import annotations
 
 import argparse
 import os
+import statistics
 import subprocess
 import sys
 import tempfile
 import time
 
+from gate import Gate, measured
 from llmscaffold.core.config import ExperimentConfig
 from llmscaffold.core.policies import make_policy
 from llmscaffold.core.records import Observation
@@ -27,6 +29,7 @@ from llmscaffold.core.store import RunStore
 
 RUNNER_FLOOR = 50.0  # steps/s in symbolic mode
 OVERHEAD_FLOOR = 0.4  # runner / bare loop
+WRITES_FLOOR = 100.0  # committed steps/s
 MEMORY_FLOOR_MB = 500.0  # the brief: evals process 1,000 sessions under 500 MB
 
 
@@ -116,33 +119,52 @@ def read_memory(path: str, how: str) -> tuple[int, float, float, float]:
     return int(n), float(peak), float(growth), float(rate)
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="fewer sessions (200 instead of 1,000 for memory)")
-    args = ap.parse_args()
-    sessions = 10 if args.quick else 30
+    Gate.add_arguments(ap, "fewer seeds and sessions (200 instead of 1,000 for memory)")
+    args = ap.parse_args(argv)
+    gate = Gate("runtime", args)
+    sessions, seeds, repeats = (10, 3, 2) if args.quick else (30, 7, 3)
     n_mem = 200 if args.quick else 1000
-    cfg = ExperimentConfig(objects="5 cubes", positions="top,next,front", policy="random", mode="symbolic",
-                           sessions=sessions, steps=10, seed=0)
     with tempfile.TemporaryDirectory() as tmp:
-        bare = bare_loop(cfg)
-        run1 = runner_rate(cfg, os.path.join(tmp, "a.db"))
-        print(f"runner (symbolic, random, {sessions}x10 steps, 1 worker): {run1:.1f} steps/s; "
-              f"floor {RUNNER_FLOOR:.0f}; baseline bare loop {bare:.1f} steps/s; ratio {run1 / bare:.2f} "
-              f"(floor {OVERHEAD_FLOOR})")
-        run2 = runner_rate(cfg, os.path.join(tmp, "b.db"), workers=2)
-        print(f"runner with 2 workers: {run2:.1f} steps/s; baseline 1 worker {run1:.1f}; ratio {run2 / run1:.2f} "
-              f"(no floor: {os.cpu_count()} shared cores)")
-        mem_db = os.path.join(tmp, "mem.db")
-        wrate, size = fill_store(mem_db, n_mem)
-        print(f"store writes (LLM-policy records, {size} bytes each, one commit per step): {wrate:.0f} steps/s; "
-              f"floor 100")
-        n, peak_s, grow_s, rate_s = read_memory(mem_db, "stream")
-        _, peak_l, grow_l, _ = read_memory(mem_db, "list")
-        print(f"streaming {n} steps ({n_mem} sessions x 10): peak RSS {peak_s:.0f} MB (+{grow_s:.0f} MB while "
-              f"reading), {rate_s:.0f} records/s; floor < {MEMORY_FLOOR_MB:.0f} MB; baseline list() peak "
-              f"{peak_l:.0f} MB (+{grow_l:.0f} MB); ratio of growth {grow_s / max(grow_l, 1e-9):.3f}")
+        warm_up = ExperimentConfig(objects="5 cubes", positions="top,next,front", policy="random", mode="symbolic",
+                                   sessions=2, steps=10, seed=99)
+        bare_loop(warm_up), runner_rate(warm_up, os.path.join(tmp, "warm.db"))  # first-use imports, caches
+        bare, run1, run2 = [], [], []
+        for seed in range(seeds):
+            cfg = ExperimentConfig(objects="5 cubes", positions="top,next,front", policy="random", mode="symbolic",
+                                   sessions=sessions, steps=10, seed=seed)
+            bare.append(bare_loop(cfg))
+            run1.append(runner_rate(cfg, os.path.join(tmp, f"a{seed}.db")))
+            if seed < repeats:
+                run2.append(runner_rate(cfg, os.path.join(tmp, f"b{seed}.db"), workers=2))
+        gate.figure("runner_steps_per_s", f"session runner, symbolic mode, random policy, {sessions}x10 steps, "
+                    "1 worker, a commit per step", run1, "seeds", floor=RUNNER_FLOOR, fmt=",.0f", unit="steps/s",
+                    baseline=measured("the bare loop (same world and actions, no records, no store)", bare))
+        gate.figure("runner_over_bare", "runner steps/s over the bare loop's, same seed",
+                    [r / b for r, b in zip(run1, bare)], "seeds", floor=OVERHEAD_FLOOR, fmt=".2f")
+        gate.figure("workers2_over_1", f"2 workers over 1, same run (no floor: {os.cpu_count()} shared cores)",
+                    [w / r for w, r in zip(run2, run1)], "seeds", fmt=".2f")
+        writes, sizes, stream, listed = [], [], [], []
+        for rep in range(repeats):
+            mem_db = os.path.join(tmp, f"mem{rep}.db")
+            rate, size = fill_store(mem_db, n_mem)
+            writes.append(rate)
+            sizes.append(size)
+            stream.append(read_memory(mem_db, "stream"))
+            listed.append(read_memory(mem_db, "list"))
+        gate.figure("store_writes_per_s", f"store writes of LLM-policy step records ({sizes[0]} bytes each, "
+                    "a commit per step)", writes, "repeats", floor=WRITES_FLOOR, fmt=",.0f", unit="steps/s")
+        n = stream[0][0]
+        gate.figure("stream_peak_rss_mb", f"peak RSS streaming {n} steps ({n_mem} sessions x 10) with "
+                    "RunStore.steps(), fresh process", [s[1] for s in stream], "repeats", floor=MEMORY_FLOOR_MB,
+                    op="<=", fmt=",.0f", unit="MB",
+                    baseline=measured("list(RunStore.steps()) in a fresh process", [x[1] for x in listed]))
+        gate.note(f"growth while reading: streaming +{statistics.median(s[2] for s in stream):.0f} MB, list() "
+                  f"+{statistics.median(x[2] for x in listed):.0f} MB; streaming reads "
+                  f"{statistics.median(s[3] for s in stream):,.0f} records/s")
+    return gate.finish()
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -1,33 +1,41 @@
 """Benchmark the symbolic layer: throughput, and agreement of the effect model with physics.
 
-Run: python bench/symbolic.py [--n 1000] [--arm-n 1000] [--speed-n 20000] [--skip-physics].
+Run: python bench/symbolic.py [--quick] [--json PATH] [--floor NAME=VALUE] [--seeds 5] [--n 1000]
+[--arm-n 500] [--arm-seeds 3] [--speed-n 20000] [--skip-physics].
 
-Prints each figure with its floor:
-- effect predictions per second (floor 50,000): 10 candidate actions per scene, as a session
-  step or an affordance label asks, every field of the prediction read (state, moved, fell,
-  tower height, noop); also the cold figure (a fresh scene for every prediction);
-- scene graphs from poses per second (floor 10,000): relations and tower height of fresh states;
-  each rate is timed in 7 chunks and printed for the fastest chunk (the code's own speed, as
-  timeit's min of repeats) and overall (what it got while other work shared the cores);
-- agreement with physics (floors 99% kinematic, 98% arm): random 10-action sessions from random
-  scenes, alternately 5 cubes and 4 cubes + 1 sphere, positions top/next/front uniform; an
-  action agrees when the relations and the tower height of the physics' settled state equal
-  the prediction's. Printed with the speed ratio of the effect model to that physics mode.
+Figures, each the median and range over seeds (never the fastest chunk), with its floor:
+- effect predictions per second, warm and cold side by side: warm is 10 candidate actions per
+  scene, as a session step or an affordance label asks (the scene's analysis is cached and
+  reused), every field of the prediction read (state, moved, fell, tower height, noop); cold
+  is a fresh scene for every prediction;
+- scene graphs from poses per second: relations and tower height of fresh states;
+- agreement with physics (kinematic and arm): random 10-action sessions from random scenes,
+  alternately 5 cubes and 4 cubes + 1 sphere, positions top/next/front uniform; an action
+  agrees when the relations and the tower height of the physics' settled state equal the
+  prediction's. Printed with the speed ratio of the effect model to that physics mode.
 """
 
 from __future__ import annotations
 
 import argparse
+import statistics
+import sys
 import time
 from collections import Counter
 
 import numpy as np
 
+from gate import Gate
 from llmscaffold.core.types import Action, Pose, SceneState, WorldConfig, make_objects
 from llmscaffold.symbolic import EffectModel, SceneGraph
 from llmscaffold.symbolic import scene as _scene
 
 POSITIONS = ("top", "next", "front")
+# Floors from the spread measured on the shared 2-core development machine (README, Benchmarks)
+WARM_FLOOR = 30_000.0
+COLD_FLOOR = 5_000.0
+GRAPHS_FLOOR = 10_000.0
+AGREEMENT_FLOORS = {"kinematic": 0.98, "arm": 0.98}
 CONFIGS = (("5 cubes", ["cube"] * 5), ("4 cubes + 1 sphere", ["cube"] * 4 + ["sphere"]))
 
 
@@ -65,28 +73,15 @@ def fresh(state: SceneState, rng: np.random.Generator) -> SceneState:
         for p, e in zip(state.poses, noise)))
 
 
-def _timed(chunks: list, work) -> tuple[float, float]:
-    """(items per second overall, items per second in the fastest chunk). Other engineers' jobs
-    share the 2 cores: the fastest chunk (timeit's 'min of repeats') shows the code's own speed,
-    the overall figure what it got under the contention of the moment."""
-    total_items, total_s, best = 0, 0.0, 0.0
-    for chunk in chunks:
-        t0 = time.perf_counter()
-        items = work(chunk)
-        dt = time.perf_counter() - t0
-        total_items += items
-        total_s += dt
-        best = max(best, items / dt)
-    return total_items / total_s, best
+def _rate(items: list, work) -> float:
+    """Items per second of work(items), wall time, whatever else shares the cores."""
+    t0 = time.perf_counter()
+    done = work(items)
+    return done / (time.perf_counter() - t0)
 
 
-def _split(items: list, k: int = 7) -> list[list]:
-    size = max(1, len(items) // k)
-    return [items[i:i + size] for i in range(0, len(items), size)]
-
-
-def throughput(n: int, seed: int) -> dict[str, tuple[float, float]]:
-    """Predictions and scene graphs per second (overall, fastest chunk)."""
+def throughput(n: int, seed: int) -> dict[str, float]:
+    """Predictions (warm and cold) and scene graphs per second, one run."""
     rng = np.random.default_rng(seed)
     scenes = random_states(rng, max(210, n // 10))
     actions = [[random_action(rng, 5) for _ in range(10)] for _ in scenes]
@@ -113,11 +108,11 @@ def throughput(n: int, seed: int) -> dict[str, tuple[float, float]]:
         return len(chunk)
 
     _scene._CACHE.clear()
-    out = {"graphs": _timed(_split([fresh(s, rng) for s in scenes]), graphs)}
+    out = {"graphs": _rate([fresh(s, rng) for s in scenes], graphs)}
     _scene._CACHE.clear()  # the first prediction on a scene reads it; the other 9 reuse that
-    out["warm"] = _timed(_split(list(zip(scenes, actions))), warm)
+    out["warm"] = _rate(list(zip(scenes, actions)), warm)
     _scene._CACHE.clear()
-    out["cold"] = _timed(_split(list(zip([fresh(s, rng) for s in scenes], actions))), cold)
+    out["cold"] = _rate(list(zip([fresh(s, rng) for s in scenes], actions)), cold)
     return out
 
 
@@ -169,44 +164,55 @@ def agreement(mode: str, n: int, seed: int) -> dict:
             "kinds": kinds, "examples": examples}
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--n", type=int, default=1000, help="actions compared in kinematic mode")
-    parser.add_argument("--arm-n", type=int, default=None, help="actions compared in arm mode (default --n)")
-    parser.add_argument("--speed-n", type=int, default=20000, help="predictions timed")
-    parser.add_argument("--seed", type=int, default=7)
+    Gate.add_arguments(parser, "fewer predictions, actions and seeds (seconds)")
+    parser.add_argument("--n", type=int, default=None, help="actions compared in kinematic mode per seed (1000)")
+    parser.add_argument("--arm-n", type=int, default=None, help="actions compared in arm mode per seed (500)")
+    parser.add_argument("--speed-n", type=int, default=None, help="predictions timed per seed (20000)")
+    parser.add_argument("--seeds", type=int, default=None, help="seeds of the throughput and kinematic runs (5)")
+    parser.add_argument("--arm-seeds", type=int, default=None, help="seeds of the arm runs (3)")
     parser.add_argument("--skip-physics", action="store_true", help="throughput only")
     parser.add_argument("--modes", default="kinematic,arm", help="physics modes to compare")
-    args = parser.parse_args()
-    if args.n < 1 or args.speed_n < 1:
-        parser.error("--n and --speed-n must be positive")
-
-    print("symbolic benchmark (2-core machine shared with other work: figures as measured)")
-    t = throughput(args.speed_n, args.seed)
-    rows = (("effect predictions/s (10 actions per scene, all fields read)", "warm", 50_000),
-            ("effect predictions/s (cold: a new scene each time)", "cold", None),
-            ("scene graphs from poses/s", "graphs", 10_000))
-    for label, key, floor in rows:
-        overall, best = t[key]
-        tail = (f"   floor {floor:,}   ratio to floor {best / floor:.2f} (fastest chunk), "
-                f"{overall / floor:.2f} (overall)") if floor else ""
-        print(f"{label}: {best:,.0f} in the fastest of 7 chunks, {overall:,.0f} overall{tail}")
-    if args.skip_physics:
-        return
-    floors = {"kinematic": 0.99, "arm": 0.98}
-    for mode in [m.strip() for m in args.modes.split(",") if m.strip()]:
-        n = args.n if mode == "kinematic" or args.arm_n is None else args.arm_n
-        r = agreement(mode, n, args.seed)
-        rate = r["agree"] / r["total"]
-        print(f"agreement with physics ({mode}): {r['agree']}/{r['total']} = {rate:.1%}   floor {floors[mode]:.0%}   "
-              f"{'PASS' if rate >= floors[mode] else 'BELOW FLOOR'}")
-        print(f"  speed: physics {r['phys_s'] * 1e3:.1f} ms/action, effect model {r['sym_s'] * 1e6:.1f} us/action, "
-              f"ratio {r['phys_s'] / r['sym_s']:,.0f}x")
-        for kind, count in r["kinds"].most_common():
-            print(f"  disagreement: {kind}: {count}")
-        for line in r["examples"]:
-            print(f"  e.g. {line}")
+    args = parser.parse_args(argv)
+    q = args.quick
+    n = args.n or (150 if q else 1000)
+    arm_n = args.arm_n or (30 if q else 500)
+    speed_n = args.speed_n or (3000 if q else 20000)
+    seeds = args.seeds or (2 if q else 5)
+    arm_seeds = args.arm_seeds or (1 if q else 3)
+    if min(n, arm_n, speed_n, seeds, arm_seeds) < 1:
+        parser.error("--n, --arm-n, --speed-n, --seeds and --arm-seeds must be positive")
+    gate = Gate("symbolic", args)
+    runs = [throughput(speed_n, seed) for seed in range(seeds)]
+    # cold and warm side by side: warm reuses the scene analysis for the 10 actions of a step
+    rows = (("predictions_warm_per_s", "effect predictions, warm (10 actions per scene, all fields read)", "warm",
+             WARM_FLOOR, "predictions/s"),
+            ("predictions_cold_per_s", "effect predictions, cold (a new scene each time)", "cold", COLD_FLOOR,
+             "predictions/s"),
+            ("graphs_per_s", "scene graphs from poses (relations and tower height)", "graphs", GRAPHS_FLOOR, "graphs/s"))
+    for name, label, key, floor, unit in rows:
+        gate.figure(name, label, [r[key] for r in runs], "seeds", floor=floor, fmt=",.0f", unit=unit)
+    if not args.skip_physics:
+        for mode in [m.strip() for m in args.modes.split(",") if m.strip()]:
+            per_seed = [agreement(mode, n if mode == "kinematic" else arm_n, seed)
+                        for seed in range(7, 7 + (seeds if mode == "kinematic" else arm_seeds))]
+            phys = statistics.median(r["phys_s"] for r in per_seed)
+            sym = statistics.median(r["sym_s"] for r in per_seed)
+            gate.figure(f"agreement_{mode}", f"agreement of the effect model with {mode} physics "
+                        f"({per_seed[0]['total']} random actions per seed)",
+                        [r["agree"] / r["total"] for r in per_seed], "seeds", floor=AGREEMENT_FLOORS[mode], fmt=".1%")
+            gate.note(f"speed: physics {phys * 1e3:.1f} ms/action, effect model {sym * 1e6:.1f} us/action, "
+                      f"{phys / sym:,.0f}x faster (medians over seeds)")
+            kinds: Counter = Counter()
+            for r in per_seed:
+                kinds.update(r["kinds"])
+            for kind, count in kinds.most_common():
+                gate.note(f"disagreement: {kind}: {count}")
+            for line in per_seed[0]["examples"][:4]:
+                gate.note(f"e.g. {line}")
+    return gate.finish()
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -1,0 +1,11 @@
+#!/usr/bin/env bash
+# Run every benchmark in bench/ and print one table: script, figure, floor, measured, pass/fail.
+# Exits non-zero when a figure misses its floor. Options (bench/run_all.py --help):
+#   --quick                 a smoke run of every script (the default is the full, honest run)
+#   --only decision,runtime run only these scripts
+#   --floor NAME=VALUE      override a floor, e.g. --floor runtime.runner_steps_per_s=1e9 (the gate fails)
+#   --out DIR               keep each script's log and JSON result
+# Uses the current Python (the one ./scripts/test.sh installed into); PYTHON=... picks another.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+exec "${PYTHON:-python3}" bench/run_all.py "$@"
