@@ -5,12 +5,14 @@ from __future__ import annotations
 import atexit
 import copy
 import importlib.util
+import json
 import os
 import threading
 import time
 from pathlib import Path
 from typing import Any
 
+from llmscaffold.backends.grammar import UnsupportedSchema, schema_to_gbnf, string_bound
 from llmscaffold.backends.types import BackendError, Completion
 
 SMOLLM2_FILE = "SmolLM2-135M-Instruct.Q4_1.gguf"
@@ -74,10 +76,55 @@ def llama_available() -> bool:
     return importlib.util.find_spec("llama_cpp") is not None
 
 
+def available_cores() -> int:
+    """The CPU cores this process may run on (its affinity mask, else the machine's count)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):  # pragma: no cover - macOS and Windows
+        return os.cpu_count() or 1
+
+
+def _cpu_times() -> tuple[int, int]:
+    """(idle, total) jiffies of all CPUs since boot, from /proc/stat."""
+    with open("/proc/stat", encoding="ascii") as f:
+        fields = [int(x) for x in f.readline().split()[1:]]
+    return fields[3] + (fields[4] if len(fields) > 4 else 0), sum(fields[:8])
+
+
+def free_cores(window_s: float = 0.2) -> float:
+    """How many cores were idle over a short window (the machine's count where unknown)."""
+    try:
+        idle0, total0 = _cpu_times()
+        time.sleep(window_s)
+        idle1, total1 = _cpu_times()
+    except (OSError, ValueError, IndexError):  # not Linux
+        return float(os.cpu_count() or 1)
+    if total1 <= total0:
+        return float(os.cpu_count() or 1)
+    return (idle1 - idle0) / (total1 - total0) * (os.cpu_count() or 1)
+
+
 def default_threads() -> int:
-    """Half the cores, at most 4: llama.cpp threads spin, so on a busy machine (sessions in
-    parallel, other jobs) using every core makes it several times slower, not faster."""
-    return max(1, min(4, (os.cpu_count() or 2) // 2))
+    """The cores this process may use and that are free now, shared with its sibling workers.
+
+    llama.cpp's threads meet at spinning barriers, so one more thread than free cores makes
+    every token many times slower (measured here: 20x with 2 threads beside one busy core).
+    A pool sets $LLMSCAFFOLD_PROCESS_SHARE to its size in each worker, so N workers split the
+    cores instead of each taking all of them; a lone process takes every free core.
+    """
+    try:
+        share = max(1, int(os.environ.get("LLMSCAFFOLD_PROCESS_SHARE") or 1))
+    except ValueError:
+        share = 1
+    if share not in _THREADS:
+        mine = max(1, available_cores() // share)
+        # with siblings, they are the load: counting them as busy would halve the share; decided
+        # once per process, since each thread count is a model loaded of its own
+        _THREADS[share] = mine if share > 1 else max(1, min(mine, int(free_cores() + 0.25)))
+    return _THREADS[share]
+
+
+_THREADS: dict[int, int] = {}
 
 
 def _load(model: str, path: Path, n_ctx: int, n_threads: int) -> tuple[Any, threading.Lock]:
@@ -114,14 +161,49 @@ def bound_strings(schema: dict[str, Any], max_tokens: int) -> dict[str, Any]:
     props = out.get("properties")
     if not isinstance(props, dict):
         return out
-    strings = [p for p in props.values() if isinstance(p, dict) and p.get("type") == "string" and "maxLength" not in p]
-    if strings:
-        # A token is at least about one character, so a bound in characters of max_tokens
-        # (less ~24 tokens for keys, numbers and braces) always leaves room to close the JSON.
-        budget = max(8, (max_tokens - 24) // len(strings))
-        for p in strings:
+    budget = string_bound(out, max_tokens)
+    for p in props.values():
+        if isinstance(p, dict) and p.get("type") == "string" and "maxLength" not in p:
             p["maxLength"] = budget
     return out
+
+
+def grammar_for(schema: dict[str, Any], max_tokens: int) -> str:
+    """The GBNF text that constrains an answer to schema within max_tokens.
+
+    Flat object schemas (the structured answers) compile here, with bounded repetition whose
+    nesting does not grow with the bound; llama-cpp-python's own converter turns a maxLength of
+    N into N nested groups, which llama.cpp refuses beyond 256. Other shapes fall back to it.
+    """
+    try:
+        return schema_to_gbnf(schema, max_tokens)
+    except UnsupportedSchema:
+        from llama_cpp.llama_grammar import json_schema_to_gbnf
+
+        return json_schema_to_gbnf(json.dumps(bound_strings(schema, max_tokens)))
+
+
+_CHECKED: dict[tuple[int, str], str | None] = {}
+
+
+def grammar_problem(llm: Any, text: str) -> str | None:
+    """None if llama.cpp builds this grammar for llm's vocabulary, else why not.
+
+    llama-cpp-python hands a grammar that fails to build to the sampler chain as a null
+    pointer, and the process then dies; building it once here first turns that into an error.
+    """
+    import llama_cpp
+
+    key = (id(llm), text)
+    if key not in _CHECKED:
+        vocab = llm._model.vocab
+        sampler = llama_cpp.llama_sampler_init_grammar(vocab, text.encode("utf-8"), b"root")
+        if not sampler:
+            _CHECKED[key] = "llama.cpp cannot build the grammar for this JSON schema"
+        else:
+            llama_cpp.llama_sampler_free(sampler)
+            _CHECKED[key] = None
+    return _CHECKED[key]
 
 
 class LocalLlamaBackend:
@@ -130,7 +212,8 @@ class LocalLlamaBackend:
     prefers_structured = True
 
     def __init__(self, model: str = "local/smollm2", path: str | os.PathLike[str] | None = None,
-                 n_ctx: int = 2048, n_threads: int | None = None, structured: bool = True) -> None:
+                 n_ctx: int = 2048, n_threads: int | None = None, structured: bool = True,
+                 prefix_cache: bool = True) -> None:
         self.model = model
         """The name the user gave (local/smollm2, local/path:...)."""
         self.path = resolve_model_path(model, path)
@@ -138,10 +221,26 @@ class LocalLlamaBackend:
         self.n_ctx = int(n_ctx)
         """Context window in tokens."""
         self.n_threads = int(n_threads or os.environ.get("LLMSCAFFOLD_LLAMA_THREADS") or default_threads())
-        """CPU threads llama.cpp uses (option n_threads, else $LLMSCAFFOLD_LLAMA_THREADS, else half the cores)."""
+        """CPU threads llama.cpp uses (option n_threads, else $LLMSCAFFOLD_LLAMA_THREADS, else default_threads())."""
         self.prefers_structured = bool(structured)
+        self.prefix_cache = bool(prefix_cache)
+        """Reuse the evaluated prompt prefix of the previous call (llama-cpp-python's prefix match)."""
         if not llama_available():
             raise BackendError(f"model {model!r} needs llama-cpp-python: {_INSTALL}", model=model)
+
+    def _grammar(self, llm: Any, schema: dict[str, Any], max_tokens: int) -> Any:
+        from llama_cpp import LlamaGrammar
+
+        try:
+            text = grammar_for(schema, max_tokens)
+        except Exception as exc:  # the fallback converter's own refusals
+            raise BackendError(f"model {self.model!r}: cannot turn the JSON schema into a grammar ({exc}); "
+                               "simplify the schema or answer without structured output", model=self.model) from None
+        problem = grammar_problem(llm, text)
+        if problem:
+            raise BackendError(f"model {self.model!r}: {problem} (max_tokens={max_tokens}); lower max_tokens, "
+                               "simplify the schema or answer without structured output", model=self.model)
+        return LlamaGrammar.from_string(text, verbose=False)
 
     def _check_length(self, llm: Any, messages: list[dict[str, Any]]) -> None:
         # llama-cpp-python only notices an overlong prompt after evaluating what fits, slowly
@@ -164,13 +263,17 @@ class LocalLlamaBackend:
             "seed": int(params.get("seed", params.get("sample_index", 0))),
         }
         schema = params.get("json_schema")
-        if schema is not None:
-            kwargs["response_format"] = {"type": "json_object", "schema": bound_strings(schema, max_tokens)}
         start = time.perf_counter()
         self._check_length(llm, messages)
         try:
             with lock:
+                if schema is not None:
+                    kwargs["grammar"] = self._grammar(llm, schema, max_tokens)
+                if not self.prefix_cache:
+                    llm.reset()  # forget the evaluated prompt: the next call evaluates all of it
                 resp = llm.create_chat_completion(messages=messages, **kwargs)
+        except BackendError:
+            raise
         except ValueError as exc:
             raise BackendError(f"model {self.model!r}: {exc}; shorten the prompt or raise n_ctx "
                                f"(now {self.n_ctx})", model=self.model) from None

@@ -191,8 +191,7 @@ def test_llm_by_model_name_with_echo_backend():
 @pytest.mark.slow
 @pytest.mark.local_model
 def test_llm_with_embedded_local_model_uses_structured_output():
-    pytest.importorskip("llama_cpp")
-    policy = make_policy("llm", model="local/smollm2", max_tokens=128, k=5)
+    policy = make_policy("llm", model="local/smollm2", k=5)  # the default max_tokens
     assert policy.structured()
     d = policy.choose(_obs(seed=1, state=_state(4)))
     assert d.action in d.candidates and d.attempts >= 1

@@ -57,8 +57,6 @@ def test_demo_out_is_a_file(tmp_path, capsys):
 @pytest.mark.slow
 @pytest.mark.local_model
 def test_demo_with_the_embedded_model(tmp_path, capsys):
-    if demo.local_model_problem() is not None:
-        pytest.skip(f"local model unavailable: {demo.local_model_problem()}")
     assert main(["demo", "--out", str(tmp_path / "d"), "--sessions", "1", "--steps", "2", "--mode", "symbolic",
                  "--no-progress"]) == 0
     out = capsys.readouterr().out

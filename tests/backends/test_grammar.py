@@ -1,0 +1,84 @@
+"""GBNF grammars for structured answers: bounded strings without deep nesting, checked before decoding."""
+
+from __future__ import annotations
+
+import re
+
+import pytest
+
+from llmscaffold.backends import BackendError
+from llmscaffold.backends.grammar import UnsupportedSchema, schema_to_gbnf, string_bound
+from llmscaffold.core.parsing import choice_schema
+
+
+def _max_paren_depth(text: str) -> int:
+    depth = best = 0
+    for ch in re.sub(r'"(\\.|[^"\\])*"|\[(\\.|[^\]\\])*\]', "", text):  # literals and classes hold no groups
+        depth += ch == "("
+        best = max(best, depth)
+        depth -= ch == ")"
+    return best
+
+
+@pytest.mark.parametrize("max_tokens", [16, 512, 2048, 100_000])
+def test_choice_grammar_nesting_does_not_grow_with_the_bound(max_tokens):
+    text = schema_to_gbnf(choice_schema(10), max_tokens)
+    assert _max_paren_depth(text) <= 2
+    bound = string_bound(choice_schema(10), max_tokens)
+    assert f"char{{0,{bound}}}" in text and bound <= 1000
+    assert '"\\"selected_action\\""' in text and '"10"' in text and '"11"' not in text
+
+
+def test_default_bound_leaves_room_to_close_the_json():
+    assert string_bound(choice_schema(10), 512) == 488  # 512 tokens less 24 for keys, number, braces
+    two = {"type": "object", "properties": {"a": {"type": "string"}, "b": {"type": "string"}}}
+    assert string_bound(two, 512) == 244
+    assert string_bound(two, 10) == 8  # never below 8 characters
+
+
+def test_enums_booleans_and_open_integers():
+    schema = {"type": "object", "properties": {
+        "pos": {"enum": ["top", "next"]}, "ok": {"type": "boolean"},
+        "n": {"type": "integer", "minimum": 1}, "z": {"type": "integer"}}}
+    text = schema_to_gbnf(schema, 64)
+    assert '"\\"top\\"" | "\\"next\\""' in text and '"true" | "false"' in text
+    assert "[1-9] [0-9]{0,17}" in text and '"-"?' in text
+
+
+@pytest.mark.parametrize("schema", [
+    {"type": "array"}, {"type": "object"}, {"type": "object", "properties": {"a": {"type": "object"}}},
+    {"type": "object", "properties": {"a": {"type": "number"}}},
+    {"type": "object", "properties": {"a": {"type": "integer", "minimum": 5, "maximum": 1}}},
+])
+def test_other_shapes_are_left_to_the_fallback(schema):
+    with pytest.raises(UnsupportedSchema):
+        schema_to_gbnf(schema, 64)
+
+
+@pytest.mark.local_model
+@pytest.mark.parametrize("max_tokens", [64, 512, 4096])
+def test_llama_cpp_builds_the_choice_grammar_at_every_budget(max_tokens):
+    from llmscaffold.backends.local import _load, grammar_problem, resolve_model_path
+
+    llm, _ = _load("local/smollm2", resolve_model_path("local/smollm2"), 2048, 1)
+    assert grammar_problem(llm, schema_to_gbnf(choice_schema(10), max_tokens)) is None
+
+
+@pytest.mark.local_model
+def test_a_grammar_llama_cpp_refuses_is_an_error_not_a_crash():
+    from llmscaffold.backends import LLMClient
+    from llmscaffold.backends.local import _load, grammar_problem, resolve_model_path
+
+    llm, _ = _load("local/smollm2", resolve_model_path("local/smollm2"), 2048, 1)
+    deep = "root ::= " + "(" * 300 + '"a"' + ")" * 300
+    assert "cannot build" in grammar_problem(llm, deep)
+    # a nested object goes to llama-cpp-python's converter, which nests a maxLength of 300 300 deep
+    schema = {"type": "object", "properties": {"a": {"type": "string", "maxLength": 300},
+                                               "b": {"type": "object", "properties": {"c": {"type": "integer"}}}}}
+    client = LLMClient("local/smollm2", retries=0)
+    with pytest.raises(BackendError) as info:
+        client.complete([{"role": "user", "content": "hi"}], json_schema=schema)
+    msg = str(info.value)
+    assert "local/smollm2" in msg and "grammar" in msg and "\n" not in msg
+    # and the process goes on: the same client still answers
+    assert client.complete([{"role": "user", "content": "hi"}], max_tokens=4).completion_tokens > 0
