@@ -75,6 +75,13 @@ class ExperimentConfig(Record):
             v = {k: x for k, x in v.items() if k != "workers"}
         return v
 
+    @field_validator("seed", mode="before")
+    @classmethod
+    def _seed_range(cls, v: Any) -> Any:
+        if isinstance(v, int) and not isinstance(v, bool) and not 0 <= v <= MAX_SEED:
+            raise ValueError(f"must be between 0 and 2^63 - 1 ({MAX_SEED}), got {v if abs(v) < 10**30 else 'more'}")
+        return v
+
     @field_validator("objects", mode="before")
     @classmethod
     def _objects_text(cls, v: Any) -> Any:
