@@ -44,8 +44,8 @@ _ACTION = re.compile(r"\b(?:action|option)\s*(?:number\s*|no\.\s*|#\s*)?" + _NUM
                      re.IGNORECASE | re.MULTILINE)
 _BARE = re.compile(r"^\s*[\(\[<#]?\s*(-?\d+)\s*[\)\]>.]?\s*$")
 # "3 or 4", "3/4", "3 and 4": two actions named where one is asked for
-_ALTERNATIVE = re.compile(r"\s*(?:,\s*)?(?:\bor\b|\band\b|/|&)\s*(?:(?:action|option)\s*)?#?\s*(\d+)\b",
-                          re.IGNORECASE)
+_ALTERNATIVE = re.compile(r"[ \t]*(?:,[ \t]*)?(?:\bor\b|\band\b|/|&)[ \t]*(?:(?:action|option)[ \t]*)?#?[ \t]*"
+                          r"(\d+)(?![\d.,]\d)", re.IGNORECASE)
 _MINUS = ("-", "\u2212", "\u2013")
 _REASONING = re.compile(r"<reasoning>(.*?)(?:</reasoning>|$)", re.IGNORECASE | re.DOTALL)
 _FENCE = re.compile(r"```[a-zA-Z]*")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 
 import pytest
 from hypothesis import given, settings
@@ -184,3 +185,61 @@ def test_schema():
     assert CHOICE_SCHEMA["properties"]["selected_action"]["type"] == "integer"
     assert choice_schema(10)["properties"]["selected_action"]["maximum"] == 10
     assert CHOICE_SCHEMA["additionalProperties"] is False
+
+
+# --- leniency that read a wrong action ------------------------------------------------------
+
+@pytest.mark.parametrize("text,match", [
+    ("Selected action is : -3", "selects action -3"),
+    ("Selected action is : 1e1", "not followed by a number"),
+    ("Selected action is : 3 or 4", "two actions (3 and 4)"),
+    ("Selected action is : 3/4", "two actions"),
+    ("I choose action 2 or action 5.", "two actions"),
+    ("Selected action is : " + "1" + "0" * 25, "a number of 26 digits"),
+    ("-2", "selects action -2"),
+])
+def test_wrong_readings_are_refused(text, match):
+    with pytest.raises(ParseError, match=re.escape(match)):
+        parse_choice(text, 10)
+
+
+def test_a_huge_number_is_reported_as_given():
+    with pytest.raises(ParseError) as err:
+        parse_choice("Selected action is : 12345678901234567890123456", 10)
+    assert "1000000000" not in str(err.value)
+
+
+@pytest.mark.parametrize("text,expected", [
+    ("Selected action is : 10", 10),
+    ("Selected action is - 3", 3),  # a dash as a separator, not a sign
+    ("Selected action is : 3 or 3", 3),
+    ("Selected action is : 3\nor 4 would also do, but no.", 3),
+    ("Selected action is : 3, because it stacks.", 3),
+])
+def test_forms_still_read(text, expected):
+    assert parse_choice(text, 10).index == expected
+
+
+@settings(max_examples=150, deadline=None)
+@given(k=st.integers(1, 10), filler=_filler)
+def test_property_a_negative_number_is_never_its_absolute_value(k, filler):
+    with pytest.raises(ParseError):
+        parse_choice(f"{filler}\nSelected action is : -{k}", 10)
+
+
+@settings(max_examples=150, deadline=None)
+@given(a=st.integers(1, 10), b=st.integers(1, 10), joiner=st.sampled_from([" or ", " / ", " and ", ", or "]))
+def test_property_two_different_actions_are_no_choice(a, b, joiner):
+    text = f"Selected action is : {a}{joiner}{b}"
+    if a == b:
+        assert parse_choice(text, 10).index == a
+    else:
+        with pytest.raises(ParseError, match="two actions"):
+            parse_choice(text, 10)
+
+
+@settings(max_examples=100, deadline=None)
+@given(m=st.integers(1, 9), e=st.integers(0, 5))
+def test_property_scientific_notation_is_not_its_mantissa(m, e):
+    with pytest.raises(ParseError):
+        parse_choice(f"Selected action is : {m}e{e}", 10)
