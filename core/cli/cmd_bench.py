@@ -67,14 +67,14 @@ def _freeze(args: argparse.Namespace, db: str) -> int:
     from pathlib import Path
 
     from llmscaffold.core.store import RunStore
-    from llmscaffold.core.store.outputs import check_output, store_files
+    from llmscaffold.core.store.outputs import check_output
     from llmscaffold.core.types import UserError
     from llmscaffold.evals.frozen import freeze
 
     if not Path(db).exists():  # RunStore would create an empty store, then find no runs in it
         raise UserError(f"--db {db} does not exist; freeze states from a store that "
                         "`llmscaffold run` recorded (give its path with --db)")
-    check_output(args.freeze, store_files(db), what="--freeze")  # before reading anything
+    check_output(args.freeze, what="--freeze", stores=[db])  # before reading anything
     with RunStore(db) as store:
         path, n = freeze(store, args.freeze, run_id=args.run_id, experiment=args.experiment,
                          step=args.step, condition=args.condition, limit=args.limit)
@@ -146,13 +146,13 @@ def _check_outputs(args: argparse.Namespace, db: str, outs: list[str], suites: l
     """UserError if a report folder is a file or would overwrite the store or a suite file."""
     from pathlib import Path
 
-    from llmscaffold.core.store.outputs import check_output_dir, store_files
+    from llmscaffold.core.store.outputs import check_output_dir
 
-    inputs = [*store_files(db), *(s for s in suites if Path(s).is_file())]
+    inputs = [s for s in suites if Path(s).is_file()]
     for out in outs:
-        check_output_dir(out, _REPORT_FILES, inputs, what="--out")
+        check_output_dir(out, _REPORT_FILES, inputs, what="--out", stores=[db])
     if len(outs) > 1:
-        check_output_dir(args.out or "bench-results", ["best.md"], inputs, what="--out")
+        check_output_dir(args.out or "bench-results", ["best.md"], inputs, what="--out", stores=[db])
 
 
 class _OnceFilter:

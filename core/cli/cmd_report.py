@@ -18,7 +18,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-snapshots", action="store_true", help="do not render scene snapshots")
     p.add_argument("--no-exact", action="store_true",
                    help="do not compare random runs with the exact symbolic reach probability")
-    p.add_argument("--exact-steps", type=int, default=10,
+    p.add_argument("--exact-steps", type=int, default=None,
                    help="compare reach of the tallest tower by this step (at most the run's last) with the exact "
                         "value (default: 10)")
     p.add_argument("--seed", type=int, default=0, help="bootstrap seed (default: 0)")
@@ -33,10 +33,11 @@ def run(args: argparse.Namespace) -> int:
     run_ids = [r.strip() for r in args.runs.split(",") if r.strip()] if args.runs else None
     if args.runs is not None and not run_ids:
         raise UserError("--runs is empty; give run ids separated by commas (see `llmscaffold run --json`)")
-    if args.exact_steps < 1:
+    if args.exact_steps is not None and args.exact_steps < 1:
         raise UserError(f"--exact-steps must be at least 1, got {args.exact_steps}")
+    _check_store_and_outputs(args, run_ids)
     opts = ReportOptions(run_ids=run_ids, snapshots=not args.no_snapshots, exact=not args.no_exact,
-                         exact_steps=args.exact_steps, seed=args.seed)
+                         exact_steps=10 if args.exact_steps is None else args.exact_steps, seed=args.seed)
     result = build_report(args.db, args.out, opts)
     print(f"report: {result.html}")
     print(f"markdown: {result.markdown}")
@@ -44,3 +45,28 @@ def run(args: argparse.Namespace) -> int:
     for note in result.notes:
         print(f"note: {note}")
     return 0
+
+
+def _check_store_and_outputs(args: argparse.Namespace, run_ids: list[str] | None) -> None:
+    """Before anything is written: no output onto the store, no --exact-steps beyond the runs' last step."""
+    from pathlib import Path
+
+    from llmscaffold.core.store import RunStore
+    from llmscaffold.core.store.outputs import check_output_dir, store_files
+    from llmscaffold.core.types import UserError
+
+    if not Path(args.db).is_file():
+        return  # build_report says so (opening it here would create an empty store)
+    protected = store_files(args.db)
+    folder = check_output_dir(args.out, ("report.md", "report.html"), stores=[args.db])
+    if any(p.parent == folder / "figures" for p in protected):
+        raise UserError(f"--out {args.out}: the run store lies in its figures folder, which the report "
+                        "rewrites; give another --out")
+    if args.exact_steps is None or args.no_exact:
+        return
+    with RunStore(args.db) as store:
+        runs = [store.run(r) for r in run_ids] if run_ids else [r for r in store.runs() if r.n_steps]
+    last = max((int(r.config.get("steps", 0)) for r in runs), default=None)
+    if last is not None and args.exact_steps > last:
+        raise UserError(f"--exact-steps {args.exact_steps} is beyond the last step of the runs reported "
+                        f"({last}); give at most {last}")

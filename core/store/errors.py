@@ -84,3 +84,34 @@ def guarded(method: F) -> F:
         except _FAULTS as exc:
             raise to_store_error(exc, self.path) from None
     return plain  # type: ignore[return-value]
+
+
+class GuardedCursor:
+    """A read cursor whose fetches raise StoreError for store faults (RunStore.execute returns one)."""
+
+    def __init__(self, cursor: Any, path: str) -> None:
+        self._cursor, self.path = cursor, path
+
+    @property
+    def description(self) -> Any:
+        """The columns of the result, as sqlite3.Cursor.description."""
+        return self._cursor.description
+
+    @guarded
+    def fetchone(self) -> Any:
+        """The next row, or None."""
+        return self._cursor.fetchone()
+
+    @guarded
+    def fetchall(self) -> list[Any]:
+        """Every remaining row."""
+        return self._cursor.fetchall()
+
+    @guarded
+    def fetchmany(self, size: int = 64) -> list[Any]:
+        """Up to size rows."""
+        return self._cursor.fetchmany(size)
+
+    @guarded
+    def __iter__(self) -> Any:
+        yield from self._cursor

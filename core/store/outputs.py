@@ -46,19 +46,20 @@ def _same_file(a: Path, b: Path) -> bool:
     return (sa.st_dev, sa.st_ino) == (sb.st_dev, sb.st_ino)  # a hard link
 
 
-def _protected(inputs: Iterable[str | Path]) -> list[tuple[Path, str]]:
-    out = [(f, "the run store") for db in _OPEN_STORES for f in store_files(db)]
+def _protected(inputs: Iterable[str | Path], stores: Iterable[str | Path]) -> list[tuple[Path, str]]:
+    out = [(f, "the run store") for db in (*_OPEN_STORES, *stores) for f in store_files(db)]
     for item in inputs:
         out.append((Path(item).resolve(), "an input of this command"))
     return out
 
 
-def check_output(out: str | Path, inputs: Iterable[str | Path] = (), what: str = "--out") -> Path:
-    """The resolved output file; UserError if it is a folder, a store's file or an input."""
+def check_output(out: str | Path, inputs: Iterable[str | Path] = (), what: str = "--out",
+                 stores: Iterable[str | Path] = ()) -> Path:
+    """The resolved output file; UserError if it is a folder, a store's file (open or named) or an input."""
     target = Path(out).resolve()
     if target.is_dir():
         raise UserError(f"{what} {out} is a folder; give a file name")
-    for path, kind in _protected(inputs):
+    for path, kind in _protected(inputs, stores):
         if _same_file(target, path):
             raise UserError(f"{what} {out} is {kind} ({path}); writing there would destroy it: "
                             "give another output path")
@@ -66,14 +67,14 @@ def check_output(out: str | Path, inputs: Iterable[str | Path] = (), what: str =
 
 
 def check_output_dir(out: str | Path, names: Iterable[str], inputs: Iterable[str | Path] = (),
-                     what: str = "--out") -> Path:
+                     what: str = "--out", stores: Iterable[str | Path] = ()) -> Path:
     """The resolved output folder; UserError if it is a file or any named output would hit a protected file."""
     folder = Path(out).resolve()
     if folder.exists() and not folder.is_dir():
         raise UserError(f"{what} {out} exists and is not a folder; give a folder for the outputs "
                         "(or remove the file)")
     for name in names:
-        check_output(folder / name, inputs, what=f"{what} {out}: output")
+        check_output(folder / name, inputs, what=f"{what} {out}: output", stores=stores)
     return folder
 
 

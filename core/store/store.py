@@ -18,7 +18,7 @@ from llmscaffold.core.records import ModelCall, StepRecord
 from llmscaffold.core.store.bench_rows import BenchResults
 from llmscaffold.core.store import lease
 from llmscaffold.core.store.db import connect, transaction
-from llmscaffold.core.store.errors import StoreError, guarded, to_store_error
+from llmscaffold.core.store.errors import GuardedCursor, StoreError, guarded, to_store_error
 from llmscaffold.core.store.infos import RunInfo, SessionInfo
 from llmscaffold.core.store.migrations import migrate
 from llmscaffold.core.store.outputs import register_store, unregister_store
@@ -222,14 +222,16 @@ class RunStore(BenchResults):
             raise to_store_error(sqlite3.DatabaseError(f"integrity check: {problems[0]}"), self.path)
 
     @contextlib.contextmanager
+    @guarded
     def snapshot(self) -> Iterator["RunStore"]:
         """Reads inside the block see one consistent state of the store (a read transaction)."""
         with self._lock:
             self._conn.execute("BEGIN")
             try:
                 yield self
-            finally:
-                self._conn.execute("COMMIT")
+            finally:  # a read transaction commits nothing: ending it cannot lose anything
+                with contextlib.suppress(sqlite3.Error):
+                    self._conn.execute("ROLLBACK")
 
     # -- sessions --------------------------------------------------------------------
     @guarded
@@ -358,6 +360,7 @@ class RunStore(BenchResults):
                 cached=bool(r[7]), sample_index=r[8], error=r[9],
             )
 
-    def execute(self, sql: str, args: tuple | list = ()) -> sqlite3.Cursor:
-        """A read-only escape hatch for ad-hoc queries (evals, debugging)."""
-        return self._conn.execute(sql, args)
+    @guarded
+    def execute(self, sql: str, args: tuple | list = ()) -> GuardedCursor:
+        """A read-only escape hatch for ad-hoc queries (evals, debugging); store faults raise StoreError."""
+        return GuardedCursor(self._conn.execute(sql, args), self.path)
