@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from llmscaffold.backends.grammar import UnsupportedSchema, schema_to_gbnf, string_bound
+from llmscaffold.backends.llama_decode import can_decode, generate
 from llmscaffold.backends.types import BackendError, Completion
 
 SMOLLM2_FILE = "SmolLM2-135M-Instruct.Q4_1.gguf"
@@ -228,9 +229,7 @@ class LocalLlamaBackend:
         if not llama_available():
             raise BackendError(f"model {model!r} needs llama-cpp-python: {_INSTALL}", model=model)
 
-    def _grammar(self, llm: Any, schema: dict[str, Any], max_tokens: int) -> Any:
-        from llama_cpp import LlamaGrammar
-
+    def _grammar(self, llm: Any, schema: dict[str, Any], max_tokens: int) -> str:
         try:
             text = grammar_for(schema, max_tokens)
         except Exception as exc:  # the fallback converter's own refusals
@@ -240,7 +239,7 @@ class LocalLlamaBackend:
         if problem:
             raise BackendError(f"model {self.model!r}: {problem} (max_tokens={max_tokens}); lower max_tokens, "
                                "simplify the schema or answer without structured output", model=self.model)
-        return LlamaGrammar.from_string(text, verbose=False)
+        return text
 
     def _check_length(self, llm: Any, messages: list[dict[str, Any]]) -> None:
         # llama-cpp-python only notices an overlong prompt after evaluating what fits, slowly
@@ -256,22 +255,20 @@ class LocalLlamaBackend:
         """Generate an answer; with params['json_schema'] the output is grammar-constrained JSON."""
         llm, lock = _load(self.model, self.path, self.n_ctx, self.n_threads)
         max_tokens = int(params.get("max_tokens", 256))
-        kwargs: dict[str, Any] = {
-            "temperature": float(params.get("temperature", 0.0)),
-            "max_tokens": max_tokens,
-            # Distinct samples at temperature > 0 are distinct seeds: reproducible, yet different.
-            "seed": int(params.get("seed", params.get("sample_index", 0))),
-        }
+        temperature = float(params.get("temperature", 0.0))
+        # Distinct samples at temperature > 0 are distinct seeds: reproducible, yet different.
+        seed = int(params.get("seed", params.get("sample_index", 0)))
         schema = params.get("json_schema")
         start = time.perf_counter()
         self._check_length(llm, messages)
         try:
             with lock:
-                if schema is not None:
-                    kwargs["grammar"] = self._grammar(llm, schema, max_tokens)
-                if not self.prefix_cache:
-                    llm.reset()  # forget the evaluated prompt: the next call evaluates all of it
-                resp = llm.create_chat_completion(messages=messages, **kwargs)
+                grammar = self._grammar(llm, schema, max_tokens) if schema is not None else None
+                if can_decode(llm):
+                    out = generate(llm, messages, max_tokens, temperature, seed, grammar, self.prefix_cache)
+                    text, usage, finish = out.text, (out.prompt_tokens, out.completion_tokens), out.finish_reason
+                else:  # a GGUF without a chat template: llama-cpp-python's own chat formats
+                    text, usage, finish = self._chat_completion(llm, messages, max_tokens, temperature, seed, grammar)
         except BackendError:
             raise
         except ValueError as exc:
@@ -279,12 +276,20 @@ class LocalLlamaBackend:
                                f"(now {self.n_ctx})", model=self.model) from None
         except Exception as exc:  # llama.cpp faults are not transient: retrying would repeat them
             raise BackendError(f"model {self.model!r} failed: {exc}", model=self.model) from None
-        latency = time.perf_counter() - start
-        choice = resp["choices"][0]
-        usage = resp.get("usage") or {}
         return Completion(
-            text=choice["message"].get("content") or "", model=self.model,
-            prompt_tokens=int(usage.get("prompt_tokens", 0)),
-            completion_tokens=int(usage.get("completion_tokens", 0)),
-            cost_usd=0.0, latency_s=latency, finish_reason=choice.get("finish_reason"),
+            text=text, model=self.model, prompt_tokens=usage[0], completion_tokens=usage[1],
+            cost_usd=0.0, latency_s=time.perf_counter() - start, finish_reason=finish,
         )
+
+    def _chat_completion(self, llm: Any, messages: list[dict[str, Any]], max_tokens: int, temperature: float,
+                         seed: int, grammar: str | None) -> tuple[str, tuple[int, int], str | None]:
+        from llama_cpp import LlamaGrammar
+
+        if not self.prefix_cache:
+            llm.reset()  # forget the evaluated prompt: the next call evaluates all of it
+        resp = llm.create_chat_completion(
+            messages=messages, max_tokens=max_tokens, temperature=temperature, seed=seed,
+            grammar=LlamaGrammar.from_string(grammar, verbose=False) if grammar is not None else None)
+        choice, usage = resp["choices"][0], resp.get("usage") or {}
+        return (choice["message"].get("content") or "",
+                (int(usage.get("prompt_tokens", 0)), int(usage.get("completion_tokens", 0))), choice.get("finish_reason"))

@@ -122,3 +122,4 @@ def test_embedded_model_prompt_too_long_is_clear():
     client = LLMClient("local/smollm2", n_ctx=64)
     with pytest.raises(BackendError, match=r"about \d+ tokens.*n_ctx=64"):
         client.complete([{"role": "user", "content": "cube " * 200}], max_tokens=4)
+
