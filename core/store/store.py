@@ -7,6 +7,7 @@ import hashlib
 import json
 import sqlite3
 import threading
+import time
 import uuid
 from datetime import datetime, timezone
 from pathlib import Path
@@ -30,6 +31,7 @@ RunStatus = Literal["running", "done", "failed", "interrupted"]
 SessionStatus = Literal["running", "done", "failed"]
 # Fields of a config that do not change what a run computes, so they do not change its identity.
 _NOT_IDENTITY = ("workers",)
+_BEAT_EVERY_S = 5.0
 # Policy client options that only say where to reach the model: a run may move to another server.
 _CLIENT_NOT_IDENTITY = ("api_base",)
 
@@ -68,6 +70,7 @@ class RunStore(BenchResults):
         self._lock = threading.RLock()
         self._leases: dict[str, str] = {}  # run_id -> token of the leases this store took (and releases)
         self._tokens: dict[str, str] = {}  # the tokens it writes under: its own and those adopted
+        self._beats: dict[str, float] = {}  # run_id -> monotonic time of its last heartbeat
         try:
             migrate(self._conn, self.path)
         except BaseException:
@@ -212,7 +215,11 @@ class RunStore(BenchResults):
         return row[0], writer
 
     def _may_write(self, c: sqlite3.Connection, run_id: str, beat: bool = False) -> None:
-        lease.check(c, run_id, self._tokens.get(run_id), beat=beat)
+        # the heartbeat matters at the scale of lease.STALE_AFTER_S: a write every few seconds is plenty
+        due = beat and time.monotonic() - self._beats.get(run_id, 0.0) > _BEAT_EVERY_S
+        lease.check(c, run_id, self._tokens.get(run_id), beat=due)
+        if due:
+            self._beats[run_id] = time.monotonic()
 
     @guarded
     def quick_check(self) -> None:

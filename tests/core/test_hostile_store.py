@@ -39,7 +39,8 @@ def _dump(db: str) -> dict[str, list]:
     """Everything recorded, table by table (a fresh connection, reading only)."""
     conn = sqlite3.connect(db)
     try:
-        return {t: sorted(map(repr, conn.execute(f"SELECT * FROM {t}"))) for t in TABLES}
+        have = {r[0] for r in conn.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+        return {t: sorted(map(repr, conn.execute(f"SELECT * FROM {t}"))) for t in TABLES if t in have}
     finally:
         conn.close()
 
@@ -87,12 +88,16 @@ def test_export_never_writes_over_the_store(capsys, tmp_path, alias):
     assert not list(tmp_path.glob("*.partial*"))
 
 
+LLM = CFG.model_copy(update={"policy": "llm", "model": "scripted", "sessions": 2, "steps": 3, "policy_options": {
+    "client_options": {"replies": ["Selected action is : 1"], "cycle": True}}})
+
+
 @pytest.mark.parametrize("alias", ["same name", "symlink", "hard link", "its -wal"])
 def test_freeze_never_writes_over_the_store(capsys, tmp_path, alias):
-    _record("runs.jsonl")
+    run_id = _record("runs.jsonl", LLM)  # an llm run: its steps offered candidates, so they can be frozen
     out = _aliases(tmp_path)[alias]
     before = _dump("runs.jsonl")
-    rc, _, err = _cli(capsys, "bench", "--freeze", out, "--db", "runs.jsonl")
+    rc, _, err = _cli(capsys, "bench", "--freeze", out, "--db", "runs.jsonl", "--run", run_id)
     assert rc == 2 and "run store" in _one_line(err)
     assert _dump("runs.jsonl") == before
 
@@ -123,7 +128,7 @@ def test_an_export_that_fails_midway_leaves_the_old_file(capsys, tmp_path, monke
     _record("e.db")
     Path("old.jsonl").write_text("the previous export\n")
 
-    def full_disk(store, run_id, path, status):
+    def full_disk(store, run_id, path, *status):
         Path(path).write_text('{"half": ')
         raise OSError(errno.ENOSPC, "No space left on device")
 
