@@ -28,10 +28,13 @@ _WORDS = frozenset({"KEY", "KEYS", "APIKEY", "TOKEN", "TOKENS", "SECRET", "SECRE
 # AUTH alone names sockets and paths too (SSH_AUTH_SOCK): a value that is a path is not scrubbed.
 _NOT_SECRET_SUFFIXES = ("_SOCK", "_FILE", "_PATH", "_DIR", "_URL_FILE")
 
+# Variables that may come to hold a URL with a password: watched for changes like credentials.
+_URL_SUFFIXES = ("_BASE", "_URL", "_URI", "_HOST", "_ENDPOINT", "_PROXY")
+
 _LOCK = threading.Lock()
 _REGISTERED: set[str] = set()
 _REAL_URLS: dict[str, str] = {}
-_ENV_MEMO: tuple[int, tuple[str, ...]] = (0, ())
+_ENV_MEMO: tuple[int, tuple[tuple[str, str], ...], tuple[str, ...]] | None = None
 
 
 def is_credential_name(name: str) -> bool:
@@ -57,20 +60,23 @@ def url_password(value: str) -> str | None:
 def _env_secrets() -> tuple[str, ...]:
     global _ENV_MEMO
     env = os.environ
-    # Recomputed when the environment changes: its items are hashed, not the values scanned twice.
-    sig = hash(tuple(env.items()))
+    # Rescanned when a variable is added or removed, or one that held a secret changes: checking
+    # those few is much cheaper than reading the whole environment on every answer.
     memo = _ENV_MEMO
-    if memo[0] == sig and memo[1] is not None:
-        return memo[1]
-    found = []
+    if memo is not None and memo[0] == len(env) and all(env.get(k) == v for k, v in memo[1]):
+        return memo[2]
+    found, watched = [], []
     for name, value in env.items():
-        if is_credential_name(name) and len(value) >= MIN_SECRET and not value.startswith(("/", "./")):
+        secret = is_credential_name(name) and len(value) >= MIN_SECRET and not value.startswith(("/", "./"))
+        if secret:
             found.append(value)
         pw = url_password(value)
         if pw is not None and len(pw) >= MIN_SECRET:
             found.append(pw)
+        if secret or pw is not None or is_credential_name(name) or name.upper().endswith(_URL_SUFFIXES):
+            watched.append((name, value))
     out = tuple(sorted(set(found), key=len, reverse=True))
-    _ENV_MEMO = (sig, out)
+    _ENV_MEMO = (len(env), tuple(watched), out)
     return out
 
 
