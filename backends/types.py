@@ -48,7 +48,7 @@ class Request(BaseModel):
 
     messages: list[dict[str, Any]]
     """Chat messages: [{"role": "system"|"user"|"assistant", "content": str}, ...]."""
-    temperature: float = Field(0.0, ge=0.0, le=2.0)
+    temperature: float = Field(0.0, ge=0.0, le=2.0, allow_inf_nan=False)
     """Sampling temperature; the paper's default is 0."""
     max_tokens: int = Field(256, ge=1)
     """Cap on generated tokens."""

@@ -131,10 +131,6 @@ class ObjectSpec(_Frozen):
         return f"{self.color} {self.shape}"
 
 
-def _too_many(n: int | str) -> UserError:
-    return UserError(f"at most {len(COLORS)} objects are supported, got {n}")
-
-
 def make_objects(shapes: Sequence[str], size: float = DEFAULT_SIZE) -> tuple[ObjectSpec, ...]:
     """Objects with colours by creation order (red, green, blue, ...), one per shape given."""
     if len(shapes) > len(COLORS):
@@ -154,10 +150,8 @@ def parse_object_counts(text: str, size: float = DEFAULT_SIZE) -> tuple[ObjectSp
         part = part.strip().lower()
         if not part:
             continue
-        count_txt = ""
-        while part and part[0].isdigit():
-            count_txt, part = count_txt + part[0], part[1:]
-        name = part.strip().rstrip("s")
+        count_txt = part[: len(part) - len(part.lstrip("0123456789"))]
+        name = part[len(count_txt):].strip().rstrip("s")
         if name not in SHAPES:
             raise UserError(
                 f"cannot read objects {text[:80]!r}: unknown shape {name[:40]!r}; "
@@ -166,8 +160,8 @@ def parse_object_counts(text: str, size: float = DEFAULT_SIZE) -> tuple[ObjectSp
         # the count is checked before any list is built: '2000000000 cubes' must not build one
         digits = count_txt.lstrip("0") or ("0" if count_txt else "1")
         if len(digits) > 3 or len(shapes) + int(digits) > len(COLORS):
-            raise _too_many(f"{len(shapes)} + {digits[:20]}{'...' if len(digits) > 20 else ''}"
-                            if shapes else digits[:20] + ("..." if len(digits) > 20 else ""))
+            shown = digits if len(digits) <= 20 else digits[:20] + "..."
+            raise UserError(f"at most {len(COLORS)} objects are supported, got {f'{len(shapes)} + ' if shapes else ''}{shown}")
         shapes += [name] * int(digits)
     if len(shapes) < 2:
         raise UserError(f"objects {text!r}: need at least two objects")
