@@ -139,3 +139,16 @@ def test_run_export_and_report_hold_no_key(monkeypatch, tmp_path, capsys):
             if f.is_file():
                 assert secret.encode() not in f.read_bytes(), f
         assert secret not in written.out + written.err
+
+
+def test_bench_rows_and_report_hold_no_key(monkeypatch, tmp_path):
+    monkeypatch.setenv("OPENAI_API_KEY", KEY)
+    db = tmp_path / "b.db"
+    with LoopbackServer(reply=f"Selected action is : 1, and {KEY}") as server:
+        assert main(["bench", "sphere-top-v1", "--models", "openai/leaky", "--api-base", server.url,
+                     "--db", str(db), "--out", str(tmp_path / "out"), "--no-plot"]) == 0
+    with RunStore(db) as store:
+        rows = list(store.bench_results())
+    assert rows and all("***" in r["raw_response"] for r in rows)
+    assert KEY.encode() not in _all_text(db)
+    assert all(KEY.encode() not in f.read_bytes() for f in (tmp_path / "out").rglob("*") if f.is_file())
