@@ -49,13 +49,13 @@ class UserError(ValueError):
 class RecordError(UserError):
     """A record built with bad fields: a UserError (and a ValueError) whose errors() are pydantic's."""
 
-    def __init__(self, model: str, exc: ValidationError) -> None:
-        super().__init__(f"invalid {model}: {short_error(exc)}")
+    def __init__(self, message: str, exc: ValidationError | None = None) -> None:
+        super().__init__(message)  # args = (message,): pickles to and from worker processes
         self._exc = exc
 
     def errors(self) -> list[dict[str, Any]]:
         """The validation errors, as pydantic's ValidationError.errors() gives them."""
-        return self._exc.errors()
+        return self._exc.errors() if self._exc is not None else [{"loc": (), "msg": str(self)}]
 
 
 class Record(BaseModel):
@@ -65,7 +65,7 @@ class Record(BaseModel):
         try:
             super().__init__(**data)
         except ValidationError as exc:
-            raise RecordError(type(self).__name__, exc) from None
+            raise RecordError(f"invalid {type(self).__name__}: {short_error(exc)}", exc) from None
 
 
 class _Frozen(Record):

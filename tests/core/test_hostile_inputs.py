@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import pickle
 import time
 from pathlib import Path
 
@@ -165,6 +166,7 @@ def test_record_constructors_raise_a_user_error(build):
         build()
     assert isinstance(err.value, ValueError) and isinstance(err.value, RecordError)
     assert err.value.errors() and "\n" not in str(err.value)
+    assert str(pickle.loads(pickle.dumps(err.value))) == str(err.value)  # crosses worker processes
 
 
 def test_object_counts_are_checked_before_a_list_is_built():
