@@ -2,10 +2,11 @@
 
 Run: python bench/decision.py [--quick] [--json PATH] [--floor NAME=VALUE]. Figures:
 - parse accuracy on answers no template of ours wrote, each labelled with the candidate it
-  selects or "none" (bench/data/): free-text answers of the embedded model (SmolLM2) on real
-  prompts of every preset, recorded once by bench/record_answers.py and labelled by hand
-  (median and range over the presets), and the two answers the paper prints; against the
-  released code's rule (first digit 1..k after the last 'selected action is');
+  selects or "none" (bench/data/README.md): free-text answers of the embedded model (SmolLM2)
+  on real prompts of every preset, recorded once by bench/record_answers.py and labelled by
+  hand (median and range over the presets), and the two answers the paper prints; against the
+  released code's rule (first digit 1..k after the last 'selected action is'); and the share
+  of misreads (an action read where the answer selects another or none);
 - parse throughput on those answers (answers per second, over repeats);
 - LLM-policy overhead per decision with an instant scripted model (relations, candidates,
   prompt, parse), against one arm pick-and-place of the authors (reported, 1 to 1.7 s).
@@ -20,7 +21,7 @@ import json
 import statistics
 import sys
 import time
-from collections import defaultdict
+from collections import Counter, defaultdict
 from pathlib import Path
 
 import numpy as np
@@ -32,6 +33,8 @@ from llmscaffold.core.types import Pose, SceneState, make_objects
 DATA = Path(__file__).resolve().parent / "data"
 AUTHORS_S = (1.0, 1.7)  # REFERENCE.md: one pick-and-place of the released implementation
 K = 10
+ACCURACY_FLOOR = 0.95
+MISREAD_FLOOR = 0.05  # a misread executes a step the model did not choose; an unread answer is re-asked
 
 
 def released_rule(text: str, k: int) -> int | None:
@@ -85,39 +88,47 @@ def right(row: dict, index: int | None) -> bool:
     return index == int(expected)
 
 
-def grouped_accuracy(rows: list[dict], key: str, reader) -> tuple[dict[str, float], list[str]]:
-    """Accuracy per group ({group: share right}) and the ids read wrong."""
+def misread(row: dict, index: int | None) -> bool:
+    """Whether a reading selects an action the answer did not select (a wrong step, not a re-ask)."""
+    return index is not None and not right(row, index)
+
+
+def by_group(rows: list[dict], key: str, reader, score) -> dict[str, float]:
+    """{group: share of its rows where score(row, reader(row)) holds}."""
     hits: dict[str, list[bool]] = defaultdict(list)
-    wrong = []
     for r in rows:
-        ok = right(r, reader(r))
-        hits[r.get(key, "all")].append(ok)
-        if not ok:
-            wrong.append(r["id"])
-    return {g: sum(v) / len(v) for g, v in hits.items()}, wrong
+        hits[r.get(key, "all")].append(score(r, reader(r)))
+    return {g: sum(v) / len(v) for g, v in hits.items()}
 
 
 def accuracy_figures(gate: Gate) -> list[dict]:
-    """The two accuracy figures; returns every answer (for the throughput figure)."""
+    """The accuracy and misread figures; returns every answer (for the throughput figure)."""
     parser = lambda r: ours(r["text"], r.get("candidates"))  # noqa: E731
     rule = lambda r: released_rule(r["text"], len(r["candidates"]) if r.get("candidates") else K)  # noqa: E731
     smol = load_answers("answers_smollm2.jsonl")
-    acc, wrong = grouped_accuracy(smol, "preset", parser)
-    base, base_wrong = grouped_accuracy(smol, "preset", rule)
-    n_none = sum(r["expected"] == "none" for r in smol)
-    gate.figure("parse_accuracy_smollm2", f"parse accuracy, SmolLM2 free-text answers ({len(smol)}, "
-                f"{n_none} select nothing)", acc.values(), f"presets", floor=0.95, fmt=".3f",
-                baseline=measured("the released code's rule on the same answers", base.values()))
-    gate.note(f"pooled: parser {len(smol) - len(wrong)}/{len(smol)}, released rule "
-              f"{len(smol) - len(base_wrong)}/{len(smol)}; parser wrong on: {', '.join(wrong) or 'none'}")
+    kinds = Counter(r.get("kind", "?") for r in smol)
+    gate.figure("parse_accuracy_smollm2", f"parse accuracy, SmolLM2 free-text answers ({len(smol)}: "
+                + ", ".join(f"{n} {k}" for k, n in kinds.most_common()) + ")",
+                by_group(smol, "preset", parser, right).values(), "presets", floor=ACCURACY_FLOOR, fmt=".3f",
+                baseline=measured("the released code's rule on the same answers",
+                                  by_group(smol, "preset", rule, right).values()))
+    gate.figure("parse_misreads_smollm2", "share of those answers read as an action they do not select",
+                by_group(smol, "preset", parser, misread).values(), "presets", floor=MISREAD_FLOOR, op="<=",
+                fmt=".3f", baseline=measured("the released code's rule", by_group(smol, "preset", rule, misread).values()))
+    for name, reader in (("parser", parser), ("released rule", rule)):
+        parts = []
+        for kind in kinds:
+            sub = [r for r in smol if r.get("kind") == kind]
+            ok, bad = sum(right(r, reader(r)) for r in sub), sum(misread(r, reader(r)) for r in sub)
+            parts.append(f"{kind} {ok}/{len(sub)} right, {bad} misread")
+        gate.note(f"{name}, pooled by kind of answer: " + "; ".join(parts))
+    wrong = [r["id"] for r in smol if not right(r, parser(r))]
+    gate.note(f"parser wrong on: {', '.join(wrong) or 'none'}")
     paper = load_answers("answers_paper.jsonl")
-    acc_p, wrong_p = grouped_accuracy(paper, "all", parser)
-    base_p, _ = grouped_accuracy(paper, "all", rule)
     gate.figure("parse_accuracy_paper", f"parse accuracy, the answers the paper prints ({len(paper)}, reasoning "
-                "only: none selects a number)", acc_p.values(), f"set of {len(paper)}", floor=1.0, fmt=".3f",
-                baseline=measured("the released code's rule on the same answers", base_p.values()))
-    if wrong_p:
-        gate.note(f"parser wrong on: {', '.join(wrong_p)}")
+                "only: none selects a number)", by_group(paper, "all", parser, right).values(), f"set of {len(paper)}",
+                floor=1.0, fmt=".3f", baseline=measured("the released code's rule on the same answers",
+                                                         by_group(paper, "all", rule, right).values()))
     return smol + paper
 
 

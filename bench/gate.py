@@ -96,7 +96,8 @@ class Figure:
         lo, hi = min(self.values), max(self.values)
         spread = "" if len(self.values) == 1 else f" [{self.num(lo, False)} – {self.num(hi, False)}]"
         unit = f" {self.unit}" if self.unit and not self.fmt.endswith("%") else ""
-        return f"{self.num(self.median, False)}{spread}{unit} ({len(self.values)} {self.over})"
+        over = self.over[:-1] if len(self.values) == 1 and self.over.endswith("s") else self.over
+        return f"{self.num(self.median, False)}{spread}{unit} ({len(self.values)} {over})"
 
     def floor_text(self) -> str:
         return "-" if self.floor is None else f"{self.op} {self.num(self.floor)}"
@@ -112,7 +113,7 @@ class Figure:
         # a ratio > 1 always means better than the baseline
         ratios = [self.median / v if self.op == ">=" else v / self.median for v in vals if v and self.median]
         shown = " – ".join(self.num(v) for v in dict.fromkeys(vals))
-        ratio = " – ".join(f"{r:.2f}x" for r in ratios)
+        ratio = " – ".join(f"{r:.2f}x" for r in ratios) or "n/a (a zero)"
         return f"baseline ({b.kind}): {b.label}: {shown}; ratio {ratio} (> 1: better)"
 
 

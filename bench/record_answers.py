@@ -12,7 +12,7 @@ temperature 0.7 with the sample index as seed. Each row keeps the messages, the 
 sentences, the parameters and the answer.
 
 "expected" (the 1-based candidate the answer selects, or "none" when it names no single
-action) is written by hand afterwards. Rerunning keeps the label of every row whose id and
+action), "kind" and "label_note" are written by hand afterwards (rules: bench/data/README.md). Rerunning keeps the label of every row whose id and
 text are unchanged and leaves new or changed answers at null, which bench/decision.py
 refuses until they are labelled.
 """
@@ -64,12 +64,12 @@ def prompts_for(preset: str, n_states: int) -> list[dict]:
     return out
 
 
-def load_labels(path: Path) -> dict[str, tuple[str, object, str]]:
-    """{id: (text, expected, label_note)} of an existing file."""
+def load_labels(path: Path) -> dict[str, tuple[str, object, str, str]]:
+    """{id: (text, expected, kind, label_note)} of an existing file."""
     if not path.is_file():
         return {}
     rows = [json.loads(line) for line in path.read_text(encoding="utf-8").splitlines() if line.strip()]
-    return {r["id"]: (r["text"], r.get("expected"), r.get("label_note", "")) for r in rows}
+    return {r["id"]: (r["text"], r.get("expected"), r.get("kind"), r.get("label_note", "")) for r in rows}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -95,14 +95,15 @@ def main(argv: list[str] | None = None) -> int:
                           "sample_index": k}
                 c = backend.complete(p["messages"], params)
                 rid = f"{p['id']}-k{k}"
-                text_old, expected, note = old.get(rid, (None, None, ""))
+                text_old, expected, kind, note = old.get(rid, (None, None, None, ""))
                 keep = text_old == c.text
                 rows.append({"id": rid, **{key: p[key] for key in ("preset", "variant", "notes", "history_len")},
                              "model": f"local/smollm2 ({backend.path.name}, llama-cpp-python {llama_cpp.__version__})",
                              "params": params, "finish_reason": c.finish_reason,
                              "completion_tokens": c.completion_tokens, "messages": p["messages"],
                              "candidates": p["candidates"], "text": c.text,
-                             "expected": expected if keep else None, "label_note": note if keep else ""})
+                             "expected": expected if keep else None, "kind": kind if keep else None,
+                             "label_note": note if keep else ""})
                 print(f"{rid}: {c.completion_tokens} tokens, {c.latency_s:.1f} s"
                       f"{'' if keep else ' (needs a label)'}", flush=True)
     args.out.parent.mkdir(parents=True, exist_ok=True)
