@@ -256,3 +256,94 @@ def test_a_store_locked_by_another_program_gets_one_line(capsys, monkeypatch):
     finally:
         other.close()
     assert _dump("l.db") == before and not Path("x.jsonl").exists()
+
+
+# -- resume: the recorded run is what continues ---------------------------------------------------
+SCRIPTED = ["--policy-option", 'client_options={"replies": ["Selected action is : 1"], "cycle": true}']
+
+
+def test_a_variant_file_is_pinned_in_the_run(capsys):
+    Path("mine.txt").write_text("Build the tallest tower you can. TEXT-A")
+    argv = ["run", "--objects", "3 cubes", "--mode", "symbolic", "--model", "scripted", "--variant", "mine.txt",
+            "--sessions", "2", "--steps", "3", *SCRIPTED, "--db", "v.db", "--no-progress", "--json"]
+    rc, out, err = _cli(capsys, *argv)
+    assert rc == 0, err
+    run_id = json.loads(out)["run_id"]
+    _interrupt("v.db", run_id, session=1, keep=1)
+    Path("mine.txt").write_text("Knock every tower down. TEXT-B")  # edited between a kill and the resume
+    before = _dump("v.db")
+    rc, _, err = _cli(capsys, *argv, "--resume")
+    line = _one_line(err)
+    assert rc == 2 and "mine.txt changed since run" in line and f"--run {run_id} --db v.db" in line
+    assert _dump("v.db") == before
+    rc, _, err = _cli(capsys, "run", "--run", run_id, "--db", "v.db", "--no-progress")  # the recorded text
+    assert rc == 0, err
+    Path("mine.txt").unlink()  # nor is the file needed any more
+    rc, _, err = _cli(capsys, "run", "--run", run_id, "--db", "v.db", "--no-progress")
+    assert rc == 0, err
+    with RunStore("v.db") as store:
+        systems = [s.decision.messages[0]["content"] for s in store.steps(run_id)]
+        options = store.run(run_id).config["policy_options"]
+    assert len(systems) == 6 and all("TEXT-A" in s and "TEXT-B" not in s for s in systems)
+    assert options["variants"] == {"mine.txt": "Build the tallest tower you can. TEXT-A"}
+    assert len(options["variant_files"]["mine.txt"]) == 64
+
+
+def test_resume_keeps_the_recorded_options_but_may_move_to_another_server(capsys):
+    from llmscaffold.backends import LoopbackServer
+
+    with LoopbackServer(reply="Selected action is : 2") as first:
+        rc, out, err = _cli(capsys, "run", "--objects", "3 cubes", "--mode", "symbolic", "--model", "openai/lb",
+                            "--api-base", first.url, "--sessions", "2", "--steps", "2", "--db", "o.db",
+                            "--no-progress", "--json")
+        assert rc == 0, err
+    run_id = json.loads(out)["run_id"]
+    _interrupt("o.db", run_id, session=1, keep=1)
+    before = _dump("o.db")
+    for argv, match in [
+        (["--policy-option", "max_reasks=5"], "drop --policy-option"),
+        (["--seed", "3"], "drop --seed"),
+        (["--api-base", ""], "--api-base is empty"),
+        (["--db", "elsewhere.db"], "does not exist"),
+    ]:
+        full = ["run", "--run", run_id, "--db", "o.db", "--no-progress", *argv]
+        rc, _, err = _cli(capsys, *full)
+        assert rc == 2 and match in _one_line(err), (argv, err)
+    assert _dump("o.db") == before and not Path("elsewhere.db").exists()
+    with LoopbackServer(reply="Selected action is : 2") as second:  # the first server is gone
+        rc, _, err = _cli(capsys, "run", "--run", run_id, "--db", "o.db", "--api-base", second.url,
+                          "--no-progress")
+        assert rc == 0, err
+        assert len(second.requests) == 1
+    with RunStore("o.db") as store:
+        assert store.run(run_id).status == "done" and store.run(run_id).n_steps == 4
+
+
+def test_the_resume_hint_names_the_store(capsys, tmp_path):
+    (tmp_path / "sub").mkdir()
+    rc, _, err = _cli(capsys, "run", "--objects", "3 cubes", "--mode", "symbolic", "--model", "scripted",
+                      "--policy-option", 'client_options={"replies": []}', "--sessions", "1", "--steps", "2",
+                      "--db", "sub/x.db", "--no-progress")
+    line = _one_line(err)
+    assert rc == 2 and "--db sub/x.db" in line and "llmscaffold run --resume --run" in line
+    assert not Path("llmscaffold.db").exists()
+
+
+@pytest.mark.parametrize("argv, match", [
+    (["run", "--model", "scripted", "--mode", "symbolic", *SCRIPTED, "--policy-option", "max_reasks=100000000",
+      "--db", "r.db"], "max_reasks: Input should be less than or equal to 100"),
+    (["report", "--db", "r.db", "--exact-steps", "500", "--no-snapshots"], "--exact-steps 500 is beyond"),
+])
+def test_bounds_on_resume_and_report_options(capsys, argv, match):
+    _record("r.db")
+    before = _dump("r.db")
+    rc, _, err = _cli(capsys, *argv)
+    assert rc == 2 and match in _one_line(err)
+    assert _dump("r.db") == before and not Path("report").exists()
+
+
+def test_twenty_reasks_as_the_authors_used_are_allowed(capsys):
+    rc, out, err = _cli(capsys, "run", "--model", "scripted", "--mode", "symbolic", "--sessions", "1", "--steps", "1",
+                        *SCRIPTED, "--policy-option", "max_reasks=20", "--db", "m.db", "--no-progress", "--json")
+    assert rc == 0, err
+    assert json.loads(out)["steps_recorded"] == 1
