@@ -179,7 +179,10 @@ def run(args: argparse.Namespace) -> int:
     from llmscaffold.core.session import run_experiment
     from llmscaffold.core.store import RunStore, run_summary
     from llmscaffold.core.store.variants import check_variants_unchanged
+    from llmscaffold.core.types import UserError
 
+    if args.takeover and not (args.resume or args.run_id):
+        raise UserError("--takeover only applies when resuming: add --resume or --run RUN_ID")
     if args.run_id is not None:
         _refuse_changes_on_resume(args)
     config = build_config(args) if args.run_id is None else None

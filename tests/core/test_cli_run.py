@@ -134,6 +134,8 @@ def test_text_output(capsys):
     (["run", "--workers", "0", "--policy", "random"], "workers"),
     (["run", "--run", "nope", "--db", "x.db"], "no run 'nope'"),
     (["run", "exp1", "--run", "nope"], "drop exp1"),
+    (["run", "--policy", "random", "--takeover"], "--takeover only applies when resuming"),
+    (["run", "--run", "nope", "--policy-option", "max_reasks=5"], "drop --policy-option"),
 ])
 def test_bad_input_is_one_line_and_exit_2(capsys, argv, match):
     assert main(argv) == 2
