@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import re
 import socket
@@ -128,11 +129,50 @@ def _sessions(db: str, run_id: str) -> list[tuple]:
         conn.close()
 
 
-def test_two_processes_resuming_one_run_at_once(tmp_path):
-    cfg = CFG.model_copy(update={"sessions": 300, "steps": 10, "seed": 9})
+def _lease_appears(db: str, timeout: float = 120.0) -> None:
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout:
+        try:
+            conn = sqlite3.connect(db)
+            try:
+                if conn.execute("SELECT COUNT(*) FROM run_leases").fetchone()[0]:
+                    return
+            finally:
+                conn.close()
+        except sqlite3.OperationalError:  # not created yet
+            pass
+        time.sleep(0.01)
+    raise AssertionError("no process took the run's lease")
+
+
+@contextlib.contextmanager
+def _writers_paused(db: str):
+    """Hold the store's write lock: the lease holder waits at its next commit, readers go on."""
+    conn = sqlite3.connect(db, isolation_level=None, timeout=30)
+    conn.execute("BEGIN IMMEDIATE")
+    try:
+        yield
+    finally:
+        conn.execute("ROLLBACK")
+        conn.close()
+
+
+def _wait_any(procs: list[subprocess.Popen], timeout: float) -> None:
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout and all(p.poll() is None for p in procs):
+        time.sleep(0.02)
+
+
+def test_two_processes_resuming_one_run_at_once():
+    cfg = CFG.model_copy(update={"sessions": 100, "steps": 10, "seed": 9})
     run_id = _interrupted("live.db", cfg)
     argv = _cli("run", "--run", run_id, "--db", "live.db", "--no-progress")
     procs = [subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for _ in range(2)]
+    _lease_appears("live.db")
+    # The holder pauses at its next commit, so it cannot finish before the other has tried
+    # (a refusal needs no write; one that reached its lease write refuses once this ends).
+    with _writers_paused("live.db"):
+        _wait_any(procs, timeout=20)
     results = [(p.wait(timeout=300), *p.communicate()) for p in procs]
     assert sorted(rc for rc, _, _ in results) == [0, 2], results
     (_, _, won_err), = [r for r in results if r[0] == 0]
@@ -140,7 +180,7 @@ def test_two_processes_resuming_one_run_at_once(tmp_path):
     m = BUSY.search(_one_line(lost_err))
     assert m and m.group(1) == run_id and int(m.group(2)) in {p.pid for p in procs}
     assert "Traceback" not in won_err
-    assert _sessions("live.db", run_id) == [(i, "done", None, 10) for i in range(300)]
+    assert _sessions("live.db", run_id) == [(i, "done", None, 10) for i in range(100)]
     with RunStore("live.db") as store:
         assert store.run(run_id).status == "done"
         assert store.execute("SELECT COUNT(*) FROM run_leases").fetchone() == (0,)
@@ -150,32 +190,18 @@ def test_two_processes_resuming_one_run_at_once(tmp_path):
         assert got == [(s.session_index, s.step, s.state_after.state_id) for s in ref.steps(ref_id)]
 
 
-def _lease_appears(db: str, timeout: float = 60.0) -> None:
-    t0 = time.monotonic()
-    while time.monotonic() - t0 < timeout:
-        try:
-            conn = sqlite3.connect(db)
-            if conn.execute("SELECT COUNT(*) FROM run_leases").fetchone()[0]:
-                conn.close()
-                return
-            conn.close()
-        except sqlite3.OperationalError:  # not created yet
-            pass
-        time.sleep(0.05)
-    raise AssertionError("the first process never took its lease")
-
-
 def test_resume_while_the_first_process_still_runs_is_refused():
-    flags = ["run", "--policy", "random", "--mode", "symbolic", "--sessions", "300", "--seed", "9",
+    flags = ["run", "--policy", "random", "--mode", "symbolic", "--sessions", "100", "--seed", "9",
              "--db", "r.db", "--no-progress", "--json"]
     first = subprocess.Popen(_cli(*flags), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     _lease_appears("r.db")
-    second = subprocess.run(_cli(*flags, "--resume"), capture_output=True, text=True, timeout=300)
+    with _writers_paused("r.db"):  # `$R & sleep 1.5; $R --resume`, without depending on the timing
+        second = subprocess.run(_cli(*flags, "--resume"), capture_output=True, text=True, timeout=25)
     out, err = first.communicate(timeout=300)
     assert first.returncode == 0, err
     assert second.returncode == 2 and BUSY.search(_one_line(second.stderr))
     summary = json.loads(out)
-    assert _sessions("r.db", summary["run_id"]) == [(i, "done", None, 10) for i in range(300)]
+    assert _sessions("r.db", summary["run_id"]) == [(i, "done", None, 10) for i in range(100)]
 
 
 def test_export_of_a_run_still_being_written_says_so(capsys, live_pid):
