@@ -1,4 +1,7 @@
-"""Hostile paths, damage, full disks, locks and rival processes: one line, exit 2, nothing recorded lost."""
+"""Hostile paths, store damage, full disks, locks and resumes: one line, exit 2, nothing recorded lost.
+
+Rival processes on one run are tests/core/test_store_lease.py's.
+"""
 
 from __future__ import annotations
 
@@ -6,9 +9,6 @@ import errno
 import json
 import os
 import sqlite3
-import subprocess
-import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -229,8 +229,8 @@ def test_a_full_disk_stops_with_one_line_and_keeps_every_record(capsys, monkeypa
     with RunStore("f.db") as store:
         resumed = [r for r in store.runs() if r.run_id != first]
         assert len(resumed) == 1 and resumed[0].status == "done" and resumed[0].n_steps == 400
-        ref = run_experiment(resumed[0].experiment_config(), RunStore("ref.db"), progress=False)
-        with RunStore("ref.db") as other:
+        with RunStore("ref.db") as other:  # an uninterrupted run of the same config
+            ref = run_experiment(resumed[0].experiment_config(), other, progress=False)
             want = [(s.session_index, s.step, s.state_after.state_id) for s in other.steps(ref)]
         assert [(s.session_index, s.step, s.state_after.state_id) for s in store.steps(resumed[0].run_id)] == want
 
