@@ -289,8 +289,7 @@ def run_experiment(
         check_resumable(store, info.run_id, config.sessions, takeover)  # before any write
     policy = policy_factory(config, store)  # unknown policy, model or variant fails here, before any write
     if info is None:
-        run_id = store.start_run(config)
-        store.acquire_lease(run_id)
+        run_id = store.start_run(config, take_lease=True)
         todo, pending_steps = list(range(config.sessions)), config.sessions * config.steps
     else:
         run_id = info.run_id

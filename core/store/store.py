@@ -104,10 +104,15 @@ class RunStore(BenchResults):
 
     # -- runs ------------------------------------------------------------------------
     @guarded
-    def start_run(self, config: Any, run_id: str | None = None) -> str:
-        """Record a new run (config, seed, versions, git revision); return its id."""
+    def start_run(self, config: Any, run_id: str | None = None, take_lease: bool = False) -> str:
+        """Record a new run (config, seed, versions, git revision); return its id.
+
+        take_lease: become its writer in the same transaction (no other process can resume it first).
+        """
         cfg = _config_dict(config)
-        run_id = run_id or f"{cfg.get('name', 'run')}-{datetime.now(timezone.utc):%Y%m%d-%H%M%S}-{uuid.uuid4().hex[:6]}"
+        # an id starting with '-' would read as a flag on the command line (`--run -x`)
+        prefix = str(cfg.get("name") or "run").lstrip("-") or "run"
+        run_id = run_id or f"{prefix}-{datetime.now(timezone.utc):%Y%m%d-%H%M%S}-{uuid.uuid4().hex[:6]}"
         with self._lock, transaction(self._conn) as c:
             c.execute(
                 "INSERT INTO runs (run_id, name, config, config_hash, seed, versions, git_rev, created, status)"
@@ -117,6 +122,9 @@ class RunStore(BenchResults):
                     int(cfg.get("seed", 0)), json.dumps(package_versions()), git_revision(), _now(),
                 ),
             )
+            token = lease.acquire(c, run_id) if take_lease else None
+        if token is not None:
+            self._leases[run_id] = self._tokens[run_id] = token
         return run_id
 
     @guarded

@@ -216,3 +216,9 @@ def test_bad_bench_rows_are_clear_and_write_nothing():
     with pytest.raises(UserError, match="row 0: expected a dict"):
         store.add_bench_results(["i1"])
     assert store.bench_results() == []
+
+
+def test_a_run_id_never_starts_with_a_dash():
+    with RunStore("s.db") as store:
+        assert not store.start_run({"name": "", "seed": 0}).startswith("-")
+        assert not store.start_run({"name": "--x", "seed": 0}).startswith("-")
