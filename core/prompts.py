@@ -2,8 +2,10 @@
 
 System prompts are the verbatim task texts of the paper followed by its output-format block;
 user-defined variants come from files. The user prompt lists the objects, one line per spatial
-relation, the session's previous actions and the numbered candidates, with a blank line
-between lines as in the paper's example box. Each step is a fresh dialogue: [system, user].
+relation (next-to, then in-front-of, then stacked-on, as the paper's example), the session's
+previous actions and the numbered candidates, with a blank line between lines as in the paper's
+example box. Each step is a fresh dialogue: [system, user]. tests/core/test_prompts_paper.py
+compares the rendered texts with the paper's, byte for byte.
 """
 
 from __future__ import annotations
@@ -14,15 +16,15 @@ from typing import Any, Iterable, Mapping, Sequence
 
 from llmscaffold.core.types import Action, ObjectSpec, Relation, SceneState, UserError
 
+_INTERESTING = (
+    "There are some objects on the table. Which manipulation alternative on them yields an "
+    "interesting outcome? Choose one and explain."
+)
 TASKS: dict[str, str] = {
-    "interesting": (
-        "There are some objects on the table. Which manipulation alternative on them yields an "
-        "interesting outcome? Choose one and explain."
-    ),
-    "novel": (
-        "There are some objects on the table. Which manipulation alternative on them yields a "
-        "novel outcome? Choose one and explain."
-    ),
+    "interesting": _INTERESTING,
+    # Experiment 4: "it is replaced with the word 'novel'": exactly that substitution, so the
+    # prompt reads "yields an novel outcome", as the authors' must have.
+    "novel": _INTERESTING.replace("interesting", "novel"),
     "tower": (
         "There are some objects on the table. For building the highest possible tower with the "
         "objects given below, select the most appropriate manipulation action. Choose one and "
@@ -30,6 +32,10 @@ TASKS: dict[str, str] = {
     ),
 }
 """The built-in task texts (paper, Sec. 'GPT system prompt definition' and Experiments 4, 6)."""
+
+TASK_SEPARATORS: dict[str, str] = {"tower": "\n"}
+"""What joins a task text to the output format: a blank line, but a single newline for the tower
+prompt (the paper's Sec. III-D box and the released system_prompt_tower2.md)."""
 
 OUTPUT_FORMAT = (
     "Your output should be in the following format:\n\n"
@@ -46,9 +52,13 @@ OUTPUT_FORMAT_JSON = (
 
 NOTES: dict[str, str] = {
     "colors": "\n Note: Do not put colors into consideration when making your choice.",
-    "sphere": "\n Note that a cube cannot be stacked on top of a sphere.",
+    "sphere": "Note that a cube cannot be stacked on top of a sphere.",
 }
-"""Named notes. 'colors' is appended exactly as the released code does ("\\n Note: ...")."""
+"""Named notes. 'colors' is appended exactly as the released code does ("\\n Note: ..."); 'sphere'
+is a line of its own before the output format, as in the released system_prompt_tower4.md."""
+
+LINE_NOTES = frozenset({"sphere"})
+"""Notes that go on their own line between the task and the output format (the others are appended)."""
 
 VARIANT_SUFFIXES = (".txt", ".md", ".json", ".toml")
 
@@ -147,10 +157,16 @@ def system_prompt(
     variants: Mapping[str, str] | None = None,
     structured: bool = False,
 ) -> str:
-    """The system prompt: task text, a blank line, the output-format block, then any notes."""
+    """The system prompt: task, line notes, separator, output format, then appended notes."""
     task = resolve_task(variant, variants)
     fmt = OUTPUT_FORMAT_JSON if structured else OUTPUT_FORMAT
-    return task + "\n\n" + fmt + "".join(note_text(n) for n in notes)
+    notes = list(notes)
+    texts = [note_text(n) for n in notes]  # validates every note first
+    lines = "".join("\n" + t for n, t in zip(notes, texts) if n in LINE_NOTES)
+    tail = "".join(t for n, t in zip(notes, texts) if n not in LINE_NOTES)
+    # the separator belongs to the built-in text, not to a user's variant that reuses its name
+    sep = TASK_SEPARATORS.get(variant, "\n\n") if task == TASKS.get(variant) else "\n\n"
+    return task + lines + sep + fmt + tail
 
 
 def _article(name: str) -> str:
@@ -182,12 +198,15 @@ def check_order(order: Sequence[int] | None, n_objects: int) -> list[int] | None
     return order
 
 
+_KIND_RANK = {"next": 0, "front": 1, "on": 2}  # the paper's example lists them in this order
+
+
 def _ordered_relations(relations: Sequence[Relation], order: list[int] | None) -> list[Relation]:
     if order is None:
-        return list(relations)
+        return sorted(relations, key=lambda r: _KIND_RANK[r.kind])  # stable within a kind
     rank = {obj: r for r, obj in enumerate(order)}
-    # stable: relations about objects named first in S_i come first, as in the canonical case
-    return sorted(relations, key=lambda r: (rank[r.subject], rank[r.object]))
+    # within a kind, relations about objects named first in S_i come first
+    return sorted(relations, key=lambda r: (_KIND_RANK[r.kind], rank[r.subject], rank[r.object]))
 
 
 def _scene_lines(state: SceneState, order: list[int] | None,

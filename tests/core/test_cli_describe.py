@@ -47,7 +47,7 @@ def test_variant_prints_system_prompt_first(state_file, capsys):
     out = capsys.readouterr().out
     assert out.startswith("There are some objects on the table. For building the highest possible tower")
     assert "Note that a cube cannot be stacked on top of a sphere." in out
-    assert out.rstrip().endswith("the blue cube is next to the red cube.")
+    assert out.rstrip().endswith("the green cube is stacked on the red cube.")  # next, front, then on
 
 
 def test_object_order(state_file, capsys):

@@ -29,18 +29,19 @@ def test_system_prompt_interesting_is_verbatim():
 
 def test_novel_and_tower_variants_differ_only_in_task():
     novel = prompts.system_prompt("novel")
-    assert novel == PAPER_SYSTEM.replace("an interesting", "a novel")
+    assert novel == PAPER_SYSTEM.replace("interesting", "novel")  # "an novel", as the paper's substitution
     tower = prompts.system_prompt("tower")
     assert tower.startswith("There are some objects on the table. For building the highest possible "
                             "tower with the objects given below, select the most appropriate "
-                            "manipulation action. Choose one and explain.\n\n")
+                            "manipulation action. Choose one and explain.\nYour output")
     assert tower.endswith(prompts.OUTPUT_FORMAT)
 
 
 def test_notes_appended_like_released_code():
     text = prompts.system_prompt("interesting", ["colors", "sphere"])
-    assert text == (PAPER_SYSTEM + "\n Note: Do not put colors into consideration when making your choice."
-                    + "\n Note that a cube cannot be stacked on top of a sphere.")
+    task, fmt = PAPER_SYSTEM.split("\n\nYour output", 1)
+    assert text == (task + "\nNote that a cube cannot be stacked on top of a sphere.\n\nYour output" + fmt
+                    + "\n Note: Do not put colors into consideration when making your choice.")
     assert prompts.system_prompt("tower", ["Be brief."]).endswith("\n Note: Be brief.")
 
 
@@ -81,8 +82,8 @@ def test_user_prompt_layout():
     text = prompts.user_prompt(state, hist, cands, relations=rels)
     assert text == "\n\n".join([
         "There is a red cube, a green cube, a blue cube, a purple cube, and a black cube in the current scene.",
+        "the purple cube is next to the blue cube.",  # next, front, then on: the paper's order
         "the green cube is stacked on the red cube.",
-        "the purple cube is next to the blue cube.",
         "Previously executed actions:",
         "Put the green cube on top of the red cube",
         "Possible actions:",
