@@ -57,13 +57,13 @@ def test_demo_out_is_a_file(tmp_path, capsys):
 @pytest.mark.slow
 @pytest.mark.local_model
 def test_demo_with_the_embedded_model(tmp_path, capsys):
-    assert main(["demo", "--out", str(tmp_path / "d"), "--sessions", "1", "--steps", "2", "--mode", "symbolic",
-                 "--no-progress"]) == 0
+    # the demo's own defaults (3 sessions x 10 steps, kinematic), as scripts/demo.sh runs it
+    assert main(["demo", "--out", str(tmp_path / "d"), "--no-progress"]) == 0
     out = capsys.readouterr().out
     assert "run llm:" in out and "run random:" in out
     with RunStore(tmp_path / "d" / "demo.db") as store:
         llm = [r for r in store.runs() if r.config["policy"] == "llm"]
-        assert llm and llm[0].config["model"] == "local/smollm2" and llm[0].n_steps == 2
+        assert llm and llm[0].config["model"] == "local/smollm2" and llm[0].n_steps == 30
         calls = [c for _, _, c in store.model_calls(llm[0].run_id)]
     assert calls and all(c.completion_tokens > 0 for c in calls)
     assert "exp1 llm local/smollm2" in (tmp_path / "d" / "report.md").read_text()
