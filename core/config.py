@@ -18,6 +18,12 @@ MAX_NAME = 200
 
 Mode = Literal["arm", "kinematic", "symbolic"]
 CandidateMode = Literal["paper", "unique", "no_noop", "all"]
+ObjectOrder = Literal["random", "fixed"]
+
+RELEASED_MAX_REASKS = 20
+"""The released code re-asks up to 20 times when no number can be read (REFERENCE.md)."""
+LEGACY = {"max_reasks": 3, "object_order": "fixed"}
+"""What runs recorded before these fields existed did: 3 re-asks, objects in the given order."""
 
 
 class ExperimentConfig(Record):
@@ -61,6 +67,12 @@ class ExperimentConfig(Record):
     """Completion token limit per model call."""
     displacement: float = Field(DEFAULT_DISPLACEMENT, gt=0.0, le=0.5, allow_inf_nan=False)
     """Offset of next/front placements, metres."""
+    max_reasks: int = Field(RELEASED_MAX_REASKS, ge=0, le=100)
+    """Re-asks of the llm policy after an answer selects nothing (the released code: 20); every
+    attempt is recorded, and a step whose answers all failed ends with no action."""
+    object_order: ObjectOrder = "random"
+    """random: each session draws which object gets which index (and so colour) from its seed, as
+    the authors' init_objects puts the sphere at a random index; fixed: the order given."""
     policy_options: dict[str, Any] = Field(default_factory=dict)
     """Extra keyword options passed to make_policy (e.g. actions for scripted, max_attempts); never
     credentials (api_key, token, headers...): the config is stored, so those are refused."""
@@ -73,6 +85,10 @@ class ExperimentConfig(Record):
         # points (make_config, --config files) refuse it instead (see refuse_workers).
         if isinstance(v, dict) and "workers" in v:
             v = {k: x for k, x in v.items() if k != "workers"}
+        # A stored config is a whole dump: one with every field of its time but these ran with
+        # the old behaviour, which a resume must keep (a user's partial config gets the defaults).
+        if isinstance(v, dict) and _STORED_MARKERS <= v.keys():
+            v = {**{k: x for k, x in LEGACY.items() if k not in v}, **v}
         return v
 
     @field_validator("seed", mode="before")
@@ -171,7 +187,7 @@ class ExperimentConfig(Record):
 
     def world_config(self) -> WorldConfig:
         """The physics world's config for this experiment."""
-        return WorldConfig(objects=self.objects, displacement=self.displacement)
+        return WorldConfig(objects=self.objects, displacement=self.displacement, object_order=self.object_order)
 
     def objects_text(self) -> str:
         """'4 cubes + 1 sphere'."""
@@ -179,6 +195,12 @@ class ExperimentConfig(Record):
         for o in self.objects:
             counts[o.shape] = counts.get(o.shape, 0) + 1
         return " + ".join(f"{n} {s}{'s' if n != 1 else ''}" for s, n in counts.items())
+
+
+# fields every stored config since the first release holds (a user rarely writes them all)
+_STORED_MARKERS = frozenset({"name", "objects", "positions", "position_weights", "steps", "sessions", "seed",
+                             "policy", "model", "variant", "notes", "mode", "candidates", "candidate_mode",
+                             "temperature", "max_tokens", "displacement", "policy_options"})
 
 
 def _secret_key(v: Any, path: str = "") -> str | None:

@@ -57,8 +57,8 @@ class LLMPolicyConfig(BaseModel):
     """Sampling temperature (paper: 0)."""
     max_tokens: int = Field(512, ge=1)
     """Cap on generated tokens per answer."""
-    max_reasks: int = Field(3, ge=0, le=100)
-    """Re-asks after unparseable answers, at most 100 (the released code tried up to 20 times)."""
+    max_reasks: int = Field(20, ge=0, le=100)
+    """Re-asks after unparseable answers, at most 100 (default 20, as the released code)."""
     reask: Literal["fresh", "same_then_fresh", "same"] = "fresh"
     """Candidates for a re-ask: fresh ones, the same once then fresh, or always the same."""
     fallback: Literal["none", "random"] = "none"

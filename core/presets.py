@@ -4,13 +4,20 @@ from __future__ import annotations
 
 from pydantic import BaseModel, ConfigDict
 
-from llmscaffold.core.config import ExperimentConfig
+from llmscaffold.core.config import RELEASED_MAX_REASKS, ExperimentConfig
 from llmscaffold.core.types import UserError, parse_object_counts
 
-# The released code samples top twice as often as next (2/3 vs 1/3). It never samples front,
-# so for the three-position experiments we keep top at twice the weight of each other position.
-_TWO = {"top": 2.0, "next": 1.0}
-_THREE = {"top": 2.0, "next": 1.0, "front": 1.0}
+# Where each setting the paper leaves implicit comes from (shown by `llmscaffold experiments`).
+SOURCES: dict[str, str] = {
+    "mode": "arm: the paper moves a simulated UR10 (Sec. II-A, Fig. 1); kinematic and symbolic are flags",
+    "weights_two": "top 2 : next 1, the released sampler (top with probability 2/3, next 1/3)",
+    "weights_three": "uniform: neither the paper nor the released code gives three-position weights "
+                     "(the released sampler never draws front); the paper's random baselines fit uniform",
+    "max_reasks": f"{RELEASED_MAX_REASKS}, as the released loop re-asks when no number can be read",
+    "object_order": "random per session from its seed, recorded in the states: the released init_objects "
+                    "puts the sphere at a random index, colours following the index",
+}
+"""Why each preset setting is what it is."""
 
 
 class Provenance(BaseModel):
@@ -39,6 +46,8 @@ class Preset(BaseModel):
     """One line: objects, positions, prompt."""
     provenance: Provenance
     """Paper section, figure and reported outcome."""
+    sources: dict[str, str]
+    """Where the mode, position weights, re-asks and object order come from."""
 
     @property
     def name(self) -> str:
@@ -47,13 +56,20 @@ class Preset(BaseModel):
 
 
 def _preset(name: str, objects: str, positions: tuple[str, ...], variant: str, summary: str, **prov: object) -> Preset:
-    weights = _TWO if len(positions) == 2 else _THREE
+    # weights None: the one rule of ad-hoc runs too (core.candidates.default_weights)
     cfg = ExperimentConfig(
         name=name, objects=parse_object_counts(objects), positions=positions,  # type: ignore[arg-type]
-        position_weights=weights, variant=variant, policy="llm", model="local/smollm2",
-        steps=10, sessions=40, seed=0, temperature=0.0, mode="kinematic",
+        position_weights=None, variant=variant, policy="llm", model="local/smollm2",
+        steps=10, sessions=40, seed=0, temperature=0.0, mode="arm", max_reasks=RELEASED_MAX_REASKS,
+        object_order="random",
     )
-    return Preset(config=cfg, summary=summary, provenance=Provenance(**prov))  # type: ignore[arg-type]
+    sources = {
+        "mode": SOURCES["mode"],
+        "position_weights": SOURCES["weights_two" if set(positions) == {"top", "next"} else "weights_three"],
+        "max_reasks": SOURCES["max_reasks"],
+        "object_order": SOURCES["object_order"],
+    }
+    return Preset(config=cfg, summary=summary, provenance=Provenance(**prov), sources=sources)  # type: ignore[arg-type]
 
 
 _SEC_A = "III-A Comparisons with the baseline exploration strategy"
@@ -80,7 +96,8 @@ PRESETS: dict[str, Preset] = {
             compare_with=("random",),
         ),
         _preset(
-            "exp4", "5 cubes", ("top", "next"), "novel", "5 cubes; top, next; novel prompt (vs interesting)",
+            "exp4", "5 cubes", ("top", "next"), "novel",
+            "5 cubes; top, next; novel prompt (vs interesting; 'interesting' replaced, so it reads 'an novel')",
             section="III-B Effects of different prompts", figure="Fig. 3",
             reported="'novel' gives notably lower towers than 'interesting' (the model avoids repeating stacking)",
             compare_with=("exp2",),
@@ -126,6 +143,8 @@ def preset_table() -> list[dict[str, object]]:
         rows.append({
             "name": p.name, "summary": p.summary, "objects": c.objects_text(), "positions": list(c.positions),
             "position_weights": c.weights(), "variant": c.variant, "policy": c.policy, "model": c.model,
-            "sessions": c.sessions, "steps": c.steps, "provenance": p.provenance.model_dump(mode="json"),
+            "sessions": c.sessions, "steps": c.steps, "mode": c.mode, "max_reasks": c.max_reasks,
+            "object_order": c.object_order, "provenance": p.provenance.model_dump(mode="json"),
+            "sources": dict(p.sources),
         })
     return rows

@@ -128,7 +128,7 @@ def policy_options(config: ExperimentConfig) -> dict[str, Any]:
             model=config.model, variant=config.variant, notes=list(config.notes),
             positions=tuple(config.positions), weights=config.weights(), k=config.candidates,
             candidate_mode=config.candidate_mode, temperature=config.temperature,
-            max_tokens=config.max_tokens,
+            max_tokens=config.max_tokens, max_reasks=config.max_reasks,
         )
     elif config.policy == "random":
         opts = dict(positions=tuple(config.positions), weights=config.weights())

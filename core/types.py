@@ -143,6 +143,14 @@ def make_objects(shapes: Sequence[str], size: float = DEFAULT_SIZE) -> tuple[Obj
     return tuple(out)
 
 
+def session_objects(objects: Sequence[ObjectSpec], permutation: Sequence[int]) -> tuple[ObjectSpec, ...]:
+    """Objects with shapes and sizes permuted and colours kept by index: object i is
+    objects[permutation[i]] painted objects[i].color (the authors' colour follows the index)."""
+    if sorted(permutation) != list(range(len(objects))):
+        raise UserError(f"object order {list(permutation)} is not a permutation of 0..{len(objects) - 1}")
+    return tuple(objects[j].model_copy(update={"color": objects[i].color}) for i, j in enumerate(permutation))
+
+
 def parse_object_counts(text: str, size: float = DEFAULT_SIZE) -> tuple[ObjectSpec, ...]:
     """Objects from '4 cubes + 1 sphere', '4cube,1sphere' or 'cube,cube,sphere'."""
     shapes: list[str] = []
@@ -388,6 +396,9 @@ class WorldConfig(_Frozen):
     """Offset of next (+y) and front (+x) placements, metres."""
     min_spacing: float = 0.15
     """Minimum centre distance between objects at spawn, metres."""
+    object_order: Literal["random", "fixed"] = "fixed"
+    """fixed: reset spawns `objects` as given; random: reset(seed) draws which object takes which
+    index from the seed, colours staying with the index (session_objects)."""
 
     @model_validator(mode="after")
     def _unique(self) -> "WorldConfig":

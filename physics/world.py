@@ -10,6 +10,7 @@ import numpy as np
 
 from llmscaffold.core.types import (
     TABLE_TOP_Z, TABLE_X, TABLE_Y, Action, Outcome, OutcomeStatus, SceneState, UserError, WorldConfig,
+    session_objects,
 )
 from llmscaffold.physics import placement as pl
 from llmscaffold.physics.kinematics import IK_POS_TOL, down_rotation
@@ -66,6 +67,7 @@ class World:
             if not MIN_SIZE <= o.size <= MAX_SIZE:
                 raise UserError(f"the {o.name} is {o.size} m; the gripper handles objects from "
                                 f"{MIN_SIZE} to {MAX_SIZE} m: choose a size in that range")
+        self._given = tuple(self.config.objects)  # what reset draws from (load() replaces config's)
         self._p = p
         self._cid = p.connect(p.DIRECT)
         if self._cid < 0:
@@ -79,18 +81,25 @@ class World:
 
     # -- building ----------------------------------------------------------------------
     def reset(self, seed: int) -> SceneState:
-        """Rebuild table, robot and objects; objects at random spaced poses drawn from seed."""
+        """Rebuild table, robot and objects; objects at random spaced poses drawn from seed
+        (and, with object_order random, which object takes which index)."""
         self.seed = int(seed)
         self.rng = np.random.default_rng(self.seed)
-        poses = spawn_poses(self.rng, self.config.objects, self.config.min_spacing)
-        self._build(SceneState(objects=self.config.objects, poses=poses))
+        objects = self._given
+        if self.config.object_order == "random":
+            # a stream of its own, so the poses drawn from the seed stay those of a fixed order
+            order = np.random.default_rng([self.seed, 2]).permutation(len(objects))
+            objects = session_objects(objects, [int(i) for i in order])
+        self.config = self.config.model_copy(update={"objects": objects})
+        poses = spawn_poses(self.rng, objects, self.config.min_spacing)
+        self._build(SceneState(objects=objects, poses=poses))
         return self.state()
 
     @classmethod
     def from_state(cls, state: SceneState, config: WorldConfig | None = None,
                    seed: int | None = None) -> "World":
         """A world holding exactly the recorded poses (rebuilt from scratch, not restored)."""
-        if config is not None and tuple(config.objects) != tuple(state.objects):
+        if config is not None and not _same_objects(config, state):
             raise UserError("the config's objects differ from the state's objects; "
                             "pass a config with the same objects or none")
         world = cls(config or WorldConfig(objects=state.objects))
@@ -284,6 +293,19 @@ class World:
             self.close()
         except Exception:
             pass
+
+
+def _same_objects(config: WorldConfig, state: SceneState) -> bool:
+    """Whether the state holds the config's objects (in some session's order, if it draws one)."""
+    if config.object_order == "fixed":
+        return tuple(config.objects) == tuple(state.objects)
+    n = len(config.objects)
+    if len(state.objects) != n:
+        return False
+    # a session's objects are the given ones permuted, colours kept by index
+    key = lambda o: (o.shape, o.size, o.mass)  # noqa: E731
+    colors_match = all(a.color == b.color for a, b in zip(config.objects, state.objects))
+    return colors_match and sorted(map(key, config.objects)) == sorted(map(key, state.objects))
 
 
 def _check_rebuildable(state: SceneState) -> None:

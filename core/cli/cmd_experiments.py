@@ -29,10 +29,16 @@ def run(args: argparse.Namespace) -> int:
         weights = ",".join(f"{k}={v:g}" for k, v in r["position_weights"].items())
         print(f"{r['name']:<6} {r['summary']}")
         print(f"       {r['sessions']} sessions x {r['steps']} steps, policy {r['policy']} ({r['model']}), "
-              f"position weights {weights}")
+              f"mode {r['mode']}, position weights {weights}, {r['max_reasks']} re-asks, "
+              f"object order {r['object_order']}")
+        src = r["sources"]
+        for label, key in (("mode", "mode"), ("weights", "position_weights"), ("re-asks", "max_reasks"),
+                           ("object order", "object_order")):
+            print(f"       source of {label}: {src[key]}")
         print(f"       paper: {prov['section']}, {prov['figure']}")
         print(f"       reported: {prov['reported']}")
         if prov["compare_with"]:
             print(f"       compare with: {', '.join(prov['compare_with'])}")
-    print("\nrun one with `llmscaffold run exp1` (flags override, e.g. --policy random --mode symbolic)")
+    print("\nrun one with `llmscaffold run exp1` (flags override, e.g. --policy random --mode symbolic;\n"
+          "--policy-option max_reasks=N; a --config file with object_order \"fixed\" keeps the given order)")
     return 0

@@ -35,7 +35,8 @@ def test_run_preset_json_summary(capsys):
     with RunStore("llmscaffold.db") as store:  # default --db in the working directory
         (run,) = store.runs()
         assert run.run_id == s["run_id"] and run.n_steps == 12
-        assert run.config["positions"] == ["top", "next"] and run.config["position_weights"] == {"top": 2.0, "next": 1.0}
+        assert run.config["positions"] == ["top", "next"] and run.config["position_weights"] is None \
+            and run.experiment_config().weights() == {"top": 2.0, "next": 1.0}
     traj = _trajectory("llmscaffold.db", s["run_id"])
     # the summary's curve is the recorded heights' mean per step
     for step in range(4):

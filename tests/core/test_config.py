@@ -15,7 +15,7 @@ def test_new_positions_without_weights_get_the_defaults():
     exp1 = get_preset("exp1").config  # weights top 2 : next 1
     c = make_config(exp1, positions="top,next,front")
     assert c.position_weights is None and c.weights() == {"top": 1.0, "next": 1.0, "front": 1.0}
-    exp3 = get_preset("exp3").config  # weights top 2 : next 1 : front 1
+    exp3 = get_preset("exp3").config  # the default three-position weights: uniform
     c = make_config(exp3, positions=("top", "next"))
     assert c.position_weights is None and c.weights() == {"top": 2.0, "next": 1.0}
     assert make_config(exp3, positions="top").weights() == {"top": 1.0}
@@ -34,10 +34,29 @@ def test_front_added_to_a_preset_is_sampled_and_offered():
 
 
 def test_same_positions_keep_the_base_weights_and_given_weights_win():
-    exp3 = get_preset("exp3").config
+    exp3 = make_config(get_preset("exp3").config, position_weights="top=2,next=1,front=1")
     assert make_config(exp3, positions="top,next,front").weights() == {"top": 2.0, "next": 1.0, "front": 1.0}
     c = make_config(get_preset("exp1").config, positions="top,front", position_weights="top=3,front=1")
     assert c.weights() == {"top": 3.0, "front": 1.0}
+
+
+def test_presets_and_ad_hoc_flags_follow_one_weights_rule():
+    for name in ("exp1", "exp3", "exp5"):
+        preset = get_preset(name).config
+        adhoc = make_config(None, objects=preset.objects_text(), positions=",".join(preset.positions))
+        assert preset.position_weights is None and preset.weights() == adhoc.weights()
+    assert get_preset("exp1").config.weights() == {"top": 2.0, "next": 1.0}  # the released sampler
+    assert get_preset("exp3").config.weights() == {"top": 1.0, "next": 1.0, "front": 1.0}
+
+
+def test_stored_configs_of_before_keep_their_reasks_and_object_order():
+    stored = ExperimentConfig().model_dump(mode="json")
+    for field in ("max_reasks", "object_order"):
+        stored.pop(field)
+    old = load_config(stored)
+    assert (old.max_reasks, old.object_order) == (3, "fixed")
+    new = make_config(None, steps=2)
+    assert (new.max_reasks, new.object_order) == (20, "random")
 
 
 @pytest.mark.parametrize("weights, match", [

@@ -132,6 +132,24 @@ def test_llm_gives_up_then_fallback():
     assert d.action in d.candidates and d.fallback == "random" and d.attempts == 1
 
 
+def test_llm_reasks_twenty_times_by_default_as_the_released_code():
+    policy, _ = _llm(["no"] * 20 + ["Selected action is : 2"])
+    d = policy.choose(_obs())
+    assert d.action is not None and d.attempts == 21 and len(d.failures) == 20 and len(d.calls) == 21
+    policy, _ = _llm(["no"] * 21)
+    d = policy.choose(_obs())
+    assert d.action is None and len(d.failures) == 21 and len(d.calls) == 21  # every attempt recorded
+
+
+def test_presets_pass_their_reasks_to_the_policy():
+    from llmscaffold.core.config import make_config
+    from llmscaffold.core.presets import get_preset
+    from llmscaffold.core.session import policy_options
+
+    assert policy_options(get_preset("exp5").config)["max_reasks"] == 20
+    assert policy_options(make_config(get_preset("exp5").config, max_reasks=4))["max_reasks"] == 4
+
+
 def test_llm_structured_auto_when_backend_prefers_it():
     policy, backend = _llm(['{"reasoning": "stack", "selected_action": 5}'],
                            backend_kw={"prefers_structured": True})

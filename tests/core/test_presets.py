@@ -27,6 +27,7 @@ def test_preset_matches_the_paper(name):
     assert c.positions == positions and c.variant == variant
     assert (c.sessions, c.steps, c.temperature, c.policy, c.model) == (40, 10, 0.0, "llm", "local/smollm2")
     assert c.candidates == 10 and c.candidate_mode == "paper"
+    assert (c.mode, c.max_reasks, c.object_order) == ("arm", 20, "random")
     assert c.name == name
     prov = get_preset(name).provenance
     assert prov.section and prov.figure.startswith("Fig.") and prov.reported
@@ -37,7 +38,13 @@ def test_preset_list_and_table():
     rows = preset_table()
     assert [r["name"] for r in rows] == list(PRESETS)
     assert rows[0]["position_weights"] == {"top": 2.0, "next": 1.0}
+    assert rows[2]["position_weights"] == {"top": 1.0, "next": 1.0, "front": 1.0}
     assert "exp2" in rows[3]["provenance"]["compare_with"]  # novel is compared with interesting
+    for r in rows:
+        assert set(r["sources"]) == {"mode", "position_weights", "max_reasks", "object_order"}
+        assert all(r["sources"].values())
+    assert "released sampler" in rows[0]["sources"]["position_weights"]
+    assert "uniform" in rows[2]["sources"]["position_weights"]
 
 
 def test_unknown_preset():

@@ -300,3 +300,24 @@ def test_kinematic_settling_stops_early_once_at_rest():
     with World.from_state(st) as world:
         falling = world.execute(Action(source=0, target=1, position="top"))
     assert falling.sim_steps > quick.sim_steps  # a cube sliding off a sphere takes longer
+
+
+def test_random_object_order_draws_the_sphere_index_per_seed_colours_by_index():
+    given = make_objects(["cube"] * 4 + ["sphere"])
+    colours = [o.color for o in given]
+    with World(WorldConfig(objects=given, object_order="random")) as world:
+        states = [world.reset(seed) for seed in range(40)]
+        again = world.reset(7)
+    index = [[o.shape for o in s.objects].index("sphere") for s in states]
+    assert set(index) == {0, 1, 2, 3, 4}  # 40 draws miss an index with probability < 1e-3
+    assert all([o.color for o in s.objects] == colours for s in states)  # red sphere when first
+    assert again == states[7]
+    with World(WorldConfig(objects=given)) as world:  # fixed: as given
+        assert world.reset(3).objects == given
+    # a session's state rebuilds with the config that drew it
+    config = WorldConfig(objects=given, object_order="random")
+    shuffled = next(s for s, i in zip(states, index) if i == 0)
+    with World.from_state(shuffled, config) as world:
+        assert world.state().objects[0].shape == "sphere"
+    with pytest.raises(UserError, match="differ"):
+        World.from_state(shuffled, WorldConfig(objects=given))
