@@ -10,6 +10,7 @@ from typing import Any, Iterable, Mapping
 
 from pydantic import ValidationError
 
+from llmscaffold.backends import ratelimit
 from llmscaffold.backends.cache import ResponseCache, as_hit, cache_entries, public_params
 from llmscaffold.backends.registry import get_backend
 from llmscaffold.backends.scrub import check_api_base, redact_url, register_secret, reveal_url, scrub
@@ -61,7 +62,7 @@ class LLMClient:
 
     def __init__(self, model: str, cache: ResponseCache | None = None, max_concurrency: int = 8,
                  retries: int = 3, backoff_s: float = 0.5, max_backoff_s: float = 30.0,
-                 backend: Backend | None = None, **options: Any) -> None:
+                 backend: Backend | None = None, rate_limiter: Any = None, **options: Any) -> None:
         if max_concurrency < 1:
             raise BackendError(f"model {model!r}: max_concurrency must be >= 1, got {max_concurrency}", model=model)
         if retries < 0:
@@ -87,6 +88,8 @@ class LLMClient:
         # What identifies the answering model beyond its name (api_base, a GGUF path, a mock
         # answer) belongs in the cache key; credentials and transport settings never do.
         self._identity = public_params(public)
+        self.rate_limiter = rate_limiter if rate_limiter is not None else ratelimit.current()
+        """The limit shared with every worker asking this model (backends.ratelimit), or None."""
         self._sem = threading.BoundedSemaphore(self.max_concurrency)
         self._in_flight = 0
         self._peak = 0
@@ -219,8 +222,11 @@ class LLMClient:
         retried: list[str] = []  # each retried fault, kept with the answer: retries leave a trace
         while True:
             attempt += 1
+            limiter = self.rate_limiter
             try:
                 with self._sem:
+                    ticket = limiter.acquire(self.model, ratelimit.estimate_tokens(
+                        messages, params["max_tokens"])) if limiter is not None else 0
                     self._enter()
                     try:
                         out = self.backend.complete(messages, params)
@@ -228,6 +234,8 @@ class LLMClient:
                         self._leave()
                 if not isinstance(out, Completion):
                     raise TypeError(f"complete() returned {type(out).__name__}, not a Completion")
+                if limiter is not None:
+                    limiter.settle(self.model, ticket, out.prompt_tokens + out.completion_tokens)
                 # Scrubbed here, where an answer enters: a key echoed by the model reaches no
                 # record, cache row, export or report.
                 return scrub_completion(out.model_copy(update={
@@ -236,6 +244,8 @@ class LLMClient:
                 }))
             except TransientBackendError as exc:
                 fault = scrub(str(exc))
+                if limiter is not None and exc.kind == "rate_limit":
+                    limiter.rate_limited(self.model)  # every worker slows down, not only this one
                 if attempt > self.retries:
                     raise self._failed(f"{fault} (gave up after {attempt} tries)", start, attempt,
                                        params["sample_index"], retried) from None
