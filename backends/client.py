@@ -88,8 +88,8 @@ class LLMClient:
         # What identifies the answering model beyond its name (api_base, a GGUF path, a mock
         # answer) belongs in the cache key; credentials and transport settings never do.
         self._identity = public_params(public)
-        self.rate_limiter = rate_limiter if rate_limiter is not None else ratelimit.current()
-        """The limit shared with every worker asking this model (backends.ratelimit), or None."""
+        self.rate_limiter = rate_limiter
+        """The limit shared with every worker asking this model (None: the one installed, if any)."""
         self._sem = threading.BoundedSemaphore(self.max_concurrency)
         self._in_flight = 0
         self._peak = 0
@@ -222,7 +222,8 @@ class LLMClient:
         retried: list[str] = []  # each retried fault, kept with the answer: retries leave a trace
         while True:
             attempt += 1
-            limiter = self.rate_limiter
+            # looked up per call: an executor installs its limiter after the policies are built
+            limiter = self.rate_limiter if self.rate_limiter is not None else ratelimit.current()
             try:
                 with self._sem:
                     ticket = limiter.acquire(self.model, ratelimit.estimate_tokens(

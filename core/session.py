@@ -1,7 +1,7 @@
 """The session runner: seed -> initial scene -> N policy steps -> StepRecords in the run store.
 
-`run_experiment` runs a config's sessions in this process or in a pool of worker processes
-(each opens its own world, policy and store connection and commits every step), and resumes
+`run_experiment` runs a config's sessions through an executor (core.executors: this process,
+a local pool, or Ray), and resumes
 an interrupted run from its last committed steps. Seeds derive from (run seed, session index)
 and (session seed, step), and in physics modes every step runs in a world rebuilt from its
 recorded state_before, so the records do not depend on the worker count or on resuming.
@@ -9,12 +9,10 @@ recorded state_before, so the records do not depend on the worker count or on re
 
 from __future__ import annotations
 
-import multiprocessing
-import os
+import contextlib
 import sys
 import time
-from concurrent.futures import FIRST_EXCEPTION, ProcessPoolExecutor, wait
-from typing import Any, Callable, Protocol
+from typing import TYPE_CHECKING, Any, Callable, Iterator, Protocol
 
 import numpy as np
 
@@ -24,6 +22,9 @@ from llmscaffold.core.store import RunStore, config_hash
 from llmscaffold.core.store.errors import StoreError
 from llmscaffold.core.store.resume import check_resumable, resume_command
 from llmscaffold.core.types import Action, Outcome, OutcomeStatus, SceneState, UserError
+
+if TYPE_CHECKING:
+    from llmscaffold.core.executors import Executor, SessionJob
 
 PolicyFactory = Callable[[ExperimentConfig, RunStore], Any]
 """Builds a policy (an object with choose(Observation) -> Decision) for a config."""
@@ -164,11 +165,49 @@ def run_session(
     on_step: Callable[[], None] | None = None,
 ) -> int:
     """Run (or continue) one session, committing each step; return the number of steps run now."""
+    store.start_session(run_id, session_index, session_seed(config.seed, session_index))
+    done = list(store.steps(run_id, session_index))
+    ran = 0
+    steps = session_steps(config, run_id, session_index, done, policy, world_factory)
+    try:
+        with contextlib.closing(steps):
+            for record in steps:
+                store.add_step(record)
+                ran += 1
+                if on_step is not None:
+                    on_step()
+    except StoreError:  # the store cannot be written (full, damaged, taken over): write nothing more
+        raise
+    except UserError as exc:  # a backend down, a missing key: fixable, then --resume
+        store.finish_session(run_id, session_index, "failed", str(exc))
+        raise session_failed(session_index, len(done) + ran, exc) from exc
+    except Exception as exc:
+        store.finish_session(run_id, session_index, "failed", f"{type(exc).__name__}: {exc}")
+        raise
+    store.finish_session(run_id, session_index, "done")
+    return ran
+
+
+def session_failed(session_index: int, step: int, exc: BaseException) -> SessionFailed:
+    """The SessionFailed naming where a session stopped on a UserError."""
+    return SessionFailed(f"session {session_index} failed at step {step}: {exc}", user_error=True)
+
+
+def session_steps(
+    config: ExperimentConfig,
+    run_id: str,
+    session_index: int,
+    done: list[StepRecord],
+    policy: Any,
+    world_factory: WorldFactory = default_world,
+) -> Iterator[StepRecord]:
+    """The StepRecords of one session after its committed steps `done`, one per step as it ends.
+
+    Writes nothing: the caller commits each record (run_session here, a remote executor's driver).
+    """
     from llmscaffold.symbolic import relations, tower_height
 
     seed = session_seed(config.seed, session_index)
-    store.start_session(run_id, session_index, seed)
-    done = list(store.steps(run_id, session_index))
     if done:  # continue after the last committed step, from its recorded outcome
         state = done[-1].state_after
         history = [r.decision.action for r in done if r.decision.action is not None]
@@ -177,7 +216,6 @@ def run_session(
         history = []
         world = world_factory(config, None)
         state = world.reset(seed)
-    ran, step = 0, len(done)
     try:
         rel_before, h_before = relations(state), tower_height(state)
         for step in range(len(done), config.steps):
@@ -188,32 +226,18 @@ def run_session(
                 decision = decision.model_copy(update={"policy_s": time.perf_counter() - t0})
             outcome = _execute(world, state, decision.action, config.mode, action_seed(seed, step))
             rel_after, h_after = relations(outcome.state_after), tower_height(outcome.state_after)
-            store.add_step(StepRecord(
+            yield StepRecord(
                 run_id=run_id, session_index=session_index, step=step, state_before=state,
                 relations_before=rel_before, height_before=h_before, decision=decision,
                 status=outcome.status, state_after=outcome.state_after, relations_after=rel_after,
                 height_after=h_after, fell=outcome.fell, moved=list(outcome.moved), mode=config.mode,
                 exec_s=outcome.wall_s,
-            ))
-            ran += 1
-            if on_step is not None:
-                on_step()
+            )
             if decision.action is not None:
                 history.append(decision.action)
             state, rel_before, h_before = outcome.state_after, rel_after, h_after
-    except StoreError:  # the store cannot be written (full, damaged, taken over): write nothing more
-        raise
-    except UserError as exc:  # a backend down, a missing key: fixable, then --resume
-        msg = f"session {session_index} failed at step {step}: {exc}"
-        store.finish_session(run_id, session_index, "failed", str(exc))
-        raise SessionFailed(msg, user_error=True) from exc
-    except Exception as exc:
-        store.finish_session(run_id, session_index, "failed", f"{type(exc).__name__}: {exc}")
-        raise
     finally:
         world.close()
-    store.finish_session(run_id, session_index, "done")
-    return ran
 
 
 def _execute(world: World, state: SceneState, action: Action | None, mode: str, seed: int) -> Outcome:
@@ -230,27 +254,6 @@ def _execute(world: World, state: SceneState, action: Action | None, mode: str, 
     return world.execute(action, mode=mode, seed=seed)
 
 
-# -- the pool -------------------------------------------------------------------------------
-_WORKER: dict[str, Any] = {}
-
-
-def _init_worker(db_path: str, config_json: str, policy_factory: PolicyFactory, world_factory: WorldFactory,
-                 share: int = 1, lease: tuple[str, str] | None = None) -> None:
-    # an embedded model in each worker takes its share of the cores, not all of them
-    os.environ["LLMSCAFFOLD_PROCESS_SHARE"] = str(share)
-    config = ExperimentConfig.model_validate_json(config_json)
-    store = RunStore(db_path)
-    if lease is not None:  # write under the driver's lease, which it alone releases
-        store.adopt_lease(*lease)
-    _WORKER.update(config=config, store=store, policy=policy_factory(config, store),
-                   world_factory=WorldCache(world_factory))
-
-
-def _worker_session(run_id: str, session_index: int) -> int:
-    w = _WORKER
-    return run_session(w["config"], w["store"], run_id, session_index, w["policy"], w["world_factory"])
-
-
 def run_experiment(
     config: ExperimentConfig | None,
     store: RunStore,
@@ -261,6 +264,8 @@ def run_experiment(
     policy_factory: PolicyFactory = default_policy,
     world_factory: WorldFactory = default_world,
     takeover: bool = False,
+    executor: "Executor | None" = None,
+    rate_limit: Any = None,
 ) -> str:
     """Run every session of a config (or resume a run) and return the run id.
 
@@ -270,10 +275,14 @@ def run_experiment(
     new one starts. A session failing on a UserError (backend down, missing key) marks the
     session and the run failed and raises UserError; fix the cause and resume. The run's
     lease makes this process its one writer: RunBusy while another live process writes it,
-    unless `takeover`.
+    unless `takeover`. executor: where the sessions run (default: LocalExecutor(workers));
+    rate_limit: a backends.ratelimit.RateLimit every worker shares.
     """
+    from llmscaffold.core.executors import LocalExecutor, SessionJob
+
     if workers < 1:
         raise UserError(f"--workers must be at least 1, got {workers}")
+    executor = executor if executor is not None else LocalExecutor(workers)
     if run_id is not None:
         info = store.run(run_id)
         if config is not None and config_hash(config.model_dump(mode="json")) != info.config_hash:
@@ -288,6 +297,9 @@ def run_experiment(
     if info is not None:
         check_resumable(store, info.run_id, config.sessions, takeover)  # before any write
     policy = policy_factory(config, store)  # unknown policy, model or variant fails here, before any write
+    prepare = getattr(executor, "prepare", None)
+    if prepare is not None:  # e.g. connect to the cluster: an unreachable one records nothing
+        prepare()
     if info is None:
         run_id = store.start_run(config, take_lease=True)
         todo, pending_steps = list(range(config.sessions)), config.sessions * config.steps
@@ -304,26 +316,20 @@ def run_experiment(
                     store.set_run_status(run_id, "done")
                 return run_id
             store.set_run_status(run_id, "running")
-        _run_todo(config, store, run_id, todo, pending_steps, workers, progress, policy, policy_factory,
-                  world_factory)
+        job = SessionJob(config=config, store=store, run_id=run_id, policy=policy, policy_factory=policy_factory,
+                         world_factory=world_factory, rate_limit=rate_limit)
+        _run_todo(job, todo, pending_steps, progress, executor)
     finally:
         store.release_lease(run_id)
     return run_id
 
 
-def _run_todo(
-    config: ExperimentConfig, store: RunStore, run_id: str, todo: list[int], pending_steps: int, workers: int,
-    progress: bool, policy: Any, policy_factory: PolicyFactory, world_factory: WorldFactory,
-) -> None:
+def _run_todo(job: "SessionJob", todo: list[int], pending_steps: int, progress: bool, executor: "Executor") -> None:
     """Run the sessions to do under this process's lease, and record how the run ended."""
-    bar = _progress_bar(pending_steps, f"{config.name} {run_id}", progress)
-    worlds = WorldCache(world_factory)
+    store, run_id = job.store, job.run_id
+    bar = _progress_bar(pending_steps, f"{job.config.name} {run_id}", progress)
     try:
-        if workers == 1 or len(todo) == 1:
-            for i in todo:
-                run_session(config, store, run_id, i, policy, worlds, on_step=lambda: bar.update(1))
-        else:
-            _run_pool(config, store, run_id, todo, workers, policy_factory, world_factory, bar)
+        executor.run_sessions(job, todo, bar.update)
     except StoreError:  # nothing more can be written (full, damaged, taken over): the lease goes stale
         raise
     except SessionFailed as exc:
@@ -338,44 +344,8 @@ def _run_todo(
         store.set_run_status(run_id, "failed")
         raise
     finally:
-        worlds.close()
         bar.close()
     store.set_run_status(run_id, "done")
-
-
-def _run_pool(
-    config: ExperimentConfig, store: RunStore, run_id: str, todo: list[int], workers: int,
-    policy_factory: PolicyFactory, world_factory: WorldFactory, bar: Any,
-) -> None:
-    # fork where the OS has it: workers inherit policies and backends registered at run time
-    # (register_policy / register_backend), which spawn or forkserver would not carry over.
-    methods = multiprocessing.get_all_start_methods()
-    context = multiprocessing.get_context("fork" if "fork" in methods else None)
-    size = min(workers, len(todo))
-    with ProcessPoolExecutor(
-        max_workers=size, initializer=_init_worker, mp_context=context,
-        initargs=(store.path, config.model_dump_json(), policy_factory, world_factory, size,
-                  store.lease_of(run_id)),
-    ) as pool:
-        futures = {pool.submit(_worker_session, run_id, i): i for i in todo}
-        remaining = set(futures)
-        try:
-            while remaining:
-                finished, remaining = wait(remaining, return_when=FIRST_EXCEPTION)
-                for fut in finished:
-                    exc = fut.exception()
-                    if exc is not None:
-                        for other in remaining:
-                            other.cancel()
-                        # let sessions already running in other workers commit and finish
-                        wait(remaining)
-                        raise exc
-                    bar.update(fut.result())
-        except KeyboardInterrupt:
-            # the workers got the same SIGINT; start no queued session while they stop
-            for fut in futures:
-                fut.cancel()
-            raise
 
 
 def _progress_bar(total: int, desc: str, enabled: bool) -> Any:

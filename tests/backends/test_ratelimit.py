@@ -125,4 +125,4 @@ def test_bad_limits_are_refused():
 
 def test_scripted_client_without_limiter_is_unchanged():
     client = LLMClient("scripted", backend=ScriptedBackend(["a"]))
-    assert client.rate_limiter is None
+    assert client.rate_limiter is None and client.complete([{"role": "user", "content": "x"}]).text == "a"
