@@ -25,7 +25,11 @@ MAXIMAL = False
 # and a cube slides off a sphere (see tests/physics/test_stability.py).
 OBJECT_FRICTION = 0.6
 SPINNING_FRICTION = 0.001
-SPHERE_ROLLING_FRICTION = 0.002
+# The authors' value. With it a knocked sphere rolls further than with the 0.002 used before,
+# which the symbolic model (a fallen object lands beside its column) does not follow: relation
+# agreement on random 4-cube + sphere actions fell from 98% to 95.5% (arm and kinematic, 400
+# each); a sphere put on a cube or a 2-tower still stays there (90 of 90 in arm mode).
+SPHERE_ROLLING_FRICTION = 0.0005
 TABLE_FRICTION = 0.6
 FINGER_FRICTION = 1.5
 

@@ -110,3 +110,15 @@ def test_position_weights_text():
 def test_every_preset_weights_every_position(name):
     c = get_preset(name).config
     assert set(c.weights()) == set(c.positions) and all(w > 0 for w in c.weights().values())
+
+
+def test_a_preset_runs_in_its_default_arm_mode(tmp_path):
+    from llmscaffold.core.session import run_experiment
+    from llmscaffold.core.store import RunStore
+
+    config = make_config(get_preset("exp5").config, policy="random", sessions=1, steps=2)
+    with RunStore(tmp_path / "r.db") as store:
+        run_id = run_experiment(config, store, progress=False)
+        steps = list(store.steps(run_id))
+    assert [s.mode for s in steps] == ["arm", "arm"]
+    assert all(s.status in ("ok", "unreachable", "off_table") for s in steps)
