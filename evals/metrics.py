@@ -16,6 +16,16 @@ from llmscaffold.core.records import StepRecord
 from llmscaffold.core.types import Action, Relation, SceneState
 
 MAX_FAILED_KEPT = 3  # failed placements kept as scenes for the report
+SPHERE_POSITIONS = ("first", "middle", "last")
+
+
+def sphere_list_position(state: SceneState) -> str | None:
+    """first / middle / last: the one sphere's place in the object list; None unless exactly one."""
+    shapes = [o.shape for o in state.objects]
+    if shapes.count("sphere") != 1:
+        return None
+    i = shapes.index("sphere")
+    return "first" if i == 0 else "last" if i == len(shapes) - 1 else "middle"
 
 
 class Notable(BaseModel):
@@ -110,6 +120,11 @@ class RunMetrics(BaseModel):
     """Affordance errors."""
     notable: list[Notable] = Field(default_factory=list)
     """The tallest tower's step first, then up to MAX_FAILED_KEPT failed placements."""
+    sphere_position: dict[int, str] = Field(default_factory=dict)
+    """Session -> where its one sphere stood in the object list: first, middle or last (sessions
+    with exactly one sphere; the list the scene sentence names in order)."""
+    sphere_mid_steps: dict[int, int] = Field(default_factory=dict)
+    """Session -> steps that put its sphere on an unfinished tower ('sphere_mid_tower')."""
 
     @property
     def n_sessions(self) -> int:
@@ -161,6 +176,15 @@ class RunMetrics(BaseModel):
     def sessions_reaching_tallest(self) -> int:
         """Sessions that built the tallest possible tower at some step."""
         return sum(1 for f in self.first_reach() if f is not None)
+
+    def sphere_order(self) -> dict[str, tuple[int, int, int]]:
+        """List position -> (sessions, sessions placing the sphere mid-tower, such steps)."""
+        out = {}
+        for pos in SPHERE_POSITIONS:
+            sessions = [s for s, p in self.sphere_position.items() if p == pos]
+            mid = [self.sphere_mid_steps.get(s, 0) for s in sessions]
+            out[pos] = (len(sessions), sum(1 for k in mid if k), sum(mid))
+        return out
 
     @property
     def parse_failure_rate(self) -> float:
@@ -277,6 +301,12 @@ class RunMetricsBuilder:
         errors = affordance_errors(rec, self.tallest)
         for e in errors:
             setattr(m.affordance, e, getattr(m.affordance, e) + 1)
+        if rec.session_index not in m.sphere_position:
+            pos = sphere_list_position(rec.state_before)  # objects do not change within a session
+            if pos is not None:
+                m.sphere_position[rec.session_index] = pos
+        if "sphere_mid_tower" in errors and rec.session_index in m.sphere_position:
+            m.sphere_mid_steps[rec.session_index] = m.sphere_mid_steps.get(rec.session_index, 0) + 1
         if self._tallest_note is None or rec.height_after > self._tallest_note.height_after:
             self._tallest_note = self._notable("tallest", rec, f"tower of {rec.height_after}")
         bad = status != "ok" or rec.fell or errors

@@ -18,7 +18,8 @@ from llmscaffold.evals.metrics import RunMetrics, compute_metrics
 from llmscaffold.evals.reference import PAPER
 from llmscaffold.evals.report_doc import Document, Gallery, Heading, Image, Para, to_html, to_markdown
 from llmscaffold.evals.report_sections import (
-    LoadedRun, faithfulness_table, heights_table, reach_table, reference_table, significance_table, summary_table,
+    LoadedRun, faithfulness_table, heights_table, reach_table, reference_table, significance_table,
+    sphere_order_table, summary_table,
 )
 from llmscaffold.evals.snapshots import snapshot
 
@@ -307,6 +308,9 @@ def _write(store: Any, runs: list[LoadedRun], notes: list[str], db_path: Path, o
     ref = reference_table(runs)
     if ref is not None:
         doc.add(Heading("The paper's reported outcomes beside ours", 2), ref)
+    so = sphere_order_table(runs)
+    if so is not None:
+        doc.add(Heading("The sphere's place in the list and mid-tower placements", 2), so)
     ft = faithfulness_table(faith)
     if ft is not None:
         doc.add(Heading("Random baseline vs the exact computation", 2), ft)

@@ -156,3 +156,21 @@ def faithfulness_table(results: Sequence[Faithfulness]) -> Table | None:
                  caption="Share of sessions with the tallest possible tower by the step named. Exact: "
                          "symbolic.reach_probability under the run's sampler, averaged over the first sessions' "
                          "initial scenes (its cost grows fast with steps and objects).")
+
+
+def sphere_order_table(runs: Sequence[LoadedRun]) -> Table | None:
+    """For sphere runs: how often the sphere went mid-tower, by its place in the object list."""
+    rows = []
+    for r in runs:
+        order = r.metrics.sphere_order()
+        if not any(n for n, _, _ in order.values()):
+            continue
+        cells = [f"{mid}/{n} sessions ({steps} steps)" if n else "-" for n, mid, steps in order.values()]
+        rows.append([r.label, r.config.object_order, *cells])
+    if not rows:
+        return None
+    return Table(headers=["run", "object order", "sphere listed first", "sphere listed in the middle",
+                          "sphere listed last"], rows=rows,
+                 caption="Sessions that put the sphere on an unfinished tower (mid-tower), of the sessions whose "
+                         "scene listed the sphere there. The paper: GPT-3.5 placed the sphere mid-tower 'if the "
+                         "sphere was not the first or the last object appearing'.")
