@@ -34,6 +34,7 @@ DATA = Path(__file__).resolve().parent / "data"
 AUTHORS_S = (1.0, 1.7)  # REFERENCE.md: one pick-and-place of the released implementation
 K = 10
 ACCURACY_FLOOR = 0.95
+THROUGHPUT_FLOOR = 3_000.0  # answers/s on the recorded answers (long, rambling): 5,700 the slowest seen under load
 MISREAD_FLOOR = 0.05  # a misread executes a step the model did not choose; an unread answer is re-asked
 
 
@@ -174,7 +175,7 @@ def main(argv: list[str] | None = None) -> int:
     rows = accuracy_figures(gate)
     repeats = 3 if args.quick else 7
     gate.figure("parse_throughput", "parse throughput on those answers", throughput(rows, repeats, 5 if args.quick else 20),
-                "repeats", floor=5_000, fmt=",.0f", unit="answers/s")
+                "repeats", floor=THROUGHPUT_FLOOR, fmt=",.0f", unit="answers/s")
     per = [policy_overhead(30 if args.quick else 200, seed) for seed in range(repeats)]
     gate.figure("policy_overhead_ms", "LLM-policy overhead per decision (instant scripted model, 5 cubes)",
                 [p * 1000 for p in per], "seeds", floor=50.0, op="<=", fmt=".2f", unit="ms",

@@ -52,6 +52,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--floor", action="append", default=[], metavar="NAME=VALUE",
                     help="override a floor, e.g. runtime.runner_steps_per_s=1e9 to see the gate fail (repeatable)")
     ap.add_argument("--out", type=Path, help="keep each script's log and JSON in this folder")
+    ap.add_argument("--markdown", action="store_true", help="also print the table as Markdown (for the README)")
     args = ap.parse_args(argv)
     names = [s.strip() for s in (args.only or ",".join(SCRIPTS)).split(",") if s.strip()]
     unknown = [s for s in names if s not in SCRIPTS]
@@ -63,7 +64,7 @@ def main(argv: list[str] | None = None) -> int:
     out = args.out or Path(tmp.name)  # type: ignore[union-attr]
     out.mkdir(parents=True, exist_ok=True)
     started, load0 = time.time(), os.getloadavg()
-    rows, codes, loads = [], [], []
+    rows, codes, loads, baselines = [], [], [], []
     for script in names:
         code, data = run_one(script, out, args.quick, [f"{k}={v}" for k, v in floors.items()])
         codes.append(code)
@@ -72,12 +73,18 @@ def main(argv: list[str] | None = None) -> int:
             continue
         loads.append(f"{script} {data['load_average_start'][0]:.2f}->{data['load_average_end'][0]:.2f}")
         for f in data["figures"]:
+            if f["baseline_text"]:
+                baselines.append(f"  {f['name']}: {f['baseline_text']}")
             rows.append([script, f["name"].split(".", 1)[1], f["floor_text"], f["measured_text"],
                          {True: "PASS", False: "FAIL", None: "info"}[f["passed"]]])
         if code not in (0, 1):
             rows.append([script, f"(exit {code})", "-", "-", "FAIL"])
     load1 = os.getloadavg()
     print("\n" + _table(rows, ["script", "figure", "floor", "measured: median [min – max] (n)", "result"]))
+    print("\n".join(baselines))
+    if args.markdown:
+        print("\n| script | figure | floor | measured: median [min – max] (n) | result |\n|---|---|---|---|---|")
+        print("\n".join("| " + " | ".join(c.replace("|", "\\|") for c in r) + " |" for r in rows))
     print(f"{'quick mode (smoke run, not the figures); ' if args.quick else ''}{os.cpu_count()} cores; load average "
           f"(1 min) {load0[0]:.2f} at the start, {load1[0]:.2f} at the end; per script {', '.join(loads)}; "
           f"{time.time() - started:.0f} s")

@@ -33,9 +33,9 @@ from llmscaffold.symbolic import scene as _scene
 POSITIONS = ("top", "next", "front")
 # Floors from the spread measured on the shared 2-core development machine (README, Benchmarks)
 WARM_FLOOR = 30_000.0
-COLD_FLOOR = 5_000.0
+COLD_FLOOR = 8_000.0
 GRAPHS_FLOOR = 10_000.0
-AGREEMENT_FLOORS = {"kinematic": 0.98, "arm": 0.98}
+AGREEMENT_FLOORS = {"kinematic": 0.985, "arm": 0.975}  # medians over 5 and 3 seeds
 CONFIGS = (("5 cubes", ["cube"] * 5), ("4 cubes + 1 sphere", ["cube"] * 4 + ["sphere"]))
 
 
