@@ -41,6 +41,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--name", help="label for an ad-hoc run (default: the preset's name or 'adhoc')")
     p.add_argument("--db", default="llmscaffold.db", help="run store file (default: llmscaffold.db here)")
     p.add_argument("--workers", type=int, default=1, help="worker processes (results do not depend on it)")
+    add_executor_flags(p)
     p.add_argument("--resume", action="store_true",
                    help="continue the latest run with this config (skip done sessions, continue partial ones)")
     p.add_argument("--run", dest="run_id", metavar="RUN_ID",
@@ -50,6 +51,31 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print a machine-readable summary")
     p.set_defaults(func=run)
+
+
+def add_executor_flags(p: argparse.ArgumentParser) -> None:
+    """--executor, --address, --rpm, --tpm (run and bench)."""
+    p.add_argument("--executor", choices=("local", "ray"), default="local",
+                   help="local: this machine's processes (default); ray: tasks on a Ray cluster")
+    p.add_argument("--address", metavar="ADDR",
+                   help="with --executor ray: an existing cluster (HOST:PORT or auto); default: start a local one")
+    p.add_argument("--rpm", type=int, metavar="N",
+                   help="requests per minute per model, shared by every worker (a provider limits the key)")
+    p.add_argument("--tpm", type=int, metavar="N", help="tokens per minute per model, shared by every worker")
+
+
+def rate_limit(args: argparse.Namespace):  # -> RateLimit | None
+    """The shared RateLimit the flags ask for, or None."""
+    from llmscaffold.core.types import UserError
+
+    if args.rpm is None and args.tpm is None:
+        return None
+    from llmscaffold.backends.ratelimit import RateLimit
+
+    try:
+        return RateLimit(rpm=args.rpm, tpm=args.tpm)
+    except ValueError as exc:
+        raise UserError(str(exc)) from None
 
 
 _CONFIG_FLAGS = (
@@ -176,6 +202,7 @@ def _policy_options(items: list[str]) -> dict:
 
 def run(args: argparse.Namespace) -> int:
     """Run (or resume) the sessions, then print the summary."""
+    from llmscaffold.core.executors import make_executor
     from llmscaffold.core.session import run_experiment
     from llmscaffold.core.store import RunStore, run_summary
     from llmscaffold.core.store.variants import check_variants_unchanged
@@ -186,6 +213,7 @@ def run(args: argparse.Namespace) -> int:
     if args.run_id is not None:
         _refuse_changes_on_resume(args)
     config = build_config(args) if args.run_id is None else None
+    executor, limit = make_executor(args.executor, args.workers, args.address), rate_limit(args)
     with RunStore(args.db) as store:
         if args.run_id is not None:
             config = _resumed_config(store, args)
@@ -194,6 +222,7 @@ def run(args: argparse.Namespace) -> int:
         run_id = run_experiment(
             config, store, workers=args.workers, resume=args.resume or args.run_id is not None,
             progress=not args.no_progress, run_id=args.run_id, takeover=args.takeover,
+            executor=executor, rate_limit=limit,
         )
         summary = run_summary(store, run_id)
     if args.json:

@@ -1,0 +1,312 @@
+"""Sessions on a Ray cluster: actors run them, their records stream back, the driver commits.
+
+Each of --workers actors holds a policy and a world cache (as a pool worker does) and runs a
+session as a streaming generator: one StepRecord (as JSON) per step, with the answers its model
+gave, which the driver writes to the response cache and commits with the step. Workers never
+open the store for writing: they read the response cache through one actor on the driver's
+node. An actor that dies mid-session is replaced and the session runs again from the
+driver's last committed step, so nothing is lost or duplicated; a lost cluster is one
+UserError line and the run stays resumable. One RateLimit actor holds every model's window.
+"""
+
+from __future__ import annotations
+
+import os
+from collections import deque
+from typing import Any, Callable
+
+from llmscaffold.core.executors import SessionJob
+from llmscaffold.core.types import UserError
+
+RETRIES = 3
+"""How often one session is started again after its worker died."""
+
+
+def import_ray() -> Any:
+    """The ray module, or a UserError naming the extra to install."""
+    try:
+        import ray
+    except ImportError:
+        raise UserError("--executor ray needs Ray: pip install 'llmscaffold[ray]'") from None
+    return ray
+
+
+class _Actors:
+    """The remote classes, defined once Ray is imported (so importing this module does not)."""
+
+    _made: dict[str, Any] = {}
+
+    @classmethod
+    def get(cls) -> dict[str, Any]:
+        if not cls._made:
+            ray = import_ray()
+            from llmscaffold.backends.ratelimit import WindowLimits
+            from llmscaffold.backends.cache import SQLiteCache
+
+            cls._made = {
+                "limits": ray.remote(num_cpus=0)(WindowLimits),
+                "cache": ray.remote(num_cpus=0)(SQLiteCache),
+                "worker": ray.remote(SessionWorker),
+            }
+        return cls._made
+
+
+class _ActorLimits:
+    """backends.ratelimit's LimitState over the RateLimit actor."""
+
+    def __init__(self, actor: Any) -> None:
+        self.actor = actor
+
+    def reserve(self, model: str, tokens: int) -> tuple[float, int]:
+        import ray
+
+        return ray.get(self.actor.reserve.remote(model, tokens))
+
+    def settle(self, model: str, ticket: int, tokens: int) -> None:
+        self.actor.settle.remote(model, ticket, tokens)  # nothing to wait for
+
+    def throttle(self, model: str, pause_s: float = 1.0) -> float:
+        import ray
+
+        return ray.get(self.actor.throttle.remote(model, pause_s))
+
+
+class _ShippedCache:
+    """A worker's response cache: reads through the driver-node reader, new answers go to the driver."""
+
+    def __init__(self, reader: Any) -> None:
+        self.reader = reader
+        self.outbox: list[tuple] = []
+
+    def get(self, model: str, messages: list, params: dict, sample_index: int) -> Any:
+        import ray
+
+        for m, msg, p, k, c in self.outbox:  # answered in this step, not committed yet
+            if (m, msg, p, k) == (model, messages, params, sample_index):
+                return c.model_copy(update={"cached": True, "latency_s": 0.0, "cost_usd": 0.0, "attempts": 0})
+        return ray.get(self.reader.get.remote(model, messages, params, sample_index))
+
+    def put(self, model: str, messages: list, params: dict, sample_index: int, completion: Any) -> None:
+        if completion.error is None:
+            self.outbox.append((model, messages, params, sample_index, completion))
+
+    def drain(self) -> list[tuple]:
+        out, self.outbox = self.outbox, []
+        return [(m, msg, p, k, c.model_dump_json()) for m, msg, p, k, c in out]
+
+
+class _CacheOnly:
+    """What a policy factory gets for a store on a Ray worker: the response cache, nothing to write."""
+
+    def __init__(self, cache: Any) -> None:
+        self._cache = cache
+
+    def response_cache(self) -> Any:
+        return self._cache
+
+
+class SessionWorker:
+    """A Ray actor: one policy and world cache, sessions streamed one record per step."""
+
+    def __init__(self, config_json: str, policy_factory: Any, world_factory: Any, share: int,
+                 limits: Any = None, cache_reader: Any = None) -> None:
+        from llmscaffold.backends import ratelimit
+        from llmscaffold.core.config import ExperimentConfig
+        from llmscaffold.core.session import WorldCache
+
+        os.environ["LLMSCAFFOLD_PROCESS_SHARE"] = str(share)
+        ratelimit.install(ratelimit.RateLimiter(_ActorLimits(limits)) if limits is not None else None)
+        self.config = ExperimentConfig.model_validate_json(config_json)
+        self.cache = _ShippedCache(cache_reader) if cache_reader is not None else None
+        self.policy = policy_factory(self.config, _CacheOnly(self.cache) if self.cache else None)
+        self.worlds = WorldCache(world_factory)
+
+    def pid(self) -> int:
+        """This worker's process id (tests kill it)."""
+        return os.getpid()
+
+    def session(self, run_id: str, session_index: int, done_json: list[str]) -> Any:
+        """Yield (record JSON, answers to cache) for each step after the committed ones."""
+        from llmscaffold.core.records import StepRecord
+        from llmscaffold.core.session import session_steps
+
+        done = [StepRecord.model_validate_json(s) for s in done_json]
+        for record in session_steps(self.config, run_id, session_index, done, self.policy, self.worlds):
+            yield record.model_dump_json(), self.cache.drain() if self.cache else []
+
+
+def _check_reachable(address: str | None) -> None:
+    # ray.init aborts the whole process (a failed C++ check) when a HOST:PORT it is given does
+    # not answer, after about a minute: look first, and say so in one line.
+    import socket
+
+    if address is None or address == "auto" or address.startswith("ray://"):
+        return
+    host, sep, port = address.rpartition(":")
+    if not sep or not port.isdigit():
+        raise UserError(f"--address {address!r}: give HOST:PORT of the head node (e.g. 10.0.0.5:6379) or auto")
+    try:
+        socket.create_connection((host or "127.0.0.1", int(port)), timeout=3).close()
+    except OSError as exc:
+        raise UserError(f"cannot reach the Ray cluster at {address}: {exc.strerror or exc}; start one with "
+                        "`ray start --head` there, or pass --address auto on a node of it") from None
+
+
+class RayExecutor:
+    """Sessions as Ray actor calls on a cluster (address: host:port, 'auto', or None for a local one)."""
+
+    def __init__(self, address: str | None = None, workers: int = 1, retries: int = RETRIES) -> None:
+        self.address = address
+        self.workers = workers
+        self.retries = retries
+        self.pids: set[int] = set()
+        """Process ids of the workers of the current run (tests kill one)."""
+        self.on_commit: Callable[[int], None] | None = None
+        """Called with the number of steps committed so far, after each (tests use it)."""
+
+    def prepare(self) -> None:
+        """Connect to the cluster (or start a local one); UserError if it cannot be reached."""
+        ray = import_ray()
+        if ray.is_initialized():
+            return
+        _check_reachable(self.address)
+        try:
+            ray.init(address=self.address, include_dashboard=False, log_to_driver=False,
+                     configure_logging=False)
+        except Exception as exc:  # ConnectionError, a version mismatch, a bad address: one line
+            where = self.address or "a new local cluster"
+            first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+            raise UserError(f"cannot reach the Ray cluster at {where}: {first}; start one with "
+                            "`ray start --head` or pass --address HOST:PORT") from None
+
+    def run_sessions(self, job: SessionJob, todo: list[int], on_step: Callable[[int], None]) -> None:
+        """Run the sessions on the actors; commit each streamed step here, in order."""
+        ray = import_ray()
+        self.prepare()
+        try:
+            _Run(ray, self, job, todo, on_step).run()
+        except UserError:
+            raise
+        except ray.exceptions.RaySystemError as exc:
+            raise self._lost(job, exc) from None
+        except ConnectionError as exc:
+            raise self._lost(job, exc) from None
+
+    def _lost(self, job: SessionJob, exc: BaseException) -> UserError:
+        from llmscaffold.core.store.resume import resume_command
+
+        first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+        return UserError(f"lost the Ray cluster at {self.address or 'local'}: {first}; every committed step is "
+                         f"kept: continue with {resume_command(job.run_id, job.store.path)[:-1]} --executor ray`")
+
+
+class _Run:
+    """One run_sessions call: the actors, the queue of sessions, the streams being committed."""
+
+    def __init__(self, ray: Any, ex: RayExecutor, job: SessionJob, todo: list[int],
+                 on_step: Callable[[int], None]) -> None:
+        self.ray, self.ex, self.job, self.on_step = ray, ex, job, on_step
+        self.queue = deque(todo)
+        self.tries: dict[int, int] = {}
+        self.committed = 0
+        made = _Actors.get()
+        self.limits = made["limits"].remote(job.rate_limit) if job.rate_limit else None
+        self.reader = None
+        if job.config.policy == "llm":  # reads the response cache where the store is: the driver's node
+            from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
+
+            here = NodeAffinitySchedulingStrategy(ray.get_runtime_context().get_node_id(), soft=False)
+            self.reader = made["cache"].options(scheduling_strategy=here).remote(job.store.path)
+        self.size = min(ex.workers, len(todo))
+        self.idle = [self._worker() for _ in range(self.size)]
+        self.cache = job.store.response_cache() if self.reader is not None else None
+
+    def _worker(self) -> Any:
+        job = self.job
+        actor = _Actors.get()["worker"].remote(job.config.model_dump_json(), job.policy_factory,
+                                               job.world_factory, self.size, self.limits, self.reader)
+        return actor
+
+    def run(self) -> None:
+        ray, streams = self.ray, {}
+        try:
+            while self.queue or streams:
+                while self.queue and self.idle:
+                    actor, i = self.idle.pop(), self.queue.popleft()
+                    streams[self._start(actor, i)] = (actor, i)
+                ready, _ = ray.wait(list(streams), num_returns=1)
+                for gen in ready:
+                    actor, i = streams[gen]
+                    if self._advance(gen, i):
+                        continue
+                    del streams[gen]
+                    if self._alive(actor):
+                        self.idle.append(actor)
+                    else:  # the worker died: a fresh one, and the session again from its committed steps
+                        self.idle.append(self._worker())
+                        self.queue.appendleft(i)
+        finally:
+            for actor, _ in streams.values():
+                ray.kill(actor)
+            for actor in self.idle:
+                ray.kill(actor)
+            for extra in (self.limits, self.reader):
+                if extra is not None:
+                    ray.kill(extra)
+            if self.cache is not None:
+                self.cache.close()
+
+    def _start(self, actor: Any, i: int) -> Any:
+        from llmscaffold.core.session import session_seed
+
+        store, run_id = self.job.store, self.job.run_id
+        store.start_session(run_id, i, session_seed(self.job.config.seed, i))
+        done = [r.model_dump_json() for r in store.steps(run_id, i)]
+        self.ex.pids.add(self.ray.get(actor.pid.remote()))
+        return actor.session.options(num_returns="streaming").remote(run_id, i, done)
+
+    def _advance(self, gen: Any, i: int) -> bool:
+        """Commit the stream's next step; False when the session ended (done or its worker died)."""
+        from llmscaffold.backends.types import Completion
+        from llmscaffold.core.records import StepRecord
+        from llmscaffold.core.session import session_failed
+
+        ray, store, run_id = self.ray, self.job.store, self.job.run_id
+        try:
+            record_json, answers = ray.get(next(gen))
+        except StopIteration:
+            store.finish_session(run_id, i, "done")
+            return False
+        except (ray.exceptions.RayActorError, ray.exceptions.WorkerCrashedError,
+                ray.exceptions.ObjectLostError) as exc:
+            self.tries[i] = self.tries.get(i, 0) + 1
+            if self.tries[i] > self.ex.retries:
+                store.finish_session(run_id, i, "failed", f"its Ray worker died {self.tries[i]} times")
+                raise UserError(f"session {i}: its Ray worker died {self.tries[i]} times "
+                                f"({type(exc).__name__}); the committed steps are kept") from None
+            return False
+        except ray.exceptions.RayTaskError as exc:
+            cause = exc.cause if isinstance(getattr(exc, "cause", None), BaseException) else exc
+            done = store.last_step(run_id, i)
+            step = 0 if done is None else done.step + 1
+            if isinstance(cause, UserError):
+                store.finish_session(run_id, i, "failed", str(cause))
+                raise session_failed(i, step, cause) from None
+            store.finish_session(run_id, i, "failed", f"{type(cause).__name__}: {cause}")
+            raise cause from None
+        if self.cache is not None and answers:
+            for model, messages, params, k, comp in answers:
+                self.cache.put(model, messages, params, k, Completion.model_validate_json(comp))
+        store.add_step(StepRecord.model_validate_json(record_json))
+        self.committed += 1
+        self.on_step(1)
+        if self.ex.on_commit is not None:
+            self.ex.on_commit(self.committed)
+        return True
+
+    def _alive(self, actor: Any) -> bool:
+        try:
+            self.ray.get(actor.pid.remote(), timeout=30)
+            return True
+        except Exception:
+            return False

@@ -1,0 +1,160 @@
+"""Sessions on a local Ray cluster: same records as local, a killed worker loses nothing, one rate limit."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import pytest
+
+from llmscaffold.backends import LoopbackServer
+from llmscaffold.backends.ratelimit import RateLimit
+from llmscaffold.core.config import make_config
+from llmscaffold.core.executors import make_executor
+from llmscaffold.core.session import run_experiment
+from llmscaffold.core.store import RunStore
+from llmscaffold.core.types import UserError
+
+ray = pytest.importorskip("ray")
+
+from llmscaffold.core.ray_executor import RayExecutor  # noqa: E402
+
+_TIMINGS = {"run_id", "policy_s", "exec_s", "latency_s", "wall_s"}
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    """One local Ray cluster for the module: 2 CPUs, no dashboard, no network beyond loopback."""
+    # the workers' environment is the cluster's: the loopback server's dummy key is given here
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, configure_logging=False,
+             runtime_env={"env_vars": {"OPENAI_API_KEY": "sk-loopback-dummy"}})
+    yield
+    ray.shutdown()
+
+
+def _strip(value):
+    if isinstance(value, dict):
+        return {k: _strip(v) for k, v in value.items() if k not in _TIMINGS}
+    if isinstance(value, list):
+        return [_strip(v) for v in value]
+    return value
+
+
+def _records(path, run_id) -> list[dict]:
+    with RunStore(path) as store:
+        assert store.run(run_id).status == "done"
+        return [_strip(r.model_dump(mode="json")) for r in store.steps(run_id)]
+
+
+def _run(path, config, **kw) -> str:
+    with RunStore(path) as store:
+        return run_experiment(config, store, progress=False, **kw)
+
+
+def test_an_unreachable_cluster_is_one_line_and_records_nothing(tmp_path):
+    config = make_config(None, policy="random", sessions=1, steps=1, mode="symbolic")
+    with RunStore(tmp_path / "x.db") as store:
+        ex = RayExecutor(address="127.0.0.1:1")
+        assert not ray.is_initialized()  # this test runs before the module's cluster starts
+        with pytest.raises(UserError, match="cannot reach the Ray cluster at 127.0.0.1:1"):
+            run_experiment(config, store, executor=ex, progress=False)
+        assert store.runs() == []
+
+
+def test_executor_flags_are_checked():
+    with pytest.raises(UserError, match="--executor ray"):
+        make_executor("local", 2, address="auto")
+    with pytest.raises(UserError, match="HOST:PORT"):
+        RayExecutor(address="nonsense").prepare()
+
+
+@pytest.mark.slow  # the module's Ray tests take about a minute on 2 cores
+def test_same_records_as_a_single_process_and_the_local_pool(cluster, tmp_path):
+    config = make_config(None, policy="random", sessions=4, steps=4, mode="symbolic", seed=7)
+    one = _records(tmp_path / "one.db", _run(tmp_path / "one.db", config))
+    pool = _records(tmp_path / "pool.db", _run(tmp_path / "pool.db", config, workers=2))
+    on_ray = _records(tmp_path / "ray.db", _run(tmp_path / "ray.db", config, executor=RayExecutor(workers=2)))
+    assert len(one) == 16
+    assert on_ray == one == pool
+
+
+def _llm_config(url: str, sessions: int = 3, steps: int = 4):
+    return make_config(None, policy="llm", model="openai/loopback", sessions=sessions, steps=steps,
+                       mode="symbolic", seed=1, candidates=4,
+                       policy_options={"client_options": {"api_base": url, "retries": 0}})
+
+
+@pytest.mark.slow
+def test_a_ray_run_against_a_loopback_server_survives_a_killed_worker(cluster, tmp_path, monkeypatch):
+    monkeypatch.setenv("OPENAI_API_KEY", "sk-test")
+    with LoopbackServer(reply="Selected action is : 2", latency_s=0.05) as server:
+        config = _llm_config(server.url)
+        plain = _records(tmp_path / "plain.db", _run(tmp_path / "plain.db", config))
+        ex = RayExecutor(workers=2)
+
+        def kill_one(committed: int) -> None:
+            if committed == 3:  # mid-session: both workers are busy with their first session
+                os.kill(sorted(ex.pids)[0], signal.SIGKILL)
+
+        ex.on_commit = kill_one
+        killed = _records(tmp_path / "killed.db", _run(tmp_path / "killed.db", config, executor=ex))
+    assert len(ex.pids) == 3  # the dead worker was replaced
+    assert len(plain) == 12
+    assert killed == plain  # nothing lost, nothing repeated, same answers
+    with RunStore(tmp_path / "killed.db") as store:  # the workers' answers reached the driver's cache
+        assert len(store.response_cache()) >= 1
+
+
+@pytest.mark.slow
+def test_one_rate_limit_across_ray_workers(cluster, tmp_path, monkeypatch):
+    monkeypatch.setenv("OPENAI_API_KEY", "sk-test")
+    arrivals: list[float] = []
+    lock = threading.Lock()
+
+    def reply(messages):
+        with lock:
+            arrivals.append(time.monotonic())
+        return "Selected action is : 1"
+
+    with LoopbackServer(reply=reply) as server:
+        # a 1.5 s window stands in for the minute: 6 requests per window
+        _run(tmp_path / "r.db", _llm_config(server.url, sessions=2, steps=5), executor=RayExecutor(workers=2),
+             rate_limit=RateLimit(rpm=6, window_s=1.5))
+    assert len(arrivals) == 10
+    assert all(sum(1 for u in arrivals if t <= u < t + 1.5) <= 6 for t in arrivals)
+    assert max(arrivals) - min(arrivals) >= 1.5
+
+
+@pytest.mark.slow
+def test_a_lost_cluster_is_one_line_and_the_run_stays_resumable(cluster, tmp_path, monkeypatch):
+    config = make_config(None, policy="random", sessions=2, steps=3, mode="symbolic")
+    real_wait = ray.wait
+    calls = {"n": 0}
+
+    def failing_wait(*a, **kw):
+        calls["n"] += 1
+        if calls["n"] > 2:
+            raise ray.exceptions.RaySystemError("GCS is gone")
+        return real_wait(*a, **kw)
+
+    monkeypatch.setattr(ray, "wait", failing_wait)
+    with RunStore(tmp_path / "l.db") as store:
+        with pytest.raises(UserError, match="lost the Ray cluster.*--run"):
+            run_experiment(config, store, executor=RayExecutor(workers=1), progress=False)
+        run_id = store.runs()[0].run_id
+        kept = store.runs()[0].n_steps
+    monkeypatch.setattr(ray, "wait", real_wait)
+    resumed = _records(tmp_path / "l.db", _run(tmp_path / "l.db", None, run_id=run_id, executor=RayExecutor()))
+    fresh = _records(tmp_path / "f.db", _run(tmp_path / "f.db", config))
+    assert kept >= 1 and resumed == fresh
+
+
+def test_help_does_not_import_ray():
+    code = ("import sys; from llmscaffold.core.cli.main import build_parser; build_parser().format_help();"
+            "import llmscaffold.core.executors; print('ray' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "False"
