@@ -5,7 +5,8 @@ by weights (top 2/3, next 1/3 with two positions; equal weights by default other
 the released code never drew `front`). Candidate modes: `paper` (k draws with replacement,
 duplicates and no-ops possible), `unique` (k distinct), `no_noop` (k distinct, none predicted
 to change nothing by the symbolic effect model), `all` (every action). Weights given
-explicitly must give every allowed position a weight > 0 (check_weights).
+explicitly must give every allowed position a weight > 0 (check_weights). Objects pushed off the
+table (on the floor) are in no candidate: the robot cannot reach them.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ from typing import Any, Literal, Sequence
 
 import numpy as np
 
-from llmscaffold.core.types import POSITIONS, Action, Position, SceneState, UserError
+from llmscaffold.core.types import POSITIONS, TABLE_TOP_Z, Action, Position, SceneState, UserError
 
 CandidateMode = Literal["paper", "unique", "no_noop", "all"]
 CANDIDATE_MODES: tuple[str, ...] = ("paper", "unique", "no_noop", "all")
@@ -125,13 +126,17 @@ class ActionSampler:
             out.append(total)
         return out
 
-    def sample(self, rng: np.random.Generator, n_objects: int) -> Action:
-        """One random action for a scene of n objects."""
+    def sample(self, rng: np.random.Generator, n_objects: int, allowed: Sequence[int] | None = None) -> Action:
+        """One random action for a scene of n objects (among `allowed` ones only, if given)."""
         _check_n(n_objects)
-        source = int(rng.integers(n_objects))
-        target = int(rng.integers(n_objects - 1))
+        pick = list(range(n_objects)) if allowed is None else list(allowed)
+        _check_n(len(pick))
+        # draws as many numbers as with every object allowed: only their meaning changes
+        source = int(rng.integers(len(pick)))
+        target = int(rng.integers(len(pick) - 1))
         if target >= source:
             target += 1
+        source, target = pick[source], pick[target]
         u = float(rng.random())
         # rounding can leave the last cumulative sum just under 1: fall back to a drawable position
         position = [p for p, w in self.position_probs().items() if w > 0][-1]
@@ -161,6 +166,15 @@ class ActionSampler:
         return {a: pair * probs[a.position] for a in self.all_actions(n_objects)}
 
 
+def on_table(state: SceneState) -> list[int] | None:
+    """Indices of the objects on the table; None when all are (the common case)."""
+    idx = [i for i, p in enumerate(state.poses) if p.position[2] >= TABLE_TOP_Z]
+    if len(idx) == len(state.poses):
+        return None
+    # with fewer than two left no action exists: offer them all (physics answers off_table)
+    return idx if len(idx) >= 2 else None
+
+
 def _check_n(n_objects: int) -> None:
     if n_objects < 2:
         raise UserError(f"actions need at least two objects, got {n_objects}")
@@ -185,9 +199,13 @@ def make_candidates(
         raise UserError(f"unknown candidate mode {mode!r}; use one of: {', '.join(CANDIDATE_MODES)}")
     if mode != "all" and (not isinstance(k, int) or k < 1):
         raise UserError(f"the number of candidates must be a positive integer, got {k!r}")
+    allowed = on_table(state)
     if mode == "paper":
-        return [sampler.sample(rng, n) for _ in range(k)]
+        return [sampler.sample(rng, n, allowed) for _ in range(k)]
     probs = sampler.probabilities(n)
+    if allowed is not None:
+        keep = set(allowed)
+        probs = {a: p for a, p in probs.items() if a.source in keep and a.target in keep}
     if mode == "all":
         return list(probs)
     pool = [a for a, p in probs.items() if p > 0]

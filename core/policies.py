@@ -78,7 +78,10 @@ class RandomPolicy:
     def choose(self, obs: Observation) -> Decision:
         """Draw an action with a generator seeded by obs.seed."""
         t0 = time.perf_counter()
-        action = self.sampler.sample(np.random.default_rng(obs.seed), len(obs.state.objects))
+        from llmscaffold.core.candidates import on_table
+
+        # objects pushed off the table are out of reach: drawn among the others
+        action = self.sampler.sample(np.random.default_rng(obs.seed), len(obs.state.objects), on_table(obs.state))
         return Decision(action=action, policy_s=time.perf_counter() - t0)
 
 

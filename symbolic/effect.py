@@ -27,7 +27,8 @@ Semantics (those of physics.World, see docs/INTERFACES.md):
 - Reach: the UR10 reaches points within REACH_RADIUS of (0, 0, REACH_CENTRE_Z) (fitted to the
   physics' IK with the gripper pointing down); a grasp or release point beyond it gives status
   unreachable and leaves the scene unchanged, as the physics does. A release point off the
-  table top gives status off_table and leaves the scene unchanged.
+  table top, or a source or target on the floor (pushed off the table), gives status off_table
+  and leaves the scene unchanged.
 """
 
 from __future__ import annotations
@@ -157,6 +158,9 @@ class EffectModel:
         n = lay.n
         if src >= n or tgt >= n:
             action.check(n)
+        if lay.z[src] < TABLE_TOP_Z or lay.z[tgt] < TABLE_TOP_Z:
+            # an object on the floor (pushed off the table): the robot cannot reach it, as physics says
+            return Prediction(state, (), False, OutcomeStatus.off_table, src, ana, ana)
         child = ana.child
         g = src
         while child[g] >= 0:  # ana.top_of(src), inlined
@@ -251,6 +255,8 @@ def _apply(lay: Layout, ana: Analysis, g: int, nx, ny, nz, falling: list[int], d
 def place(lay: Layout, ana: Analysis, source: int, target: int, position: int, displacement: float):
     """Where everything ends up: (grasped, xs, ys, zs, fallen objects, what it landed on or -1),
     or an int failure code (1 off the table, 2 unreachable)."""
+    if lay.z[source] < TABLE_TOP_Z or lay.z[target] < TABLE_TOP_Z:  # on the floor
+        return _OFF_TABLE
     g = ana.top_of(source)
     released = release(lay, g, target, position, displacement)
     if released.__class__ is int:

@@ -7,6 +7,7 @@ from typing import TYPE_CHECKING
 from llmscaffold.core.types import DEFAULT_DISPLACEMENT, TABLE_TOP_Z, Relation, SceneState, UserError
 
 from . import _fast
+from .layout import off_table as _off_table
 from .scene import ON_DZ_TOL, Analysis, Layout, read
 
 if TYPE_CHECKING:  # networkx is imported only when .graph is asked for
@@ -109,8 +110,15 @@ def tower_height(state: SceneState) -> int:
     return SceneGraph.from_state(state).tower_height()
 
 
+def off_table(state: SceneState) -> list[int]:
+    """Objects pushed off the table (on the floor beside it): part of the scene, out of reach."""
+    read(state)  # validated like any scene
+    return [i for i, p in enumerate(state.poses) if _off_table(*p.position)]
+
+
 def validate_state(state: SceneState) -> None:
-    """Raise UserError if the state is physically impossible (NaN, below table, interpenetration)."""
+    """Raise UserError if the state is physically impossible (NaN, inside the table or under the
+    floor, interpenetration); objects on the floor beside the table are allowed."""
     SceneGraph.from_state(state)
 
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from llmscaffold.core.types import SHAPES, TABLE_TOP_Z, SceneState, UserError
+from llmscaffold.core.types import SHAPES, TABLE_TOP_Z, TABLE_X, TABLE_Y, SceneState, UserError
 
 ON_DZ_TOL = 0.4
 ON_XY_FRAC = 0.9
@@ -68,7 +68,7 @@ def layout_of(state: SceneState) -> Layout:
         if not -1e9 < x + y + z + qx + qy + qz + qw < 1e9:
             _reject(i, objects[i], pose)
         if z < TABLE_TOP_Z + hs[i] - BELOW_TABLE_TOL:
-            _below(i, objects[i], z, hs[i])
+            _below(i, objects[i], x, y, z, hs[i])
         xs.append(x), ys.append(y), zs.append(z)
         i += 1
     return Layout(tuple(xs), tuple(ys), tuple(zs), hs, sph, objects, poses, pairs)
@@ -101,11 +101,23 @@ def _sizes(objects) -> "tuple[tuple, tuple, tuple] | None":
     return out
 
 
-def _below(i: int, obj: Any, z: float, half: float) -> None:
+def off_table(x: float, y: float, z: float) -> bool:
+    """Whether a centre is off the table: below its top and beside it (fallen to the floor)."""
+    return z < TABLE_TOP_Z and not (TABLE_X[0] < x < TABLE_X[1] and TABLE_Y[0] < y < TABLE_Y[1])
+
+
+def _below(i: int, obj: Any, x: float, y: float, z: float, half: float) -> None:
+    # An object pushed off the table lies on the floor beside it: physics produces it (the
+    # authors' environment did), so it is part of the scene. Inside the table or under the
+    # floor is no scene at all.
+    if off_table(x, y, z) and z >= half - BELOW_TABLE_TOL:
+        return
+    if off_table(x, y, z):
+        raise _bad(i, obj, f"is below the floor (centre z = {z:.4f} m, lowest allowed {half:.4f} m)")
     raise _bad(
         i, obj,
         f"is below the table top (centre z = {z:.4f} m, lowest allowed {TABLE_TOP_Z + half:.4f} m); "
-        "lift it onto the table (z >= table top + half its size)",
+        "lift it onto the table (z >= table top + half its size), or off it onto the floor",
     )
 
 
@@ -122,7 +134,7 @@ def _layout_checked(objects, poses) -> Layout:
             _reject(i, obj, pose)
         half = 0.5 * size
         if z < TABLE_TOP_Z + half - BELOW_TABLE_TOL:
-            _below(i, obj, z, half)
+            _below(i, obj, x, y, z, half)
         xs.append(x), ys.append(y), zs.append(z), hs.append(half)
         sph.append(shape == "sphere")
     return Layout(tuple(xs), tuple(ys), tuple(zs), tuple(hs), tuple(sph), objects, poses)

@@ -8,8 +8,9 @@ objects; d = the displacement of next/front placements, 15 cm):
 
 - on(a, b): a rests on b when a is above b by e within +-ON_DZ_TOL * e (3 to 7 cm: allows the
   higher centre of a slightly tilted cube and mm-scale settling) and their footprints overlap,
-  |dx| and |dy| < ON_XY_FRAC * e (4.5 cm: an offset object is still seen as on). Each object
-  rests on at most one support: the candidate whose centre is horizontally closest.
+  |dx| and |dy| < ON_XY_FRAC * e (4.5 cm: an offset object is still seen as on). Every such
+  support is an 'on' relation (a cube bridging two cubes is on both, as the authors' contact-based
+  relations say); stacks and levels follow one primary support, the horizontally closest.
 - next(a, b): a is about +d in y of b: dy in d * (1 +- NEAR_TOL) (12 to 18 cm), |dx| <
   NEAR_PERP * e (3 cm), at the same level: |dz| < LEVEL_TOL * e (2.5 cm). Placements land
   within a few mm of +d; the window is no wider so that objects that fell or rolled near
@@ -46,7 +47,8 @@ class Analysis:
         self.best = best
         """Squared horizontal distance of each object to its support's centre (inf: none)."""
         self.support = support
-        """Index of the object each one rests on, -1 for the table (or nothing)."""
+        """Index of the primary support of each object (-1: the table, or nothing); the
+        relations hold every support."""
         self.child = child
         """The object continuing each one's stack upwards (-1 for a top)."""
         self.level = level
@@ -110,6 +112,7 @@ def _relate(a, b, x, y, z, h, support, best, rels, near_lo, near_hi, near) -> No
     if adx < xy_lim and ady < xy_lim:
         if (1.0 - ON_DZ_TOL) * e < adz < (1.0 + ON_DZ_TOL) * e:
             upper, lower = (a, b) if dz > 0 else (b, a)
+            rels.append((ON, upper, lower))  # every support: a bridge is on both
             d2 = dx * dx + dy * dy
             if d2 < best[upper] or (d2 == best[upper] and lower < support[upper]):
                 best[upper], support[upper] = d2, lower
@@ -188,12 +191,17 @@ def analyse_moved(lay: Layout, old: Analysis, g: int, displacement: float = DEFA
         if adx < xy_lim and ady < xy_lim:
             if on_lo < adz < on_hi:
                 d2 = dx * dx + dy * dy
+                if mine is None:
+                    mine = []
                 if dz < 0:  # b would rest on g: not the case this shortcut handles
                     ob = old.best[b]
                     if d2 < ob or (d2 == ob and g < old.support[b]):
                         return analyse(lay, displacement, near)
-                elif d2 < bs or (d2 == bs and b < s):
-                    s, bs = b, d2
+                    mine.append((ON, b, g))  # g is a second support of b (b bridges it)
+                else:
+                    mine.append((ON, g, b))
+                    if d2 < bs or (d2 == bs and b < s):
+                        s, bs = b, d2
             continue
         if near and adz < level_lim:
             if mine is None:
@@ -230,8 +238,7 @@ def analyse_moved(lay: Layout, old: Analysis, g: int, displacement: float = DEFA
             if support[i] == old_support and (c < 0 or best[i] < best[c] or (best[i] == best[c] and i < c)):
                 c = i
         child = child[:old_support] + (c,) + child[old_support + 1:]
-    if s >= 0:
-        rels.append((ON, g, s))
+    if s >= 0:  # (ON, g, s) is among g's relations already
         lv = level[s] + 1
         c = child[s]
         if c < 0 or bs < best[c] or (bs == best[c] and g < c):
@@ -255,8 +262,7 @@ def _finish(support, best, rels, z) -> Analysis:
     # Supports are strictly lower, so visiting objects bottom-up fills levels in one pass.
     for i in sorted(range(n), key=z.__getitem__):
         s = support[i]
-        if s >= 0:
-            rels.append((ON, i, s))
+        if s >= 0:  # (ON, i, s) was recorded with every other support of i
             level[i] = level[s] + 1
             c = child[s]
             if c < 0 or best[i] < best[c] or (best[i] == best[c] and i < c):

@@ -77,7 +77,7 @@ def _ints(text: str, what: str) -> list[int]:
 
 def describe_json(state) -> dict:
     """{"objects", "relations" (colour names), "stacks" (bottom to top), "tower_height", ...}."""
-    from llmscaffold.symbolic import SceneGraph, tallest_possible, unsupported
+    from llmscaffold.symbolic import SceneGraph, off_table, tallest_possible, unsupported
 
     graph = SceneGraph.from_state(state)
     color = [o.color for o in state.objects]
@@ -85,6 +85,7 @@ def describe_json(state) -> dict:
     return {
         "resting": not problems,
         "unsupported": [{"object": color[i], "state": kind, "why": why} for i, kind, why in problems],
+        "off_table": [color[i] for i in off_table(state)],
         "state_id": state.state_id,
         "objects": [{"index": i, "shape": o.shape, "color": o.color, "size": o.size}
                     for i, o in enumerate(state.objects)],
@@ -112,12 +113,17 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(describe_json(state), indent=2))
         return 0
-    from llmscaffold.symbolic import relations, unsupported
+    from llmscaffold.symbolic import off_table, relations, unsupported
 
     # a state that cannot stand is described as it is, never as a normal scene
     problems = [why for _, _, why in unsupported(state)]
     if problems:
         print("Not a resting state: " + "; ".join(problems) + ".")
+        print()
+    floor = [state.objects[i].name for i in off_table(state)]
+    if floor:  # the prompt names them, as the authors' did, and offers no action on them
+        lie, them = ("lies", "it") if len(floor) == 1 else ("lie", "them")
+        print(f"Off the table: the {', the '.join(floor)} {lie} on the floor; no candidate moves {them}.")
         print()
 
     order = prompts.check_order(_ints(args.object_order, "object order"), len(state.objects)) \

@@ -131,3 +131,24 @@ def test_out_of_range_flags_are_one_line(tmp_path, capsys, flags):
     assert _main(["describe", str(tmp_path / "s.json"), *flags]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "must be" in err
+
+
+def test_bridge_and_off_table_states_from_the_authors_environment(tmp_path, capsys):
+    # blue bridges red and green; purple was pushed off the table and lies on the floor
+    state = {"objects": [{"shape": "cube", "color": c} for c in ("red", "green", "blue", "purple")],
+             "poses": [[0.70, 0.0, 0.425, 0, 0, 0, 1], [0.75, 0.0, 0.425, 0, 0, 0, 1],
+                       [0.725, 0.0, 0.475, 0, 0, 0, 1], [1.65, 0.2, 0.025, 0, 0, 0, 1]]}
+    path = tmp_path / "authors.json"
+    path.write_text(json.dumps(state))
+    assert main(["describe", str(path), "--candidates", "5", "--positions", "top,next,front"]) == 0
+    out = capsys.readouterr().out
+    assert "the blue cube is stacked on the red cube." in out
+    assert "the blue cube is stacked on the green cube." in out
+    assert "Off the table: the purple cube lies on the floor" in out
+    assert "a purple cube in the current scene" in out
+    candidates = out.split("Possible actions:")[1]
+    assert "purple" not in candidates
+    assert main(["describe", str(path), "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["off_table"] == ["purple"] and data["tower_height"] == 2
+    assert {(r["subject"], r["object"]) for r in data["relations"]} == {("blue", "red"), ("blue", "green")}

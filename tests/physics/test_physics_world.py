@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from llmscaffold.core.types import (
-    Action, OutcomeStatus, SceneState, UserError, WorldConfig, make_objects,
+    Action, OutcomeStatus, Pose, SceneState, UserError, WorldConfig, make_objects,
 )
 from llmscaffold.physics import World
 from llmscaffold.physics import placement as pl
@@ -321,3 +321,14 @@ def test_random_object_order_draws_the_sphere_index_per_seed_colours_by_index():
         assert world.state().objects[0].shape == "sphere"
     with pytest.raises(UserError, match="differ"):
         World.from_state(shuffled, WorldConfig(objects=given))
+
+
+def test_a_cube_on_the_floor_is_loaded_and_out_of_reach():
+    state = SceneState(objects=make_objects(["cube"] * 3), poses=(
+        Pose(position=(0.7, 0.0, 0.425)), Pose(position=(0.9, 0.3, 0.425)), Pose(position=(1.65, 0.2, 0.025))))
+    with World.from_state(state) as world:
+        out = world.execute(Action(source=2, target=0, position="top"), "kinematic", seed=1)
+        assert out.status == OutcomeStatus.off_table
+        out = world.execute(Action(source=1, target=0, position="top"), "kinematic", seed=1)
+        assert out.status == OutcomeStatus.ok and tower_height(out.state_after) == 2
+        assert relations(out.state_after)[0].kind == "on"

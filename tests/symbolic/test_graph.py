@@ -66,11 +66,16 @@ def test_sphere_on_cube_is_on():
     assert [r.sentence(s.objects) for r in relations(s)] == ["the green sphere is stacked on the red cube."]
 
 
-def test_one_support_each_even_between_two_columns():
-    # a cube bridging two lower cubes rests on the nearer one only
+def test_a_bridge_is_on_both_supports_and_stacks_on_the_nearer():
+    # a cube bridging two lower cubes touches both (the authors' relations say so); its stack
+    # and level follow the primary support, the nearer one
     s = scene(["cube"] * 3, [(0.70, 0.0, Z1), (0.75, 0.0, Z1), (0.735, 0.0, level(2))])
     on = [t for t in triples(s) if t[0] == "on"]
-    assert on == [("on", 2, 1)]
+    assert on == [("on", 2, 0), ("on", 2, 1)]
+    g = SceneGraph.from_state(s)
+    assert g.support_of(2) == 1 and g.stacks() == [[0], [1, 2]] and g.tower_height() == 2
+    assert [r.sentence(s.objects) for r in relations(s)] == [
+        "the blue cube is stacked on the red cube.", "the blue cube is stacked on the green cube."]
 
 
 def test_graph_is_networkx_with_kinds():
