@@ -105,11 +105,11 @@ def levels(support: Sequence[int]) -> list[int]:
 
 def category(scene: Scene, action: Action) -> str:
     """The affordance category of an action: what kind of placement it attempts."""
-    g, land = scene.top_of(action.source), scene.top_of(action.target)
-    if g == land:
-        return "same_stack"
     if action.position != "top":
         return "beside"
+    g, land = scene.top_of(action.source), scene.top_of(action.target)
+    if g == land:
+        return "same_stack"  # the grasped object goes back where it was
     if scene.sphere[land]:
         return "stack_on_sphere"
     return "sphere_on_cube" if scene.sphere[g] else "stack_on_cube"
