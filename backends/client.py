@@ -229,14 +229,16 @@ class LLMClient:
                     ticket = limiter.acquire(self.model, ratelimit.estimate_tokens(
                         messages, params["max_tokens"])) if limiter is not None else 0
                     self._enter()
+                    out = None
                     try:
                         out = self.backend.complete(messages, params)
                     finally:
                         self._leave()
+                        if limiter is not None:  # answered or failed: it reached the provider
+                            used = out.prompt_tokens + out.completion_tokens if isinstance(out, Completion) else 0
+                            limiter.settle(self.model, ticket, used)
                 if not isinstance(out, Completion):
                     raise TypeError(f"complete() returned {type(out).__name__}, not a Completion")
-                if limiter is not None:
-                    limiter.settle(self.model, ticket, out.prompt_tokens + out.completion_tokens)
                 # Scrubbed here, where an answer enters: a key echoed by the model reaches no
                 # record, cache row, export or report.
                 return scrub_completion(out.model_copy(update={

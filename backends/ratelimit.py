@@ -40,11 +40,10 @@ class RateLimit:
 
 
 class _Model:
-    """One model's window: grant times, token reservations, 429 state."""
+    """One model's window: its requests (in flight or answered), 429 state, counts."""
 
     def __init__(self) -> None:
-        self.grants: deque[float] = deque()
-        self.tokens: dict[int, tuple[float, int]] = {}  # ticket -> (time, tokens)
+        self.calls: dict[int, list] = {}  # ticket -> [time, tokens, answered]
         self.throttles: deque[float] = deque()
         self.paused_until = 0.0
         self.requests = 0
@@ -52,11 +51,14 @@ class _Model:
 
 
 class WindowLimits:
-    """The shared state: sliding-window counts per model; every method is thread-safe."""
+    """The shared state: sliding-window counts per model; every method is thread-safe.
 
-    # A grant is made a moment before the request leaves; the margin keeps two grants one
-    # window apart from arriving inside one window at the provider.
-    MARGIN_S = 0.5
+    A request holds its place from its grant until one window after its answer: it has reached
+    the provider by then, so however late it left, no window at the provider holds more than
+    the limit. One never settled (its worker died) leaves after STUCK_S.
+    """
+
+    STUCK_S = 600.0
 
     def __init__(self, limit: RateLimit, clock: Any = time.monotonic) -> None:
         self.limit = limit
@@ -70,34 +72,31 @@ class WindowLimits:
         with self._lock:
             now = self._clock()
             m = self._models.setdefault(model, _Model())
-            window = self.limit.window_s + self.MARGIN_S
-            self._expire(m, now, window)
+            self._expire(m, now)
             factor = 0.5 ** len(m.throttles)
             wait = max(0.0, m.paused_until - now)
+            leaves = sorted(self._leaves(c) for c in m.calls.values())
             if self.limit.rpm is not None:
                 cap = max(1, int(self.limit.rpm * factor))
-                if len(m.grants) >= cap:  # the cap-th latest grant must leave the window first
-                    wait = max(wait, m.grants[-cap] + window - now)
-            if self.limit.tpm is not None and m.tokens:
+                if len(leaves) >= cap:  # enough must leave the window to make room for one more
+                    wait = max(wait, leaves[len(leaves) - cap] - now)
+            if self.limit.tpm is not None and m.calls:
                 cap_t = max(1, int(self.limit.tpm * factor))
-                used = sum(t for _, t in m.tokens.values())
-                if used + tokens > cap_t:  # wait for the oldest reservation to leave
-                    wait = max(wait, min(t0 for t0, _ in m.tokens.values()) + window - now)
+                if sum(c[1] for c in m.calls.values()) + tokens > cap_t:  # wait for the first to leave
+                    wait = max(wait, leaves[0] - now)
             if wait > 0:
                 return wait, -1
-            m.grants.append(now)
             m.requests += 1
             self._next_ticket += 1
-            if self.limit.tpm is not None:
-                m.tokens[self._next_ticket] = (now, max(0, int(tokens)))
+            m.calls[self._next_ticket] = [now, max(0, int(tokens)), False]
             return 0.0, self._next_ticket
 
     def settle(self, model: str, ticket: int, tokens: int) -> None:
-        """Replace a granted request's token estimate with what it used."""
+        """A granted request was answered (or failed) now, using `tokens`."""
         with self._lock:
             m = self._models.get(model)
-            if m is not None and ticket in m.tokens:
-                m.tokens[ticket] = (m.tokens[ticket][0], max(0, int(tokens)))
+            if m is not None and ticket in m.calls:
+                m.calls[ticket] = [self._clock(), max(0, int(tokens)), True]
 
     def throttle(self, model: str, pause_s: float = 1.0) -> float:
         """A 429: halve the model's limits for a window, pause its callers; return the new rpm cap."""
@@ -115,13 +114,14 @@ class WindowLimits:
         with self._lock:
             return {k: {"requests": m.requests, "rate_limited": m.rate_limited} for k, m in self._models.items()}
 
-    def _expire(self, m: _Model, now: float, window: float) -> None:
-        while m.grants and m.grants[0] <= now - window:
-            m.grants.popleft()
-        while m.throttles and m.throttles[0] <= now - window:
+    def _leaves(self, call: list) -> float:
+        return call[0] + self.limit.window_s + (0.0 if call[2] else self.STUCK_S)
+
+    def _expire(self, m: _Model, now: float) -> None:
+        while m.throttles and m.throttles[0] <= now - self.limit.window_s:
             m.throttles.popleft()
-        for ticket in [k for k, (t0, _) in m.tokens.items() if t0 <= now - window]:
-            del m.tokens[ticket]
+        for ticket in [k for k, c in m.calls.items() if self._leaves(c) <= now]:
+            del m.calls[ticket]
 
 
 class LimitState(Protocol):

@@ -32,8 +32,10 @@ def test_no_window_carries_more_than_rpm():
     limiter = RateLimiter(WindowLimits(RateLimit(rpm=10, window_s=60.0), clock=clock), sleep=clock.sleep)
     times = []
     for _ in range(35):
-        limiter.acquire("m", 1)
+        ticket = limiter.acquire("m", 1)
         times.append(clock.t)
+        clock.t += 0.5  # the answer takes half a second
+        limiter.settle("m", ticket, 1)
     assert _windows_ok(times, 10, 60.0)
     assert times[-1] - times[0] >= 3 * 60  # 35 requests at 10 a minute need three more windows
 
@@ -44,6 +46,19 @@ def test_models_have_their_own_windows():
     assert limits.reserve("a", 1)[0] == 0
     assert limits.reserve("b", 1)[0] == 0
     assert limits.reserve("a", 1)[0] > 59
+
+
+def test_a_late_request_counts_from_its_answer():
+    clock = Clock()
+    limits = WindowLimits(RateLimit(rpm=1, window_s=60.0), clock=clock)
+    _, ticket = limits.reserve("m", 1)
+    clock.t += 30  # in flight for 30 s (it may reach the provider at any time until answered)
+    assert limits.reserve("m", 1)[0] > 60
+    limits.settle("m", ticket, 1)
+    clock.t += 59.9
+    assert limits.reserve("m", 1)[0] > 0
+    clock.t += 0.2
+    assert limits.reserve("m", 1)[0] == 0
 
 
 def test_tokens_per_minute_counts_what_was_used():
@@ -97,8 +112,9 @@ def _ask(limiter: RateLimiter, n: int, out) -> None:
     import time
 
     for _ in range(n):
-        limiter.acquire("m", 1)
+        ticket = limiter.acquire("m", 1)
         out.put(time.monotonic())
+        limiter.settle("m", ticket, 1)
 
 
 def test_processes_share_one_window():
