@@ -40,6 +40,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--api-base", metavar="URL",
                    help="OpenAI-compatible server for openai/<name> models, e.g. http://127.0.0.1:8080/v1")
     p.add_argument("--concurrency", type=int, default=4, help="parallel requests per model")
+    p.add_argument("--rpm", type=int, metavar="N", help="requests per minute per model, across the concurrent requests")
+    p.add_argument("--tpm", type=int, metavar="N", help="tokens per minute per model, across the concurrent requests")
     p.add_argument("--db", default=None, help="run store file (default: llmscaffold.db)")
     p.add_argument("--out", default=None, metavar="DIR", help="report folder (default: bench-results/<suite>)")
     p.add_argument("--no-plot", action="store_true", help="skip the PNG plot")
@@ -129,9 +131,15 @@ def run(args: argparse.Namespace) -> int:
     _check_outputs(args, db, outs, [c.suite for c in configs])  # before any model is asked
     failed = False
     winners: list[tuple[str, str]] = []
+    from llmscaffold.backends.ratelimit import local_limiter
+    from llmscaffold.core.cli.cmd_run import rate_limit
+
+    limit = rate_limit(args)
     with RunStore(db) as store, _one_retry_line_per_model():
         clients = make_clients(configs[0].models, cache=store.response_cache(),
                                max_concurrency=args.concurrency, api_base=args.api_base)
+        for client in clients.values():  # one window per model, shared by its concurrent requests
+            client.rate_limiter = local_limiter(limit) if limit else None
         for config, suite, out in zip(configs, suites, outs):
             failed |= _one_suite(config, store, clients, out, db, not args.no_plot, winners)
     if len(configs) > 1:
