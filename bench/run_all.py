@@ -5,12 +5,14 @@ Run: python bench/run_all.py [--quick] [--only decision,runtime] [--floor NAME=V
 Each script runs in its own process with --json; its output streams through (and into
 DIR/<script>.log with --out). The table lists script, figure, floor, measured (median
 [min – max] over seeds or repeats) and pass or fail. Exit 0 when every gated figure passes,
-1 when one fails or a script fails to report, 2 on bad arguments.
+1 when one fails or a script fails to report, 2 on bad arguments. A script whose optional
+extra is not installed (ray, llama-cpp-python) is listed as skipped.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import json
 import os
 import subprocess
@@ -22,8 +24,11 @@ from pathlib import Path
 from gate import _table, parse_floors
 
 HERE = Path(__file__).resolve().parent
-SCRIPTS = ("decision", "runtime", "frozen", "symbolic", "physics", "backends", "experiments")
-"""In order of cost: the cheap ones first."""
+SCRIPTS = ("decision", "runtime", "frozen", "symbolic", "physics", "backends", "embedded", "learning", "experiments",
+           "ray")
+"""Roughly in order of cost: the cheap ones first."""
+NEEDS = {"ray": ("ray", "pip install 'llmscaffold[ray]'"), "embedded": ("llama_cpp", "pip install 'llmscaffold[local]'")}
+"""Scripts that need an optional extra: without it they are listed as skipped, not run."""
 
 
 def run_one(script: str, out: Path, quick: bool, floors: list[str]) -> tuple[int, dict | None]:
@@ -66,6 +71,11 @@ def main(argv: list[str] | None = None) -> int:
     started, load0 = time.time(), os.getloadavg()
     rows, codes, loads, baselines = [], [], [], []
     for script in names:
+        module, install = NEEDS.get(script, (None, ""))
+        if module and importlib.util.find_spec(module) is None:
+            print(f"\n=== bench/{script}.py skipped: it needs {module} ({install})", flush=True)
+            rows.append([script, f"(skipped: needs {module})", "-", "-", "skip"])
+            continue
         code, data = run_one(script, out, args.quick, [f"{k}={v}" for k, v in floors.items()])
         codes.append(code)
         if data is None:
