@@ -84,8 +84,8 @@ class RunData:
         return sum(len(s) for s in self.sessions)
 
     def first(self, n: int, seed: int) -> list[Transition]:
-        """The first n transitions of its sessions: whole sessions in step order, the sessions
-        in an order drawn from seed (seed 0: recorded order), the last one cut at n."""
+        """The first n transitions of its sessions, the session order drawn from seed (0: as recorded)."""
+        # whole sessions in step order, the last one cut at n: what a robot had seen after n actions
         order = list(range(len(self.sessions)))
         if seed:
             order = [int(i) for i in np.random.default_rng(seed).permutation(len(order))]

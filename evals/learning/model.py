@@ -32,8 +32,9 @@ def _sklearn():
 
 
 def one_thread():
-    """A context limiting OpenMP and BLAS to one thread: on small data more threads only wait
-    for each other (40x slower on a loaded 2-core machine), and one thread is deterministic."""
+    """A context limiting OpenMP and BLAS to one thread."""
+    # on data this small more threads only wait for each other (40x slower on a loaded 2-core
+    # machine), and one thread gives the same trees every time
     _sklearn()  # threadpoolctl limits only the libraries already loaded
     from threadpoolctl import threadpool_limits
 
@@ -51,10 +52,11 @@ class _Constant:
 
 
 class EffectLearner:
-    """Gradient-boosted trees for status and fell, and one over ordered object pairs for the next
-    relations; the tower height and the grasped object's level change are read off the predicted
-    'on' chains, so the targets agree and reach heights no training row had (a classifier of the
-    height itself never answers a class it has not seen)."""
+    """Gradient-boosted trees for status and fell, and one over ordered object pairs for the next relations."""
+
+    # The tower height and the grasped object's level change are read off the predicted 'on'
+    # chains, so the targets agree and reach heights no training row had (a classifier of the
+    # height itself never answers a class it has not seen, and did worse with more data).
 
     def __init__(self, seed: int = 0, max_iter: int = 60, displacement: float = DEFAULT_DISPLACEMENT) -> None:
         self.seed, self.max_iter, self.displacement = seed, max_iter, displacement

@@ -12,7 +12,7 @@ from llmscaffold.core.types import ObjectSpec, UserError
 
 from .data import RunData, load_runs, read_rows, world_key
 from .features import true_effect
-from .model import METRICS, EffectLearner, Majority, SymbolicCeiling, all_right, score
+from .model import EffectLearner, Majority, SymbolicCeiling, all_right, score
 from .testset import TestSet, cells_of, generate
 
 DEFAULT_SIZES = (50, 100, 200, 400)
