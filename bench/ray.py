@@ -19,7 +19,7 @@ import tempfile
 import threading
 import time
 
-from gate import Gate, measured
+from gate import Gate
 
 # This file is named ray.py: with its folder first on sys.path, `import ray` (here, and in the
 # workers, which get the driver's sys.path) would import it instead of Ray.
@@ -115,8 +115,7 @@ def main(argv: list[str] | None = None) -> int:
         ray_s, ray_id = timed(exp3, os.path.join(tmp, "ray.db"), RayExecutor(workers=2))
         gate.figure("wall_ray_over_pool", f"arm-mode exp3 ({sessions} sessions x {exp3.steps} steps, random), "
                     "Ray 2 workers over the local pool's 2, wall time", [ray_s / pool_s], "runs",
-                    floor=WALL_FLOOR, op="<=", fmt=".2f",
-                    baseline=measured("local pool, 2 workers, seconds", [pool_s]))
+                    floor=WALL_FLOOR, op="<=", fmt=".2f")
         gate.note(f"Ray {ray_s:.1f} s, local pool {pool_s:.1f} s; records equal: "
                   f"{records(os.path.join(tmp, 'pool.db'), pool_id) == records(os.path.join(tmp, 'ray.db'), ray_id)}")
         gate.figure("killed_worker_identical", "runs with a Ray worker killed mid-session whose records equal an "
