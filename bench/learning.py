@@ -20,6 +20,7 @@ from pathlib import Path
 
 from gate import Gate, measured
 from llmscaffold.core import RunStore, get_preset, make_config, run_experiment
+from llmscaffold.core.types import make_objects
 from llmscaffold.evals.learning import EffectLearner, Majority, SymbolicCeiling, generate, load_runs, score
 from llmscaffold.evals.learning.features import true_effect
 from llmscaffold.evals.learning.model import all_right
@@ -56,13 +57,17 @@ def main(argv: list[str] | None = None) -> int:
             runs = {r.label: r for r in load_runs(store, ids)}
             (big_run,) = load_runs(store, [big])
         objects, positions = runs["random"].sessions[0][0].state.objects, ("top", "next", "front")
-        tests = [generate(objects, positions, seed=s, per_cell=20, mode="kinematic") for s in range(3)]
-        ceil_status, ceil_all = [], []
-        for ts in tests:
-            sc = score([true_effect(t) for t in ts.transitions], SymbolicCeiling().predict(ts.transitions))
-            ceil_status.append(sc["status"])
-            ceil_all.append(sc["all"])
-        test = tests[0]
+        test = generate(objects, positions, seed=0, per_cell=20, mode="kinematic")
+        # the ceiling on a world with a sphere too: with 5 cubes nothing falls and every status is ok
+        ceil_status, ceil_all, ceil_fell = [], [], []
+        for s in range(3):
+            for objs in (objects, make_objects(["cube"] * 4 + ["sphere"])):
+                ts = test if (s == 0 and objs is objects) else generate(objs, positions, seed=s, per_cell=20,
+                                                                         mode="kinematic")
+                sc = score([true_effect(t) for t in ts.transitions], SymbolicCeiling().predict(ts.transitions))
+                ceil_status.append(sc["status"])
+                ceil_all.append(sc["all"])
+                ceil_fell.append(sc["fell"])
         truth = [true_effect(t) for t in test.transitions]
         gate.note(f"test set: {len(test.transitions)} items, kinematic labels, stratified over heights 1-5 and "
                   "categories")
@@ -86,10 +91,12 @@ def main(argv: list[str] | None = None) -> int:
         gate.figure("train_large_s", f"train on {large:,} transitions and evaluate, 1 thread", [big_s], "repeats",
                     floor=TRAIN_10K_FLOOR_S * large / 10_000, op="<=", fmt=".1f", unit="s")
         gate.note(f"whole effect right after {large:,} symbolic random transitions: {score(truth, big_pred)['all']:.3f}")
-        gate.figure("ceiling_status", "symbolic model's status accuracy on kinematic labels", ceil_status,
-                    "test seeds", floor=CEILING_STATUS_FLOOR, fmt=".3f")
-        gate.figure("ceiling_all", "symbolic model's whole-effect accuracy on kinematic labels", ceil_all,
-                    "test seeds", floor=CEILING_ALL_FLOOR, fmt=".3f")
+        over, on = "test sets", "on kinematic labels (3 test seeds x 5 cubes, 4 cubes + 1 sphere)"
+        gate.figure("ceiling_status", f"symbolic model's status accuracy {on}", ceil_status, over,
+                    floor=CEILING_STATUS_FLOOR, fmt=".3f")
+        gate.figure("ceiling_fell", f"symbolic model's fell accuracy {on} (no floor)", ceil_fell, over, fmt=".3f")
+        gate.figure("ceiling_all", f"symbolic model's whole-effect accuracy {on}", ceil_all, over,
+                    floor=CEILING_ALL_FLOOR, fmt=".3f")
         gate.figure("random_all_n200", "whole effect right, learner on 200 random transitions", learned, "seeds",
                     floor=RANDOM_ALL_FLOOR, fmt=".3f",
                     baseline=measured("majority-class baseline on the same rows", majority))
