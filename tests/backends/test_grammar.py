@@ -65,20 +65,35 @@ def test_llama_cpp_builds_the_choice_grammar_at_every_budget(max_tokens):
 
 
 @pytest.mark.local_model
-def test_a_grammar_llama_cpp_refuses_is_an_error_not_a_crash():
-    from llmscaffold.backends import LLMClient
-    from llmscaffold.backends.local import _load, grammar_problem, resolve_model_path
+def test_a_grammar_llama_cpp_refuses_is_an_error_not_a_crash(monkeypatch):
+    from llmscaffold.backends import LLMClient, local
 
-    llm, _ = _load("local/smollm2", resolve_model_path("local/smollm2"), 2048, 1)
+    llm, _ = local._load("local/smollm2", local.resolve_model_path("local/smollm2"), 2048, 1)
+    assert "cannot build" in local.grammar_problem(llm, "root ::= undefined-rule")
+    # 300 nested groups: llama.cpp 0.3.38 refuses them (max 256), older ones build them; neither crashes
     deep = "root ::= " + "(" * 300 + '"a"' + ")" * 300
-    assert "cannot build" in grammar_problem(llm, deep)
-    # a nested object goes to llama-cpp-python's converter, which nests a maxLength of 300 300 deep
-    schema = {"type": "object", "properties": {"a": {"type": "string", "maxLength": 300},
-                                               "b": {"type": "object", "properties": {"c": {"type": "integer"}}}}}
+    assert local.grammar_problem(llm, deep) in (None, "llama.cpp cannot build the grammar for this JSON schema")
+    # a schema whose grammar llama.cpp refuses: one line naming the model, and the process goes on
+    monkeypatch.setattr(local, "grammar_for", lambda schema, max_tokens: "root ::= undefined-rule")
     client = LLMClient("local/smollm2", retries=0)
     with pytest.raises(BackendError) as info:
-        client.complete([{"role": "user", "content": "hi"}], json_schema=schema)
+        client.complete([{"role": "user", "content": "hi"}], json_schema=choice_schema(3))
     msg = str(info.value)
     assert "local/smollm2" in msg and "grammar" in msg and "\n" not in msg
-    # and the process goes on: the same client still answers
     assert client.complete([{"role": "user", "content": "hi"}], max_tokens=4).completion_tokens > 0
+
+
+@pytest.mark.local_model
+def test_the_fallback_converter_is_checked_too():
+    from llmscaffold.backends import local
+
+    llm, _ = local._load("local/smollm2", local.resolve_model_path("local/smollm2"), 2048, 1)
+    nested = {"type": "object", "properties": {"a": {"type": "string"},
+                                               "b": {"type": "object", "properties": {"c": {"type": "integer"}}}}}
+    text = local.grammar_for(nested, 512)  # not flat: llama-cpp-python's converter
+    problem = local.grammar_problem(llm, text)
+    # where llama.cpp refuses it (0.3.38: its maxLength nesting), the backend says so instead of crashing
+    if problem is not None:
+        with pytest.raises(BackendError, match="grammar"):
+            local.LocalLlamaBackend("local/smollm2").complete([{"role": "user", "content": "hi"}],
+                                                               {"max_tokens": 512, "json_schema": nested})
