@@ -27,7 +27,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--model", help="model for the llm policy (default local/smollm2, the embedded model; the paper used gpt-3.5-turbo)")
     p.add_argument("--variant", help="system prompt: interesting, novel, tower, or a variants file's name")
     p.add_argument("--notes", action="append", help="note appended to the system prompt (colors, sphere, or text); repeatable")
-    p.add_argument("--mode", choices=("arm", "kinematic", "symbolic"), help="execution fidelity (default kinematic)")
+    p.add_argument("--mode", choices=("arm", "kinematic", "symbolic"),
+                   help="execution fidelity (presets: arm, as the paper; ad-hoc runs: kinematic)")
+    p.add_argument("--object-order", choices=("random", "fixed"),
+                   help="random (default, as the authors): each session draws which object takes which index "
+                        "(and so its colour and place in the prompt); fixed: the order given, for order-bias studies")
+    p.add_argument("--max-reasks", type=int, metavar="N",
+                   help="re-asks when an answer does not parse (default 20, as the released code)")
     p.add_argument("--candidates", type=int, help="candidate actions per step (default 10)")
     p.add_argument("--candidate-mode", choices=("paper", "unique", "no_noop", "all"),
                    help="paper: k with replacement (default); unique; no_noop; all")
@@ -80,7 +86,8 @@ def rate_limit(args: argparse.Namespace):  # -> RateLimit | None
 
 _CONFIG_FLAGS = (
     "objects", "positions", "position_weights", "steps", "sessions", "seed", "policy", "model", "variant",
-    "notes", "mode", "candidates", "candidate_mode", "temperature", "max_tokens", "name",
+    "notes", "mode", "candidates", "candidate_mode", "temperature", "max_tokens", "name", "object_order",
+    "max_reasks",
 )
 
 
