@@ -9,7 +9,7 @@ def test_help_is_fast_and_light():
     code = (
         "import sys, time; t=time.perf_counter();"
         "from llmscaffold.core.cli.main import build_parser; build_parser().format_help();"
-        "heavy=[m for m in ('pybullet','litellm','llama_cpp','matplotlib','networkx') if m in sys.modules];"
+        "heavy=[m for m in ('pybullet','litellm','llama_cpp','matplotlib','networkx','ray','sklearn','trimesh','scipy') if m in sys.modules];"
         "print(heavy, time.perf_counter()-t)"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
