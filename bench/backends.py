@@ -33,7 +33,7 @@ from llmscaffold.backends import LLMClient, MemoryCache, SQLiteCache  # noqa: E4
 from llmscaffold.backends.loopback import LoopbackProcess  # noqa: E402
 
 # Floors from the spread measured on the shared 2-core development machine (README, Benchmarks)
-SPEEDUP_FLOOR = 10.0
+SPEEDUP_FLOOR = 9.0  # repeats read 9.8-12.3x at loads up to 7
 HITS_FLOOR = 5_000.0
 LOCAL_FLOOR_S = 10.0
 PICK_PLACE_S = (1.0, 1.7)
