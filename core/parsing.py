@@ -4,13 +4,18 @@ Free text: the last "Selected action is" mention wins and its whole number is re
 released code read only the first digit, so 10 became 1). Markdown emphasis, code fences and
 headings are ignored. Without such a mention, an unambiguous "I choose action 3" / "Action 3"
 / a bare number is accepted. Out-of-range numbers and refusals raise ParseError.
+
+With a prompt that invites it (tower_ask_new_set), parse_answer also reads a request for a
+different set of actions ("Selected action is : a new set", "I would like to ask for a
+different set of actions", or {"new_set": true}); see new_set_request for the rules that keep
+an ordinary answer from ever reading as one.
 """
 
 from __future__ import annotations
 
 import json
 import re
-from typing import Any, Sequence
+from typing import Any, NamedTuple, Sequence
 
 from llmscaffold.core.types import Choice
 
@@ -54,6 +59,28 @@ _REFUSAL = re.compile(
     r"|i'm\s+(?:sorry|unable)|as\s+an\s+ai|unable\s+to\s+(?:choose|select|determine))",
     re.IGNORECASE,
 )
+
+
+# A request names a new set ("a different set of actions", "another list", "new options"); away
+# from the "Selected action is" line it also needs a verb of asking in the same clause.
+_SET_PHRASE = (r"\b(?:(?:a|the)\s+)?(?:different|new|another|fresh|other)\s+(?:set|list|batch|selection)\b"
+               r"(?:\s+of\s+(?:actions|options|alternatives|candidates|choices))?"
+               r"|\b(?:different|new|other|fresh|more)\s+(?:actions|options|alternatives|candidates|choices)\b")
+_NEW_SET_TAIL = re.compile(_SET_PHRASE, re.IGNORECASE)
+_NEW_SET_ASK = re.compile(
+    r"\b(?:ask(?:ing)?|request(?:ing)?|like|want|need|prefer|give\s+me|provide|show\s+me|see|get|draw|generate)\b"
+    r"[^.\n!?;]{0,40}?(?:" + _SET_PHRASE + ")", re.IGNORECASE)
+# "no need to ask for ...", "I don't want a new set", "would not like another list"
+_NEGATED = re.compile(r"(?:\b(?:not|no|never|without)|n't|\bnor)\s+(?:\w+\s+){0,2}$", re.IGNORECASE)
+
+
+class NewSet(NamedTuple):
+    """An answer that asks for a different set of actions instead of choosing one."""
+
+    phrase: str
+    """The words that asked (or 'new_set: true' for a JSON answer)."""
+    reasoning: str
+    """The answer's reasoning."""
 
 
 def _clean(text: str) -> str:
@@ -179,17 +206,16 @@ def _fallback(text: str, clean: str, n_candidates: int) -> Choice:
     raise ParseError("the answer has no 'Selected action is : <number>'")
 
 
-def choice_schema(n_candidates: int | None = None) -> dict[str, Any]:
-    """JSON schema of the structured answer {"reasoning": str, "selected_action": int}."""
+def choice_schema(n_candidates: int | None = None, new_set: bool = False) -> dict[str, Any]:
+    """JSON schema of the structured answer {"reasoning": str, ["new_set": bool,] "selected_action": int}."""
     selected: dict[str, Any] = {"type": "integer", "minimum": 1}
     if n_candidates is not None:
         selected["maximum"] = int(n_candidates)
-    return {
-        "type": "object",
-        "properties": {"reasoning": {"type": "string"}, "selected_action": selected},
-        "required": ["reasoning", "selected_action"],
-        "additionalProperties": False,
-    }
+    props: dict[str, Any] = {"reasoning": {"type": "string"}}
+    if new_set:  # before the number, so a constrained model decides to ask before it picks
+        props["new_set"] = {"type": "boolean"}
+    props["selected_action"] = selected
+    return {"type": "object", "properties": props, "required": list(props), "additionalProperties": False}
 
 
 CHOICE_SCHEMA: dict[str, Any] = choice_schema()
@@ -234,3 +260,71 @@ def parse_structured(text: str | dict | None, n_candidates: int) -> Choice:
     if not isinstance(reasoning, str):
         reasoning = json.dumps(reasoning)
     return Choice(index=_checked(raw, n_candidates, "'selected_action'"), reasoning=reasoning.strip())
+
+
+def new_set_request(text: str | None) -> NewSet | None:
+    """The request for a different set in a free-text answer, or None.
+
+    Call it only on an answer that selects no action (parse_answer does): a valid choice always
+    wins. It reads the text after the last "Selected action is" if that holds no number, else a
+    clause that asks for a new set with a verb ("I would like a different set of actions"); a
+    negated one ("no need for another set") is no request.
+    """
+    if text is None or not text.strip():
+        return None
+    clean = _clean(text)
+    keys = list(_SELECTED_KEY.finditer(clean))
+    if keys:
+        tail = clean[keys[-1].end():].split("\n", 1)[0]
+        m = _NEW_SET_TAIL.search(tail)
+        if m and not _NEGATED.search(tail[: m.start()]):
+            return NewSet(phrase=tail.strip(" \t:=#-")[:80], reasoning=_reasoning(text, clean, (keys[-1].start(), keys[-1].end())))
+    for m in _NEW_SET_ASK.finditer(clean):
+        if not _NEGATED.search(clean[max(0, m.start() - 40): m.start()]):
+            return NewSet(phrase=m.group(0).strip()[:80], reasoning=_reasoning(text, clean, m.span()))
+    return None
+
+
+def _json_new_set(text: str | dict | None) -> NewSet | None:
+    data: Any = text
+    if isinstance(text, str):
+        start, end = text.find("{"), text.rfind("}")
+        if start < 0 or end < start:
+            return None
+        try:
+            data = json.loads(text[start : end + 1])
+        except (ValueError, RecursionError):
+            return None
+    if not isinstance(data, dict) or data.get("new_set") is not True:  # only a JSON true asks
+        return None
+    reasoning = data.get("reasoning", "")
+    return NewSet(phrase="new_set: true", reasoning=reasoning.strip() if isinstance(reasoning, str) else "")
+
+
+def parse_answer(text: str | None, n_candidates: int, sentences: Sequence[str] | None = None, *,
+                 structured: bool = False, new_set: bool = False) -> Choice | NewSet:
+    """A Choice, or (new_set) a NewSet request; raises ParseError if the answer is neither.
+
+    Structured answers are read as JSON first, then as free text (a model may ignore the schema).
+    A JSON answer with "new_set": true asks, whatever number it holds (the prompt says it asks
+    instead of choosing); a free-text answer asks only if it selects no action.
+    """
+    if new_set and structured:
+        asked = _json_new_set(text)
+        if asked is not None:
+            return asked
+    try:
+        if not structured:
+            return parse_choice(text, n_candidates, sentences)
+        try:
+            return parse_structured(text, n_candidates)
+        except ParseError as exc:
+            try:
+                return parse_choice(text, n_candidates, sentences)
+            except ParseError:
+                raise exc from None
+    except ParseError:
+        asked = new_set_request(text) if new_set and isinstance(text, str) else None
+        if asked is None:
+            raise
+        return asked

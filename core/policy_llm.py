@@ -5,6 +5,11 @@ recorded (Decision.failures) and the model is asked again, with fresh candidates
 the released code's way), the same ones first (`same_then_fresh`) or always the same
 (`same`); after `max_reasks` re-asks the step ends with no action (`fallback="none"`) or a
 random candidate (`fallback="random"`), recorded. Backend failures (BackendError) propagate.
+
+With a variant that invites it (tower_ask_new_set; or `new_set=True`), an answer may ask for a
+different set of actions instead (core.parsing.parse_answer): fresh candidates are drawn, up to
+`max_new_sets` times per step, and each request is recorded (Decision.new_sets). A request
+beyond that is recorded too and counts as an unusable answer (a re-ask).
 """
 
 from __future__ import annotations
@@ -17,9 +22,9 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from llmscaffold.core import prompts
 from llmscaffold.core.candidates import ActionSampler, CandidateMode, make_candidates, order_candidates
-from llmscaffold.core.parsing import ParseError, choice_schema, parse_choice, parse_structured
-from llmscaffold.core.records import Decision, ModelCall, Observation, ParseFailure
-from llmscaffold.core.types import Action, Choice, Position, UserError, short_error
+from llmscaffold.core.parsing import NewSet, ParseError, choice_schema, parse_answer
+from llmscaffold.core.records import Decision, ModelCall, NewSetRequest, Observation, ParseFailure
+from llmscaffold.core.types import Action, Position, UserError, short_error
 
 
 class LLMPolicyConfig(BaseModel):
@@ -61,6 +66,10 @@ class LLMPolicyConfig(BaseModel):
     """Re-asks after unparseable answers, at most 100 (default 20, as the released code)."""
     reask: Literal["fresh", "same_then_fresh", "same"] = "fresh"
     """Candidates for a re-ask: fresh ones, the same once then fresh, or always the same."""
+    new_set: bool | None = None
+    """Read requests for a different set of actions; None: if the variant invites them (tower_ask_new_set)."""
+    max_new_sets: int = Field(3, ge=0, le=100)
+    """Fresh candidate sets drawn per step on the model's request, at most 100 (default 3)."""
     fallback: Literal["none", "random"] = "none"
     """When every answer failed: no action, or a random candidate (recorded as fallback)."""
     sample_index: int = Field(0, ge=0)
@@ -127,76 +136,88 @@ class LLMPolicy:
                                 mode=self.config.candidate_mode, effect_model=self._effect_model)
         return order_candidates(rng, cands, self.config.candidate_order)
 
+    def asks_new_sets(self) -> bool:
+        """Whether answers may ask for a different set (the option, else the variant)."""
+        if self.config.new_set is not None:
+            return self.config.new_set
+        return prompts.invites_new_set(self.config.variant)
+
     def choose(self, obs: Observation) -> Decision:
-        """Ask, parse, re-ask on failure; the Decision records every attempt."""
+        """Ask, parse, re-ask on failure or draw a new set on request; the Decision records every attempt."""
         t0 = time.perf_counter()
         cfg = self.config
         rng = np.random.default_rng(obs.seed)
-        structured = self.structured()
+        structured, new_set = self.structured(), self.asks_new_sets()
         objects = obs.state.objects
         relations = _relations(obs.state)
         order = self._object_order(rng, len(objects))
         candidates = self._candidates(rng, obs)
         calls: list[ModelCall] = []
         failures: list[ParseFailure] = []
+        asked: list[NewSetRequest] = []
         msgs: list[dict[str, Any]] = []
-        text = ""
-        for attempt in range(1, cfg.max_reasks + 2):
-            if attempt > 1 and (cfg.reask == "fresh" or (cfg.reask == "same_then_fresh" and attempt > 2)):
-                candidates = self._candidates(rng, obs)
-                if cfg.object_order == "shuffled":
-                    order = self._object_order(rng, len(objects))
+        text, attempt = "", 0
+        while len(failures) <= cfg.max_reasks:
+            attempt += 1
             msgs = prompts.messages(obs.state, obs.history, candidates, cfg.variant, cfg.notes,
                                     object_order=order, relations=relations, variants=self.variants,
-                                    structured=structured)
+                                    structured=structured, new_set=new_set)
             # a repeated prompt needs a new sample index, or the response cache repeats the answer
-            repeat = sum(1 for f in failures if f.candidates == candidates)
+            repeat = sum(1 for f in [*failures, *asked] if f.candidates == candidates)
             completion = self.client.complete(
                 msgs, temperature=cfg.temperature, max_tokens=cfg.max_tokens,
                 sample_index=cfg.sample_index + repeat,
-                json_schema=choice_schema(len(candidates)) if structured else None,
+                json_schema=choice_schema(len(candidates), new_set) if structured else None,
             )
             calls.append(_model_call(completion))
             _raise_if_failed(completion)
             text = completion.text
+            sentences = [a.sentence(objects) for a in candidates]
             try:
-                choice = _parse(text, candidates, objects, structured)
+                answer = parse_answer(text, len(candidates), sentences, structured=structured, new_set=new_set)
             except ParseError as exc:
                 reason = str(exc)
                 if getattr(completion, "finish_reason", None) == "length":
                     reason += f" (the answer was cut at max_tokens={cfg.max_tokens})"
+                answer = None
+            if isinstance(answer, NewSet):
+                granted = sum(1 for a in asked if a.granted) < cfg.max_new_sets
+                asked.append(NewSetRequest(attempt=attempt, raw_response=text, phrase=answer.phrase,
+                                           candidates=list(candidates), granted=granted))
+                if granted:
+                    candidates = self._candidates(rng, obs)
+                    order = self._fresh_order(rng, len(objects), order)
+                    continue
+                reason = f"asks for another set after the {cfg.max_new_sets} new sets allowed per step"
+                answer = None
+            if answer is None:
                 failures.append(ParseFailure(attempt=attempt, raw_response=text, parse_error=reason,
                                              candidates=list(candidates)))
+                if len(failures) <= cfg.max_reasks:
+                    fresh = cfg.reask == "fresh" or (cfg.reask == "same_then_fresh" and len(failures) > 1)
+                    if fresh:
+                        candidates = self._candidates(rng, obs)
+                        order = self._fresh_order(rng, len(objects), order)
                 continue
-            return Decision(action=candidates[choice.index - 1], candidates=list(candidates), messages=msgs,
-                            raw_response=text, choice=choice, attempts=attempt, calls=calls,
-                            policy_s=time.perf_counter() - t0, failures=failures)
+            return Decision(action=candidates[answer.index - 1], candidates=list(candidates), messages=msgs,
+                            raw_response=text, choice=answer, attempts=attempt, calls=calls,
+                            policy_s=time.perf_counter() - t0, failures=failures, new_sets=asked)
         action, fallback = None, None
+        last = failures[-1].candidates
         if cfg.fallback == "random":
-            action, fallback = candidates[int(rng.integers(len(candidates)))], "random"
-        return Decision(action=action, candidates=list(candidates), messages=msgs, raw_response=text,
-                        parse_error=failures[-1].parse_error, attempts=len(failures), calls=calls,
-                        policy_s=time.perf_counter() - t0, failures=failures, fallback=fallback)
+            action, fallback = last[int(rng.integers(len(last)))], "random"
+        return Decision(action=action, candidates=list(last), messages=msgs, raw_response=text,
+                        parse_error=failures[-1].parse_error, attempts=attempt, calls=calls,
+                        policy_s=time.perf_counter() - t0, failures=failures, fallback=fallback, new_sets=asked)
+
+    def _fresh_order(self, rng: np.random.Generator, n: int, order: list[int] | None) -> list[int] | None:
+        return self._object_order(rng, n) if self.config.object_order == "shuffled" else order
 
 
 def _relations(state: Any) -> list[Any]:
     from llmscaffold.symbolic import relations
 
     return relations(state)
-
-
-def _parse(text: str, candidates: list[Action], objects: Any, structured: bool) -> Choice:
-    sentences = [a.sentence(objects) for a in candidates]
-    if not structured:
-        return parse_choice(text, len(candidates), sentences)
-    try:
-        return parse_structured(text, len(candidates))
-    except ParseError as exc:
-        # a model may ignore the schema and answer in the paper's free-text format
-        try:
-            return parse_choice(text, len(candidates), sentences)
-        except ParseError:
-            raise exc from None
 
 
 def _model_call(completion: Any) -> ModelCall:

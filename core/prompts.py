@@ -20,22 +20,31 @@ _INTERESTING = (
     "There are some objects on the table. Which manipulation alternative on them yields an "
     "interesting outcome? Choose one and explain."
 )
+_TOWER = (
+    "There are some objects on the table. For building the highest possible tower with the "
+    "objects given below, select the most appropriate manipulation action."
+)
 TASKS: dict[str, str] = {
     "interesting": _INTERESTING,
     # Experiment 4: "it is replaced with the word 'novel'": exactly that substitution, so the
     # prompt reads "yields an novel outcome", as the authors' must have.
     "novel": _INTERESTING.replace("interesting", "novel"),
-    "tower": (
-        "There are some objects on the table. For building the highest possible tower with the "
-        "objects given below, select the most appropriate manipulation action. Choose one and "
-        "explain."
-    ),
+    "tower": _TOWER + " Choose one and explain.",
+    # the authors' system_prompt_tower_ask_new_set.md (not in the paper, whose discussion proposes
+    # it): the tower prompt with one more line after its first sentence, their line breaks and the
+    # trailing space after "want." kept
+    "tower_ask_new_set": _TOWER + "\nYou can ask for a different set of actions if you want. \nChoose one and explain.",
 }
-"""The built-in task texts (paper, Sec. 'GPT system prompt definition' and Experiments 4, 6)."""
+"""The built-in task texts (paper, Sec. 'GPT system prompt definition' and Experiments 4, 6; the
+authors' released ask-for-a-new-set prompt)."""
 
-TASK_SEPARATORS: dict[str, str] = {"tower": "\n"}
+NEW_SET_VARIANTS = frozenset({"tower_ask_new_set"})
+"""Built-in variants that invite the model to ask for a different set of actions."""
+
+TASK_SEPARATORS: dict[str, str] = {"tower": "\n", "tower_ask_new_set": "\n"}
 """What joins a task text to the output format: a blank line, but a single newline for the tower
-prompt (the paper's Sec. III-D box and the released system_prompt_tower2.md)."""
+prompts (the paper's Sec. III-D box and the released system_prompt_tower2.md and
+system_prompt_tower_ask_new_set.md)."""
 
 OUTPUT_FORMAT = (
     "Your output should be in the following format:\n\n"
@@ -50,6 +59,13 @@ OUTPUT_FORMAT_JSON = (
 )
 """The output-format block used when the backend is asked for JSON-schema output."""
 
+OUTPUT_FORMAT_JSON_NEW_SET = (
+    "Your output should be a JSON object with three fields: \"reasoning\" (some sentences), \"new_set\" "
+    "(true to ask for a different set of actions instead of choosing one, else false) and "
+    "\"selected_action\" (the number of the selected action)."
+)
+"""The JSON output-format block of a variant that invites asking for a different set."""
+
 NOTES: dict[str, str] = {
     "colors": "\n Note: Do not put colors into consideration when making your choice.",
     "sphere": "Note that a cube cannot be stacked on top of a sphere.",
@@ -61,6 +77,11 @@ LINE_NOTES = frozenset({"sphere"})
 """Notes that go on their own line between the task and the output format (the others are appended)."""
 
 VARIANT_SUFFIXES = (".txt", ".md", ".json", ".toml")
+
+
+def invites_new_set(variant: str) -> bool:
+    """Whether a built-in variant invites the model to ask for a different set of actions."""
+    return variant in NEW_SET_VARIANTS
 
 
 def builtin_variants() -> list[str]:
@@ -156,10 +177,14 @@ def system_prompt(
     *,
     variants: Mapping[str, str] | None = None,
     structured: bool = False,
+    new_set: bool = False,
 ) -> str:
-    """The system prompt: task, line notes, separator, output format, then appended notes."""
+    """The system prompt: task, line notes, separator, output format, then appended notes.
+
+    new_set: with structured output, name the JSON field by which the model asks for another set.
+    """
     task = resolve_task(variant, variants)
-    fmt = OUTPUT_FORMAT_JSON if structured else OUTPUT_FORMAT
+    fmt = (OUTPUT_FORMAT_JSON_NEW_SET if new_set else OUTPUT_FORMAT_JSON) if structured else OUTPUT_FORMAT
     notes = list(notes)
     texts = [note_text(n) for n in notes]  # validates every note first
     lines = "".join("\n" + t for n, t in zip(notes, texts) if n in LINE_NOTES)
@@ -265,9 +290,11 @@ def messages(
     relations: Sequence[Relation] | None = None,
     variants: Mapping[str, str] | None = None,
     structured: bool = False,
+    new_set: bool = False,
 ) -> list[dict[str, str]]:
     """A fresh dialogue for one step: [system, user]."""
+    system = system_prompt(variant, notes, variants=variants, structured=structured, new_set=new_set)
     return [
-        {"role": "system", "content": system_prompt(variant, notes, variants=variants, structured=structured)},
+        {"role": "system", "content": system},
         {"role": "user", "content": user_prompt(state, history, candidates, object_order, relations)},
     ]

@@ -66,6 +66,23 @@ class ParseFailure(Record):
     """The candidates that attempt offered."""
 
 
+class NewSetRequest(Record):
+    """One answer that asked for a different set of actions instead of choosing."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    attempt: int
+    """1-based attempt number within the step."""
+    raw_response: str
+    """The model's raw answer."""
+    phrase: str
+    """The words that asked ('new_set: true' for a JSON answer)."""
+    candidates: list[Action] = Field(default_factory=list)
+    """The candidates the model turned down."""
+    granted: bool = True
+    """True if fresh candidates were drawn; False once max_new_sets were drawn (then a parse failure)."""
+
+
 class Decision(Record):
     """What a policy chose, and everything needed to audit the choice."""
 
@@ -93,6 +110,8 @@ class Decision(Record):
     """Every answer of this step that could not be parsed, oldest first."""
     fallback: str | None = None
     """How the action was chosen when no answer could be parsed (e.g. 'random'), else None."""
+    new_sets: list[NewSetRequest] = Field(default_factory=list)
+    """Every request for a different set of actions in this step, oldest first."""
 
 
 class StepRecord(Record):
