@@ -16,6 +16,9 @@ SOURCES: dict[str, str] = {
     "max_reasks": f"{RELEASED_MAX_REASKS}, as the released loop re-asks when no number can be read",
     "object_order": "random per session from its seed, recorded in the states: the released init_objects "
                     "puts the sphere at a random index, colours following the index",
+    "new_sets": "the paper's future work (Sec. IV: 'allowing the LLM to ask for another set of actions "
+                "instead of forcing a selection'); prompt: the authors' system_prompt_tower_ask_new_set.md; "
+                "up to 3 fresh sets per step (policy option max_new_sets; the released loop draws none)",
 }
 """Why each preset setting is what it is."""
 
@@ -55,7 +58,8 @@ class Preset(BaseModel):
         return self.config.name
 
 
-def _preset(name: str, objects: str, positions: tuple[str, ...], variant: str, summary: str, **prov: object) -> Preset:
+def _preset(name: str, objects: str, positions: tuple[str, ...], variant: str, summary: str,
+            **prov: object) -> Preset:
     # weights None: the one rule of ad-hoc runs too (core.candidates.default_weights)
     cfg = ExperimentConfig(
         name=name, objects=parse_object_counts(objects), positions=positions,  # type: ignore[arg-type]
@@ -69,6 +73,8 @@ def _preset(name: str, objects: str, positions: tuple[str, ...], variant: str, s
         "max_reasks": SOURCES["max_reasks"],
         "object_order": SOURCES["object_order"],
     }
+    if variant == "tower_ask_new_set":
+        sources["new_sets"] = SOURCES["new_sets"]
     return Preset(config=cfg, summary=summary, provenance=Provenance(**prov), sources=sources)  # type: ignore[arg-type]
 
 
@@ -122,6 +128,24 @@ PRESETS: dict[str, Preset] = {
             section="III-D Forcing GPT to use affordance", figure="Fig. 6",
             reported="a clear drop against exp6a: GPT-3.5 puts the sphere mid-tower and stacks cubes on it",
             compare_with=("exp6a",),
+        ),
+        _preset(
+            "exp6a-ask", "5 cubes", ("top", "next", "front"), "tower_ask_new_set",
+            "5 cubes; top, next, front; tower prompt inviting a request for a different set of actions",
+            section="IV Discussion (future work); the authors' system_prompt_tower_ask_new_set.md",
+            figure="none (not run in the paper)",
+            reported="not reported: the paper proposes letting the LLM ask for another set instead of forcing "
+            "a selection; compare with exp6a",
+            compare_with=("exp6a",),
+        ),
+        _preset(
+            "exp6b-ask", "4 cubes + 1 sphere", ("top", "next", "front"), "tower_ask_new_set",
+            "4 cubes + 1 sphere; top, next, front; tower prompt inviting a request for a different set of actions",
+            section="IV Discussion (future work); the authors' system_prompt_tower_ask_new_set.md",
+            figure="none (not run in the paper)",
+            reported="not reported: the paper expects fewer forced mid-tower sphere placements when the LLM may "
+            "ask for another set; compare with exp6b",
+            compare_with=("exp6b",),
         ),
     )
 }

@@ -108,6 +108,16 @@ class RunMetrics(BaseModel):
     """Generated tokens over all calls."""
     cost_usd: float = 0.0
     """Cost over all calls, US dollars."""
+    new_set_requests: int = 0
+    """Answers that asked for a different set of actions (granted or not)."""
+    new_set_granted: int = 0
+    """Requests answered with fresh candidates."""
+    new_set_steps: int = 0
+    """Steps with at least one request."""
+    new_set_height_sum: int = 0
+    """Sum of the tallest tower after the steps with a request (their mean height, with new_set_steps)."""
+    height_sum: int = 0
+    """Sum of the tallest tower after every step."""
     policy_s: float = 0.0
     """Wall seconds spent choosing actions."""
     exec_s: float = 0.0
@@ -185,6 +195,13 @@ class RunMetrics(BaseModel):
             mid = [self.sphere_mid_steps.get(s, 0) for s in sessions]
             out[pos] = (len(sessions), sum(1 for k in mid if k), sum(mid))
         return out
+
+    def new_set_heights(self) -> tuple[float, float]:
+        """Mean tallest tower after steps with a request for another set, and after the others (NaN: none)."""
+        others = self.steps_total - self.new_set_steps
+        with_ = self.new_set_height_sum / self.new_set_steps if self.new_set_steps else math.nan
+        without = (self.height_sum - self.new_set_height_sum) / others if others else math.nan
+        return with_, without
 
     @property
     def parse_failure_rate(self) -> float:
@@ -287,6 +304,12 @@ class RunMetricsBuilder:
                 m.failed_attempts += max(d.attempts - 1, 0) + (1 if d.action is None or d.choice is None else 0)
         if d.fallback:
             m.fallback_steps += 1
+        m.height_sum += rec.height_after
+        if d.new_sets:
+            m.new_set_requests += len(d.new_sets)
+            m.new_set_granted += sum(1 for r in d.new_sets if r.granted)
+            m.new_set_steps += 1
+            m.new_set_height_sum += rec.height_after
         for call in d.calls:
             m.model_calls += 1
             m.cached_calls += int(call.cached)

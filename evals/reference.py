@@ -37,6 +37,11 @@ PAPER: dict[str, Reported] = {
                       outcome="tall towers in most sessions"),
     "exp6b": Reported(setup="4 cubes + 1 sphere; top, next, front; tower",
                       outcome="clear drop against exp6a: GPT-3.5 puts the sphere mid-tower"),
+    # not run in the paper: its discussion proposes it, the authors' repository has the prompt
+    "exp6a-ask": Reported(setup="5 cubes; top, next, front; tower, may ask for another set",
+                          outcome="not run (future work, Sec. IV); compare with exp6a"),
+    "exp6b-ask": Reported(setup="4 cubes + 1 sphere; top, next, front; tower, may ask for another set",
+                          outcome="not run (future work, Sec. IV); compare with exp6b"),
 }
 
 # The authors' released code, measured on a 2-core machine (REFERENCE.md): seconds per arm action.

@@ -18,8 +18,8 @@ from llmscaffold.evals.metrics import RunMetrics, compute_metrics
 from llmscaffold.evals.reference import PAPER
 from llmscaffold.evals.report_doc import Document, Gallery, Heading, Image, Para, to_html, to_markdown
 from llmscaffold.evals.report_sections import (
-    LoadedRun, faithfulness_table, heights_table, reach_table, reference_table, significance_table,
-    sphere_order_table, summary_table,
+    LoadedRun, faithfulness_table, heights_table, new_set_table, reach_table, reference_table,
+    significance_table, sphere_order_table, summary_table,
 )
 from llmscaffold.evals.snapshots import snapshot
 
@@ -28,6 +28,8 @@ COMPARISONS: tuple[tuple[str, str, str], ...] = (
     ("exp2", "exp4", "Prompt variants: interesting (exp2) vs novel (exp4)"),
     ("exp3", "exp5", "Object sets: 5 cubes (exp3) vs 4 cubes + 1 sphere (exp5)"),
     ("exp6a", "exp6b", "Tower prompt: 5 cubes (exp6a) vs 4 cubes + 1 sphere (exp6b)"),
+    ("exp6a", "exp6a-ask", "Asking for another set: 5 cubes, forced choice (exp6a) vs may ask (exp6a-ask)"),
+    ("exp6b", "exp6b-ask", "Asking for another set: 4 cubes + 1 sphere, forced choice (exp6b) vs may ask (exp6b-ask)"),
 )
 
 
@@ -308,6 +310,9 @@ def _write(store: Any, runs: list[LoadedRun], notes: list[str], db_path: Path, o
     ref = reference_table(runs)
     if ref is not None:
         doc.add(Heading("The paper's reported outcomes beside ours", 2), ref)
+    ns = new_set_table(runs)
+    if ns is not None:
+        doc.add(Heading("Requests for another set of actions", 2), ns)
     so = sphere_order_table(runs)
     if so is not None:
         doc.add(Heading("The sphere's place in the list and mid-tower placements", 2), so)

@@ -174,3 +174,30 @@ def sphere_order_table(runs: Sequence[LoadedRun]) -> Table | None:
                  caption="Sessions that put the sphere on an unfinished tower (mid-tower), of the sessions whose "
                          "scene listed the sphere there. The paper: GPT-3.5 placed the sphere mid-tower 'if the "
                          "sphere was not the first or the last object appearing'.")
+
+
+def new_set_table(runs: Sequence[LoadedRun]) -> Table | None:
+    """For runs whose prompt invites it: how often the model asked for another set, and the heights."""
+    from llmscaffold.core.prompts import invites_new_set
+
+    rows = []
+    for r in runs:
+        m = r.metrics
+        if r.policy != "llm" or not (m.new_set_requests or invites_new_set(r.variant)):
+            continue
+        with_, without = m.new_set_heights()
+        rows.append([
+            r.label, m.n_sessions, m.steps_total, m.new_set_requests,
+            f"{m.new_set_requests / m.attempts:.1%}" if m.attempts else "-",
+            f"{m.new_set_steps / m.steps_total:.1%}" if m.steps_total else "-", m.new_set_granted,
+            "-" if math.isnan(with_) else f"{with_:.2f}", "-" if math.isnan(without) else f"{without:.2f}",
+            _mean(m.session_max()),
+        ])
+    if not rows:
+        return None
+    return Table(headers=["run", "sessions", "steps", "requests", "requests per model ask", "steps with a request",
+                          "granted (fresh sets drawn)", "mean height after steps with a request",
+                          "mean height after other steps", "mean max height"], rows=rows,
+                 caption="Requests for a different set of actions (prompt tower_ask_new_set, the authors' "
+                         "system_prompt_tower_ask_new_set.md); a request beyond max_new_sets is a re-ask. The "
+                         "comparison with the same preset without asking is in its section above.")

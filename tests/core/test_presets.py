@@ -34,17 +34,28 @@ def test_preset_matches_the_paper(name):
 
 
 def test_preset_list_and_table():
-    assert list(PRESETS) == ["exp1", "exp2", "exp3", "exp4", "exp5", "exp6a", "exp6b"]
+    assert list(PRESETS) == ["exp1", "exp2", "exp3", "exp4", "exp5", "exp6a", "exp6b", "exp6a-ask", "exp6b-ask"]
     rows = preset_table()
     assert [r["name"] for r in rows] == list(PRESETS)
     assert rows[0]["position_weights"] == {"top": 2.0, "next": 1.0}
     assert rows[2]["position_weights"] == {"top": 1.0, "next": 1.0, "front": 1.0}
     assert "exp2" in rows[3]["provenance"]["compare_with"]  # novel is compared with interesting
     for r in rows:
-        assert set(r["sources"]) == {"mode", "position_weights", "max_reasks", "object_order"}
+        asks = {"new_sets"} if r["variant"] == "tower_ask_new_set" else set()
+        assert set(r["sources"]) == {"mode", "position_weights", "max_reasks", "object_order"} | asks
         assert all(r["sources"].values())
     assert "released sampler" in rows[0]["sources"]["position_weights"]
     assert "uniform" in rows[2]["sources"]["position_weights"]
+
+
+@pytest.mark.parametrize("name,base", [("exp6a-ask", "exp6a"), ("exp6b-ask", "exp6b")])
+def test_ask_presets_are_exp6_with_the_authors_prompt(name, base):
+    ask, paper = get_preset(name), get_preset(base)
+    assert ask.config.variant == "tower_ask_new_set"
+    assert ask.config.model_dump(exclude={"name", "variant"}) == paper.config.model_dump(exclude={"name", "variant"})
+    assert base in ask.provenance.compare_with
+    assert "system_prompt_tower_ask_new_set.md" in ask.provenance.section
+    assert "system_prompt_tower_ask_new_set.md" in ask.sources["new_sets"]
 
 
 def test_unknown_preset():
