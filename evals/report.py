@@ -56,6 +56,10 @@ class ReportOptions(BaseModel):
     """Bootstrap resamples per interval."""
     seed: int = 0
     """Seed of the bootstrap."""
+    title: str = "llmscaffold report"
+    """The report's title, its first line."""
+    preface: list[str] = Field(default_factory=list)
+    """Paragraphs before everything else (e.g. which model `reproduce` ran on)."""
 
 
 class ReportResult(BaseModel):
@@ -246,7 +250,8 @@ def build_report(db: str | Path, out: str | Path, options: ReportOptions | None 
 def _write(store: Any, runs: list[LoadedRun], notes: list[str], db_path: Path, out: Path,
            opts: ReportOptions) -> ReportResult:
     rng = np.random.default_rng(opts.seed)
-    doc = Document(title="llmscaffold report")
+    doc = Document(title=opts.title)
+    doc.add(*[Para(p) for p in opts.preface])
     doc.add(Para(f"Run store `{db_path}`: {len(runs)} run(s). Heights are the tallest tower standing after each "
                  "step; 'tallest' is the tallest tower the objects allow."))
     doc.add(Heading("Runs", 2), summary_table(runs, rng, opts.n_boot))
