@@ -59,7 +59,8 @@ def main(argv: list[str] | None = None) -> int:
         for _ in range(repeats):
             t0 = time.perf_counter()
             for _ in range(frames):
-                r.render(state, "main")
+                r.world(state)
+                r.frame("main")
             vals.append((time.perf_counter() - t0) * 1000 / frames)
         gate.figure("rebuild_ms_per_frame", f"state rebuilt + main view, {size}", vals,
                     f"repeats of {frames} frames", REBUILD_FLOOR_MS, "<=", "ms")

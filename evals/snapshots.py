@@ -43,17 +43,34 @@ class Renderer:
         self._world._arm()
         return self._world
 
-    def frame(self, view: str = "main", points: Sequence[Sequence[float]] | None = None) -> Any:
+    def show(self, state: SceneState) -> Any:
+        """The world showing the state: its bodies moved there (arm at home) when it holds the same objects.
+
+        Moving bodies is a tenth of a rebuild's cost and looks the same; World.load when physics must
+        start from the state (re-enacting an action) or the objects differ.
+        """
+        w = self._world
+        if w is None or tuple(w.config.objects) != tuple(state.objects):
+            return self.world(state)
+        from llmscaffold.physics.placement import set_poses
+
+        set_poses(w._sim, w._bodies, state.poses)
+        w._arm().reset_home()
+        return w
+
+    def frame(self, view: str = "main", points: Sequence[Sequence[float]] | None = None,
+              size: tuple[int, int] | None = None) -> Any:
         """The current world's picture as an (h, w, 3) array, framed on points (default: its objects)."""
         from llmscaffold.physics.render import render_view
 
         w = self._world
-        return render_view(w._p, w._cid, self.width, self.height, view, points)  # type: ignore[arg-type]
+        width, height = size or (self.width, self.height)
+        return render_view(w._p, w._cid, width, height, view, points)  # type: ignore[arg-type]
 
     def render(self, state: SceneState, view: str = "main",
                points: Sequence[Sequence[float]] | None = None) -> Any:
         """The state's picture as an (h, w, 3) uint8 array."""
-        self.world(state)
+        self.show(state)
         return self.frame(view, points)
 
     def png(self, state: SceneState, view: str = "main", points: Sequence[Sequence[float]] | None = None) -> bytes:

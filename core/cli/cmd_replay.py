@@ -1,0 +1,85 @@
+"""`llmscaffold replay`: a recorded session as a captioned GIF or MP4."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    """Register the `replay` command."""
+    p = sub.add_parser(
+        "replay", help="render a recorded session as a GIF or MP4 (before/after each step, the arm's motion)",
+        description="Rebuild each step's recorded scenes and render them, captioned with the action and the "
+                    "tower height; in arm mode the arm's motion is re-enacted from each step's recorded start.",
+    )
+    p.add_argument("--db", default="llmscaffold.db", help="run store file (default: llmscaffold.db here)")
+    p.add_argument("--run", dest="run_id", metavar="RUN_ID", help="run to replay (default: the latest run)")
+    p.add_argument("--session", type=int, default=None, metavar="N",
+                   help="0-based session index (default: the session with the tallest tower)")
+    p.add_argument("--out", required=True, help="output file ending in .gif or .mp4 (MP4 needs imageio-ffmpeg)")
+    p.add_argument("--size", default="640x480", metavar="WxH", help="frame size (default 640x480)")
+    p.add_argument("--no-motion", action="store_true", help="before and after frames only, also in arm mode")
+    p.set_defaults(func=run)
+
+
+def _size(text: str) -> tuple[int, int]:
+    from llmscaffold.core.types import UserError
+
+    w, sep, h = text.lower().partition("x")
+    if not (sep and w.isdigit() and h.isdigit() and 64 <= int(w) <= 4096 and 64 <= int(h) <= 4096):
+        raise UserError(f"--size {text!r}: write WIDTHxHEIGHT, each 64 to 4096, e.g. 640x480")
+    return int(w), int(h)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Render the replay."""
+    from pathlib import Path
+
+    from llmscaffold.core.store import RunStore
+    from llmscaffold.core.store.outputs import check_output
+    from llmscaffold.core.types import UserError
+
+    size = _size(args.size)
+    if Path(args.out).suffix.lower() not in (".gif", ".mp4"):
+        raise UserError(f"--out {args.out} must end in .gif or .mp4")
+    if not Path(args.db).exists():
+        raise UserError(f"--db {args.db} does not exist; record a run first with `llmscaffold run`")
+    check_output(args.out, [args.db], stores=[args.db])
+    try:
+        from llmscaffold.evals.replay import replay, tallest_session
+    except ImportError as exc:  # imageio is the viz extra
+        raise UserError(f"replay needs the viz extra: pip install 'llmscaffold[viz]' ({exc})") from None
+    with RunStore(args.db) as store:
+        run_id = args.run_id
+        if run_id is None:
+            runs = store.runs()
+            if not runs:
+                raise UserError(f"{args.db} has no runs; record one with `llmscaffold run`")
+            run_id = runs[-1].run_id
+        session = args.session if args.session is not None else tallest_session(store, run_id)
+        if session is None:
+            raise UserError(f"run {run_id} has no recorded steps to replay")
+        bar = _bar(store, run_id, session)
+        try:
+            done = replay(store, run_id, session, Path(args.out), size, not args.no_motion,
+                          bar.update_to if bar else None)
+        finally:
+            if bar:
+                bar.close()
+    motion = f", arm motion in {done.motion_steps}" if done.motion_steps else ""
+    print(f"wrote {done.out}: run {run_id}, session {session}, {done.steps} steps{motion}, "
+          f"{done.frames} frames in {done.seconds:.1f} s")
+    return 0
+
+
+def _bar(store, run_id: str, session: int):
+    """A progress bar over the session's steps on a terminal; None when stderr is not one."""
+    if not sys.stderr.isatty():
+        return None
+    from tqdm import tqdm
+
+    n = sum(1 for s, *_ in store.heights(run_id) if s == session)
+    bar = tqdm(total=n, desc="replay", unit="step", leave=False)
+    bar.update_to = lambda k: bar.update(k - bar.n)  # type: ignore[attr-defined]
+    return bar
