@@ -9,8 +9,8 @@ loads the model afresh and answers one session's steps in order, in three set-up
 - 1 thread, no kept prefix, our decoding loop;
 - the path before (1 thread, no kept prefix, llama-cpp-python's grammar in its sampler chain).
 Cold is a session's first step, warm the later ones. Raw is llama.cpp's own speed on the same
-tokens: one create_completion of the full prompt with every core, no grammar, generating as
-many tokens as the default set-up did. Every figure is a median and range over all repeats.
+tokens, with every core: the full prompt decoded at once, then as many tokens as the default
+set-up generated, one at a time (argmax, no grammar, no kept prefix). Every figure is a median and range over all repeats.
 """
 
 from __future__ import annotations
@@ -89,7 +89,11 @@ def backend_reset(backend: Any) -> None:
 
 def raw_seconds(prompt: list[dict[str, str]], n_gen: int, threads: int) -> tuple[float, float, int]:
     """llama.cpp's own (seconds in all, seconds for the prompt, prompt tokens) for this prompt and
-    n_gen generated tokens: no grammar, no kept prefix."""
+    n_gen generated tokens, with every core: the whole prompt decoded at once, then n_gen tokens
+    one at a time, each the argmax of the last logits (no grammar, no kept prefix)."""
+    import llama_cpp
+    import numpy as np
+
     from llmscaffold.backends import local
     from llmscaffold.backends.llama_decode import prompt_tokens
 
@@ -99,10 +103,9 @@ def raw_seconds(prompt: list[dict[str, str]], n_gen: int, threads: int) -> tuple
     t = time.perf_counter()
     llm.eval(tokens)
     t_prompt = time.perf_counter() - t
-    llm.reset()
-    t = time.perf_counter()
-    # EOS forbidden so that exactly n_gen tokens are generated, as many as the step generated
-    llm.create_completion(tokens, max_tokens=max(1, n_gen), temperature=0.0, logit_bias={llm.token_eos(): -1e9})
+    for _ in range(max(1, n_gen)):
+        logits = np.ctypeslib.as_array(llama_cpp.llama_get_logits_ith(llm._ctx.ctx, -1), shape=(llm.n_vocab(),))
+        llm.eval([int(np.argmax(logits))])
     return time.perf_counter() - t, t_prompt, len(tokens)
 
 
