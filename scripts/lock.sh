@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Regenerate constraints.txt, the lock of tested versions: install the newest versions that
 # pyproject.toml allows into a fresh virtual environment, write them down, then run the suite
-# on exactly that environment. Commit constraints.txt only if the suite passed.
+# on exactly that environment (skip that with --no-test). Commit constraints.txt only if the
+# suite passed.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 venv="$(mktemp -d "${TMPDIR:-/tmp}/llmscaffold-lock.XXXXXX")/venv"
@@ -13,5 +14,7 @@ export CMAKE_ARGS="${CMAKE_ARGS:--DGGML_NATIVE=OFF}"
     echo "# Regenerate with scripts/lock.sh; the README's two commands install through it."
     "$venv/bin/python" -m pip freeze --exclude-editable --disable-pip-version-check | LC_ALL=C sort -f
 } > constraints.txt
-echo "wrote constraints.txt ($(grep -vc '^#' constraints.txt) packages); now testing it"
-VIRTUAL_ENV="$venv" PATH="$venv/bin:$PATH" bash scripts/test.sh
+echo "wrote constraints.txt ($(grep -vc '^#' constraints.txt) packages)"
+if [[ "${1:-}" != "--no-test" ]]; then
+    VIRTUAL_ENV="$venv" PATH="$venv/bin:$PATH" bash scripts/test.sh
+fi
