@@ -12,7 +12,7 @@ import os
 import sys
 
 # name -> module under llmscaffold.core.cli; each has add_parser(subparsers) and run(args) -> int.
-COMMANDS = ("run", "experiments", "describe", "bench", "report", "export", "demo", "learn", "replay", "reproduce")
+COMMANDS = ("run", "experiments", "describe", "bench", "report", "export", "demo", "learn", "replay", "reproduce", "view")
 
 
 def build_parser() -> argparse.ArgumentParser:
