@@ -9,7 +9,8 @@ random candidate (`fallback="random"`), recorded. Backend failures (BackendError
 With a variant that invites it (tower_ask_new_set; or `new_set=True`), an answer may ask for a
 different set of actions instead (core.parsing.parse_answer): fresh candidates are drawn, up to
 `max_new_sets` times per step, and each request is recorded (Decision.new_sets). A request
-beyond that is recorded too and counts as an unusable answer (a re-ask).
+beyond that is recorded too (granted False): a JSON answer's number is then taken, a free-text
+request counts as an unusable answer (a re-ask).
 """
 
 from __future__ import annotations
@@ -189,7 +190,9 @@ class LLMPolicy:
                     order = self._fresh_order(rng, len(objects), order)
                     continue
                 reason = f"asks for another set after the {cfg.max_new_sets} new sets allowed per step"
-                answer = None
+                # a JSON answer beyond the limit still names a number: take it, or a model that always
+                # sets new_set (SmolLM2 under the grammar does) would spend every re-ask of the step
+                answer = _number_anyway(text, candidates, sentences, structured)
             if answer is None:
                 failures.append(ParseFailure(attempt=attempt, raw_response=text, parse_error=reason,
                                              candidates=list(candidates)))
@@ -212,6 +215,16 @@ class LLMPolicy:
 
     def _fresh_order(self, rng: np.random.Generator, n: int, order: list[int] | None) -> list[int] | None:
         return self._object_order(rng, n) if self.config.object_order == "shuffled" else order
+
+
+def _number_anyway(text: str, candidates: list[Action], sentences: list[str], structured: bool) -> Any:
+    """The choice in an answer read as if asking were not allowed (JSON only), else None."""
+    if not structured:
+        return None
+    try:
+        return parse_answer(text, len(candidates), sentences, structured=True)
+    except ParseError:
+        return None
 
 
 def _relations(state: Any) -> list[Any]:

@@ -80,7 +80,7 @@ class NewSetRequest(Record):
     candidates: list[Action] = Field(default_factory=list)
     """The candidates the model turned down."""
     granted: bool = True
-    """True if fresh candidates were drawn; False once max_new_sets were drawn (then a parse failure)."""
+    """True if fresh candidates were drawn; False beyond max_new_sets (a JSON answer's number is then taken, a free-text request is a re-ask)."""
 
 
 class Decision(Record):

@@ -167,3 +167,13 @@ def test_structured_request():
     assert len(d.new_sets) == 1 and d.choice.index == 3
     schema = backend.calls[0][1].get("json_schema")
     assert schema is not None and "new_set" in schema["properties"]
+
+
+def test_json_requests_beyond_the_limit_take_the_number():
+    ask = json.dumps({"reasoning": "r", "new_set": True, "selected_action": 4})
+    backend = ScriptedBackend([ask, ask, ask])
+    policy = make_policy("llm", client=LLMClient("scripted", backend=backend), variant="tower_ask_new_set",
+                         structured=True, max_new_sets=2)
+    d = policy.choose(_obs())
+    assert [r.granted for r in d.new_sets] == [True, True, False] and not d.failures
+    assert d.choice.index == 4 and d.attempts == 3 and d.action == d.candidates[3]
