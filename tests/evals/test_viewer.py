@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import re
 import shutil
 import subprocess
@@ -46,6 +47,8 @@ def test_page_holds_every_step_with_its_candidates_and_images(site):
 def _chromium(*args: str, tmp) -> subprocess.CompletedProcess:
     exe = shutil.which("chromium") or shutil.which("chromium-browser")
     if exe is None:
+        if os.environ.get("CI") == "true" or os.environ.get("LLMSCAFFOLD_REQUIRE_MODEL") == "1":
+            pytest.fail("chromium is required in CI but missing (scripts/ci_browser.sh installs it)", pytrace=False)
         pytest.skip("chromium is not installed (scripts/ci_browser.sh installs it)")
     flags = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
              "--disable-component-update", "--disable-sync", "--no-first-run", f"--user-data-dir={tmp}",
