@@ -158,6 +158,39 @@ def parse_choice(text: str | None, n_candidates: int, sentences: Sequence[str] |
     if text is None or not text.strip():
         raise ParseError("the answer is empty")
     clean = _clean(text)
+    choice = _read_choice(text, clean, n_candidates, sentences)
+    if sentences:
+        _check_sentences(clean, choice.index, sentences)
+    return choice
+
+
+# "3 ) Put the red cube on top of the blue cube": a number with an action's sentence after it
+_NUMBERED = re.compile(r"(?<![\w.])\(?(\d{1,3})\s*[).:]\s*\.?\s*(put\s+the\b[^\n.]*)", re.IGNORECASE)
+
+
+def _norm(sentence: str) -> str:
+    return " ".join(re.sub(r"[^a-z ]", " ", sentence.lower()).split())
+
+
+def _check_sentences(clean: str, index: int, sentences: Sequence[str]) -> None:
+    # A number written with the sentence of another action names two actions: executing either
+    # would be a guess (small models copy a candidate's number beside another line's words).
+    want = _norm(sentences[index - 1]) if index <= len(sentences) else None
+    for m in _NUMBERED.finditer(clean):
+        if int(m.group(1)) == index and _norm(m.group(2)) != want:
+            raise ParseError(f"the answer gives {index} with another action's words: {m.group(2).strip()[:60]!r}")
+
+
+def _echoed(clean: str, n_candidates: int, sentences: Sequence[str] | None) -> int | None:
+    """N when the answer opens by repeating candidate N's line ("1) Put the ... cube")."""
+    m = _NUMBERED.match(clean.lstrip())
+    if not sentences or m is None:
+        return None
+    n = int(m.group(1))
+    return n if 1 <= n <= min(n_candidates, len(sentences)) and _norm(m.group(2)) == _norm(sentences[n - 1]) else None
+
+
+def _read_choice(text: str, clean: str, n_candidates: int, sentences: Sequence[str] | None) -> Choice:
     hits = list(_SELECTED.finditer(clean))
     keys = list(_SELECTED_KEY.finditer(clean))
     if keys and (not hits or keys[-1].start() > hits[-1].start()):
@@ -172,6 +205,9 @@ def parse_choice(text: str | None, n_candidates: int, sentences: Sequence[str] |
         m = hits[-1]
         index = _number(clean, m, n_candidates, "'Selected action is'")
         return Choice(index=index, reasoning=_reasoning(text, clean, m.span()))
+    echoed = _echoed(clean, n_candidates, sentences)
+    if echoed is not None:
+        return Choice(index=echoed, reasoning=clean.lstrip().split("\n", 1)[-1].strip())
     return _fallback(text, clean, n_candidates)
 
 

@@ -243,3 +243,33 @@ def test_property_two_different_actions_are_no_choice(a, b, joiner):
 def test_property_scientific_notation_is_not_its_mantissa(m, e):
     with pytest.raises(ParseError):
         parse_choice(f"Selected action is : {m}e{e}", 10)
+
+
+SENTENCES = ["Put the red cube on top of the blue cube", "Put the green cube next to the red cube",
+             "Put the blue cube on top of the green cube"]
+
+
+@pytest.mark.parametrize("text", [
+    "The correct answer is 1 ) Put the green cube next to the red cube.",   # 1 with 2's words
+    "Selected action is : 3 ) Put the red cube on top of the green cube",  # 3 with no candidate's words
+    "The answer is 2).\n\nThe action was 2) Put the blue cube on top of the green cube.",
+])
+def test_a_number_with_another_actions_words_is_no_choice(text):
+    with pytest.raises(ParseError, match="another action's words"):
+        parse_choice(text, 3, SENTENCES)
+
+
+@pytest.mark.parametrize("text,index", [
+    ("Selected action is : 2 ) Put the green cube next to the red cube", 2),   # number and words agree
+    ("2) Put the green cube next to the red cube\n\nIt spreads the cubes out.", 2),  # the line echoed
+    ("(3) put the blue cube on top of the green cube. A taller tower.", 3),
+])
+def test_a_number_with_its_own_words_is_read(text, index):
+    assert parse_choice(text, 3, SENTENCES).index == index
+
+
+def test_an_echoed_line_needs_the_candidates_words():
+    with pytest.raises(ParseError):
+        parse_choice("2) Put the blue cube next to the red cube\n\nnice", 3, SENTENCES)  # not candidate 2
+    with pytest.raises(ParseError):
+        parse_choice("2) Put the green cube next to the red cube\n\nnice", 3)  # no sentences to check
