@@ -58,9 +58,10 @@ def test_other_shapes_are_left_to_the_fallback(schema):
 @pytest.mark.local_model
 @pytest.mark.parametrize("max_tokens", [64, 512, 4096])
 def test_llama_cpp_builds_the_choice_grammar_at_every_budget(max_tokens):
-    from llmscaffold.backends.local import _load, grammar_problem, resolve_model_path
+    from llmscaffold.backends.local import LocalLlamaBackend, _load, grammar_problem
 
-    llm, _ = _load("local/smollm2", resolve_model_path("local/smollm2"), 2048, 1)
+    b = LocalLlamaBackend("local/smollm2")
+    llm, _ = _load(b.model, b.path, b.n_ctx, b.n_threads)
     assert grammar_problem(llm, schema_to_gbnf(choice_schema(10), max_tokens)) is None
 
 
@@ -68,7 +69,8 @@ def test_llama_cpp_builds_the_choice_grammar_at_every_budget(max_tokens):
 def test_a_grammar_llama_cpp_refuses_is_an_error_not_a_crash(monkeypatch):
     from llmscaffold.backends import LLMClient, local
 
-    llm, _ = local._load("local/smollm2", local.resolve_model_path("local/smollm2"), 2048, 1)
+    b = local.LocalLlamaBackend("local/smollm2")
+    llm, _ = local._load(b.model, b.path, b.n_ctx, b.n_threads)  # the model the other tests load
     assert "cannot build" in local.grammar_problem(llm, "root ::= undefined-rule")
     # 300 nested groups: llama.cpp 0.3.38 refuses them (max 256), older ones build them; neither crashes
     deep = "root ::= " + "(" * 300 + '"a"' + ")" * 300
@@ -87,7 +89,8 @@ def test_a_grammar_llama_cpp_refuses_is_an_error_not_a_crash(monkeypatch):
 def test_the_fallback_converter_is_checked_too():
     from llmscaffold.backends import local
 
-    llm, _ = local._load("local/smollm2", local.resolve_model_path("local/smollm2"), 2048, 1)
+    b = local.LocalLlamaBackend("local/smollm2")
+    llm, _ = local._load(b.model, b.path, b.n_ctx, b.n_threads)  # the model the other tests load
     nested = {"type": "object", "properties": {"a": {"type": "string"},
                                                "b": {"type": "object", "properties": {"c": {"type": "integer"}}}}}
     text = local.grammar_for(nested, 512)  # not flat: llama-cpp-python's converter

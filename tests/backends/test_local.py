@@ -99,8 +99,8 @@ def test_embedded_model_loads_once_and_is_thread_safe():
     outs = client.complete_many(reqs)
     assert outs[0].text == outs[1].text  # greedy and serialised: same answer
     b.complete(MSG, {"max_tokens": 2})
-    keys = [k for k in local._LOADED if k[0] == str(a.path.resolve())]
-    assert len(keys) == 1  # one load shared by both names
+    keys = [k for k in local._LOADED if k[0] == str(a.path.resolve()) and k[2] == a.n_threads]
+    assert len(keys) == 1 and b.n_threads == a.n_threads  # one load shared by both names
     texts, errors = [], []
 
     def call():

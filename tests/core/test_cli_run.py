@@ -161,7 +161,9 @@ def test_experiments_lists_presets_with_provenance(capsys):
         assert name in out
     assert "Fig. 2a" in out and "1 of 40" in out
     rows = _json(capsys, ["experiments", "--json"])
-    assert [r["name"] for r in rows][-1] == "exp6b" and rows[-1]["variant"] == "tower"
+    by_name = {r["name"]: r for r in rows}
+    assert [r["name"] for r in rows][:7] == ["exp1", "exp2", "exp3", "exp4", "exp5", "exp6a", "exp6b"]
+    assert by_name["exp6b"]["variant"] == "tower" and by_name["exp6b-ask"]["variant"] == "tower_ask_new_set"
     assert rows[4]["objects"] == "4 cubes + 1 sphere" and rows[4]["provenance"]["figure"]
 
 

@@ -1,6 +1,6 @@
 """Benchmark --executor ray against the local pool: wall time, a killed worker, one shared rate limit.
 
-Run: python bench/ray.py [--quick] [--json PATH] [--floor NAME=VALUE]. Figures (issue 15's floors):
+Run: python bench/ray_cluster.py [--quick] [--json PATH] [--floor NAME=VALUE]. Figures (issue 15's floors):
 - arm-mode exp3 (random policy), Ray with 2 workers over the local pool with 2 workers, wall
   time, both measured here in one run on a local cluster started first (<= 1.25);
 - a Ray worker killed mid-run: share of runs whose records equal an uninterrupted run's, apart
@@ -103,7 +103,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     Gate.add_arguments(ap, "8 arm-mode sessions instead of exp3's 40; the rate window scaled to 6 s")
     args = ap.parse_args(argv)
-    gate = Gate("ray", args)
+    gate = Gate("ray_cluster", args)
     t0 = time.perf_counter()
     os.environ.setdefault("OPENAI_API_KEY", "sk-loopback-dummy")  # the loopback server takes any key
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, configure_logging=False)
