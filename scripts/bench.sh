@@ -5,7 +5,12 @@
 #   --only decision,runtime run only these scripts
 #   --floor NAME=VALUE      override a floor, e.g. --floor runtime.runner_steps_per_s=1e9 (the gate fails)
 #   --out DIR               keep each script's log and JSON result
-# Uses the current Python (the one ./scripts/test.sh installed into); PYTHON=... picks another.
+# Sets up as ./scripts/test.sh does (the active virtual environment or .venv, through the lock);
+# PYTHON=/path/to/python skips the set-up and runs with that interpreter.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-exec "${PYTHON:-python3}" bench/run_all.py "$@"
+if [[ -n "${PYTHON:-}" ]]; then
+    exec "$PYTHON" bench/run_all.py "$@"
+fi
+source scripts/setup.sh "local,dev"
+exec python bench/run_all.py "$@"
