@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import os
+import sqlite3
 import sys
 
 # name -> module under llmscaffold.core.cli; each has add_parser(subparsers) and run(args) -> int.
@@ -48,6 +49,12 @@ def main(argv: list[str] | None = None) -> int:
         # json and tomllib recurse per nesting level: input nested thousands deep ends here
         _error(args.command, "the input is nested too deeply to read (JSON or TOML nested thousands of "
                              "levels deep); give a flat file")
+        return 2
+    except sqlite3.DatabaseError as exc:
+        # the store's own methods say this better; this catches a fault outside them (e.g. the
+        # response cache reading the same damaged file), never as a traceback
+        _error(args.command, f"the store cannot be read or written ({exc}); if it is damaged, restore a copy "
+                             "or run `sqlite3 FILE .recover`; if it is locked, wait for the other program")
         return 2
     except KeyboardInterrupt:
         print(f"llmscaffold {args.command}: interrupted; recorded steps are kept (use --resume)", file=sys.stderr)

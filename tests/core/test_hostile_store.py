@@ -347,3 +347,18 @@ def test_twenty_reasks_as_the_authors_used_are_allowed(capsys):
                         *SCRIPTED, "--policy-option", "max_reasks=20", "--db", "m.db", "--no-progress", "--json")
     assert rc == 0, err
     assert json.loads(out)["steps_recorded"] == 1
+
+
+def test_a_database_fault_outside_the_store_is_one_line(monkeypatch, capsys):
+    import sqlite3
+
+    from llmscaffold.core.cli import cmd_experiments
+    from llmscaffold.core.cli.main import main
+
+    def boom(args):
+        raise sqlite3.DatabaseError("database disk image is malformed")
+
+    monkeypatch.setattr(cmd_experiments, "run", boom)  # registered when main builds its parser
+    assert main(["experiments"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "malformed" in err and "Traceback" not in err
