@@ -37,10 +37,17 @@ def save_figure(fig, out_dir: Path, name: str) -> dict[str, Path]:
     """Write fig as NAME.png and NAME.svg under out_dir, close it, and return both paths."""
     plt = _pyplot()
     out_dir.mkdir(parents=True, exist_ok=True)
+    from llmscaffold.core.store.outputs import atomic_output
+
     paths = {"png": out_dir / f"{name}.png", "svg": out_dir / f"{name}.svg"}
-    fig.savefig(paths["png"], dpi=110, bbox_inches="tight", metadata={"Software": None})
-    fig.savefig(paths["svg"], bbox_inches="tight", metadata={"Date": None, "Creator": None})
-    plt.close(fig)
+    try:
+        # whole files or none: an interrupted report never leaves half a figure
+        with atomic_output(paths["png"]) as tmp:
+            fig.savefig(tmp, dpi=110, bbox_inches="tight", metadata={"Software": None})
+        with atomic_output(paths["svg"]) as tmp:
+            fig.savefig(tmp, bbox_inches="tight", metadata={"Date": None, "Creator": None})
+    finally:
+        plt.close(fig)
     return paths
 
 

@@ -11,6 +11,7 @@ from typing import Any, Sequence
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
+from llmscaffold.core.store.outputs import write_text_atomic
 from llmscaffold.core.types import UserError
 from llmscaffold.evals import plots
 from llmscaffold.evals.faithful import Faithfulness, check_faithful, initial_states, sampler_for
@@ -330,7 +331,7 @@ def _write(store: Any, runs: list[LoadedRun], notes: list[str], db_path: Path, o
         doc.add(Heading("Notes", 2), *[Para(n) for n in dict.fromkeys(notes)])
 
     md, page = out / "report.md", out / "report.html"
-    md.write_text(to_markdown(doc), encoding="utf-8")
-    page.write_text(to_html(doc, out), encoding="utf-8")
+    write_text_atomic(md, to_markdown(doc))  # whole files or none, never onto the store
+    write_text_atomic(page, to_html(doc, out))
     return ReportResult(markdown=md, html=page, figures=figures, runs=[r.run_id for r in runs],
                         faithfulness=faith, notes=list(dict.fromkeys(notes)))
