@@ -24,6 +24,7 @@ def run(args: argparse.Namespace) -> int:
     """Export the run."""
     from pathlib import Path
 
+    from llmscaffold.core.cli.common import run_or_latest
     from llmscaffold.core.store import RunStore
     from llmscaffold.core.store.export import export
     from llmscaffold.core.types import UserError
@@ -31,12 +32,7 @@ def run(args: argparse.Namespace) -> int:
     if not Path(args.db).exists():
         raise UserError(f"--db {args.db} does not exist; record a run first with `llmscaffold run`")
     with RunStore(args.db) as store:
-        run_id = args.run_id
-        if run_id is None:
-            runs = store.runs()
-            if not runs:
-                raise UserError(f"{args.db} has no runs; record one with `llmscaffold run`")
-            run_id = runs[-1].run_id
+        run_id = run_or_latest(store, args.run_id, args.db)
         done = export(store, run_id, args.out)
     note = _partial_note(run_id, done.status, done.writer, args.db)
     if note:

@@ -37,6 +37,7 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from llmscaffold.core.store import RunStore
+    from llmscaffold.core.cli.common import run_or_latest
     from llmscaffold.core.store.outputs import check_output
     from llmscaffold.core.types import UserError
 
@@ -51,12 +52,7 @@ def run(args: argparse.Namespace) -> int:
     except ImportError as exc:  # imageio is the viz extra
         raise UserError(f"replay needs the viz extra: pip install 'llmscaffold[viz]' ({exc})") from None
     with RunStore(args.db) as store:
-        run_id = args.run_id
-        if run_id is None:
-            runs = store.runs()
-            if not runs:
-                raise UserError(f"{args.db} has no runs; record one with `llmscaffold run`")
-            run_id = runs[-1].run_id
+        run_id = run_or_latest(store, args.run_id, args.db)
         session = args.session if args.session is not None else tallest_session(store, run_id)
         if session is None:
             raise UserError(f"run {run_id} has no recorded steps to replay")
