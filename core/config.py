@@ -7,8 +7,8 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from llmscaffold.core.types import (
-    DEFAULT_DISPLACEMENT, ObjectSpec, Position, Record, UserError, WorldConfig, make_objects, parse_object_counts,
-    short_error,
+    DEFAULT_DISPLACEMENT, SHAPE_NOUN, SHAPE_PLURAL, ObjectSpec, Position, Record, UserError, WorldConfig, make_objects,
+    parse_object_counts, short_error,
 )
 
 MAX_SEED = 2**63 - 1
@@ -194,7 +194,7 @@ class ExperimentConfig(Record):
         counts: dict[str, int] = {}
         for o in self.objects:
             counts[o.shape] = counts.get(o.shape, 0) + 1
-        return " + ".join(f"{n} {s}{'s' if n != 1 else ''}" for s, n in counts.items())
+        return " + ".join(f"{n} {SHAPE_PLURAL[s] if n != 1 else SHAPE_NOUN[s]}" for s, n in counts.items())
 
 
 # fields every stored config since the first release holds (a user rarely writes them all)

@@ -15,10 +15,25 @@ from typing import Any, Literal, Sequence
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
-Shape = Literal["cube", "sphere"]
+Shape = Literal["cube", "sphere", "cylinder", "cone", "plank", "tall_box"]
 Position = Literal["top", "next", "front"]
 POSITIONS: tuple[Position, ...] = ("top", "next", "front")
-SHAPES: tuple[Shape, ...] = ("cube", "sphere")
+SHAPES: tuple[Shape, ...] = ("cube", "sphere", "cylinder", "cone", "plank", "tall_box")
+NEW_SHAPES: tuple[Shape, ...] = ("cylinder", "cone", "plank", "tall_box")
+"""The shapes beyond the paper's cubes and spheres (docs/shapes.md)."""
+# How prompts name each shape ("the black tall box"), and its plural ("3 tall boxes").
+SHAPE_NOUN: dict[str, str] = {"cube": "cube", "sphere": "sphere", "cylinder": "cylinder", "cone": "cone",
+                              "plank": "plank", "tall_box": "tall box"}
+SHAPE_PLURAL: dict[str, str] = {"cube": "cubes", "sphere": "spheres", "cylinder": "cylinders", "cone": "cones",
+                                "plank": "planks", "tall_box": "tall boxes"}
+# Half-extents (x, y, z) of each shape in its canonical pose (identity orientation), per metre of
+# `size` (its width): the authors' BlocksWorld_v4 sizes at the default size 0.05 (cylinder radius
+# 0.025, height 0.05; tall box 5 x 5 x 10 cm; long box 5 x 25 x 5 cm, long along y); the cone's
+# (base radius 0.025, height 0.05) is ours. A cone's pose is its centre of mass, h/4 above its base.
+SHAPE_HALF_EXTENTS: dict[str, tuple[float, float, float]] = {
+    "cube": (0.5, 0.5, 0.5), "sphere": (0.5, 0.5, 0.5), "cylinder": (0.5, 0.5, 0.5),
+    "cone": (0.5, 0.5, 0.5), "plank": (0.5, 2.5, 0.5), "tall_box": (0.5, 0.5, 1.0),
+}
 
 # Colour names are the object identifiers in prompts; the first five are the authors' order.
 COLORS: tuple[str, ...] = (
@@ -94,11 +109,12 @@ class ObjectSpec(_Frozen):
     """One object on the table: its shape, its colour (the id in prompts) and size."""
 
     shape: Shape
-    """cube or sphere."""
+    """cube, sphere, cylinder, cone, plank or tall_box (docs/shapes.md)."""
     color: str
     """Colour name, unique within a scene; the identifier used in prompts."""
     size: float = DEFAULT_SIZE
-    """Cube edge length or sphere diameter, metres."""
+    """Width in metres: cube edge, sphere / cylinder / cone diameter, plank / tall box cross-section
+    (the other dimensions follow SHAPE_HALF_EXTENTS)."""
     mass: float = DEFAULT_MASS
     """Mass in kg."""
 
@@ -127,8 +143,14 @@ class ObjectSpec(_Frozen):
 
     @property
     def name(self) -> str:
-        """'red cube', as the prompts say it."""
-        return f"{self.color} {self.shape}"
+        """'red cube', 'black tall box', as the prompts say it."""
+        return f"{self.color} {SHAPE_NOUN[self.shape]}"
+
+    @property
+    def half_extents(self) -> tuple[float, float, float]:
+        """Half-extents (x, y, z) in metres in the canonical pose (identity orientation)."""
+        fx, fy, fz = SHAPE_HALF_EXTENTS[self.shape]
+        return (fx * self.size, fy * self.size, fz * self.size)
 
 
 def make_objects(shapes: Sequence[str], size: float = DEFAULT_SIZE) -> tuple[ObjectSpec, ...]:
@@ -138,7 +160,7 @@ def make_objects(shapes: Sequence[str], size: float = DEFAULT_SIZE) -> tuple[Obj
     out = []
     for shape, color in zip(shapes, COLORS):
         if shape not in SHAPES:
-            raise UserError(f"unknown shape {shape!r}; use one of: {', '.join(SHAPES)}")
+            raise UserError(f"unknown shape {shape!r:.40}; use one of: {', '.join(SHAPES)}")
         out.append(ObjectSpec(shape=shape, color=color, size=size))  # type: ignore[arg-type]
     return tuple(out)
 
@@ -151,19 +173,34 @@ def session_objects(objects: Sequence[ObjectSpec], permutation: Sequence[int]) -
     return tuple(objects[j].model_copy(update={"color": objects[i].color}) for i, j in enumerate(permutation))
 
 
+# Every way a shape may be written in --objects: id, noun, plural, with '_' / '-' / ' ' alike.
+_SHAPE_WORDS: dict[str, str] = {
+    " ".join(w.replace("_", " ").replace("-", " ").split()): s
+    for s in SHAPES for w in (s, SHAPE_NOUN[s], SHAPE_PLURAL[s])
+}
+
+
+def shape_of_word(word: str) -> str | None:
+    """The shape id a word names ('tall boxes', 'tall_box', 'cone' ...), or None."""
+    return _SHAPE_WORDS.get(" ".join(word.lower().replace("_", " ").replace("-", " ").split()))
+
+
 def parse_object_counts(text: str, size: float = DEFAULT_SIZE) -> tuple[ObjectSpec, ...]:
-    """Objects from '4 cubes + 1 sphere', '4cube,1sphere' or 'cube,cube,sphere'."""
+    """Objects from '4 cubes + 1 sphere', '3 cubes + 1 cone + 1 plank', '4cube,1sphere' or
+    'cube,cube,sphere'."""
     shapes: list[str] = []
     for part in text.replace("+", ",").split(","):
         part = part.strip().lower()
         if not part:
             continue
         count_txt = part[: len(part) - len(part.lstrip("0123456789"))]
-        name = part[len(count_txt):].strip().rstrip("s")
-        if name not in SHAPES:
+        word = part[len(count_txt):].strip()
+        name = shape_of_word(word)
+        if name is None:
             raise UserError(
-                f"cannot read objects {text[:80]!r}: unknown shape {name[:40]!r}; "
-                "write e.g. '4 cubes + 1 sphere' or 'cube,cube,sphere'"
+                f"cannot read objects {text[:80]!r}: unknown shape {word.rstrip('s')[:40]!r}; "
+                f"write e.g. '4 cubes + 1 sphere' or '3 cubes + 1 cone + 1 plank' "
+                f"(shapes: {', '.join(SHAPE_NOUN[s] for s in SHAPES)})"
             )
         # the count is checked before any list is built: '2000000000 cubes' must not build one
         digits = count_txt.lstrip("0") or ("0" if count_txt else "1")
@@ -174,6 +211,45 @@ def parse_object_counts(text: str, size: float = DEFAULT_SIZE) -> tuple[ObjectSp
     if len(shapes) < 2:
         raise UserError(f"objects {text!r}: need at least two objects")
     return make_objects(shapes, size)
+
+
+# The ways each shape can rest on a flat surface, as rotations of its canonical pose (the first of
+# each is the canonical one): (axis of the rotation, angle in degrees). A cone lies on its side
+# with its apex on the table (tipped by 90 degrees plus its half-angle, atan(r / h) = atan(1/2)).
+# The orientation of an object lives in its Pose; a resting pose is one of these, then a yaw.
+REST_POSES: dict[str, dict[str, tuple[tuple[float, float, float], float]]] = {
+    "cube": {"upright": ((1.0, 0.0, 0.0), 0.0)},
+    "sphere": {"upright": ((1.0, 0.0, 0.0), 0.0)},
+    "cylinder": {"upright": ((1.0, 0.0, 0.0), 0.0), "lying": ((1.0, 0.0, 0.0), 90.0)},
+    "cone": {"upright": ((1.0, 0.0, 0.0), 0.0), "side": ((1.0, 0.0, 0.0), 90.0 + math.degrees(math.atan(0.5)))},
+    "plank": {"flat": ((1.0, 0.0, 0.0), 0.0), "on_end": ((1.0, 0.0, 0.0), 90.0)},
+    "tall_box": {"upright": ((1.0, 0.0, 0.0), 0.0), "lying": ((1.0, 0.0, 0.0), 90.0)},
+}
+
+
+def _quat_mul(a: Sequence[float], b: Sequence[float]) -> tuple[float, float, float, float]:
+    ax, ay, az, aw = a
+    bx, by, bz, bw = b
+    return (aw * bx + ax * bw + ay * bz - az * by, aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw, aw * bw - ax * bx - ay * by - az * bz)
+
+
+def rest_orientation(shape: str, rest: str | None = None, yaw: float = 0.0) -> tuple[float, float, float, float]:
+    """Quaternion (x, y, z, w) of a shape resting as `rest` (REST_POSES; None: canonical), turned
+    by `yaw` radians about the vertical. A plank 'flat' at yaw pi/2 is the authors' rotated long box."""
+    rests = REST_POSES.get(shape)
+    if rests is None:
+        raise UserError(f"unknown shape {shape!r:.40}; use one of: {', '.join(SHAPES)}")
+    if rest is None:
+        rest = next(iter(rests))
+    if rest not in rests:
+        raise UserError(f"a {SHAPE_NOUN[shape]} rests as {', '.join(rests)}; got {rest!r:.40}")
+    (ux, uy, uz), deg = rests[rest]
+    half = math.radians(deg) / 2
+    tilt = (ux * math.sin(half), uy * math.sin(half), uz * math.sin(half), math.cos(half))
+    turn = (0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2))
+    q = _quat_mul(turn, tilt)
+    return tuple(0.0 if abs(c) < 1e-15 else c for c in q)  # type: ignore[return-value]
 
 
 class Pose(_Frozen):
@@ -334,6 +410,7 @@ class OutcomeStatus(str, Enum):
 
     ok = "ok"
     unreachable = "unreachable"  # IK could not reach the grasp or release pose
+    too_wide = "too_wide"  # the grasped object is wider than the gripper opens, every way it is turned
     grasp_failed = "grasp_failed"  # the gripper closed on nothing
     dropped = "dropped"  # the object slipped out during transfer
     off_table = "off_table"  # something ended below the table top or outside it
