@@ -2,18 +2,16 @@
 
 The session runner hands an executor a SessionJob (what to run, under which lease) and the
 sessions to do; the executor gets every step committed to the run store and raises what a
-session raised. `LocalExecutor` runs them in this process or a local process pool (each pool
-worker writes its own steps under the driver's lease); `core.ray_executor.RayExecutor` runs
-them as Ray actors whose records stream back to the driver, the run's one writer. Both share
-one rate limit per model across their workers (backends.ratelimit).
+session raised. `LocalExecutor` runs them in this process or in forked worker processes
+(core.local_pool); `core.ray_executor.RayExecutor` runs them as Ray actors. Workers never write
+the store: their step records and new answers stream back to the driver, which holds the
+run's lease and commits each step as it arrives (SQLite's one writer). Both share one rate
+limit per model across their workers (backends.ratelimit).
 """
 
 from __future__ import annotations
 
 import contextlib
-import multiprocessing
-import os
-from concurrent.futures import FIRST_EXCEPTION, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from typing import Any, Callable, Iterator, Protocol
 
@@ -79,7 +77,7 @@ class LocalExecutor:
         self.workers = workers
 
     def run_sessions(self, job: SessionJob, todo: list[int], on_step: Callable[[int], None]) -> None:
-        """Run the sessions here or in the pool; each worker commits its own steps under the lease."""
+        """Run the sessions here or in worker processes whose records this process commits."""
         from llmscaffold.backends import ratelimit
         from llmscaffold.core.session import WorldCache, run_session
 
@@ -99,67 +97,64 @@ class LocalExecutor:
         if job.rate_limit:  # one window for every worker: a manager process holds it
             limiter, manager = ratelimit.shared_limiter(job.rate_limit)
         try:
-            _run_pool(job, todo, self.workers, limiter, on_step)
+            from llmscaffold.core.local_pool import Pool
+
+            Pool(job, todo, self.workers, limiter, on_step).run()
         finally:
             if manager is not None:
                 manager.shutdown()
 
 
-_WORKER: dict[str, Any] = {}
+class StepSink:
+    """The driver's end of workers' step streams: it commits each step, with its answers, as it comes."""
 
+    def __init__(self, job: SessionJob, on_step: Callable[[int], None],
+                 on_commit: Callable[[int], None] | None = None) -> None:
+        self.store, self.run_id, self.config = job.store, job.run_id, job.config
+        self.on_step, self.on_commit = on_step, on_commit
+        self.committed = 0
+        """Steps committed through this sink."""
+        self._cache: Any = None
 
-def _init_worker(db_path: str, config_json: str, policy_factory: Any, world_factory: Any,
-                 share: int = 1, lease: tuple[str, str] | None = None, limiter: Any = None) -> None:
-    from llmscaffold.backends import ratelimit
-    from llmscaffold.core.session import WorldCache
+    def begin(self, i: int) -> list[str]:
+        """Mark session i running; return its committed steps (JSON) for the worker to continue after."""
+        from llmscaffold.core.session import session_seed
 
-    # an embedded model in each worker takes its share of the cores, not all of them
-    os.environ["LLMSCAFFOLD_PROCESS_SHARE"] = str(share)
-    ratelimit.install(limiter)
-    config = ExperimentConfig.model_validate_json(config_json)
-    store = RunStore(db_path)
-    if lease is not None:  # write under the driver's lease, which it alone releases
-        store.adopt_lease(*lease)
-    _WORKER.update(config=config, store=store, policy=policy_factory(config, store),
-                   world_factory=WorldCache(world_factory))
+        self.store.start_session(self.run_id, i, session_seed(self.config.seed, i))
+        return [r.model_dump_json() for r in self.store.steps(self.run_id, i)]
 
+    def step(self, record_json: str, answers: list) -> None:
+        """Write the step's new answers to the response cache, then commit the step."""
+        from llmscaffold.core.records import StepRecord
+        from llmscaffold.core.shipped_cache import commit_answers
 
-def _worker_session(run_id: str, session_index: int) -> int:
-    from llmscaffold.core.session import run_session
+        if answers:
+            if self._cache is None:
+                self._cache = self.store.response_cache()
+            commit_answers(self._cache, answers)
+        self.store.add_step(StepRecord.model_validate_json(record_json))
+        self.committed += 1
+        self.on_step(1)
+        if self.on_commit is not None:
+            self.on_commit(self.committed)
 
-    w = _WORKER
-    return run_session(w["config"], w["store"], run_id, session_index, w["policy"], w["world_factory"])
+    def done(self, i: int) -> None:
+        """Session i ended."""
+        self.store.finish_session(self.run_id, i, "done")
 
+    def failed(self, i: int, cause: BaseException) -> BaseException:
+        """Mark session i failed as run_session would; return what to raise (SessionFailed for a UserError)."""
+        from llmscaffold.core.session import session_failed
 
-def _run_pool(job: SessionJob, todo: list[int], workers: int, limiter: Any,
-              on_step: Callable[[int], None]) -> None:
-    # fork where the OS has it: workers inherit policies and backends registered at run time
-    # (register_policy / register_backend), which spawn or forkserver would not carry over.
-    methods = multiprocessing.get_all_start_methods()
-    context = multiprocessing.get_context("fork" if "fork" in methods else None)
-    size = min(workers, len(todo))
-    store = job.store
-    with ProcessPoolExecutor(
-        max_workers=size, initializer=_init_worker, mp_context=context,
-        initargs=(store.path, job.config.model_dump_json(), job.policy_factory, job.world_factory, size,
-                  store.lease_of(job.run_id), limiter),
-    ) as pool:
-        futures = {pool.submit(_worker_session, job.run_id, i): i for i in todo}
-        remaining = set(futures)
-        try:
-            while remaining:
-                finished, remaining = wait(remaining, return_when=FIRST_EXCEPTION)
-                for fut in finished:
-                    exc = fut.exception()
-                    if exc is not None:
-                        for other in remaining:
-                            other.cancel()
-                        # let sessions already running in other workers commit and finish
-                        wait(remaining)
-                        raise exc
-                    on_step(fut.result())
-        except KeyboardInterrupt:
-            # the workers got the same SIGINT; start no queued session while they stop
-            for fut in futures:
-                fut.cancel()
-            raise
+        if isinstance(cause, UserError):
+            self.store.finish_session(self.run_id, i, "failed", str(cause))
+            last = self.store.last_step(self.run_id, i)
+            return session_failed(i, 0 if last is None else last.step + 1, cause)
+        self.store.finish_session(self.run_id, i, "failed", f"{type(cause).__name__}: {cause}")
+        return cause
+
+    def close(self) -> None:
+        """Close the response cache it opened."""
+        if self._cache is not None:
+            self._cache.close()
+            self._cache = None

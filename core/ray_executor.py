@@ -2,15 +2,16 @@
 
 Each of --workers actors holds a policy and a world cache (as a pool worker does) and runs a
 session as a streaming generator: one StepRecord (as JSON) per step, with the answers its model
-gave, which the driver writes to the response cache and commits with the step. Workers never
-open the store for writing: they read the response cache through one actor on the driver's
-node. An actor that dies mid-session is replaced and the session runs again from the
-driver's last committed step, so nothing is lost or duplicated; a lost cluster is one
-UserError line and the run stays resumable. One RateLimit actor holds every model's window.
+gave, which the driver writes to the response cache and commits with the step (core.executors'
+StepSink). Workers never open the store for writing: they read the response cache through one
+actor on the driver's node (core.shipped_cache). An actor that dies mid-session is replaced and
+the session runs again from the driver's last committed step, so nothing is lost or duplicated;
+a lost cluster is one UserError line and the run stays resumable. One RateLimit actor holds every model's window.
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
 from collections import deque
 from typing import Any, Callable
@@ -71,38 +72,21 @@ class _ActorLimits:
         return ray.get(self.actor.throttle.remote(model, pause_s))
 
 
-class _ShippedCache:
-    """A worker's response cache: reads through the driver-node reader, new answers go to the driver."""
+class _RemoteReader:
+    """The response cache's reads, through the cache actor on the driver's node."""
 
-    def __init__(self, reader: Any) -> None:
-        self.reader = reader
-        self.outbox: list[tuple] = []
+    def __init__(self, actor: Any) -> None:
+        self.actor = actor
 
     def get(self, model: str, messages: list, params: dict, sample_index: int) -> Any:
         import ray
 
-        for m, msg, p, k, c in self.outbox:  # answered in this step, not committed yet
-            if (m, msg, p, k) == (model, messages, params, sample_index):
-                return c.model_copy(update={"cached": True, "latency_s": 0.0, "cost_usd": 0.0, "attempts": 0})
-        return ray.get(self.reader.get.remote(model, messages, params, sample_index))
+        return ray.get(self.actor.get.remote(model, messages, params, sample_index))
 
-    def put(self, model: str, messages: list, params: dict, sample_index: int, completion: Any) -> None:
-        if completion.error is None:
-            self.outbox.append((model, messages, params, sample_index, completion))
+    def get_many(self, entries: list) -> list:
+        import ray
 
-    def drain(self) -> list[tuple]:
-        out, self.outbox = self.outbox, []
-        return [(m, msg, p, k, c.model_dump_json()) for m, msg, p, k, c in out]
-
-
-class _CacheOnly:
-    """What a policy factory gets for a store on a Ray worker: the response cache, nothing to write."""
-
-    def __init__(self, cache: Any) -> None:
-        self._cache = cache
-
-    def response_cache(self) -> Any:
-        return self._cache
+        return ray.get(self.actor.get_many.remote(list(entries)))
 
 
 class SessionWorker:
@@ -113,12 +97,13 @@ class SessionWorker:
         from llmscaffold.backends import ratelimit
         from llmscaffold.core.config import ExperimentConfig
         from llmscaffold.core.session import WorldCache
+        from llmscaffold.core.shipped_cache import CacheOnly, ShippedCache
 
         os.environ["LLMSCAFFOLD_PROCESS_SHARE"] = str(share)
         ratelimit.install(ratelimit.RateLimiter(_ActorLimits(limits)) if limits is not None else None)
         self.config = ExperimentConfig.model_validate_json(config_json)
-        self.cache = _ShippedCache(cache_reader) if cache_reader is not None else None
-        self.policy = policy_factory(self.config, _CacheOnly(self.cache) if self.cache else None)
+        self.cache = ShippedCache(_RemoteReader(cache_reader)) if cache_reader is not None else None
+        self.policy = policy_factory(self.config, CacheOnly(self.cache) if self.cache else None)
         self.worlds = WorldCache(world_factory)
 
     def pid(self) -> int:
@@ -205,10 +190,12 @@ class _Run:
 
     def __init__(self, ray: Any, ex: RayExecutor, job: SessionJob, todo: list[int],
                  on_step: Callable[[int], None]) -> None:
-        self.ray, self.ex, self.job, self.on_step = ray, ex, job, on_step
+        from llmscaffold.core.executors import StepSink
+
+        self.ray, self.ex, self.job = ray, ex, job
+        self.sink = StepSink(job, on_step, ex.on_commit)
         self.queue = deque(todo)
         self.tries: dict[int, int] = {}
-        self.committed = 0
         made = _Actors.get()
         self.limits = made["limits"].remote(job.rate_limit) if job.rate_limit else None
         self.reader = None
@@ -219,13 +206,11 @@ class _Run:
             self.reader = made["cache"].options(scheduling_strategy=here).remote(job.store.path)
         self.size = min(ex.workers, len(todo))
         self.idle = [self._worker() for _ in range(self.size)]
-        self.cache = job.store.response_cache() if self.reader is not None else None
 
     def _worker(self) -> Any:
         job = self.job
-        actor = _Actors.get()["worker"].remote(job.config.model_dump_json(), job.policy_factory,
-                                               job.world_factory, self.size, self.limits, self.reader)
-        return actor
+        return _Actors.get()["worker"].remote(job.config.model_dump_json(), job.policy_factory,
+                                              job.world_factory, self.size, self.limits, self.reader)
 
     def run(self) -> None:
         ray, streams = self.ray, {}
@@ -246,62 +231,40 @@ class _Run:
                         self.idle.append(self._worker())
                         self.queue.appendleft(i)
         finally:
-            for actor, _ in streams.values():
-                ray.kill(actor)
-            for actor in self.idle:
-                ray.kill(actor)
-            for extra in (self.limits, self.reader):
-                if extra is not None:
-                    ray.kill(extra)
-            if self.cache is not None:
-                self.cache.close()
+            self.sink.close()
+            with contextlib.suppress(Exception):  # a lost cluster has nothing left to kill
+                for actor, _ in streams.values():
+                    ray.kill(actor)
+                for actor in self.idle:
+                    ray.kill(actor)
+                for extra in (self.limits, self.reader):
+                    if extra is not None:
+                        ray.kill(extra)
 
     def _start(self, actor: Any, i: int) -> Any:
-        from llmscaffold.core.session import session_seed
-
-        store, run_id = self.job.store, self.job.run_id
-        store.start_session(run_id, i, session_seed(self.job.config.seed, i))
-        done = [r.model_dump_json() for r in store.steps(run_id, i)]
+        done = self.sink.begin(i)
         self.ex.pids.add(self.ray.get(actor.pid.remote()))
-        return actor.session.options(num_returns="streaming").remote(run_id, i, done)
+        return actor.session.options(num_returns="streaming").remote(self.job.run_id, i, done)
 
     def _advance(self, gen: Any, i: int) -> bool:
         """Commit the stream's next step; False when the session ended (done or its worker died)."""
-        from llmscaffold.backends.types import Completion
-        from llmscaffold.core.records import StepRecord
-        from llmscaffold.core.session import session_failed
-
-        ray, store, run_id = self.ray, self.job.store, self.job.run_id
+        ray = self.ray
         try:
             record_json, answers = ray.get(next(gen))
         except StopIteration:
-            store.finish_session(run_id, i, "done")
+            self.sink.done(i)
             return False
         except (ray.exceptions.RayActorError, ray.exceptions.WorkerCrashedError,
                 ray.exceptions.ObjectLostError) as exc:
             self.tries[i] = self.tries.get(i, 0) + 1
             if self.tries[i] > self.ex.retries:
-                store.finish_session(run_id, i, "failed", f"its Ray worker died {self.tries[i]} times")
-                raise UserError(f"session {i}: its Ray worker died {self.tries[i]} times "
-                                f"({type(exc).__name__}); the committed steps are kept") from None
+                raise self.sink.failed(i, UserError(f"its Ray worker died {self.tries[i]} times "
+                                                    f"({type(exc).__name__}); the committed steps are kept")) from None
             return False
         except ray.exceptions.RayTaskError as exc:
             cause = exc.cause if isinstance(getattr(exc, "cause", None), BaseException) else exc
-            done = store.last_step(run_id, i)
-            step = 0 if done is None else done.step + 1
-            if isinstance(cause, UserError):
-                store.finish_session(run_id, i, "failed", str(cause))
-                raise session_failed(i, step, cause) from None
-            store.finish_session(run_id, i, "failed", f"{type(cause).__name__}: {cause}")
-            raise cause from None
-        if self.cache is not None and answers:
-            for model, messages, params, k, comp in answers:
-                self.cache.put(model, messages, params, k, Completion.model_validate_json(comp))
-        store.add_step(StepRecord.model_validate_json(record_json))
-        self.committed += 1
-        self.on_step(1)
-        if self.ex.on_commit is not None:
-            self.ex.on_commit(self.committed)
+            raise self.sink.failed(i, cause) from None
+        self.sink.step(record_json, answers)
         return True
 
     def _alive(self, actor: Any) -> bool:

@@ -225,7 +225,7 @@ def test_export_of_a_run_still_being_written_says_so(capsys, live_pid):
     assert {json.loads(r)["run_status"] for r in open("x.jsonl")} == {"done"}
 
 
-def test_pool_workers_write_under_their_drivers_lease():
+def test_a_pooled_run_is_written_by_its_driver_under_its_lease():
     with RunStore("p.db") as store:
         run_id = run_experiment(CFG, store, workers=2, progress=False)
         assert store.run(run_id).status == "done" and store.run(run_id).n_steps == 20
