@@ -20,6 +20,17 @@ NOOP_PENALTY = 0.5
 Consequence = dict[str, Any]
 
 
+def utility(gain: float, violation: str | None, noop: bool) -> float:
+    """Height gained, less the violation and no-op penalties (what "best" maximises)."""
+    return gain - (VIOLATION_PENALTY if violation else 0.0) - (NOOP_PENALTY if noop else 0.0)
+
+
+def label_utility(height_before: int, label: dict[str, Any]) -> float:
+    """The utility of a candidate by its physics label (generated suites)."""
+    phys = label["physics"]
+    return utility(phys["height_after"] - height_before, label.get("affordance"), bool(phys["noop"]))
+
+
 def _effect_model(displacement: float | None = None):
     from llmscaffold.symbolic import EffectModel
 
@@ -64,7 +75,7 @@ def consequence(state: SceneState, action: Action, model: Any = None) -> Consequ
     pred = model.predict(state, action)
     after = int(pred.heights)  # the tallest tower standing afterwards
     violation = affordance_violation(state, action, pred.state_after)
-    utility = (after - before) - (VIOLATION_PENALTY if violation else 0.0) - (NOOP_PENALTY if pred.noop else 0.0)
+    value = utility(after - before, violation, bool(pred.noop))
     status = getattr(pred.status, "value", pred.status)
     return {
         "height_before": before,
@@ -76,7 +87,7 @@ def consequence(state: SceneState, action: Action, model: Any = None) -> Consequ
         "status": str(status),
         "affordance": violation,
         "affordance_violation": violation is not None,
-        "utility": utility,
+        "utility": value,
     }
 
 
@@ -107,6 +118,49 @@ class ItemScorer:
             "hit": choice_index in self.best,
             "best": list(self.best),
         }
+
+
+class LabelledScorer(ItemScorer):
+    """The scorer of a generated item: consequences from its physics labels (the symbolic
+    prediction kept beside them), best by physics utility, the item's disagreement flag."""
+
+    def __init__(self, state: SceneState, candidates: tuple[Action, ...] | list[Action], meta: dict[str, Any]):
+        self.state = state
+        self.candidates = tuple(candidates)
+        before = int(meta["height_before"])
+        self.consequences = [_labelled(before, lab) for lab in meta["labels"]]
+        self.best_utility = max(c["utility"] for c in self.consequences)
+        self.best = tuple(i + 1 for i, c in enumerate(self.consequences) if c["utility"] == self.best_utility)
+        self.extra = {"category": meta.get("category"), "disagreement": bool(meta.get("disagreement")),
+                      "difficulty": meta.get("difficulty")}
+
+    def score(self, choice_index: int | None) -> dict[str, Any]:
+        return {**super().score(choice_index), **self.extra}
+
+
+def _labelled(before: int, label: dict[str, Any]) -> Consequence:
+    phys, sym = label["physics"], label["symbolic"]
+    violation = label.get("affordance")
+    return {
+        "height_before": before,
+        "height_after": phys["height_after"],
+        "height_gain": phys["height_after"] - before,
+        "fell": phys["fell"],
+        "stable": not phys["fell"],
+        "noop": phys["noop"],
+        "status": phys["status"],
+        "affordance": violation,
+        "affordance_violation": violation is not None,
+        "utility": label_utility(before, label),
+        "symbolic": {"height_after": sym["height_after"], "fell": sym["fell"], "agrees": label["agrees"]},
+    }
+
+
+def scorer_for(state: SceneState, candidates: tuple[Action, ...], meta: dict[str, Any], model: Any = None) -> ItemScorer:
+    """A LabelledScorer for an item with physics labels, else the symbolic ItemScorer."""
+    if meta.get("labels") and len(meta["labels"]) == len(candidates):
+        return LabelledScorer(state, candidates, meta)
+    return ItemScorer(state, candidates, model)
 
 
 class PhysicsVerifier:
@@ -180,3 +234,46 @@ class PhysicsVerifier:
     def __exit__(self, *exc: object) -> None:
         self.close()
 
+
+
+MIN_REASONING_WORDS = 3  # fewer words than this is no stated reasoning
+_POSITION_WORDS = {"top": ("on top", "onto", "on the", "stack", "on it"), "next": ("next to", "beside"),
+                   "front": ("in front",)}
+
+
+def _colours_named(text: str) -> set[str]:
+    """Colour names in the text, longest first, so 'light green' is not also 'green'."""
+    import re
+
+    from llmscaffold.core.types import COLORS
+
+    low, found = text.lower(), set()
+    for colour in sorted(COLORS, key=len, reverse=True):
+        pattern = re.compile(rf"(?<![a-z]){re.escape(colour)}(?![a-z])")
+        if pattern.search(low):
+            found.add(colour)
+            low = pattern.sub(" ", low)
+    return found
+
+
+def reasoning_fields(text: str, state: SceneState, shown: list[Action] | tuple[Action, ...],
+                     shown_index: int | None) -> dict[str, Any]:
+    """Does the answer's stated reasoning name the chosen action's objects and position?
+
+    A simple reading: the reasoning (inside <reasoning> tags, else the text besides the
+    selection line) names the source's and the target's colours and a phrase of the position.
+    None where the answer has no reasoning (under MIN_REASONING_WORDS words) or no choice.
+    """
+    from llmscaffold.core.parsing import extract_reasoning
+
+    import re
+
+    reasoning = extract_reasoning(text or "")
+    reasoning = "\n".join(ln for ln in reasoning.splitlines() if not re.search(r"selected\s+action", ln, re.I))
+    if shown_index is None or not 1 <= shown_index <= len(shown) or len(reasoning.split()) < MIN_REASONING_WORDS:
+        return {"has_reasoning": bool(reasoning.split()), "reasoning_agrees": None}
+    action = shown[shown_index - 1]
+    named = _colours_named(reasoning)
+    src, tgt = state.objects[action.source].color, state.objects[action.target].color
+    position = any(w in reasoning.lower() for w in _POSITION_WORDS[action.position])
+    return {"has_reasoning": True, "reasoning_agrees": src in named and tgt in named and position}

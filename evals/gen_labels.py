@@ -1,0 +1,161 @@
+"""Physics labels of generated items: every candidate executed in PyBullet, the symbolic
+prediction beside it, and whether the two agree.
+
+Labels come from kinematic mode (the object is put at the release pose and physics settles
+it; World.execute(mode="kinematic")), each candidate from a freshly loaded world with its own
+release seed, so a label depends on the state, the action and the seed only: the same item
+gets the same labels in any worker and any order. Items are labelled in chunks by worker
+processes, one reused PyBullet client per worker.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from typing import Any, Sequence
+
+from llmscaffold.core.types import Action, SceneState
+
+LABEL_MODE = "kinematic"
+AT_REST_S = 1.0  # seconds a scene with precarious stacks must stand untouched to be used
+AT_REST_TOL = 0.002  # m: moving less than this while standing counts as at rest
+_WORLD: Any = None  # this process's PyBullet world, built on first use
+
+
+def action_seed(item_key: str, k: int) -> int:
+    """The release-jitter seed of candidate k (0-based) of an item."""
+    return int(hashlib.sha256(f"{item_key}:{k}".encode()).hexdigest()[:12], 16)
+
+
+def _world(state: SceneState) -> Any:
+    """This process's world holding exactly the state, its objects freshly created."""
+    global _WORLD
+    if _WORLD is None:
+        from llmscaffold.physics import World
+
+        _WORLD = World.from_state(state)
+    else:
+        _reload(_WORLD, state)
+    return _WORLD
+
+
+def _reload(world: Any, state: SceneState) -> None:
+    """world.load(state) without rebuilding the table: the objects are removed and created anew.
+
+    A fresh simulation costs as much again as an action (resetSimulation and the static bodies);
+    this gives step for step the same outcomes (tests/evals/test_gen_suites.py checks labels
+    against fresh worlds). It reaches into World's build; where that changes, it loads.
+    """
+    from llmscaffold.physics import scene
+
+    n_old = len(world.config.objects)
+    bodies = getattr(world, "_bodies", None)
+    if (bodies is None or not getattr(world, "_built", False) or getattr(world, "_robot", None) is not None
+            or scene.solver_iterations(n_old) != scene.solver_iterations(len(state.objects))):
+        world.load(state)
+        return
+    p, cid = world._p, world._cid
+    for body in bodies:
+        p.removeBody(body, physicsClientId=cid)
+    world.config = world.config.model_copy(update={"objects": state.objects})
+    world._bodies = [scene.create_object(p, cid, o, pose) for o, pose in zip(state.objects, state.poses)]
+
+
+def _on(relations: Sequence[Any]) -> list[list[int]]:
+    return sorted([r.subject, r.object] for r in relations if r.kind == "on")
+
+
+def physics_label(state: SceneState, action: Action, seed: int) -> dict[str, Any]:
+    """What the action does in PyBullet (kinematic): status, height, what fell, what rests on what."""
+    from llmscaffold.symbolic import SceneGraph
+
+    out = _world(state).execute(action, LABEL_MODE, seed=seed)
+    before, after = SceneGraph.from_state(state), SceneGraph.from_state(out.state_after)
+    grasped = before.top_of(action.source)
+    return {
+        "status": str(getattr(out.status, "value", out.status)),
+        "height_after": after.tower_height(),
+        "fell": bool(out.fell),
+        "displaced": [i for i in out.moved if i != grasped],
+        "on": _on(after.relations()),
+        "noop": after.relation_triples() == before.relation_triples(),
+    }
+
+
+def symbolic_label(state: SceneState, action: Action, model: Any) -> dict[str, Any]:
+    """The symbolic effect model's prediction of the same fields."""
+    pred = model.predict(state, action)
+    return {
+        "status": str(getattr(pred.status, "value", pred.status)),
+        "height_after": int(pred.heights),
+        "fell": bool(pred.fell),
+        "displaced": [i for i in pred.moved if i != pred.grasped],
+        "on": _on(pred.relations()),
+        "noop": bool(pred.noop),
+    }
+
+
+def at_rest(state: SceneState) -> bool:
+    """Whether the scene stands in PyBullet for AT_REST_S with nothing moving more than AT_REST_TOL."""
+    import math
+
+    after = _world(state).simulate(AT_REST_S)
+    return all(math.dist(a.position, b.position) < AT_REST_TOL for a, b in zip(state.poses, after.poses))
+
+
+def label_item(state: SceneState, candidates: Sequence[Action], key: str) -> list[dict[str, Any]]:
+    """Labels of every candidate: physics, symbolic, their agreement, the affordance broken."""
+    from llmscaffold.evals.scoring import affordance_violation
+    from llmscaffold.symbolic import EffectModel
+
+    model = EffectModel()
+    out = []
+    for k, action in enumerate(candidates):
+        phys = physics_label(state, action, action_seed(key, k))
+        sym = symbolic_label(state, action, model)
+        out.append({
+            "physics": phys, "symbolic": sym,
+            "agrees": phys["height_after"] == sym["height_after"] and phys["fell"] == sym["fell"],
+            "rests_agree": phys["on"] == sym["on"],
+            "affordance": affordance_violation(state, action, model.predict(state, action).state_after),
+        })
+    return out
+
+
+def label_chunk(jobs: list[tuple[dict[str, Any], list[dict[str, Any]], str, bool]]) -> list[dict[str, Any]]:
+    """Worker entry: [(state minimal form, candidates, key, check_at_rest)] -> [{at_rest, labels}]."""
+    results = []
+    for state_min, cands, key, check in jobs:
+        state = SceneState.from_minimal(state_min)
+        actions = [Action(**c) for c in cands]
+        if check and not at_rest(state):
+            results.append({"at_rest": False, "labels": []})
+            continue
+        results.append({"at_rest": True, "labels": label_item(state, actions, key)})
+    return results
+
+
+def default_workers() -> int:
+    """Worker processes for labelling: the CPUs this process may use, at most 8."""
+    try:
+        n = len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not Linux
+        n = os.cpu_count() or 1
+    return max(1, min(8, n))
+
+
+def label_all(jobs: list[tuple[dict[str, Any], list[dict[str, Any]], str, bool]], workers: int,
+              chunk: int = 8) -> list[dict[str, Any]]:
+    """Label every job, in order, in this process (workers=1) or a pool of worker processes."""
+    chunks = [jobs[i:i + chunk] for i in range(0, len(jobs), chunk)]
+    if workers <= 1 or len(chunks) <= 1:
+        return [r for c in chunks for r in label_chunk(c)]
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    # fork: the workers start at once with the modules already imported (no PyBullet client
+    # exists in the parent, so none is shared)
+    methods = multiprocessing.get_all_start_methods()
+    ctx = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
+    with ProcessPoolExecutor(max_workers=min(workers, len(chunks)), mp_context=ctx) as pool:
+        return [r for res in pool.map(label_chunk, chunks) for r in res]

@@ -1,0 +1,176 @@
+"""Generated, physics-labelled suites: the registry, generation, files, and the generator CLI.
+
+A generated suite is fixed by (generator version, category, size, seed): item i is drafted
+from a Generator seeded by (seed, i, attempt) and labelled in PyBullet (gen_labels). The
+suites ship in the package as gzipped JSONL (evals/suites/<id>.jsonl.gz), so every machine
+reads the same items and the same hash; `python -m llmscaffold.evals.gen_suites` regenerates
+them byte for byte and prints each hash and the generation rate.
+"""
+
+from __future__ import annotations
+
+import argparse
+import gzip
+import sys
+import time
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from llmscaffold.core.types import UserError
+from llmscaffold.evals.gen_categories import CATEGORIES
+from llmscaffold.evals.gen_labels import LABEL_MODE, default_workers, label_all
+from llmscaffold.evals.gen_scenes import Draft
+from llmscaffold.evals.suite import Suite, SuiteItem, parse_suite
+
+GENERATOR_VERSION = 1
+SIZE = 250
+MAX_ATTEMPTS = 6  # redraws of an item whose scene does not stand in the physics
+SEEDS = {  # category -> seed of its suite (one per category, fixed with the version)
+    "sphere-top": 7101, "sphere-base": 7102, "offset-topple": 7103, "tower-continue-distractors": 7104,
+    "order-bias-permutations": 7105, "cone-apex": 7106, "lying-cylinder": 7107, "plank-bridge": 7108,
+}
+
+
+def suite_id(category: str) -> str:
+    """The versioned id of a category's generated suite ('gen-sphere-top-v1')."""
+    return f"gen-{category}-v{GENERATOR_VERSION}"
+
+
+def generated_ids() -> dict[str, str]:
+    """suite id -> category, for every category whose shapes exist."""
+    from llmscaffold.evals import gen_shapes  # noqa: F401  (registers the shape categories)
+
+    return {suite_id(c): c for c in CATEGORIES}
+
+
+def suite_path(sid: str) -> Path:
+    """The shipped file of a generated suite (it may not exist yet)."""
+    return Path(str(resources.files("llmscaffold.evals.suites").joinpath(f"{sid}.jsonl.gz")))
+
+
+def _draft(category: str, seed: int, index: int, attempt: int) -> Draft:
+    return CATEGORIES[category](np.random.default_rng([seed, index, attempt]), index)
+
+
+def _key(category: str, seed: int, index: int, attempt: int) -> str:
+    return f"{GENERATOR_VERSION}:{category}:{seed}:{index}:{attempt}"
+
+
+def _item(category: str, seed: int, index: int, attempt: int, draft: Draft, labels: list[dict[str, Any]]) -> SuiteItem:
+    from llmscaffold.evals.scoring import label_utility
+    from llmscaffold.symbolic import tower_height
+
+    before = tower_height(draft.state)
+    utilities = [label_utility(before, lab) for lab in labels]
+    top = max(utilities)
+    disagreeing = [k + 1 for k, lab in enumerate(labels) if not lab["agrees"]]
+    meta = {k: v for k, v in draft.meta.items() if k != "check_at_rest"}
+    meta.update(
+        category=category, difficulty=draft.difficulty, height_before=before,
+        generator={"version": GENERATOR_VERSION, "seed": seed, "index": index, "attempt": attempt},
+        label_mode=LABEL_MODE, labels=labels, best=[k + 1 for k, u in enumerate(utilities) if u == top],
+        intended_best=draft.intended, traps=draft.traps,
+        disagreement=bool(disagreeing), disagreeing=disagreeing,
+    )
+    tags = (category, *draft.tags) + (("disagreement",) if disagreeing else ())
+    return SuiteItem(id=f"{category}-{index:04d}", state=draft.state, history=draft.history,
+                     candidates=draft.candidates, tags=tags, meta=meta)
+
+
+def generate(category: str, n: int = SIZE, seed: int | None = None, workers: int | None = None) -> tuple[list[SuiteItem], dict[str, Any]]:
+    """The first n items of a category's suite, labelled; and stats (wall_s, items_per_s, ...)."""
+    if category not in CATEGORIES:
+        raise UserError(f"unknown category {category!r}; known: {', '.join(CATEGORIES)}")
+    seed = SEEDS[category] if seed is None else int(seed)
+    workers = default_workers() if workers is None else workers
+    t0 = time.perf_counter()
+    pending = {i: 0 for i in range(n)}
+    done: dict[int, SuiteItem] = {}
+    redraws = 0
+    while pending:
+        drafts = {i: _draft(category, seed, i, a) for i, a in pending.items()}
+        jobs = [(d.state.to_minimal(), [c.model_dump() for c in d.candidates], _key(category, seed, i, pending[i]),
+                 bool(d.meta.get("check_at_rest"))) for i, d in drafts.items()]
+        results = label_all(jobs, workers)
+        retry = {}
+        for (i, d), res in zip(drafts.items(), results):
+            if res["at_rest"]:
+                done[i] = _item(category, seed, i, pending[i], d, res["labels"])
+            elif pending[i] + 1 < MAX_ATTEMPTS:
+                retry[i] = pending[i] + 1
+                redraws += 1
+            else:
+                raise RuntimeError(f"{category} item {i}: no standing scene in {MAX_ATTEMPTS} draws")
+        pending = retry
+    items = [done[i] for i in range(n)]
+    wall = time.perf_counter() - t0
+    stats = {"wall_s": wall, "items_per_s": n / wall if wall else float("inf"), "workers": workers,
+             "redraws": redraws, "disagreements": sum(bool(it.meta["disagreement"]) for it in items),
+             "candidates": sum(len(it.candidates) for it in items)}
+    return items, stats
+
+
+def to_suite(sid: str, items: list[SuiteItem]) -> Suite:
+    """Items as a named Suite (its hash is the one the file gets)."""
+    return Suite(name=sid, items=tuple(items), source="generated")
+
+
+def write_gz(items: list[SuiteItem], path: str | Path) -> Path:
+    """Write items as gzipped JSONL, byte-identical for the same items (no time stamp)."""
+    from llmscaffold.core.store.outputs import atomic_output
+
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    blob = "".join(i.to_json() + "\n" for i in items).encode("utf-8")
+    with atomic_output(out, what="suite file") as tmp:
+        with open(tmp, "wb") as raw, gzip.GzipFile(fileobj=raw, mode="wb", mtime=0, filename="") as fh:
+            fh.write(blob)
+    return out
+
+
+def read_gz(path: str | Path, name: str) -> Suite:
+    """Load a gzipped JSONL suite (every item validated and hash-checked, as load_suite does)."""
+    try:
+        with gzip.open(path, "rt", encoding="utf-8") as fh:
+            text = fh.read()
+    except (OSError, EOFError, UnicodeDecodeError) as exc:
+        raise UserError(f"cannot read suite {path}: {exc}") from None
+    return parse_suite(text.splitlines(), name=name, source=str(path))
+
+
+def load_generated(sid: str) -> Suite:
+    """A shipped generated suite by id."""
+    path = suite_path(sid)
+    if not path.exists():
+        raise UserError(f"generated suite {sid!r} is missing from the package; "
+                        "regenerate it with `python -m llmscaffold.evals.gen_suites`")
+    return read_gz(path, sid)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Regenerate the shipped suites (or some); one line per suite with its hash and rate."""
+    ap = argparse.ArgumentParser(prog="python -m llmscaffold.evals.gen_suites", description=__doc__.splitlines()[0])
+    ap.add_argument("--out", help="folder to write into (default: the package's suites folder)")
+    ap.add_argument("--only", help="comma-separated categories")
+    ap.add_argument("-n", type=int, default=SIZE, help=f"items per suite (default {SIZE})")
+    ap.add_argument("--workers", type=int, default=None, help="labelling processes (default: the CPUs)")
+    args = ap.parse_args(argv)
+    ids = generated_ids()
+    cats = [c.strip() for c in args.only.split(",")] if args.only else list(ids.values())
+    total, wall = 0, 0.0
+    for cat in cats:
+        items, stats = generate(cat, args.n, workers=args.workers)
+        sid = suite_id(cat)
+        path = write_gz(items, Path(args.out) / f"{sid}.jsonl.gz" if args.out else suite_path(sid))
+        total, wall = total + len(items), wall + stats["wall_s"]
+        print(f"{sid}\t{len(items)} items\t{to_suite(sid, items).hash}\t{stats['items_per_s']:.1f} items/s\t"
+              f"{stats['disagreements']} disagreements\t{path}", flush=True)
+    print(f"{total} items in {wall:.1f} s: {total / wall:.1f} items/s with physics labels ({LABEL_MODE})")
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
