@@ -5,7 +5,9 @@ Run: python bench/render.py [--quick] [--json PATH] [--floor NAME=VALUE] [--repe
 
 Figures, each the median and range over repeats (a repeat is the mean of --frames frames):
 - main view and side view of a 4 cubes + 1 sphere scene with a 3-tower, the arm loaded;
-- a recorded state rebuilt and rendered (what a replay or the viewer pays per picture).
+- a recorded state rebuilt and rendered (what a replay or the viewer pays per picture);
+- the issue's floor: a replay of a 10-step arm-mode session (4 cubes + 1 sphere, random policy) with
+  `llmscaffold replay`'s defaults (640x480, the arm's motion, 2 rendering processes), seconds per replay.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from llmscaffold.core.types import Action, WorldConfig, make_objects
 # On the shared 2-core development machine a frame takes ~0.3 s; the floor leaves room for load.
 FRAME_FLOOR_MS = 800.0
 REBUILD_FLOOR_MS = 1200.0
+REPLAY_FLOOR_S = 30.0  # issue 13: a 10-step arm-mode session renders in 30 s or less on this machine
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -30,6 +33,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--frames", type=int, default=10)
     ap.add_argument("--width", type=int, default=800)
     ap.add_argument("--height", type=int, default=600)
+    ap.add_argument("--replays", type=int, default=3, help="replays of the 10-step arm session timed (default 3)")
     args = ap.parse_args(argv)
     gate = Gate("render", args)
     repeats, frames = (3, 3) if args.quick else (args.repeats, args.frames)
@@ -64,7 +68,35 @@ def main(argv: list[str] | None = None) -> int:
             vals.append((time.perf_counter() - t0) * 1000 / frames)
         gate.figure("rebuild_ms_per_frame", f"state rebuilt + main view, {size}", vals,
                     f"repeats of {frames} frames", REBUILD_FLOOR_MS, "<=", "ms")
+    _replay(gate, 1 if args.quick else args.replays)
     return gate.finish()
+
+
+def _replay(gate: Gate, repeats: int) -> None:
+    """Record a 10-step arm-mode session once, then time its replay with the CLI's defaults."""
+    import tempfile
+    from pathlib import Path
+
+    from llmscaffold.core.config import make_config
+    from llmscaffold.core.session import run_experiment
+    from llmscaffold.core.store import RunStore
+    from llmscaffold.evals.replay import replay
+    from llmscaffold.evals.replay_frames import workers_for
+
+    with tempfile.TemporaryDirectory() as d:
+        with RunStore(Path(d) / "arm.db") as store:
+            cfg = make_config(None, objects="4 cubes + 1 sphere", policy="random", mode="arm", sessions=1,
+                              steps=10, seed=3)
+            run_id = run_experiment(cfg, store, progress=False)
+            vals, done = [], None
+            for k in range(repeats):
+                done = replay(store, run_id, 0, Path(d) / f"r{k}.gif")
+                vals.append(done.seconds)
+    assert done is not None
+    gate.figure("replay_arm_10_steps_s", f"replay of a 10-step arm session, 640x480, motion, "
+                f"{done.pictures} pictures on {done.workers} processes", vals, "replays", REPLAY_FLOOR_S, "<=", "s")
+    gate.note(f"replay: {done.frames} frames shown, {done.pictures} distinct pictures rendered "
+              f"(default workers for that many: {workers_for(done.pictures, None)})")
 
 
 if __name__ == "__main__":

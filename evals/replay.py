@@ -11,6 +11,7 @@ import numpy as np
 
 from llmscaffold.core.records import StepRecord
 from llmscaffold.core.types import UserError
+from llmscaffold.evals.replay_frames import Job, Pose, Scene, paint_all, workers_for
 
 FORMATS = (".gif", ".mp4")
 FPS = 10
@@ -18,6 +19,7 @@ HOLD_S = 1.2  # how long the before and after frames stay up
 MOTION_FRAMES = 6  # arm-motion frames per action: enough to follow it, cheap enough for 30 s a session
 SAMPLE_EVERY = 10  # simulation steps between recorded arm poses (each costs microseconds, not a render)
 CAPTION_H = 64
+DEFAULT_SIZE = (640, 480)
 
 
 @dataclass
@@ -26,10 +28,15 @@ class Replay:
 
     out: Path
     frames: int
+    """Frames shown at FPS (a held picture counts once per tenth of a second)."""
     steps: int
     seconds: float
     motion_steps: int
     """Steps whose arm motion was re-enacted (arm mode only)."""
+    pictures: int = 0
+    """Distinct scenes and arm poses rendered (a state shown twice is rendered once)."""
+    workers: int = 1
+    """Processes that rendered them."""
 
 
 def _font(size: int) -> Any:
@@ -55,23 +62,13 @@ def caption(img: np.ndarray, lines: Sequence[str]) -> np.ndarray:
     return np.asarray(canvas)
 
 
-def _inset(main: np.ndarray, side: np.ndarray) -> np.ndarray:
-    """The side view (a third as wide) in the main view's top-right corner, with a thin frame."""
-    h, w, _ = main.shape
-    sh, sw, _ = side.shape
-    small = side
-    out = main.copy()
-    out[4:sh + 8, w - sw - 8:w - 4] = 40
-    out[6:sh + 6, w - sw - 6:w - 6] = small
-    return out
-
-
-def _motion(renderer: Any, rec: StepRecord, points: list, size: tuple[int, int]) -> list[np.ndarray]:
-    """Re-enact the step's action in arm mode from its recorded start; frames of the arm on its way."""
-    world = renderer.world(rec.state_before)  # rebuilt: physics starts from the recorded state
-    sim, robot = world._sim, world._arm()
+def _motion(world: Any, rec: StepRecord) -> list[Pose]:
+    """Re-enact the step's action in arm mode from its recorded start; the arm's poses on its way."""
+    world.load(rec.state_before)  # physics starts from the recorded state
+    sim, robot = world._sim, world.show_arm()
     p, cid = world._p, world._cid
-    samples: list[tuple[list[float], list[tuple]]] = []
+    joints = range(p.getNumJoints(robot.body, physicsClientId=cid))
+    samples: list[Pose] = []
     step, count = sim.step, [0]
 
     def sampling_step(n: int = 1) -> None:
@@ -79,9 +76,10 @@ def _motion(renderer: Any, rec: StepRecord, points: list, size: tuple[int, int])
         count[0] += n
         if count[0] >= SAMPLE_EVERY:
             count[0] = 0
-            q = [s[0] for s in p.getJointStates(robot.body, range(p.getNumJoints(robot.body, physicsClientId=cid)),
-                                                physicsClientId=cid)]
-            samples.append((q, [p.getBasePositionAndOrientation(b, physicsClientId=cid) for b in world._bodies]))
+            q = tuple(s[0] for s in p.getJointStates(robot.body, joints, physicsClientId=cid))
+            bodies = tuple((tuple(pos), tuple(orn)) for pos, orn in
+                           (p.getBasePositionAndOrientation(b, physicsClientId=cid) for b in world._bodies))
+            samples.append(Pose(rec.state_before, q, bodies))
 
     sim.step = sampling_step  # the World's Sim has no hook: an instance attribute shadows its method
     try:
@@ -90,24 +88,62 @@ def _motion(renderer: Any, rec: StepRecord, points: list, size: tuple[int, int])
         del sim.step
     if not samples:
         return []
-    frames = []
-    for k in np.linspace(0, len(samples) - 1, min(MOTION_FRAMES, len(samples))).round().astype(int):
-        q, poses = samples[k]
-        for j, v in enumerate(q):
-            p.resetJointState(robot.body, j, v, physicsClientId=cid)
-        for b, (pos, orn) in zip(world._bodies, poses):
-            p.resetBasePositionAndOrientation(b, pos, orn, physicsClientId=cid)
-        frames.append(renderer.frame("main", points))
-    return frames
+    picks = np.linspace(0, len(samples) - 1, min(MOTION_FRAMES, len(samples))).round().astype(int)
+    return [samples[k] for k in picks]
+
+
+def _plan(steps: Sequence[StepRecord], world_config: Any, motion: bool) -> tuple[list[Job], list[tuple], int]:
+    """The pictures to render (each state once), the frames (picture index, caption lines, tenths held), and
+    how many steps' arm motion is among them."""
+    jobs: list[Job] = []
+    n_motion = 0
+    seen: dict[str, int] = {}
+    frames: list[tuple] = []
+    hold = max(1, round(HOLD_S * FPS))
+
+    def scene(state: Any) -> int:
+        if state.state_id not in seen:
+            seen[state.state_id] = len(jobs)
+            jobs.append(Scene(state))
+        return seen[state.state_id]
+
+    names = steps[0].state_before.names()
+    world = None
+    try:
+        for rec in steps:
+            action = rec.decision.action
+            sentence = action.sentence(rec.state_before.objects) if action is not None else "no action"
+            head = f"step {rec.step + 1}/{len(steps)}: {sentence}"
+            frames.append((scene(rec.state_before), (head, f"before: tower height {rec.height_before}"), hold))
+            if motion and rec.mode == "arm" and action is not None:
+                if world is None:
+                    from llmscaffold.physics import World
+
+                    world = World.from_state(rec.state_before, world_config)
+                poses = _motion(world, rec)
+                n_motion += bool(poses)
+                for pose in poses:
+                    frames.append((len(jobs), (head, "the arm at work (re-enacted from the recorded start)"), 1))
+                    jobs.append(pose)
+            fell = ", fell" if rec.fell else ""
+            moved = ", moved: " + ", ".join(names[m] for m in rec.moved) if rec.moved else ""
+            frames.append((scene(rec.state_after), (head, f"after: {rec.status.value}{fell}{moved}; tower height "
+                                                          f"{rec.height_after}"), hold))
+    finally:
+        if world is not None:
+            world.close()
+    return jobs, frames, n_motion
 
 
 def render_session(steps: Sequence[StepRecord], out: Path, world_config: Any = None,
-                   size: tuple[int, int] = (640, 480), motion: bool = True,
-                   progress: Callable[[int], None] | None = None) -> Replay:
-    """Write the session's steps to out (.gif or .mp4): before, arm motion (arm mode), after; captioned."""
-    import imageio.v3 as iio
+                   size: tuple[int, int] = DEFAULT_SIZE, motion: bool = True,
+                   progress: Callable[[int, int], None] | None = None, workers: int | None = None) -> Replay:
+    """Write the session's steps to out (.gif or .mp4): before, arm motion (arm mode), after; captioned.
 
-    from llmscaffold.evals.snapshots import Renderer, state_points
+    workers: processes rendering the pictures (default: 2 for a session with many, else 1); the file is
+    the same whatever the count.
+    """
+    from llmscaffold.evals.snapshots import state_points
     from llmscaffold.physics.render import ARM_POINTS
 
     out = Path(out)
@@ -119,48 +155,21 @@ def render_session(steps: Sequence[StepRecord], out: Path, world_config: Any = N
     # One camera for the whole session, so nothing jumps between frames
     side_points = state_points([steps[0].state_before, *(s.state_after for s in steps)])
     points = side_points + list(ARM_POINTS)
-    hold = max(1, round(HOLD_S * FPS))
-    frames: list[np.ndarray] = []
-    n_motion = 0
-    with Renderer(world_config, *size) as r:
-        names = steps[0].state_before.names()
-        for i, rec in enumerate(steps):
-            action = rec.decision.action
-            sentence = action.sentence(rec.state_before.objects) if action is not None else "no action"
-            head = f"step {rec.step + 1}/{len(steps)}: {sentence}"
-            inset = (size[0] // 3, size[1] // 3)
-            before = _inset(r.render(rec.state_before, "main", points), r.frame("side", side_points, inset))
-            frames += [caption(before, [head, f"before: tower height {rec.height_before}"])] * hold
-            if motion and rec.mode == "arm" and action is not None:
-                moving = _motion(r, rec, points, size)
-                n_motion += bool(moving)
-                frames += [caption(f, [head, "the arm at work (re-enacted from the recorded start)"]) for f in moving]
-            fell = ", fell" if rec.fell else ""
-            moved = ", moved: " + ", ".join(names[m] for m in rec.moved) if rec.moved else ""
-            after = _inset(r.render(rec.state_after, "main", points), r.frame("side", side_points, inset))
-            frames += [caption(after, [head, f"after: {rec.status.value}{fell}{moved}; tower height "
-                                             f"{rec.height_after}"])] * hold
-            if progress is not None:
-                progress(i + 1)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.name}.tmp{out.suffix}")
-    try:
-        if out.suffix.lower() == ".gif":
-            iio.imwrite(tmp, np.stack(frames), extension=".gif", duration=1000 // FPS, loop=0)
-        else:
-            # even sides: the H.264 encoder's yuv420p needs them
-            h, w = frames[0].shape[0] // 2 * 2, frames[0].shape[1] // 2 * 2
-            iio.imwrite(tmp, np.stack([f[:h, :w] for f in frames]), extension=".mp4", fps=FPS, codec="libx264",
-                        plugin="FFMPEG", macro_block_size=1)
-        tmp.replace(out)
-    finally:
-        tmp.unlink(missing_ok=True)
-    return Replay(out=out, frames=len(frames), steps=len(steps), seconds=time.perf_counter() - t0,
-                  motion_steps=n_motion)
+    jobs, plan, n_motion = _plan(steps, world_config, motion)
+    n_workers = workers_for(len(jobs), workers)
+    pictures = paint_all(jobs, world_config, size, points, side_points, n_workers, progress)
+    frames = [(caption(pictures[k], lines), held) for k, lines, held in plan]
+    from llmscaffold.evals.replay_encode import write_frames
+
+    write_frames(out, frames, FPS)
+    return Replay(out=out, frames=sum(h for _, h in frames), steps=len(steps), seconds=time.perf_counter() - t0,
+                  motion_steps=n_motion,
+                  pictures=len(jobs), workers=n_workers)
 
 
-def replay(store: Any, run_id: str, session: int, out: Path, size: tuple[int, int] = (640, 480),
-           motion: bool = True, progress: Callable[[int], None] | None = None) -> Replay:
+def replay(store: Any, run_id: str, session: int, out: Path, size: tuple[int, int] = DEFAULT_SIZE,
+           motion: bool = True, progress: Callable[[int, int], None] | None = None,
+           workers: int | None = None) -> Replay:
     """Replay session of run_id from the store to out."""
     info = store.run(run_id)
     sessions = [s.session_index for s in store.sessions(run_id)]
@@ -168,7 +177,7 @@ def replay(store: Any, run_id: str, session: int, out: Path, size: tuple[int, in
         have = f"0..{max(sessions)}" if sessions else "none"
         raise UserError(f"run {run_id} has no session {session} (sessions: {have})")
     steps = list(store.steps(run_id, session))
-    return render_session(steps, out, info.experiment_config().world_config(), size, motion, progress)
+    return render_session(steps, out, info.experiment_config().world_config(), size, motion, progress, workers)
 
 
 def tallest_session(store: Any, run_id: str) -> int | None:

@@ -39,8 +39,8 @@ class Renderer:
             self._world = self._World.from_state(state, self._config)
         else:
             self._world.load(state)
-        # World loads its arm lazily and has no public switch for it; a rebuilt scene has none
-        self._world._arm()
+        # World loads its arm lazily (a rebuilt scene has none): pictures show it
+        self._world.show_arm()
         return self._world
 
     def show(self, state: SceneState) -> Any:
@@ -55,7 +55,7 @@ class Renderer:
         from llmscaffold.physics.placement import set_poses
 
         set_poses(w._sim, w._bodies, state.poses)
-        w._arm().reset_home()
+        w.show_arm().reset_home()
         return w
 
     def frame(self, view: str = "main", points: Sequence[Sequence[float]] | None = None,

@@ -16,8 +16,9 @@ from llmscaffold.physics import placement as pl
 from llmscaffold.physics.kinematics import IK_POS_TOL, down_rotation
 from llmscaffold.physics.robot import Robot, Sim
 from llmscaffold.physics.scene import (
-    DT, build_static, configure, create_object, on_table, spawn_poses, yaw_of,
+    DT, bounds, build_static, configure, create_object, on_table, spawn_poses, yaw_of,
 )
+from llmscaffold.symbolic.geometry import GRIP_MAX_WIDTH, inner_radius, too_wide
 
 Mode = Literal["kinematic", "arm", "symbolic"]
 MODES = ("kinematic", "arm", "symbolic")
@@ -25,9 +26,10 @@ MODES = ("kinematic", "arm", "symbolic")
 # (drawn from the world's Generator) also keeps a cube from balancing on a sphere, which
 # only an exactly centred placement does in the simulator.
 JITTER = (0.004, 0.008)
-# What the parallel-jaw gripper can hold: its fingers open 2 x 4.5 cm and reach 1.5 cm
-# below the grasp point.
-MIN_SIZE, MAX_SIZE = 0.02, 0.08
+# Object widths a world takes: the parallel-jaw gripper's fingers reach 1.5 cm below the grasp
+# point (narrower objects slip under them) and open 2 x 4.5 cm (symbolic.geometry.GRIP_MAX_WIDTH:
+# wider ones are too_wide to grasp, but stand on the table as targets, up to MAX_SIZE).
+MIN_SIZE, MAX_SIZE = 0.02, 0.15
 PENETRATION = 0.004  # resting contacts overlap by a millimetre or so; more is an error
 
 
@@ -65,8 +67,9 @@ class World:
         self.config = config if config is not None else WorldConfig()
         for o in self.config.objects:
             if not MIN_SIZE <= o.size <= MAX_SIZE:
-                raise UserError(f"the {o.name} is {o.size} m; the gripper handles objects from "
-                                f"{MIN_SIZE} to {MAX_SIZE} m: choose a size in that range")
+                raise UserError(f"the {o.name} is {o.size} m wide; a world takes objects from "
+                                f"{MIN_SIZE} to {MAX_SIZE} m (the gripper closes on those up to "
+                                f"{GRIP_MAX_WIDTH} m): choose a size in that range")
         self._given = tuple(self.config.objects)  # what reset draws from (load() replaces config's)
         self._p = p
         self._cid = p.connect(p.DIRECT)
@@ -133,6 +136,11 @@ class World:
         self._require_built()
         return SceneState(objects=self.config.objects, poses=pl.read_poses(self._sim, self._bodies))
 
+    def show_arm(self) -> Robot:
+        """The arm, loaded at home if this world has none yet (pictures show it; physics then steps it too)."""
+        self._require_built()
+        return self._arm()
+
     def _arm(self) -> Robot:
         if self._robot is None:
             self._robot = Robot(self._sim)
@@ -189,6 +197,9 @@ class World:
             return outcome(OutcomeStatus.off_table,
                            f"the release point {np.round(spot, 3).tolist()} is beyond the table")
         release_xy = (spot[0] + radius * math.cos(angle), spot[1] + radius * math.sin(angle))
+        if too_wide(before.objects[grasped], before.poses[grasped].orientation):
+            return outcome(OutcomeStatus.too_wide, f"the {before.objects[grasped].name} is wider than the "
+                           f"gripper opens ({GRIP_MAX_WIDTH} m) whichever way it turns")
         try:
             if mode == "kinematic":
                 if self._robot is not None:  # an earlier arm action left it over the scene
@@ -220,7 +231,8 @@ class World:
                    ) -> tuple[OutcomeStatus, str, tuple[float, float, float] | None]:
         spec, pose = before.objects[grasped], before.poses[grasped]
         yaw = yaw_of(pose.orientation)
-        z = pl.landing_z(self._sim, spec, release_xy, yaw, skip=self._bodies[grasped]) + pl.RELEASE_GAP
+        z = pl.landing_z(self._sim, spec, release_xy, yaw, skip=self._bodies[grasped],
+                         orientation=pose.orientation) + pl.RELEASE_GAP
         release = (release_xy[0], release_xy[1], z)
         why = self._reach(np.array(pose.position), np.array(release))
         if why:
@@ -314,13 +326,15 @@ def _check_rebuildable(state: SceneState) -> None:
     names = state.names()
     for i, (o, p) in enumerate(zip(state.objects, pos)):
         inside_x = TABLE_X[0] < p[0] < TABLE_X[1] and TABLE_Y[0] < p[1] < TABLE_Y[1]
-        if inside_x and p[2] < TABLE_TOP_Z + o.size / 2 - PENETRATION and p[2] > o.size / 2:
+        below = bounds(o, state.poses[i].orientation)[4]  # centre above the lowest point
+        if inside_x and p[2] < TABLE_TOP_Z + below - PENETRATION and p[2] > below:
             raise UserError(f"the {names[i]} at z={p[2]:.3f} is inside the table (its top is "
-                            f"at {TABLE_TOP_Z}); put it at z >= {TABLE_TOP_Z + o.size / 2:.3f}")
-        if p[2] < o.size / 2 - PENETRATION:
+                            f"at {TABLE_TOP_Z}); put it at z >= {TABLE_TOP_Z + below:.3f}")
+        if p[2] < below - PENETRATION:
             raise UserError(f"the {names[i]} at z={p[2]:.3f} is below the floor")
         for j in range(i):
-            gap = float(np.linalg.norm(p - pos[j])) - (o.size + state.objects[j].size) / 2
+            # balls inside each object must not overlap (half the width; a quarter for a cone)
+            gap = float(np.linalg.norm(p - pos[j])) - inner_radius(o) - inner_radius(state.objects[j])
             if gap < -PENETRATION:
                 raise UserError(f"the {names[i]} and the {names[j]} overlap by {-gap * 1000:.0f} mm; "
                                 "move them apart")

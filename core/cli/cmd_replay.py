@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import sys
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -20,6 +19,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", required=True, help="output file ending in .gif or .mp4 (MP4 needs imageio-ffmpeg)")
     p.add_argument("--size", default="640x480", metavar="WxH", help="frame size (default 640x480)")
     p.add_argument("--no-motion", action="store_true", help="before and after frames only, also in arm mode")
+    p.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="processes rendering the frames (default: 2 for a long session, 1 for a short one)")
     p.set_defaults(func=run)
 
 
@@ -36,8 +37,9 @@ def run(args: argparse.Namespace) -> int:
     """Render the replay."""
     from pathlib import Path
 
-    from llmscaffold.core.store import RunStore
     from llmscaffold.core.cli.common import run_or_latest
+    from llmscaffold.core.progress import bar
+    from llmscaffold.core.store import RunStore
     from llmscaffold.core.store.outputs import check_output
     from llmscaffold.core.types import UserError
 
@@ -56,26 +58,23 @@ def run(args: argparse.Namespace) -> int:
         session = args.session if args.session is not None else tallest_session(store, run_id)
         if session is None:
             raise UserError(f"run {run_id} has no recorded steps to replay")
-        bar = _bar(store, run_id, session)
-        try:
-            done = replay(store, run_id, session, Path(args.out), size, not args.no_motion,
-                          bar.update_to if bar else None)
-        finally:
-            if bar:
-                bar.close()
+        with bar(None, "replay", unit="picture") as b:
+            done = replay(store, run_id, session, Path(args.out), size, not args.no_motion, _progress(b),
+                          args.workers)
     motion = f", arm motion in {done.motion_steps}" if done.motion_steps else ""
     print(f"wrote {done.out}: run {run_id}, session {session}, {done.steps} steps{motion}, "
-          f"{done.frames} frames in {done.seconds:.1f} s")
+          f"{done.frames} frames ({done.pictures} pictures, {done.workers} process(es)) in {done.seconds:.1f} s")
     return 0
 
 
-def _bar(store, run_id: str, session: int):
-    """A progress bar over the session's steps on a terminal; None when stderr is not one."""
-    if not sys.stderr.isatty():
-        return None
-    from tqdm import tqdm
+def _progress(b):
+    """A (done, total) callback driving the bar, or None off a terminal."""
+    from llmscaffold.core.progress import counter
 
-    n = sum(1 for s, *_ in store.heights(run_id) if s == session)
-    bar = tqdm(total=n, desc="replay", unit="step", leave=False)
-    bar.update_to = lambda k: bar.update(k - bar.n)  # type: ignore[attr-defined]
-    return bar
+    if counter(b) is None:
+        return None
+
+    def tick(done: int, total: int) -> None:
+        b.total = total
+        b.update_to(done)
+    return tick

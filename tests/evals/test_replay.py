@@ -44,8 +44,12 @@ def test_arm_mode_reenacts_the_motion(tmp_path):
     from llmscaffold.evals.replay import replay
 
     with RunStore(path) as store:
-        done = replay(store, store.runs()[-1].run_id, 0, tmp_path / "a.gif", (160, 120))
-    assert done.motion_steps == 1 and done.frames > 2 * 12
+        run_id = store.runs()[-1].run_id
+        done = replay(store, run_id, 0, tmp_path / "a.gif", (160, 120), workers=1)
+        two = replay(store, run_id, 0, tmp_path / "b.gif", (160, 120), workers=2)
+    assert done.motion_steps == 1 and done.frames > 2 * 12 and done.pictures == 2 + 6
+    # two rendering processes write the very same file as one
+    assert two.workers == 2 and (tmp_path / "b.gif").read_bytes() == (tmp_path / "a.gif").read_bytes()
 
 
 @pytest.mark.parametrize("argv, message", [
@@ -56,3 +60,19 @@ def test_arm_mode_reenacts_the_motion(tmp_path):
 def test_bad_input_is_one_line(db, capsys, argv, message):
     assert main(["replay", "--db", str(db), *argv]) == 2
     assert message in capsys.readouterr().err
+
+
+def test_show_arm_loads_the_arm_once_into_a_rebuilt_world():
+    from llmscaffold.core.types import WorldConfig, make_objects
+    from llmscaffold.physics import World
+
+    world = World(WorldConfig(objects=make_objects(["cube"] * 2)))
+    try:
+        world.reset(0)
+        n = world._p.getNumBodies(physicsClientId=world._cid)
+        arm = world.show_arm()
+        assert world.show_arm() is arm and world._p.getNumBodies(physicsClientId=world._cid) == n + 1
+        world.load(world.state())  # a rebuilt scene holds no arm until shown again
+        assert world.show_arm() is not arm
+    finally:
+        world.close()
