@@ -20,7 +20,7 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from llmscaffold.core.types import UserError
 from llmscaffold.evals.order_bias import Presentation, presentation_fields, presentations
-from llmscaffold.evals.scoring import ItemScorer, PhysicsVerifier
+from llmscaffold.evals.scoring import ItemScorer, PhysicsVerifier, reasoning_fields, scorer_for
 from llmscaffold.evals.suite import Suite, SuiteItem, load_suite
 
 
@@ -148,7 +148,7 @@ def build_tasks(suite: Suite, permutations: int | None) -> list[_Task]:
     model = EffectModel()
     tasks = []
     for item in suite.items:
-        scorer = ItemScorer(item.state, item.candidates, model)
+        scorer = scorer_for(item.state, item.candidates, item.meta, model)  # physics labels if generated
         rels = relations(item.state)
         p = permutations if permutations is not None else int(item.meta.get("permutations", 1))
         tasks += [_Task(item, pres, scorer, rels) for pres in presentations(item, p)]
@@ -158,10 +158,14 @@ def build_tasks(suite: Suite, permutations: int | None) -> list[_Task]:
 def _render(task: _Task, variant: str, notes: list[str], structured: bool) -> list[dict[str, str]]:
     from llmscaffold.core import prompts
 
-    return prompts.messages(
+    msgs = prompts.messages(
         task.item.state, task.item.history, task.shown, variant, notes,
         object_order=task.pres.object_order, relations=task.relations, structured=structured,
     )
+    note = task.item.meta.get("scene_note")  # what relations cannot say (a generated item's offsets)
+    if note and isinstance(msgs[-1].get("content"), str):
+        msgs[-1] = {**msgs[-1], "content": f"{msgs[-1]['content']}\n{note}"}
+    return msgs
 
 
 def _parse(text: str, task: _Task, structured: bool) -> tuple[int | None, str | None]:
@@ -298,6 +302,7 @@ class _Run:
     def _row(self, model: str, task: _Task, variant: str, k: int, comp: Any, structured: bool) -> dict[str, Any]:
         shown_index, perr = _parse(comp.text, task, structured)
         score = score_answer(task, shown_index, self.verifier)
+        score.update(reasoning_fields(comp.text, task.item.state, task.shown, shown_index))
         score["cached"] = bool(comp.cached)
         return dict(
             bench_id=self.result.bench_id, suite=self.suite.name, item_id=task.pres.task_id, model=model,
