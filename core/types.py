@@ -144,7 +144,7 @@ class ObjectSpec(_Frozen):
     @property
     def name(self) -> str:
         """'red cube', 'black tall box', as the prompts say it."""
-        return f"{self.color} {SHAPE_NOUN[self.shape]}"
+        return f"{self.color} {SHAPE_NOUN.get(self.shape, self.shape)}"
 
     @property
     def half_extents(self) -> tuple[float, float, float]:

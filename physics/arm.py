@@ -10,7 +10,8 @@ import numpy as np
 from llmscaffold.core.types import OutcomeStatus, SceneState
 from llmscaffold.physics import placement as pl
 from llmscaffold.physics.robot import Robot, Sim
-from llmscaffold.physics.scene import yaw_of
+from llmscaffold.physics.scene import bounds, yaw_of
+from llmscaffold.symbolic.geometry import GRIP_MAX_WIDTH, extents, yaw_free
 from llmscaffold.physics.urdf import GRIPPER
 
 CLEARANCE = 0.025  # margin between a carried object's bottom and the highest top
@@ -29,8 +30,24 @@ Result = tuple[OutcomeStatus, str, "tuple[float, float, float] | None"]
 
 def _travel_z(state: SceneState, held: int) -> float:
     """A TCP height from which the held object's bottom clears every top by CLEARANCE."""
-    tops = [p.position[2] + o.size / 2 for o, p in zip(state.objects, state.poses)]
-    return max(tops) + state.objects[held].size / 2 + CLEARANCE
+    tops = [p.position[2] + bounds(o, p.orientation)[5] for o, p in zip(state.objects, state.poses)]
+    return max(tops) + bounds(state.objects[held], state.poses[held].orientation)[4] + CLEARANCE
+
+
+def _radius(spec, orientation, cube_factor: float = math.sqrt(2)) -> float:
+    """Horizontal reach of an object from its centre (a cube's half size times cube_factor)."""
+    if spec.shape == "cube" or spec.shape == "sphere":
+        return spec.size / 2 * (cube_factor if spec.shape == "cube" else 1.0)
+    b = bounds(spec, orientation)
+    return math.hypot(max(b[0], b[1]), max(b[2], b[3]))
+
+
+def _grip_half(spec, orientation) -> float:
+    """Half the width the fingers close across (half the size for cubes and spheres)."""
+    if spec.shape == "cube" or spec.shape == "sphere":
+        return spec.size / 2
+    e = extents(spec, yaw_free(orientation))
+    return min(e[0] + e[1], e[2] + e[3]) / 2
 
 
 def _touches_other(sim: Sim, body: int, allowed: Sequence[int]) -> bool:
@@ -48,20 +65,26 @@ def grasp_yaw(state: SceneState, index: int, current: float = 0.0) -> float:
     if spec.shape == "cube":
         base = yaw_of(pose.orientation)
         options = [base + k * math.pi / 2 for k in range(4)]
-    else:
+    elif spec.shape == "sphere":
         options = [k * math.pi / 4 for k in range(8)]
+    else:  # across the object's narrow side: the closing axis along its (yaw-free) x or y
+        base = yaw_of(pose.orientation)
+        e = extents(spec, yaw_free(pose.orientation))
+        across = [k for k in range(4) if (e[0] + e[1] if k % 2 else e[2] + e[3]) <= GRIP_MAX_WIDTH + 1e-9]
+        options = [base + k * math.pi / 2 for k in (across or range(4))]
     c = np.array(pose.position)
-    reach_u = spec.size / 2 + PRE_GRASP + GRIPPER.finger[1]  # finger outer faces, open
+    reach_u = _grip_half(spec, pose.orientation) + PRE_GRASP + GRIPPER.finger[1]  # finger outer faces, open
     reach_v = GRIPPER.finger[0] / 2
+    below = bounds(spec, pose.orientation)[4]
     rooms = []
     for yaw in options:
         u = np.array([math.sin(yaw), -math.cos(yaw)])  # the closing axis (tool y)
         room = 1.0
         for j, (o, p) in enumerate(zip(state.objects, state.poses)):
             d = np.array(p.position) - c
-            if j == index or abs(d[2]) > spec.size / 2 + o.size / 2 + FINGER_TIP:
+            if j == index or abs(d[2]) > below + bounds(o, p.orientation)[4] + FINGER_TIP:
                 continue
-            r = o.size / 2 * (math.sqrt(2) if o.shape == "cube" else 1.0)
+            r = _radius(o, p.orientation)
             du, dv = abs(d[:2] @ u), abs(d[0] * u[1] - d[1] * u[0])
             room = min(room, max(du - reach_u - r, dv - reach_v - r))
         rooms.append(room)
@@ -82,9 +105,11 @@ def pick_and_place(sim: Sim, robot: Robot, bodies: Sequence[int], before: SceneS
     body = bodies[grasped]
     grasp = np.array(pose.position)
     # Small objects are held above their centre, so the finger tips stay off the support.
-    grasp[2] = max(grasp[2], grasp[2] - spec.size / 2 + FINGER_TIP + 0.003)
+    reach = bounds(spec, pose.orientation)
+    grasp[2] = max(grasp[2], grasp[2] - reach[4] + FINGER_TIP + 0.003)
     travel = _travel_z(before, grasped)
-    land = pl.landing_z(sim, spec, release_xy, yaw_of(pose.orientation), skip=body)
+    land = pl.landing_z(sim, spec, release_xy, yaw_of(pose.orientation), skip=body, orientation=pose.orientation)
+    opening = _grip_half(spec, pose.orientation) + PRE_GRASP
     release = np.array([release_xy[0], release_xy[1], land + pl.RELEASE_GAP])
     for label, pt in (("grasp", grasp), ("release", release)):
         if robot.line(pt, pt, yaw, robot.home_q) is None:
@@ -94,17 +119,17 @@ def pick_and_place(sim: Sim, robot: Robot, bodies: Sequence[int], before: SceneS
     here = robot.tcp_position()
     # Straight over to just above the object when nothing is in the way; else up to a safe
     # height, across and down (see _route).
-    pre_grasp = grasp + np.array([0.0, 0.0, spec.size / 2 + FINGER_TIP + HOVER])
+    pre_grasp = grasp + np.array([0.0, 0.0, reach[5] + FINGER_TIP + HOVER])
     # The object to grasp counts as an obstacle until the gripper is right above it.
     approach = _path(robot, _route(before, here, pre_grasp, -1, None) + [grasp], yaw, yaw_now)
     if approach is None:
         return OutcomeStatus.unreachable, "no reachable path to the grasp point", None
-    robot.grip(opening=spec.size / 2 + PRE_GRASP, max_steps=12)
+    robot.grip(opening=opening, max_steps=12)
     for seg in approach:
         robot.track(seg)
     robot.grip(opening=0.0)
     if not all(robot.touching(body)):
-        robot.grip(opening=spec.size / 2 + PRE_GRASP)
+        robot.grip(opening=opening)
         _retreat(robot, travel, yaw)
         return OutcomeStatus.grasp_failed, f"the fingers closed on nothing at the {spec.name}", None
 
@@ -114,10 +139,10 @@ def pick_and_place(sim: Sim, robot: Robot, bodies: Sequence[int], before: SceneS
     near = np.array([release[0], release[1], release[2] + CREEP_FROM - offset])
     lift = robot.tcp_position() + np.array([0.0, 0.0, HOVER])
     pre_release = near + np.array([0.0, 0.0, HOVER])
-    route = _route(before, lift, pre_release, grasped, (spec.size, offset))
+    route = _route(before, lift, pre_release, grasped, (2 * max(reach[4], _radius(spec, pose.orientation, 1.0)), offset))
     carry = _path(robot, [robot.tcp_position()] + route + [near], yaw)
     if carry is None:
-        robot.grip(opening=spec.size / 2 + PRE_GRASP)
+        robot.grip(opening=opening)
         _retreat(robot, travel, yaw)
         return OutcomeStatus.unreachable, "no reachable path to the release point", None
     allowed = (robot.body,)
@@ -139,7 +164,7 @@ def pick_and_place(sim: Sim, robot: Robot, bodies: Sequence[int], before: SceneS
         if creep is not None:
             robot.track(creep, speed=CREEP_SPEED, stop=touching)
     released_at = sim.p.getBasePositionAndOrientation(body, physicsClientId=sim.cid)[0]
-    robot.grip(opening=spec.size / 2 + PRE_GRASP)
+    robot.grip(opening=opening)
     _retreat(robot, robot.tcp_position()[2] + RETREAT, yaw)
     pl.settle(sim, bodies)
     return OutcomeStatus.ok, "", tuple(released_at)  # type: ignore[return-value]
@@ -192,8 +217,8 @@ def _route(state: SceneState, a: np.ndarray, b: np.ndarray, skip: int,
         if j == skip:
             continue
         c = p.position
-        over = np.hypot(pts[:, 0] - c[0], pts[:, 1] - c[1]) < widen + o.size / 2
-        need[over] = np.maximum(need[over], c[2] + o.size / 2 + SAFETY + drop)
+        over = np.hypot(pts[:, 0] - c[0], pts[:, 1] - c[1]) < widen + _radius(o, p.orientation, 1.0)
+        need[over] = np.maximum(need[over], c[2] + bounds(o, p.orientation)[5] + SAFETY + drop)
     if np.all(pts[:, 2] >= need):
         return [a, b]
     h = float(np.max(need)) + 0.005

@@ -9,7 +9,7 @@ import numpy as np
 
 from llmscaffold.core.types import ObjectSpec, Pose, SceneState
 from llmscaffold.physics.robot import Sim
-from llmscaffold.physics.scene import on_table
+from llmscaffold.physics.scene import bounds, on_table
 
 RELEASE_GAP = 0.001  # the object is let go this far above the predicted contact
 MOVED_TOL = 0.01  # an object "moved" if its centre shifted more than this
@@ -33,30 +33,45 @@ def top_of_stack(state: SceneState, index: int) -> int:
 def _directly_above(state: SceneState, i: int) -> int | None:
     pi = np.array(state.poses[i].position)
     si = state.objects[i].size
+    bi = bounds(state.objects[i], state.poses[i].orientation)
     best, best_z = None, math.inf
     for j, (spec, pose) in enumerate(zip(state.objects, state.poses)):
         if j == i:
             continue
         pj = np.array(pose.position)
         dz = pj[2] - pi[2]
-        gap = dz - (si + spec.size) / 2
-        if -0.01 < gap < 0.01 and np.hypot(*(pj[:2] - pi[:2])) < 0.45 * (si + spec.size):
+        if spec.shape in _PAPER and state.objects[i].shape in _PAPER:
+            gap = dz - (si + spec.size) / 2
+            over = np.hypot(*(pj[:2] - pi[:2])) < 0.45 * (si + spec.size)
+        else:  # bottom on top, centre over the footprint (a plank bridging: over one of its supports)
+            bj = bounds(spec, pose.orientation)
+            gap = dz - bi[5] - bj[4]
+            over = -bi[0] < pj[0] - pi[0] < bi[1] and -bi[2] < pj[1] - pi[1] < bi[3]
+        if -0.01 < gap < 0.01 and over:
             if pj[2] < best_z:
                 best, best_z = j, pj[2]
     return best
 
 
-def _bottom_profile(spec: ObjectSpec, rho: np.ndarray) -> np.ndarray:
-    """Height of the object's centre above its lowest surface point at horizontal offset rho."""
+_PAPER = ("cube", "sphere")
+
+
+def _bottom_profile(spec: ObjectSpec, rho: np.ndarray, below: float) -> np.ndarray:
+    """Height of the object's centre above its lowest surface point at horizontal offset rho
+    (`below` for shapes other than the sphere: taken as flat-bottomed, so lowered a little high)."""
     half = spec.size / 2
-    if spec.shape == "cube":
-        return np.full_like(rho, half)
+    if spec.shape != "sphere":
+        return np.full_like(rho, half if spec.shape == "cube" else below)
     return np.sqrt(np.maximum(half**2 - rho**2, 0.0))
 
 
-def _footprint(spec: ObjectSpec, yaw: float) -> np.ndarray:
-    """Horizontal offsets (k x 2) sampled under the object for downward rays."""
+def _footprint(spec: ObjectSpec, yaw: float, reach: Sequence[float] | None = None) -> np.ndarray:
+    """Horizontal offsets (k x 2) sampled under the object for downward rays (reach: bounds())."""
     half = spec.size / 2 * 0.95
+    if spec.shape not in _PAPER and reach is not None:  # a grid over the world footprint
+        us = np.linspace(-reach[0], reach[1], 5) * 0.95
+        vs = np.linspace(-reach[2], reach[3], 5 if reach[2] + reach[3] < 0.1 else 11) * 0.95
+        return np.array([[u, v] for u in us for v in vs], float)
     if spec.shape == "cube":
         grid = np.array([[u, v] for u in (-1, 0, 1) for v in (-1, 0, 1)], float) * half
         c, s = math.cos(yaw), math.sin(yaw)
@@ -73,14 +88,16 @@ _RAY_MASK = 1 | 2 | 4
 
 
 def landing_z(sim: Sim, spec: ObjectSpec, xy: Sequence[float], yaw: float,
-              skip: int | None = None) -> float:
+              skip: int | None = None, orientation: Sequence[float] | None = None) -> float:
     """Centre height at which the object, lowered at xy, first touches what is below it.
 
-    Rays pass through the robot and through the body `skip` (the object being placed).
+    Rays pass through the robot and through the body `skip` (the object being placed);
+    orientation (the object's, kept while lowered) matters for shapes beyond cubes and spheres.
     """
     p, cid = sim.p, sim.cid
-    offs = _footprint(spec, yaw)
-    prof = _bottom_profile(spec, np.hypot(offs[:, 0], offs[:, 1]))
+    reach = bounds(spec, orientation) if orientation is not None and spec.shape not in _PAPER else None
+    offs = _footprint(spec, yaw, reach)
+    prof = _bottom_profile(spec, np.hypot(offs[:, 0], offs[:, 1]), reach[4] if reach else 0.0)
     starts = [(xy[0] + o[0], xy[1] + o[1], 3.0) for o in offs]
     ends = [(xy[0] + o[0], xy[1] + o[1], -0.1) for o in offs]
     if skip is not None:

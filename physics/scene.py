@@ -1,4 +1,4 @@
-"""Static scene and objects: table, floor, pedestal, cubes and spheres; random spawn placement."""
+"""Static scene and objects: table, floor, pedestal, objects of every shape; random spawn placement."""
 
 from __future__ import annotations
 
@@ -10,6 +10,7 @@ import numpy as np
 from llmscaffold.core.types import (
     SPAWN_X, SPAWN_Y, TABLE_TOP_Z, TABLE_X, TABLE_Y, ObjectSpec, Pose, UserError,
 )
+from llmscaffold.symbolic.geometry import extents, shape_table
 
 DT = 1.0 / 240.0
 ROBOT_BASE = (0.0, 0.0, TABLE_TOP_Z)
@@ -31,6 +32,8 @@ SPINNING_FRICTION = 0.001
 # each); a sphere put on a cube or a 2-tower still stays there (90 of 90 in arm mode).
 SPHERE_ROLLING_FRICTION = 0.0005
 TABLE_FRICTION = 0.6
+# Shapes that roll get the authors' rolling friction (they set it for every object; cubes here have none).
+ROUND = frozenset({"sphere", "cylinder", "cone"})
 FINGER_FRICTION = 1.5
 
 RGBA: dict[str, tuple[float, float, float, float]] = {
@@ -46,6 +49,7 @@ RGBA: dict[str, tuple[float, float, float, float]] = {
 # nearly aligned on one axis and within this distance on the other (relations use ~15 cm).
 ALIGN_TOL = 0.06
 ALIGN_RANGE = 0.25
+SPAWN_GAP = 0.05  # m: least clearance between spawned footprints (a plank is 25 cm long)
 
 
 def solver_iterations(n_objects: int) -> int:
@@ -80,22 +84,55 @@ def build_static(p: Any, cid: int) -> int:
     return table
 
 
+def bounds(spec: ObjectSpec, orientation: Sequence[float]) -> tuple[float, ...]:
+    """How far the object reaches from its centre along the world axes: (-x, +x, -y, +y, -z, +z).
+    Cubes and spheres: half their size every way, whatever their orientation (as always here)."""
+    if spec.shape == "cube" or spec.shape == "sphere":
+        return (spec.size / 2,) * 6
+    return extents(spec, orientation)
+
+
+def _new_shape(p: Any, cid: int, spec: ObjectSpec, rgba) -> tuple[int, int]:
+    """Collision and visual shapes of a cylinder (primitive), plank or tall box (box primitive) or a
+    cone (trimesh's convex mesh, its centre of mass at the body origin)."""
+    if spec.shape == "cylinder":
+        r = spec.size / 2
+        col = p.createCollisionShape(p.GEOM_CYLINDER, radius=r, height=spec.size, physicsClientId=cid)
+        vis = p.createVisualShape(p.GEOM_CYLINDER, radius=r, length=spec.size, rgbaColor=rgba, physicsClientId=cid)
+    elif spec.shape == "cone":
+        mesh = shape_table(spec.shape, spec.size, spec.mass).mesh
+        verts = mesh.vertices.tolist()
+        col = p.createCollisionShape(p.GEOM_MESH, vertices=verts, physicsClientId=cid)
+        vis = p.createVisualShape(p.GEOM_MESH, vertices=verts, indices=mesh.faces.reshape(-1).tolist(),
+                                  rgbaColor=rgba, physicsClientId=cid)
+    else:
+        half = spec.half_extents
+        col = p.createCollisionShape(p.GEOM_BOX, halfExtents=half, physicsClientId=cid)
+        vis = p.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=rgba, physicsClientId=cid)
+    return col, vis
+
+
 def create_object(p: Any, cid: int, spec: ObjectSpec, pose: Pose) -> int:
-    """One dynamic cube or sphere at the pose; returns its body id."""
+    """One dynamic object at the pose (its centre of mass there); returns its body id."""
     rgba = RGBA[spec.color]
     half = spec.size / 2
     if spec.shape == "cube":
         col = p.createCollisionShape(p.GEOM_BOX, halfExtents=(half,) * 3, physicsClientId=cid)
         vis = p.createVisualShape(p.GEOM_BOX, halfExtents=(half,) * 3, rgbaColor=rgba,
                                   physicsClientId=cid)
-    else:
+    elif spec.shape == "sphere":
         col = p.createCollisionShape(p.GEOM_SPHERE, radius=half, physicsClientId=cid)
         vis = p.createVisualShape(p.GEOM_SPHERE, radius=half, rgbaColor=rgba, physicsClientId=cid)
+    else:
+        col, vis = _new_shape(p, cid, spec, rgba)
     body = p.createMultiBody(spec.mass, col, vis, pose.position, pose.orientation,
                              useMaximalCoordinates=MAXIMAL, physicsClientId=cid)
     p.changeDynamics(body, -1, lateralFriction=OBJECT_FRICTION, spinningFriction=SPINNING_FRICTION,
-                     rollingFriction=SPHERE_ROLLING_FRICTION if spec.shape == "sphere" else 0.0,
+                     rollingFriction=SPHERE_ROLLING_FRICTION if spec.shape in ROUND else 0.0,
                      physicsClientId=cid)
+    if spec.shape not in ("cube", "sphere"):  # mass properties from trimesh (a mesh's are a box's otherwise)
+        p.changeDynamics(body, -1, localInertiaDiagonal=shape_table(spec.shape, spec.size, spec.mass).inertia,
+                         physicsClientId=cid)
     return body
 
 
@@ -104,23 +141,35 @@ def _aligned(a: np.ndarray, b: np.ndarray) -> bool:
     return min(dx, dy) < ALIGN_TOL and max(dx, dy) < ALIGN_RANGE
 
 
+def _clear(xy: np.ndarray, spec: ObjectSpec, placed: list[np.ndarray], objects: Sequence[ObjectSpec]) -> bool:
+    """Whether upright footprints keep SPAWN_GAP apart (always so for cubes and spheres min_spacing apart)."""
+    a = bounds(spec, (0.0, 0.0, 0.0, 1.0))
+    for o, other in zip(placed, objects):
+        b = bounds(other, (0.0, 0.0, 0.0, 1.0))
+        if abs(xy[0] - o[0]) < a[0] + b[0] + SPAWN_GAP and abs(xy[1] - o[1]) < a[2] + b[2] + SPAWN_GAP:
+            return False
+    return True
+
+
 def spawn_poses(rng: np.random.Generator, objects: Sequence[ObjectSpec],
                 min_spacing: float, max_tries: int = 200) -> tuple[Pose, ...]:
-    """Random resting poses in the spawn area, spaced apart, with no accidental relations."""
+    """Random resting poses in the spawn area, spaced apart, with no accidental relations;
+    every shape in its canonical pose (docs/shapes.md)."""
     n = len(objects)
     for _ in range(max_tries):
         placed: list[np.ndarray] = []
-        for _ in range(n):
+        for k in range(n):
             for _ in range(200):
                 xy = np.array([rng.uniform(*SPAWN_X), rng.uniform(*SPAWN_Y)])
-                if all(np.hypot(*(xy - o)) >= min_spacing and not _aligned(xy, o) for o in placed):
+                if (all(np.hypot(*(xy - o)) >= min_spacing and not _aligned(xy, o) for o in placed)
+                        and _clear(xy, objects[k], placed, objects)):
                     placed.append(xy)
                     break
             else:
                 break
         if len(placed) == n:
             return tuple(
-                Pose(position=(float(xy[0]), float(xy[1]), TABLE_TOP_Z + spec.size / 2))
+                Pose(position=(float(xy[0]), float(xy[1]), TABLE_TOP_Z + bounds(spec, (0.0, 0.0, 0.0, 1.0))[4]))
                 for xy, spec in zip(placed, objects)
             )
     raise UserError(
@@ -133,7 +182,7 @@ def on_table(pose: Pose, spec: ObjectSpec) -> bool:
     """True if the object rests on or above the table top, inside its edges."""
     x, y, z = pose.position
     return (TABLE_X[0] <= x <= TABLE_X[1] and TABLE_Y[0] <= y <= TABLE_Y[1]
-            and z >= TABLE_TOP_Z + spec.size / 2 - 0.01)
+            and z >= TABLE_TOP_Z + bounds(spec, pose.orientation)[4] - 0.01)
 
 
 def yaw_of(orientation: Sequence[float]) -> float:

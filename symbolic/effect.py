@@ -42,6 +42,7 @@ from llmscaffold.core.types import (
 
 from . import _fast
 from .falls import FALL_GAP, STABLE_FRAC, _toppling, settle as _settle
+from .general_effect import place_general
 from .scene import _CACHE, Analysis, Layout, Pending, read, remember, remember_moved
 
 __all__ = ["EffectModel", "Prediction", "FALL_GAP", "STABLE_FRAC", "place", "release", "transition"]
@@ -52,7 +53,9 @@ MOVED_TOL = 0.01  # m: Outcome.moved lists objects displaced by more than this
 REACH_CENTRE_Z = 0.3264  # m: the arm reaches a ball around (0, 0, this) ...
 REACH_RADIUS = 1.3114  # m: ... of this radius (1.3076 m at table height)
 RELEASE_GAP = 0.001  # m: the physics lets go this far above contact
-_OFF_TABLE, _UNREACHABLE = 1, 2
+_OFF_TABLE, _UNREACHABLE, _TOO_WIDE = 1, 2, 3
+_FAILURES = {_OFF_TABLE: OutcomeStatus.off_table, _UNREACHABLE: OutcomeStatus.unreachable,
+             _TOO_WIDE: OutcomeStatus.too_wide}
 _OK = OutcomeStatus.ok
 _POSITION_CODE = {"top": 0, "next": 1, "front": 2}
 
@@ -123,7 +126,8 @@ class Prediction:
 
     def to_outcome(self, wall_s: float = 0.0) -> Outcome:
         """The prediction as an Outcome of World.execute(mode='symbolic')."""
-        detail = "release point is off the table" if self.status is OutcomeStatus.off_table else ""
+        detail = {OutcomeStatus.off_table: "release point is off the table",
+                  OutcomeStatus.too_wide: "too wide for the gripper"}.get(self.status, "")
         return Outcome(
             status=self.status, state_after=self.state_after, moved=self.moved, fell=self.fell,
             sim_steps=0, wall_s=wall_s, mode="symbolic", detail=detail,
@@ -158,6 +162,8 @@ class EffectModel:
         n = lay.n
         if src >= n or tgt >= n:
             action.check(n)
+        if lay.gen is not None:
+            return self._general(state, lay, ana, action)
         if lay.z[src] < TABLE_TOP_Z or lay.z[tgt] < TABLE_TOP_Z:
             # an object on the floor (pushed off the table): the robot cannot reach it, as physics says
             return Prediction(state, (), False, OutcomeStatus.off_table, src, ana, ana)
@@ -204,6 +210,19 @@ class EffectModel:
         entry = remember_moved(after, Layout(x, y, z, lay.h, lay.sph, lay.objects, poses, lay.pairs), ana, g, d)
         return Prediction(after, moved, False, _OK, g, ana, entry)
 
+    def _general(self, state: SceneState, lay: Layout, ana: Analysis, action: Action) -> Prediction:
+        """predict for a scene with shapes beyond cubes and spheres (symbolic/general_effect.py)."""
+        d = self.displacement
+        placed = place_general(lay, ana, action.source, action.target, _POSITION_CODE[action.position], d)
+        if placed.__class__ is int:
+            g = action.source if placed == _OFF_TABLE and lay.z[action.source] < TABLE_TOP_Z else ana.top_of(action.source)
+            return Prediction(state, (), False, _FAILURES[placed], g, ana, ana)
+        g, nx, ny, nz, falling, _land = placed
+        new_lay, pending, moved, fell = _apply(lay, ana, g, nx, ny, nz, falling, d, True, True)
+        after = _fast.state(lay.objects, new_lay.poses)
+        remember(after, new_lay, pending, d)
+        return Prediction(after, moved, fell, _OK, g, ana, pending)
+
     def _settled(self, lay: Layout, ana: Analysis, g: int, land: int, rx: float, ry: float,
                  cz: float) -> Prediction:
         """The general case of predict: something may fall or topple."""
@@ -240,9 +259,11 @@ def _apply(lay: Layout, ana: Analysis, g: int, nx, ny, nz, falling: list[int], d
     x, y, z = lay.x, lay.y, lay.z
     poses = list(lay.poses) if lay.poses is not None else [None] * lay.n
     moved = []
+    keep = lay.gen is not None  # shapes beyond cubes and spheres keep their orientation (a lying cylinder)
     for i in (falling if g in falling else [g, *falling]):
         if nx[i] != x[i] or ny[i] != y[i] or nz[i] != z[i]:
-            poses[i] = _fast.pose((nx[i], ny[i], nz[i]))
+            poses[i] = (_fast.pose((nx[i], ny[i], nz[i]), poses[i].orientation) if keep
+                        else _fast.pose((nx[i], ny[i], nz[i])))
             ddx, ddy, ddz = nx[i] - x[i], ny[i] - y[i], nz[i] - z[i]
             if ddx * ddx + ddy * ddy + ddz * ddz > MOVED_TOL * MOVED_TOL:
                 moved.append(i)
@@ -254,7 +275,9 @@ def _apply(lay: Layout, ana: Analysis, g: int, nx, ny, nz, falling: list[int], d
 
 def place(lay: Layout, ana: Analysis, source: int, target: int, position: int, displacement: float):
     """Where everything ends up: (grasped, xs, ys, zs, fallen objects, what it landed on or -1),
-    or an int failure code (1 off the table, 2 unreachable)."""
+    or an int failure code (1 off the table, 2 unreachable, 3 too wide to grasp)."""
+    if lay.gen is not None:
+        return place_general(lay, ana, source, target, position, displacement)
     if lay.z[source] < TABLE_TOP_Z or lay.z[target] < TABLE_TOP_Z:  # on the floor
         return _OFF_TABLE
     g = ana.top_of(source)

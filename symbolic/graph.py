@@ -132,7 +132,9 @@ def unsupported(state: SceneState) -> list[tuple[int, str, str]]:
     below, as a bridge does). Falls: resting on a sphere only (nothing rests on a sphere). Objects
     below the table top (on the floor) are not judged here.
     """
-    lay, _ = read(state)
+    lay, ana = read(state)
+    if lay.gen is not None:
+        return _unsupported_general(state, lay, ana)
     x, y, z, h, sph = lay.x, lay.y, lay.z, lay.h, lay.sph
     names = state.names()
     out = []
@@ -151,4 +153,24 @@ def unsupported(state: SceneState) -> list[tuple[int, str, str]]:
         elif all(sph[j] for j in below):
             out.append((i, "falls", f"the {names[i]} rests on the {names[below[0]]}: nothing rests on a sphere; "
                                     "it falls"))
+    return out
+
+
+def _unsupported_general(state: SceneState, lay: Layout, ana: Analysis) -> list[tuple[int, str, str]]:
+    """unsupported() for scenes with shapes beyond cubes and spheres: supports are the analysis'
+    'on' relations; nothing rests on a sphere, a cone or a lying cylinder."""
+    gen, z = lay.gen, lay.z
+    names = state.names()
+    out = []
+    for i in range(lay.n):
+        bottom = z[i] - gen.ext[i][4]
+        if z[i] < TABLE_TOP_Z or bottom - TABLE_TOP_Z < ON_DZ_TOL * (gen.ext[i][4] + gen.ext[i][5]):
+            continue  # on the floor, or on the table
+        below = [o for c, s, o in ana.rels if c == 0 and s == i]
+        if not below:
+            out.append((i, "floating", f"the {names[i]} is floating: nothing is under it "
+                                       f"(its bottom is {bottom - TABLE_TOP_Z:.3f} m above the table); it falls"))
+        elif not any(gen.flat_top[j] for j in below):
+            out.append((i, "falls", f"the {names[i]} rests on the {names[below[0]]}: nothing rests on a "
+                                    f"{lay.objects[below[0]].name.split(' ', 1)[1]} like that; it falls"))
     return out

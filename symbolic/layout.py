@@ -8,6 +8,8 @@ from typing import Any
 
 from llmscaffold.core.types import SHAPES, TABLE_TOP_Z, TABLE_X, TABLE_Y, SceneState, UserError
 
+PAPER = frozenset({"cube", "sphere"})
+
 ON_DZ_TOL = 0.4
 ON_XY_FRAC = 0.9
 NEAR_TOL = 0.2
@@ -24,9 +26,9 @@ _FAR = max(1.0, ON_XY_FRAC, NEAR_PERP)
 class Layout:
     """The numbers of a scene that the symbolic layer needs, as plain tuples."""
 
-    __slots__ = ("n", "x", "y", "z", "h", "sph", "objects", "poses", "pairs")
+    __slots__ = ("n", "x", "y", "z", "h", "sph", "objects", "poses", "pairs", "gen")
 
-    def __init__(self, x, y, z, h, sph, objects, poses, pairs=None) -> None:
+    def __init__(self, x, y, z, h, sph, objects, poses, pairs=None, gen=None) -> None:
         self.n = len(x)
         self.x, self.y, self.z = x, y, z
         self.h = h
@@ -37,10 +39,14 @@ class Layout:
         self.poses = poses
         self.pairs = pairs if pairs is not None else _pairs(h)
         """_pairs(h): the pair constants of the hot loops (passed on by layouts of the same objects)."""
+        self.gen = gen
+        """None for cubes and spheres only; else the footprints and kinds of symbolic/general.py."""
 
     def moved(self, x, y, z, poses) -> "Layout":
-        """The same objects at new positions."""
-        return Layout(x, y, z, self.h, self.sph, self.objects, poses, self.pairs)
+        """The same objects at new positions (and the same orientations)."""
+        gen = self.gen
+        return Layout(x, y, z, self.h, self.sph, self.objects, poses, self.pairs,
+                      None if gen is None else gen.moved(x, y))
 
 
 def _bad(i: int, obj: Any, what: str) -> UserError:
@@ -57,7 +63,9 @@ def layout_of(state: SceneState) -> Layout:
     known = _sizes(objects)
     if known is None:
         return _layout_checked(objects, poses)
-    hs, sph, pairs = known
+    hs, sph, pairs, is_gen = known
+    if is_gen:
+        return _layout_checked(objects, poses)
     xs, ys, zs = [], [], []
     i = 0
     # the objects are valid (checked once per objects tuple): only the poses are read here,
@@ -87,16 +95,17 @@ def _sizes(objects) -> "tuple[tuple, tuple, tuple] | None":
         return hit[1]
     if objects.__class__ is not tuple:
         return None
-    hs, sph = [], []
+    hs, sph, is_gen = [], [], False
     for obj in objects:
         size = obj.size
         if not (0 < size < 1e9) or obj.shape not in SHAPES:
             return None
         hs.append(0.5 * size), sph.append(obj.shape == "sphere")
+        is_gen = is_gen or obj.shape not in PAPER
     if len(_SIZES) >= 256:
         _SIZES.clear()
     hs = tuple(hs)
-    out = (hs, tuple(sph), _pairs(hs))
+    out = (hs, tuple(sph), _pairs(hs), is_gen)
     _SIZES[id(objects)] = (objects, out)
     return out
 
@@ -122,8 +131,12 @@ def _below(i: int, obj: Any, x: float, y: float, z: float, half: float) -> None:
 
 
 def _layout_checked(objects, poses) -> Layout:
-    """layout_of for objects not known valid: every object and pose checked in turn."""
+    """layout_of for objects not known valid, or not cubes and spheres only: every object and
+    pose checked in turn."""
+    from .general import gen_of, general  # general.py reads this module's tolerances
+
     xs, ys, zs, hs, sph = [], [], [], [], []
+    is_gen = general(objects)
     for i, (obj, pose) in enumerate(zip(objects, poses)):
         shape = obj.shape
         size = obj.size
@@ -133,11 +146,13 @@ def _layout_checked(objects, poses) -> Layout:
         if not (-1e9 < x + y + z + qx + qy + qz + qw < 1e9 and 0 < size < 1e9) or shape not in SHAPES:
             _reject(i, obj, pose)
         half = 0.5 * size
-        if z < TABLE_TOP_Z + half - BELOW_TABLE_TOL:
+        if not is_gen and z < TABLE_TOP_Z + half - BELOW_TABLE_TOL:
             _below(i, obj, x, y, z, half)
         xs.append(x), ys.append(y), zs.append(z), hs.append(half)
         sph.append(shape == "sphere")
-    return Layout(tuple(xs), tuple(ys), tuple(zs), tuple(hs), tuple(sph), objects, poses)
+    xs, ys, zs = tuple(xs), tuple(ys), tuple(zs)
+    return Layout(xs, ys, zs, tuple(hs), tuple(sph), objects, poses, None,
+                  gen_of(objects, poses, xs, ys, zs) if is_gen else None)
 
 
 def _reject(i: int, obj: Any, pose: Any) -> None:
@@ -186,3 +201,4 @@ def _pairs(h: tuple) -> tuple:
         _PAIRS_BY_ID.clear()
     _PAIRS_BY_ID[id(h)] = (h, out)  # holds h: its id is not reused while the entry lives
     return out
+

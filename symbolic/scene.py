@@ -29,6 +29,7 @@ import weakref
 
 from llmscaffold.core.types import DEFAULT_DISPLACEMENT, SceneState, UserError
 
+from .general import analyse_general, analyse_general_moved
 from .layout import (  # noqa: F401 - the tolerances and layout reading, re-exported
     _FAR, BELOW_TABLE_TOL, LEVEL_TOL, NEAR_PERP, NEAR_TOL, ON_DZ_TOL, ON_XY_FRAC, PENETRATION_TOL, Layout,
     layout_of,
@@ -136,6 +137,8 @@ def analyse(lay: Layout, displacement: float = DEFAULT_DISPLACEMENT, near: bool 
 
     near=False skips next/front (searches that need only stacks and heights).
     """
+    if lay.gen is not None:
+        return analyse_general(lay, displacement, near)
     n = lay.n
     x, y, z, h = lay.x, lay.y, lay.z, lay.h
     support = [-1] * n
@@ -165,6 +168,8 @@ def analyse_moved(lay: Layout, old: Analysis, g: int, displacement: float = DEFA
     Equal to analyse(lay) in that case (checked by the tests), in O(n) instead of O(n^2): no
     pair without g changes, and g supports nothing, so only g's own relations are new.
     """
+    if lay.gen is not None:
+        return analyse_general_moved(lay, old, g, displacement, near)
     x, y, z, h = lay.x, lay.y, lay.z, lay.h
     xg, yg, zg = x[g], y[g], z[g]
     old_support = old.support[g]

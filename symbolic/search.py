@@ -36,10 +36,11 @@ _ABSORBED = None
 
 
 def tallest_possible(objects: Sequence[ObjectSpec]) -> int:
-    """Cubes stack on cubes and one sphere can crown them: cubes + 1 if any sphere."""
-    cubes = sum(1 for o in objects if o.shape == "cube")
-    spheres = len(objects) - cubes
-    return cubes + (1 if spheres else 0)
+    """Cubes (planks, tall boxes, cylinders) stack on each other and one sphere or cone can crown
+    them: those + 1 if any sphere or cone."""
+    carriers = sum(1 for o in objects if o.shape not in ("sphere", "cone"))
+    crowns = len(objects) - carriers
+    return carriers + (1 if crowns else 0)
 
 
 def _key(lay: Layout) -> tuple[float, ...]:
@@ -244,7 +245,9 @@ def _successors(nodes, key, key_of, probs, goal, displacement) -> list[tuple[tup
             agg[key] += p
             continue
         g, nx, ny, nz, falling, land = placed
-        new_lay = Layout(tuple(nx), tuple(ny), tuple(nz), lay.h, lay.sph, lay.objects, None)
+        nx, ny = tuple(nx), tuple(ny)
+        new_lay = Layout(nx, ny, tuple(nz), lay.h, lay.sph, lay.objects, None, lay.pairs,
+                         None if lay.gen is None else lay.gen.moved(nx, ny))
         if falling and falling != [g]:
             new_ana = analyse(new_lay, displacement, near=False)
             height = new_ana.height

@@ -1,0 +1,194 @@
+"""Reading scenes that hold shapes beyond cubes and spheres: footprints, supports, relations.
+
+Scenes of cubes and spheres only keep the paper-era fast path (symbolic/scene.py); a scene with
+any cylinder, cone, plank or tall box is read here, every object (cubes and spheres too) by its
+world-axis extents at its orientation (symbolic.geometry.extents, cached per orientation):
+
+- on(a, b): a's lowest point is at b's highest within ON_DZ_TOL of their two reaches (a's below
+  its centre, b's above it), and their footprint boxes overlap by ON_XY_FRAC of their summed
+  half-widths on both axes: a plank across two cubes is on both. Levels and stacks follow the
+  primary support, the horizontally closest.
+- next / front: as for cubes (centres about +d apart in y / x, within NEAR_PERP of the mean
+  width across), bottoms level within LEVEL_TOL of the mean half-height.
+- interpenetration: centres closer than the two inner radii (a cone's is a quarter of its width).
+"""
+
+from __future__ import annotations
+
+import math
+
+from llmscaffold.core.types import TABLE_TOP_Z, UserError
+
+from .geometry import extents, inner_radius, too_wide
+from .layout import (
+    BELOW_TABLE_TOL, LEVEL_TOL, NEAR_PERP, NEAR_TOL, ON_DZ_TOL, ON_XY_FRAC, PENETRATION_TOL, off_table,
+)
+
+ON, NEXT, FRONT = 0, 1, 2
+PAPER = frozenset({"cube", "sphere"})
+TILT_FLAT = 0.9  # |cos| of the axis tilt above which a cylinder counts as upright (flat top)
+_EXT: dict[tuple, tuple] = {}
+
+
+class Gen:
+    """Per-object numbers of a general layout (tuples, indexed like the objects)."""
+
+    __slots__ = ("ext", "cx", "cy", "wx", "wy", "flat_top", "round_bottom", "r", "inner", "wide")
+
+    def __init__(self, ext, x, y, flat_top, round_bottom, r, inner, wide) -> None:
+        self.ext = ext
+        """extents(): (-x, +x, -y, +y, -z, +z) reach from the centre of mass."""
+        self.cx = tuple(xi + 0.5 * (e[1] - e[0]) for xi, e in zip(x, ext))
+        """Footprint box centres (a lying cone's is off its centre of mass)."""
+        self.cy = tuple(yi + 0.5 * (e[3] - e[2]) for yi, e in zip(y, ext))
+        self.wx = tuple(0.5 * (e[0] + e[1]) for e in ext)
+        """Footprint half-widths."""
+        self.wy = tuple(0.5 * (e[2] + e[3]) for e in ext)
+        self.flat_top = flat_top
+        """Whether things can rest on it: boxes, an upright cylinder (not a sphere, a cone, a lying cylinder)."""
+        self.round_bottom = round_bottom
+        """Whether it rolls off anything not flat under it: a sphere, a lying cylinder."""
+        self.r = r
+        """Half the object's width (next/front windows scale with it)."""
+        self.inner = inner
+        """geometry.inner_radius."""
+        self.wide = wide
+        """geometry.too_wide: the gripper cannot close on it."""
+
+    def moved(self, x, y) -> "Gen":
+        """The same objects and orientations at new positions."""
+        return Gen(self.ext, x, y, self.flat_top, self.round_bottom, self.r, self.inner, self.wide)
+
+
+def _ext(spec, q) -> tuple:
+    key = (spec.shape, spec.size, q)
+    hit = _EXT.get(key)
+    if hit is None:
+        if len(_EXT) >= 4096:
+            _EXT.clear()
+        hit = _EXT[key] = (*_kind(spec, q), too_wide(spec, q))
+    return hit
+
+
+def _kind(spec, q) -> tuple:
+    e = extents(spec, q)
+    shape = spec.shape
+    if shape == "cylinder":
+        x, y, _, _ = q
+        up = abs(1 - 2 * (x * x + y * y))  # |world z of the axis|
+        return e, up > TILT_FLAT, up < 1 - TILT_FLAT
+    return e, shape in ("cube", "plank", "tall_box"), shape == "sphere"
+
+
+def general(objects) -> bool:
+    """Whether a scene with these objects is read here (it holds a shape beyond cube and sphere)."""
+    for o in objects:
+        if o.shape not in PAPER:
+            return True
+    return False
+
+
+def gen_of(objects, poses, x, y, z) -> Gen:
+    """The general numbers of a scene (positions read and checked by the caller), checking that
+    nothing is below the table top (or below the floor, beside the table)."""
+    ext, flat, rnd, r, inner, wide = [], [], [], [], [], []
+    for i, (o, p) in enumerate(zip(objects, poses)):
+        e, f, b, w = _ext(o, p.orientation)
+        below = e[4]
+        if z[i] < TABLE_TOP_Z + below - BELOW_TABLE_TOL:
+            if not (off_table(x[i], y[i], z[i]) and z[i] >= below - BELOW_TABLE_TOL):
+                where = "the floor" if off_table(x[i], y[i], z[i]) else "the table top"
+                raise UserError(f"invalid scene: object {i} ({o.name}) is below {where} (centre z = {z[i]:.4f} m, "
+                                f"its lowest point {below:.4f} m below it); lift it onto the table, or off it "
+                                "onto the floor")
+        ext.append(e), flat.append(f), rnd.append(b), r.append(0.5 * o.size), inner.append(inner_radius(o))
+        wide.append(w)
+    return Gen(tuple(ext), x, y, tuple(flat), tuple(rnd), tuple(r), tuple(inner), tuple(wide))
+
+
+def _pair(a: int, b: int, x, y, z, gen: Gen, rels, cand, lo, hi, near) -> None:
+    """The relations of objects a and b (support candidates go to cand as (upper, lower, d2))."""
+    cx, cy, wx, wy = gen.cx, gen.cy, gen.wx, gen.wy
+    dx = cx[a] - cx[b]
+    dy = cy[a] - cy[b]
+    ex, ey = wx[a] + wx[b], wy[a] + wy[b]
+    adx = dx if dx >= 0 else -dx
+    ady = dy if dy >= 0 else -dy
+    if adx >= ex and ady >= ey and adx >= hi + ex and ady >= hi + ey:
+        return
+    ea, eb = gen.ext[a], gen.ext[b]
+    px, py, pz = x[a] - x[b], y[a] - y[b], z[a] - z[b]
+    gap = gen.inner[a] + gen.inner[b] - PENETRATION_TOL
+    if px * px + py * py + pz * pz < gap * gap:
+        raise UserError(f"invalid scene: objects {a} and {b} interpenetrate (centres "
+                        f"{math.sqrt(px * px + py * py + pz * pz):.4f} m apart, at least {gap:.4f} m needed); "
+                        "move them apart")
+    if adx < ON_XY_FRAC * ex and ady < ON_XY_FRAC * ey:
+        up_gap = (z[a] - ea[4]) - (z[b] + eb[5])  # a's bottom over b's top
+        if -ON_DZ_TOL * (ea[4] + eb[5]) < up_gap < ON_DZ_TOL * (ea[4] + eb[5]):
+            cand.append((a, b, dx * dx + dy * dy))
+            return
+        down_gap = (z[b] - eb[4]) - (z[a] + ea[5])
+        if -ON_DZ_TOL * (eb[4] + ea[5]) < down_gap < ON_DZ_TOL * (eb[4] + ea[5]):
+            cand.append((b, a, dx * dx + dy * dy))
+            return
+    if not near:
+        return
+    bot = (z[a] - ea[4]) - (z[b] - eb[4])
+    if (bot if bot >= 0 else -bot) >= LEVEL_TOL * 0.5 * (ea[4] + ea[5] + eb[4] + eb[5]):
+        return
+    perp = NEAR_PERP * (gen.r[a] + gen.r[b])
+    if (px if px >= 0 else -px) < perp:
+        if lo < py < hi:
+            rels.append((NEXT, a, b))
+        elif lo < -py < hi:
+            rels.append((NEXT, b, a))
+    if (py if py >= 0 else -py) < perp:
+        if lo < px < hi:
+            rels.append((FRONT, a, b))
+        elif lo < -px < hi:
+            rels.append((FRONT, b, a))
+
+
+def analyse_general(lay, displacement: float, near: bool = True):
+    """Supports, levels and relations of a general layout (an Analysis, as scene.analyse)."""
+    from .scene import _finish
+
+    n = lay.n
+    x, y, z, gen = lay.x, lay.y, lay.z, lay.gen
+    rels: list = []
+    cand: list = []
+    lo, hi = displacement * (1.0 - NEAR_TOL), displacement * (1.0 + NEAR_TOL)
+    for a in range(n):
+        for b in range(a + 1, n):
+            _pair(a, b, x, y, z, gen, rels, cand, lo, hi, near)
+    support = [-1] * n
+    best = [math.inf] * n
+    for upper, lower, d2 in cand:
+        rels.append((ON, upper, lower))
+        if d2 < best[upper] or (d2 == best[upper] and lower < support[upper]):
+            best[upper], support[upper] = d2, lower
+    return _finish(support, best, rels, [zi - e[4] for zi, e in zip(z, gen.ext)])
+
+
+def analyse_general_moved(lay, old, g: int, displacement: float, near: bool = True):
+    """analyse_general after only g moved, nothing resting on g before or after; O(n)."""
+    from .scene import _finish
+
+    x, y, z, gen = lay.x, lay.y, lay.z, lay.gen
+    rels = [r for r in old.rels if r[1] != g and r[2] != g]
+    cand: list = []
+    lo, hi = displacement * (1.0 - NEAR_TOL), displacement * (1.0 + NEAR_TOL)
+    for b in range(lay.n):
+        if b != g:
+            _pair(g, b, x, y, z, gen, rels, cand, lo, hi, near)
+    support = list(old.support)
+    best = list(old.best)
+    support[g], best[g] = -1, math.inf
+    for upper, lower, d2 in cand:
+        if upper != g:
+            return analyse_general(lay, displacement, near)  # something rests on g: the long way
+        rels.append((ON, upper, lower))
+        if d2 < best[g] or (d2 == best[g] and lower < support[g]):
+            best[g], support[g] = d2, lower
+    return _finish(support, best, rels, [zi - e[4] for zi, e in zip(z, gen.ext)])

@@ -1,0 +1,299 @@
+"""The effect model for scenes with shapes beyond cubes and spheres (see symbolic/effect.py for the
+semantics it shares with the paper-era fast path).
+
+- Grasp: the top of the source's stack; too_wide (nothing changes) if the gripper cannot close
+  on it (symbolic.geometry.too_wide), as the physics says.
+- Descent: the object keeps its orientation; it stops on the highest top whose footprint box
+  overlaps its own (a sphere meets a box at the nearest point of its face); tops level within
+  TOP_TOL all carry it.
+- Stability: nothing rests on a sphere, a cone or a lying cylinder: what is let go on one falls.
+  A sphere or a lying cylinder rests on a flat top only with its centre over it (else it rolls
+  off). Anything else stays when its centre of mass is over the support polygon (the convex hull
+  of its contacts with every flat support: a plank across two cubes), STABLE_FRAC inside; and
+  the centre of mass of everything above each object of the stack must stay over that object's
+  support polygon, else that part topples.
+- Fallen objects land on the table beside the column (or just clear of the edge they tipped
+  over), in the orientation they had, touching nothing and in no relation.
+"""
+
+from __future__ import annotations
+
+import math
+
+from llmscaffold.core.types import TABLE_TOP_Z, TABLE_X, TABLE_Y
+
+from .falls import FALL_GAP, STABLE_FRAC
+from .layout import LEVEL_TOL, NEAR_PERP, NEAR_TOL
+
+CONTACT_MARGIN = 0.001  # as effect.py
+TOP_TOL = 0.003
+REACH_CENTRE_Z = 0.3264
+REACH_RADIUS = 1.3114
+_OFF_TABLE, _UNREACHABLE, _TOO_WIDE = 1, 2, 3
+
+
+def place_general(lay, ana, source: int, target: int, position: int, displacement: float):
+    """Where everything ends up: (grasped, xs, ys, zs, fallen objects, what it landed on or -1),
+    or an int failure code (1 off the table, 2 unreachable, 3 too wide)."""
+    x, y, z, gen = lay.x, lay.y, lay.z, lay.gen
+    if z[source] < TABLE_TOP_Z or z[target] < TABLE_TOP_Z:
+        return _OFF_TABLE
+    g = ana.top_of(source)
+    rx, ry = x[target], y[target]
+    if position == 1:
+        ry += displacement
+    elif position == 2:
+        rx += displacement
+    if not (TABLE_X[0] < rx < TABLE_X[1] and TABLE_Y[0] < ry < TABLE_Y[1]):
+        return _OFF_TABLE
+    if gen.wide[g]:
+        return _TOO_WIDE
+    ext = gen.ext
+    eg = ext[g]
+    # g's footprint box at the release point (its centre of mass at rx, ry)
+    gcx, gcy = rx + 0.5 * (eg[1] - eg[0]), ry + 0.5 * (eg[3] - eg[2])
+    gwx, gwy = gen.wx[g], gen.wy[g]
+    land, cz, off = -1, TABLE_TOP_Z + eg[4], 0.0
+    level: list[int] = []
+    sph = lay.sph
+    for j in range(lay.n):
+        if j == g:
+            continue
+        dx, dy = gen.cx[j] - gcx, gen.cy[j] - gcy
+        ex, ey = gwx + gen.wx[j] - CONTACT_MARGIN, gwy + gen.wy[j] - CONTACT_MARGIN
+        if not (-ex < dx < ex and -ey < dy < ey):
+            continue
+        if sph[j] or sph[g]:
+            c = _round_contact(lay, g, j, rx, ry, gcx, gcy)
+            if c is None:
+                continue
+        else:
+            c = z[j] + ext[j][5] + eg[4]
+        d2 = (x[j] - rx) ** 2 + (y[j] - ry) ** 2
+        if c > cz + TOP_TOL:
+            land, off, cz, level = j, d2, c, [j]
+        elif c > cz - TOP_TOL and land >= 0:
+            level.append(j)
+            if d2 < off:
+                land, off = j, d2
+            cz = max(c, cz)
+    gz = z[g] - REACH_CENTRE_Z
+    rz = cz + 0.001 - REACH_CENTRE_Z
+    reach2 = REACH_RADIUS * REACH_RADIUS
+    if x[g] * x[g] + y[g] * y[g] + gz * gz > reach2 or rx * rx + ry * ry + rz * rz > reach2:
+        return _UNREACHABLE
+    nx, ny, nz = list(x), list(y), list(z)
+    nx[g], ny[g], nz[g] = rx, ry, cz
+    falling: list[int] = []
+    if land >= 0:
+        falling = _settle(lay, ana, g, land, level, rx, ry, nx, ny, nz, displacement)
+    return g, nx, ny, nz, falling, land
+
+
+def _round_contact(lay, g: int, j: int, rx: float, ry: float, gcx: float, gcy: float):
+    """Centre height of g (centre of mass at rx, ry; footprint centre gcx, gcy) on first touching j
+    when one of them is a sphere; None if it passes beside it."""
+    gen, z = lay.gen, lay.z
+    if lay.sph[g] and lay.sph[j]:
+        dx, dy = lay.x[j] - rx, lay.y[j] - ry
+        r = gen.r[g] + gen.r[j]
+        d2 = dx * dx + dy * dy
+        return z[j] + math.sqrt(r * r - d2) if d2 < r * r else None
+    if lay.sph[g]:  # a sphere lowered onto j: it meets the nearest point of j's footprint box
+        ox, oy, wx, wy, r = rx - gen.cx[j], ry - gen.cy[j], gen.wx[j], gen.wy[j], gen.r[g]
+    else:  # g lowered onto a sphere
+        ox, oy, wx, wy, r = lay.x[j] - gcx, lay.y[j] - gcy, gen.wx[g], gen.wy[g], gen.r[j]
+    qx = max(0.0, abs(ox) - wx)
+    qy = max(0.0, abs(oy) - wy)
+    rho2 = qx * qx + qy * qy
+    if rho2 >= (r - CONTACT_MARGIN) ** 2:
+        return None
+    rise = math.sqrt(r * r - rho2)
+    if lay.sph[g]:
+        return z[j] + gen.ext[j][5] + rise
+    return z[j] + rise + gen.ext[g][4]
+
+
+def _rects(lay, g: int, supports, cx: float, cy: float):
+    """Contact rectangles (x0, x1, y0, y1) of g's footprint box at (cx, cy) with each support's top."""
+    gen = lay.gen
+    gwx, gwy = gen.wx[g], gen.wy[g]
+    out = []
+    for j in supports:
+        x0, x1 = max(cx - gwx, gen.cx[j] - gen.wx[j]), min(cx + gwx, gen.cx[j] + gen.wx[j])
+        y0, y1 = max(cy - gwy, gen.cy[j] - gen.wy[j]), min(cy + gwy, gen.cy[j] + gen.wy[j])
+        if x1 > x0 and y1 > y0:
+            out.append((x0, x1, y0, y1))
+    return out
+
+
+def _inside(rects, px: float, py: float, margin: float) -> bool:
+    """Whether (px, py) lies inside the convex hull of the rectangles, at least margin from its edges."""
+    if len(rects) == 1:
+        x0, x1, y0, y1 = rects[0]
+        return x0 + margin <= px <= x1 - margin and y0 + margin <= py <= y1 - margin
+    pts = sorted({(a, c) for x0, x1, y0, y1 in rects for a in (x0, x1) for c in (y0, y1)})
+    hull = _hull(pts)
+    if len(hull) < 3:
+        return False
+    for k in range(len(hull)):
+        (ax, ay), (bx, by) = hull[k], hull[(k + 1) % len(hull)]
+        ex, ey = bx - ax, by - ay
+        length = math.hypot(ex, ey)
+        # counter-clockwise hull: inside is to the left of every edge
+        if (ex * (py - ay) - ey * (px - ax)) / length < margin:
+            return False
+    return True
+
+
+def _hull(pts):
+    """Convex hull (counter-clockwise) of sorted points: Andrew's monotone chain."""
+    def cross(o, a, b):
+        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+    lower: list = []
+    for p in pts:
+        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 0:
+            lower.pop()
+        lower.append(p)
+    upper: list = []
+    for p in reversed(pts):
+        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 0:
+            upper.pop()
+        upper.append(p)
+    return lower[:-1] + upper[:-1]
+
+
+def _settle(lay, ana, g: int, land: int, level, rx: float, ry: float, nx, ny, nz, displacement: float):
+    """What falls when g is let go at (rx, ry) on the supports `level` (land the closest)."""
+    gen = lay.gen
+    flat = [j for j in level if gen.flat_top[j]]
+    falling: list[int] = []
+    if not flat:  # nothing rests on a sphere, a cone or a lying cylinder
+        falling = [g]
+    elif gen.round_bottom[g]:  # it rolls off unless its centre is over a flat top
+        if not any(abs(rx - gen.cx[j]) <= gen.wx[j] and abs(ry - gen.cy[j]) <= gen.wy[j] for j in flat):
+            falling = [g]
+    else:
+        eg = gen.ext[g]
+        cx, cy = rx + 0.5 * (eg[1] - eg[0]), ry + 0.5 * (eg[3] - eg[2])
+        rects = _rects(lay, g, flat, cx, cy)
+        margin = (1.0 - STABLE_FRAC) * min(gen.r[j] for j in flat)
+        if not rects or not _inside(rects, rx, ry, margin):
+            if len(flat) == 1 and _slide_off(lay, g, flat[0], rx, ry, nx, ny, nz):
+                return [g]
+            falling = [g]
+        else:
+            falling = _toppling(lay, ana, g, land, nx, ny)
+    if falling:
+        column = ana.base_of(land)
+        _drop_beside(lay, falling, lay.x[column], lay.y[column], rx - lay.x[land], ry - lay.y[land],
+                     nx, ny, nz, displacement)
+    return falling
+
+
+def _supports(ana, k: int):
+    return [o for c, s, o in ana.rels if c == 0 and s == k]
+
+
+def _toppling(lay, ana, g: int, land: int, nx, ny):
+    """The part above the first object (bottom-most failure wins) whose support polygon no longer
+    holds the centre of mass of what rests on it."""
+    gen = lay.gen
+    masses = [o.mass for o in lay.objects]
+    part = [g]
+    mass, mx, my = masses[g], masses[g] * nx[g], masses[g] * ny[g]
+    falling: list[int] = []
+    k = land
+    support = ana.support
+    while k >= 0:
+        part.append(k)
+        mass += masses[k]
+        mx += masses[k] * nx[k]
+        my += masses[k] * ny[k]
+        under = [j for j in _supports(ana, k) if gen.flat_top[j]]
+        if support[k] < 0 or not under:
+            break
+        ek = gen.ext[k]
+        rects = _rects(lay, k, under, nx[k] + 0.5 * (ek[1] - ek[0]), ny[k] + 0.5 * (ek[3] - ek[2]))
+        margin = (1.0 - STABLE_FRAC) * min(gen.r[j] for j in under)
+        if not rects or not _inside(rects, mx / mass, my / mass, margin):
+            falling = list(part)
+        k = support[k]
+    return falling
+
+
+def _clear(lay, i: int, px: float, py: float, nx, ny, others) -> bool:
+    gen = lay.gen
+    for j in others:
+        if j != i and abs(px - nx[j]) < gen.wx[i] + gen.wx[j] and abs(py - ny[j]) < gen.wy[i] + gen.wy[j]:
+            return False
+    return True
+
+
+def _on_table(lay, i: int, px: float, py: float) -> bool:
+    gen = lay.gen
+    return (TABLE_X[0] + gen.wx[i] < px < TABLE_X[1] - gen.wx[i]
+            and TABLE_Y[0] + gen.wy[i] < py < TABLE_Y[1] - gen.wy[i])
+
+
+def _slide_off(lay, g: int, land: int, rx: float, ry: float, nx, ny, nz) -> bool:
+    """g let go over the edge of land's top tips off it and lands just clear, near the release
+    point; False if that spot is taken."""
+    gen = lay.gen
+    dx, dy = rx - gen.cx[land], ry - gen.cy[land]
+    px, py = rx, ry
+    if abs(dx) * gen.wy[land] >= abs(dy) * gen.wx[land]:  # overhangs most along x
+        px = gen.cx[land] + math.copysign(gen.wx[g] + gen.wx[land] + FALL_GAP, dx if dx else 1.0)
+    else:
+        py = gen.cy[land] + math.copysign(gen.wy[g] + gen.wy[land] + FALL_GAP, dy if dy else 1.0)
+    if not _on_table(lay, g, px, py) or not _clear(lay, g, px, py, nx, ny, range(lay.n)):
+        return False
+    nx[g], ny[g], nz[g] = px, py, TABLE_TOP_Z + gen.ext[g][4]
+    return True
+
+
+def _drop_beside(lay, falling, cx: float, cy: float, ox: float, oy: float, nx, ny, nz, displacement: float) -> None:
+    """Put the falling objects on the table beside the column at (cx, cy), touching nothing."""
+    gen = lay.gen
+    norm = math.hypot(ox, oy)
+    base = math.atan2(oy, ox) if norm > 1e-6 else math.pi  # dead centre: towards the robot (-x)
+    standing = [i for i in range(lay.n) if i not in falling]
+    width = max(max(gen.wx), max(gen.wy))
+    for i in sorted(falling, key=lambda j: nz[j]):
+        spot = None
+        for ring in range(1, 6):
+            radius = ring * (width + max(gen.wx[i], gen.wy[i]) + FALL_GAP)
+            for k in range(8):
+                turn = ((k + 1) // 2) * (1 if k % 2 else -1) * math.pi / 4
+                px, py = cx + radius * math.cos(base + turn), cy + radius * math.sin(base + turn)
+                if _free(lay, standing, i, px, py, nx, ny, nz, displacement):
+                    spot = (px, py)
+                    break
+            if spot is not None:
+                break
+        if spot is None:  # a crowded table: the first spot, the physics would push
+            r0 = width + max(gen.wx[i], gen.wy[i]) + FALL_GAP
+            spot = (cx + r0 * math.cos(base), cy + r0 * math.sin(base))
+        nx[i], ny[i], nz[i] = spot[0], spot[1], TABLE_TOP_Z + gen.ext[i][4]
+        standing.append(i)
+
+
+def _free(lay, standing, i: int, px: float, py: float, nx, ny, nz, displacement: float) -> bool:
+    """Object i on the table at (px, py): on the table, touching and relating to nothing."""
+    gen = lay.gen
+    if not _on_table(lay, i, px, py):
+        return False
+    lo, hi = displacement * (1 - NEAR_TOL), displacement * (1 + NEAR_TOL)
+    for j in standing:
+        dx, dy = abs(px - nx[j]), abs(py - ny[j])
+        if dx < gen.wx[i] + gen.wx[j] + FALL_GAP and dy < gen.wy[i] + gen.wy[j] + FALL_GAP:
+            return False
+        e = gen.r[i] + gen.r[j]
+        if abs(TABLE_TOP_Z - (nz[j] - gen.ext[j][4])) < LEVEL_TOL * e:
+            margin = 0.2 * e
+            if dx < NEAR_PERP * e + margin and lo - margin < dy < hi + margin:
+                return False
+            if dy < NEAR_PERP * e + margin and lo - margin < dx < hi + margin:
+                return False
+    return True
