@@ -6,7 +6,7 @@ import hashlib
 import json
 import re
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
@@ -44,7 +44,9 @@ class ReportOptions(BaseModel):
     snapshots: bool = True
     """Render scene snapshots of notable steps (needs the physics world)."""
     max_snapshot_runs: int = Field(8, ge=0)
-    """Render snapshots for at most this many runs."""
+    """Render snapshots (and replays) for at most this many runs."""
+    replays: bool = True
+    """Embed a replay (GIF) of each run's tallest-tower session; only with snapshots (both need physics)."""
     exact: bool = True
     """Compare random runs with the exact symbolic reach probability."""
     exact_steps: int = Field(10, ge=1)
@@ -80,6 +82,12 @@ class ReportResult(BaseModel):
     """Random-baseline checks made."""
     notes: list[str] = Field(default_factory=list)
     """Things left out, and why."""
+    replays: list[Path] = Field(default_factory=list)
+    """Replay GIFs written (one per run, its tallest-tower session)."""
+
+
+Progress = Callable[[str, int, int], None]
+"""Told (stage, done, total) as a report's parts are made."""
 
 
 def _slug(text: str) -> str:
@@ -225,7 +233,8 @@ def _snapshots(doc: Document, runs: Sequence[LoadedRun], out: Path, limit: int, 
         notes.append(f"snapshots rendered for the first {limit} runs only")
 
 
-def build_report(db: str | Path, out: str | Path, options: ReportOptions | None = None) -> ReportResult:
+def build_report(db: str | Path, out: str | Path, options: ReportOptions | None = None,
+                 progress: Progress | None = None) -> ReportResult:
     """Read the runs of db and write figures, report.md and report.html under out."""
     from llmscaffold.core.store import RunStore
 
@@ -243,13 +252,13 @@ def build_report(db: str | Path, out: str | Path, options: ReportOptions | None 
             raise UserError(f"no runs with recorded steps in {db_path}; record some with `llmscaffold run` "
                             "(e.g. `llmscaffold run exp1 --policy random`) or `llmscaffold demo`")
         out_dir.mkdir(parents=True, exist_ok=True)
-        return _write(store, runs, notes, db_path, out_dir, opts)
+        return _write(store, runs, notes, db_path, out_dir, opts, progress or (lambda *_: None))
     finally:
         store.close()
 
 
 def _write(store: Any, runs: list[LoadedRun], notes: list[str], db_path: Path, out: Path,
-           opts: ReportOptions) -> ReportResult:
+           opts: ReportOptions, tick: Progress) -> ReportResult:
     rng = np.random.default_rng(opts.seed)
     doc = Document(title=opts.title)
     doc.add(*[Para(p) for p in opts.preface])
@@ -259,7 +268,8 @@ def _write(store: Any, runs: list[LoadedRun], notes: list[str], db_path: Path, o
 
     faith: list[Faithfulness] = []
     if opts.exact:
-        for r in runs:
+        for k, r in enumerate(runs):
+            tick("exact reach", k, len(runs))
             if r.policy != "random":
                 continue
             if len(r.config.objects) > opts.exact_max_objects:
@@ -283,7 +293,8 @@ def _write(store: Any, runs: list[LoadedRun], notes: list[str], db_path: Path, o
     for group in by_task.values():
         groups.setdefault(group[0].experiment, []).extend(group)
     headings = [f"{_short(g[0].experiment)}: {g[0].objects}; {g[0].positions}" for g in by_task.values()]
-    for heading, group in zip(headings, by_task.values()):
+    for k, (heading, group) in enumerate(zip(headings, by_task.values())):
+        tick("figures", k, len(headings))
         first = group[0]
         name = first.experiment
         if headings.count(heading) > 1:  # same label and objects text, another task (sizes, weights)
@@ -325,8 +336,15 @@ def _write(store: Any, runs: list[LoadedRun], notes: list[str], db_path: Path, o
     ft = faithfulness_table(faith)
     if ft is not None:
         doc.add(Heading("Random baseline vs the exact computation", 2), ft)
+    replays: list[Path] = []
     if opts.snapshots and opts.max_snapshot_runs > 0:
+        tick("snapshots", 0, 1)
         _snapshots(doc, runs, out, opts.max_snapshot_runs, notes)
+        if opts.replays:
+            from llmscaffold.evals.report_replays import add_replays
+
+            replays = add_replays(doc, store, runs, out, opts.max_snapshot_runs, notes, file_stem, _short,
+                                  lambda k, n: tick("replays", k, n))
     if notes:
         doc.add(Heading("Notes", 2), *[Para(n) for n in dict.fromkeys(notes)])
 
@@ -334,4 +352,4 @@ def _write(store: Any, runs: list[LoadedRun], notes: list[str], db_path: Path, o
     write_text_atomic(md, to_markdown(doc))  # whole files or none, never onto the store
     write_text_atomic(page, to_html(doc, out))
     return ReportResult(markdown=md, html=page, figures=figures, runs=[r.run_id for r in runs],
-                        faithfulness=faith, notes=list(dict.fromkeys(notes)))
+                        faithfulness=faith, notes=list(dict.fromkeys(notes)), replays=replays)

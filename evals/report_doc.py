@@ -115,7 +115,7 @@ code{background:#f5f5f5;padding:0 .2em}
 
 
 def _data_uri(path: Path) -> str:
-    mime = "image/svg+xml" if path.suffix.lower() == ".svg" else "image/png"
+    mime = {".svg": "image/svg+xml", ".gif": "image/gif"}.get(path.suffix.lower(), "image/png")
     return f"data:{mime};base64,{base64.b64encode(path.read_bytes()).decode('ascii')}"
 
 

@@ -15,7 +15,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--db", default="llmscaffold.db", help="run store (default: llmscaffold.db)")
     p.add_argument("--out", default="report", help="output folder (default: report)")
     p.add_argument("--runs", default=None, help="comma-separated run ids (default: every run with steps)")
-    p.add_argument("--no-snapshots", action="store_true", help="do not render scene snapshots")
+    p.add_argument("--no-snapshots", action="store_true",
+                   help="no physics rendering at all: neither scene snapshots nor replays")
+    p.add_argument("--no-replay", action="store_true",
+                   help="no replay GIF of each run's tallest-tower session (a few seconds per run saved)")
     p.add_argument("--no-exact", action="store_true",
                    help="do not compare random runs with the exact symbolic reach probability")
     p.add_argument("--exact-steps", type=int, default=None,
@@ -36,12 +39,23 @@ def run(args: argparse.Namespace) -> int:
     if args.exact_steps is not None and args.exact_steps < 1:
         raise UserError(f"--exact-steps must be at least 1, got {args.exact_steps}")
     _check_store_and_outputs(args, run_ids)
-    opts = ReportOptions(run_ids=run_ids, snapshots=not args.no_snapshots, exact=not args.no_exact,
+    opts = ReportOptions(run_ids=run_ids, snapshots=not args.no_snapshots, replays=not args.no_replay,
+                         exact=not args.no_exact,
                          exact_steps=10 if args.exact_steps is None else args.exact_steps, seed=args.seed)
-    result = build_report(args.db, args.out, opts)
+    from llmscaffold.core.progress import bar, counter
+
+    with bar(None, "report", unit="part") as b:
+        def tick(stage: str, done: int, total: int) -> None:
+            b.set_description_str(f"report: {stage}")
+            b.total = total
+            b.update_to(done)
+
+        result = build_report(args.db, args.out, opts, tick if counter(b) else None)
     print(f"report: {result.html}")
     print(f"markdown: {result.markdown}")
     print(f"figures: {len(result.figures)} in {result.markdown.parent / 'figures'}")
+    if result.replays:
+        print(f"replays: {len(result.replays)} in {result.markdown.parent / 'replays'}")
     for note in result.notes:
         print(f"note: {note}")
     return 0

@@ -88,6 +88,23 @@ def test_report_exact_faithfulness_and_snapshots(db, tmp_path):
     snaps = sorted((tmp_path / "out" / "snapshots").glob("*.png"))
     assert snaps and all(p.read_bytes()[:4] == b"\x89PNG" for p in snaps)
     assert "snapshots/" in md and "tallest: session 3, step 3" in md
+    # the replay of the tallest-tower session: linked from the Markdown, inlined in the page
+    [gif] = res.replays
+    assert gif.name.endswith("_s3.gif") and f"(replays/{gif.name})" in md
+    from PIL import Image
+
+    with Image.open(gif) as im:
+        assert im.n_frames == 2 * 3 and im.size == (480, 360 + 64)  # before and after of each of 3 steps
+    assert "data:image/gif;base64," in res.html.read_text()
+
+
+def test_no_replay_leaves_the_replays_out(db, tmp_path, capsys):
+    path, rnd, _, _ = db
+    assert main(["report", "--db", str(path), "--out", str(tmp_path / "o"), "--runs", rnd, "--no-exact",
+                 "--no-replay"]) == 0
+    assert "replays:" not in capsys.readouterr().out
+    assert not (tmp_path / "o" / "replays").exists() and "Replays" not in (tmp_path / "o" / "report.md").read_text()
+    assert list((tmp_path / "o" / "snapshots").glob("*.png"))  # snapshots still made
 
 
 def test_bad_input_is_one_line_user_error(tmp_path, capsys):

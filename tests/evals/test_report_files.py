@@ -76,3 +76,5 @@ def test_a_run_with_a_5000_character_name_is_reported(tmp_path, capsys):
     assert figures and all(len(f.name) < 100 for f in figures)
     snaps = list((tmp_path / "out" / "snapshots").glob("*.png"))
     assert all(len(f.name) < 120 for f in snaps)
+    gifs = list((tmp_path / "out" / "replays").glob("*.gif"))
+    assert gifs and all(len(f.name) < 120 for f in gifs)
