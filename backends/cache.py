@@ -11,6 +11,7 @@ import time
 from pathlib import Path
 from typing import Any, Iterable, NamedTuple, Protocol, Sequence, runtime_checkable
 
+from llmscaffold.backends.images import by_hash
 from llmscaffold.backends.scrub import scrub
 from llmscaffold.backends.types import BackendError, Completion
 
@@ -54,8 +55,12 @@ def _key_from_parts(model: str, messages_json: str, public: dict[str, Any], samp
 
 
 def cache_key(model: str, messages: list[dict[str, Any]], params: dict[str, Any], sample_index: int) -> str:
-    """sha256 hex of the canonical JSON of (model, messages, public params, sample index)."""
-    return _key_from_parts(model, _dumps(messages), public_params(params), sample_index)
+    """sha256 hex of the canonical JSON of (model, messages, public params, sample index).
+
+    An image part counts by the sha256 of its bytes (backends.images.by_hash), not its base64:
+    a text-only request's key is unchanged, and another picture is another key.
+    """
+    return _key_from_parts(model, _dumps(by_hash(messages)), public_params(params), sample_index)
 
 
 class CacheEntry(NamedTuple):
@@ -64,6 +69,7 @@ class CacheEntry(NamedTuple):
     key: str
     model: str
     messages: list[dict[str, Any]]
+    """The messages, each image as its sha256 reference (no base64)."""
     params: dict[str, Any]
     """The public params (credentials and transport settings already dropped)."""
     sample_index: int
@@ -87,6 +93,8 @@ def cache_entries(model: str, requests: Iterable[tuple[list[dict[str, Any]], dic
     out = []
     for messages, params, sample_index in requests:
         sig = _messages_sig(messages)
+        if sig is None:  # content parts (an image): keyed and kept by the image's hash
+            messages = by_hash(messages)
         text = memo.get(sig) if sig is not None else None
         if text is None:
             text = _dumps(messages)
@@ -238,7 +246,7 @@ class SQLiteCache:
         """Store a successful completion (the request is kept without credentials)."""
         if completion.error is not None:
             return
-        entry = CacheEntry(cache_key(model, messages, params, sample_index), model, messages,
+        entry = CacheEntry(cache_key(model, messages, params, sample_index), model, by_hash(messages),
                            public_params(params), int(sample_index))
         self.put_many([(entry, completion)])
 

@@ -12,6 +12,7 @@ from pydantic import ValidationError
 
 from llmscaffold.backends import ratelimit
 from llmscaffold.backends.cache import ResponseCache, as_hit, cache_entries, public_params
+from llmscaffold.backends.images import TEXT_ONLY_HINT, by_hash, has_images, part_problem
 from llmscaffold.backends.registry import get_backend
 from llmscaffold.backends.scrub import check_api_base, redact_url, register_secret, reveal_url, scrub
 from llmscaffold.backends.types import Backend, BackendError, Completion, Request, TransientBackendError
@@ -51,9 +52,14 @@ def _check_messages(model: str, messages: Any, copy: bool = True) -> list[dict[s
         raise BackendError(f"model {model!r}: messages must be a non-empty list of "
                            '{"role": ..., "content": ...} dicts', model=model)
     for i, m in enumerate(messages):
-        if not isinstance(m, dict) or m.get("role") not in _ROLES or not isinstance(m.get("content"), str):
+        if not isinstance(m, dict) or m.get("role") not in _ROLES or not isinstance(m.get("content"), (str, list)):
             raise BackendError(f"model {model!r}: message {i} must be a dict with role in "
-                               f"{sorted(_ROLES)} and string content, got {m!r:.80}", model=model)
+                               f"{sorted(_ROLES)} and string content (or content parts), got {m!r:.80}", model=model)
+        if isinstance(m["content"], list):  # OpenAI content parts: text and image_url
+            problem = next((why for why in map(part_problem, m["content"]) if why), None)
+            if problem or not m["content"]:
+                raise BackendError(f"model {model!r}: message {i}: {problem or 'its content list is empty'}",
+                                   model=model)
     return [dict(m) for m in messages] if copy else messages
 
 
@@ -99,6 +105,18 @@ class LLMClient:
     def prefers_structured(self) -> bool:
         """Whether to ask this model for JSON-schema output rather than free text."""
         return bool(getattr(self.backend, "prefers_structured", False))
+
+    @property
+    def accepts_images(self) -> bool:
+        """Whether the backend takes image parts (its `accepts_images` flag; absent: text only)."""
+        return bool(getattr(self.backend, "accepts_images", False))
+
+    def check_images(self) -> None:
+        """Raise BackendError (one line naming the model and what to do) if it takes no images."""
+        if not self.accepts_images:
+            why = getattr(self.backend, "text_only_reason", None) or "its backend reads text only"
+            raise BackendError(f"model {self.model!r} cannot take images ({why}): {TEXT_ONLY_HINT}",
+                               model=self.model)
 
     @property
     def peak_concurrency(self) -> int:
@@ -218,6 +236,11 @@ class LLMClient:
 
     def _call(self, messages: list[dict[str, Any]], params: dict[str, Any]) -> Completion:
         start = time.perf_counter()
+        if has_images(messages) and not self.accepts_images:
+            try:
+                self.check_images()
+            except BackendError as exc:
+                raise self._failed(str(exc), start, 0, params["sample_index"], []) from None
         attempt = 0
         retried: list[str] = []  # each retried fault, kept with the answer: retries leave a trace
         while True:
@@ -226,8 +249,9 @@ class LLMClient:
             limiter = self.rate_limiter if self.rate_limiter is not None else ratelimit.current()
             try:
                 with self._sem:
+                    # an image counts as its reference, not its base64 (a 512x384 PNG is ~20k characters)
                     ticket = limiter.acquire(self.model, ratelimit.estimate_tokens(
-                        messages, params["max_tokens"])) if limiter is not None else 0
+                        by_hash(messages), params["max_tokens"])) if limiter is not None else 0
                     self._enter()
                     out = None
                     try:

@@ -7,20 +7,39 @@ import threading
 from collections import deque
 from typing import Any, Callable, Iterable
 
+from llmscaffold.backends.images import decode_data_uri, image_ref, png_info, text_of
 from llmscaffold.backends.types import BackendError, Completion, TransientBackendError
 
 ScriptItem = str | BaseException | Callable[[list[dict[str, Any]], dict[str, Any]], str]
 
 
 def _words(messages: list[dict[str, Any]]) -> int:
-    return sum(len(str(m.get("content", "")).split()) for m in messages)
+    return sum(len(text_of(m.get("content", "")).split()) for m in messages)
+
+
+def _last_user_message(messages: list[dict[str, Any]]) -> dict[str, Any]:
+    for m in reversed(messages):
+        if m.get("role") == "user":
+            return m
+    return messages[-1] if messages else {}
 
 
 def _last_user(messages: list[dict[str, Any]]) -> str:
-    for m in reversed(messages):
-        if m.get("role") == "user":
-            return str(m.get("content", ""))
-    return str(messages[-1].get("content", "")) if messages else ""
+    return text_of(_last_user_message(messages).get("content", ""))
+
+
+def _image_lines(content: Any) -> list[str]:
+    """'[image sha256:<hex> WxH]' for each PNG image part of a content (what the echo fake says it saw)."""
+    out = []
+    for p in content if isinstance(content, list) else ():
+        if isinstance(p, dict) and p.get("type") == "image_url":
+            try:
+                info = png_info(decode_data_uri(p["image_url"]["url"]))
+            except ValueError:  # not a PNG (a JPEG, an http address): named by its reference
+                out.append(f"[image {image_ref(p['image_url']['url'])}]")
+                continue
+            out.append(f"[image sha256:{info.sha256} {info.width}x{info.height}]")
+    return out
 
 
 class ScriptedBackend:
@@ -29,10 +48,12 @@ class ScriptedBackend:
     prefers_structured = False
 
     def __init__(self, replies: Iterable[ScriptItem] = (), model: str = "scripted",
-                 prefers_structured: bool = False, cycle: bool = False) -> None:
+                 prefers_structured: bool = False, cycle: bool = False, accepts_images: bool = True) -> None:
         self.model = model
         """The name reported on completions."""
         self.prefers_structured = prefers_structured
+        self.accepts_images = bool(accepts_images)
+        """Take image parts (False: a text-only model, for the refusal's tests)."""
         self.cycle = cycle
         """Put each reply back at the end of the queue after use (never runs out)."""
         self.calls: list[tuple[list[dict[str, Any]], dict[str, Any]]] = []
@@ -66,16 +87,20 @@ class ScriptedBackend:
 
 
 class EchoBackend:
-    """Answers with the last user message (as JSON {"echo": ...} when a schema is asked)."""
+    """Answers with the last user message (as JSON {"echo": ...} when a schema is asked); each image
+    it was sent is echoed as a line '[image sha256:<hex> WxH]' after the text."""
 
     prefers_structured = False
 
-    def __init__(self, model: str = "echo") -> None:
+    def __init__(self, model: str = "echo", accepts_images: bool = True) -> None:
         self.model = model
+        self.accepts_images = bool(accepts_images)
+        """Take image parts (False: a text-only model)."""
 
     def complete(self, messages: list[dict[str, Any]], params: dict[str, Any]) -> Completion:
-        """Echo the last user message."""
-        text = _last_user(messages)
+        """Echo the last user message (its text, then a line per image)."""
+        content = _last_user_message(messages).get("content", "")
+        text = "\n".join([text_of(content), *_image_lines(content)])
         if params.get("json_schema") is not None:
             text = json.dumps({"echo": text})
         return Completion(text=text, model=self.model, prompt_tokens=_words(messages),

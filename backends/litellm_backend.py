@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import functools
 import os
 import time
 from typing import Any
 
+from llmscaffold.backends.images import TEXT_ONLY_HINT, has_images
 from llmscaffold.backends.scrub import redact_url, scrub
 from llmscaffold.backends.types import BackendError, Completion, TransientBackendError
 
@@ -48,6 +50,26 @@ class LiteLLMBackend:
             # so spares LiteLLM a slow search of its price map on every call.
             self._options.update(input_cost_per_token=0.0, output_cost_per_token=0.0)
 
+    @functools.cached_property
+    def accepts_images(self) -> bool:
+        """False when LiteLLM's model map says the model takes no images, else True (a model it
+        does not know, e.g. openai/<name> on your own server, is taken at its word)."""
+        return self.text_only_reason is None
+
+    @functools.cached_property
+    def text_only_reason(self) -> str | None:
+        """Why the model takes no images (None: it may take them)."""
+        try:
+            info = load_litellm().get_model_info(self.model)
+        except Exception:  # not in the map: a custom or self-hosted model
+            return None
+        vision = info.get("supports_vision")
+        # OpenAI's entries say True for every vision model; elsewhere an unset flag means unknown
+        openai = info.get("litellm_provider") in ("openai", "azure") and not self._options.get("api_base")
+        if vision is False or (vision is None and openai):
+            return "LiteLLM's model map lists no vision support for it"
+        return None
+
     def _check_keys(self) -> None:
         opts = self._options
         if "mock_response" in opts:
@@ -87,7 +109,7 @@ class LiteLLMBackend:
                 num_retries=0, max_retries=0, **kwargs,
             )
         except Exception as exc:  # every LiteLLM fault becomes transient or a clear BackendError
-            raise self._translate(exc) from None
+            raise self._translate(exc, images=has_images(messages)) from None
         latency = time.perf_counter() - start
         try:
             choice = resp.choices[0]
@@ -111,10 +133,12 @@ class LiteLLMBackend:
         base = self._options.get("api_base")
         return redact_url(str(base), remember=False) if base else "its default address"
 
-    def _translate(self, exc: Exception) -> Exception:
+    def _translate(self, exc: Exception, images: bool = False) -> Exception:
         litellm = load_litellm()
         msg = _scrub(str(exc).splitlines()[0] if str(exc) else type(exc).__name__, self._options)
         where = self._where()
+        if images and isinstance(exc, litellm.BadRequestError) and "image" in msg.lower():
+            return BackendError(f"model {self.model!r} refused the image ({msg}): {TEXT_ONLY_HINT}", model=self.model)
         if isinstance(exc, litellm.AuthenticationError):
             env = _key_env(self.model)
             return BackendError(f"model {self.model!r}: the API key was refused; check {env} {_HINT}", model=self.model)

@@ -211,6 +211,8 @@ class LocalLlamaBackend:
     """A GGUF model in-process: loaded once per process, serialised per model, schema-constrained."""
 
     prefers_structured = True
+    accepts_images = False
+    text_only_reason = "the embedded llama.cpp model reads text only"
 
     def __init__(self, model: str = "local/smollm2", path: str | os.PathLike[str] | None = None,
                  n_ctx: int = 2048, n_threads: int | None = None, structured: bool = True,

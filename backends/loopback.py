@@ -2,7 +2,9 @@
 
 It answers `POST /v1/chat/completions` (and `/chat/completions`) with canned replies after a
 configurable artificial latency, and can be told to fail: answer HTTP 500 for the first N
-requests, answer garbage, or hang past the client's timeout. Only loopback traffic: it binds
+requests, answer garbage, or hang past the client's timeout. Image parts (base64 PNG data URIs)
+are decoded and checked as a vision server would: each request's images (hash, width, height)
+are kept in `images`, and one that is not a valid PNG is answered 400. Only loopback traffic: it binds
 127.0.0.1 on a free port. Reach it through LiteLLM as `openai/<any name>` with
 `api_base=server.url` and any api_key.
 """
@@ -15,6 +17,8 @@ import threading
 import time
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from typing import Any, Callable, Literal
+
+from llmscaffold.backends.images import PNGInfo, received_images, text_of
 
 Mode = Literal["ok", "garbage", "error", "hang"]
 Reply = str | Callable[[list[dict[str, Any]]], str]
@@ -44,6 +48,8 @@ class LoopbackServer:
         """HTTP status of injected failures (500 server error, 429 rate limit, ...)."""
         self.requests: list[dict[str, Any]] = []
         """Bodies of the requests received, in arrival order."""
+        self.images: list[list[PNGInfo]] = []
+        """The decoded PNG images of each request, in arrival order (an empty list for text only)."""
         self._lock = threading.Lock()
         self._stopped = threading.Event()
         self._httpd: ThreadingHTTPServer | None = None
@@ -122,9 +128,19 @@ class LoopbackServer:
         except ValueError:
             _send(handler, 400, {"error": {"message": "request body is not JSON"}})
             return
+        messages = body.get("messages") if isinstance(body, dict) else None
+        try:
+            images = received_images(messages if isinstance(messages, list) else [])
+        except ValueError as exc:  # as a vision server: a bad image is the client's fault
+            images = None
+            problem = str(exc)
         with self._lock:
             self.requests.append(body)
+            self.images.append(images or [])
             index = len(self.requests)
+        if images is None:
+            _send(handler, 400, {"error": {"message": f"invalid image: {problem}", "type": "invalid_request_error"}})
+            return
         if self.mode == "hang":
             self._stopped.wait(3600)
             return
@@ -143,7 +159,7 @@ class LoopbackServer:
             return
         messages = body.get("messages") or []
         text = self.reply(messages) if callable(self.reply) else self.reply
-        prompt_words = sum(len(str(m.get("content", "")).split()) for m in messages)
+        prompt_words = sum(len(text_of(m.get("content", "")).split()) for m in messages)
         _send(handler, 200, {
             "id": f"chatcmpl-loopback-{index}",
             "object": "chat.completion",

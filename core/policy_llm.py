@@ -19,7 +19,7 @@ import time
 from typing import Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from llmscaffold.core import prompts
 from llmscaffold.core.candidates import ActionSampler, CandidateMode, make_candidates, order_candidates
@@ -77,6 +77,21 @@ class LLMPolicyConfig(BaseModel):
     """Base sample index (for K samples of a step at temperature > 0)."""
     client_options: dict[str, Any] = Field(default_factory=dict)
     """Extra options for the LLMClient (api_base, retries, ...)."""
+    observation: Literal["text", "image", "text+image"] = "text"
+    """What the model is shown: text (the paper), image (the scene's picture with the instructions and
+    candidates, no state description) or text+image (the paper's prompt plus the picture)."""
+    image_size: tuple[int, int] = (512, 384)
+    """Width and height of the picture (pixels, 16..4096) when the observation includes it."""
+
+    @field_validator("image_size", mode="before")
+    @classmethod
+    def _size(cls, v: Any) -> Any:
+        from llmscaffold.core.observation import parse_size
+
+        try:
+            return parse_size(v)
+        except UserError as exc:
+            raise ValueError(str(exc)) from None
 
 
 def _config_error(exc: ValidationError) -> UserError:
@@ -105,15 +120,34 @@ class LLMPolicy:
         self._client = client
         self._cache = cache
         self._effect_model = effect_model
+        self._imager: Any = None
+        self._images_checked = False
 
     @property
     def client(self) -> Any:
-        """The LLMClient (built on first use, so constructing the policy needs no backend)."""
+        """The LLMClient (built on first use, so constructing the policy needs no backend).
+
+        With an image observation, a model that takes no images fails here, in one line."""
         if self._client is None:
             from llmscaffold.backends import LLMClient
 
             self._client = LLMClient(self.config.model, cache=self._cache, **self.config.client_options)
+        if self.config.observation != "text" and not self._images_checked:
+            check = getattr(self._client, "check_images", None)
+            if callable(check):
+                check()
+            self._images_checked = True
         return self._client
+
+    def _image(self, obs: Observation) -> Any:
+        """The picture of the observed state (None for a text observation); rendered once per state."""
+        if self.config.observation == "text":
+            return None
+        if self._imager is None:
+            from llmscaffold.core.observation import SceneImager
+
+            self._imager = SceneImager(self.config.image_size)
+        return self._imager.image(obs.state)
 
     def structured(self) -> bool:
         """Whether answers are asked for as JSON (the option, else the backend's preference)."""
@@ -153,6 +187,8 @@ class LLMPolicy:
         relations = _relations(obs.state)
         order = self._object_order(rng, len(objects))
         candidates = self._candidates(rng, obs)
+        image = self._image(obs)  # of the state the prompt describes, before any model is asked
+        seen = {"observation": cfg.observation, "image": image.ref() if image is not None else None}
         calls: list[ModelCall] = []
         failures: list[ParseFailure] = []
         asked: list[NewSetRequest] = []
@@ -162,7 +198,8 @@ class LLMPolicy:
             attempt += 1
             msgs = prompts.messages(obs.state, obs.history, candidates, cfg.variant, cfg.notes,
                                     object_order=order, relations=relations, variants=self.variants,
-                                    structured=structured, new_set=new_set)
+                                    structured=structured, new_set=new_set, observation=cfg.observation,
+                                    image=image.png if image is not None else None)
             # a repeated prompt needs a new sample index, or the response cache repeats the answer
             repeat = sum(1 for f in [*failures, *asked] if f.candidates == candidates)
             completion = self.client.complete(
@@ -202,19 +239,27 @@ class LLMPolicy:
                         candidates = self._candidates(rng, obs)
                         order = self._fresh_order(rng, len(objects), order)
                 continue
-            return Decision(action=candidates[answer.index - 1], candidates=list(candidates), messages=msgs,
-                            raw_response=text, choice=answer, attempts=attempt, calls=calls,
-                            policy_s=time.perf_counter() - t0, failures=failures, new_sets=asked)
+            return Decision(action=candidates[answer.index - 1], candidates=list(candidates),
+                            messages=by_hash(msgs), raw_response=text, choice=answer, attempts=attempt, calls=calls,
+                            policy_s=time.perf_counter() - t0, failures=failures, new_sets=asked, **seen)
         action, fallback = None, None
         last = failures[-1].candidates
         if cfg.fallback == "random":
             action, fallback = last[int(rng.integers(len(last)))], "random"
-        return Decision(action=action, candidates=list(last), messages=msgs, raw_response=text,
+        return Decision(action=action, candidates=list(last), messages=by_hash(msgs), raw_response=text,
                         parse_error=failures[-1].parse_error, attempts=attempt, calls=calls,
-                        policy_s=time.perf_counter() - t0, failures=failures, fallback=fallback, new_sets=asked)
+                        policy_s=time.perf_counter() - t0, failures=failures, fallback=fallback, new_sets=asked,
+                        **seen)
 
     def _fresh_order(self, rng: np.random.Generator, n: int, order: list[int] | None) -> list[int] | None:
         return self._object_order(rng, n) if self.config.object_order == "shuffled" else order
+
+
+def by_hash(messages: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The messages as recorded: each image named by its sha256, never its base64."""
+    from llmscaffold.backends.images import by_hash as refs
+
+    return refs(messages)
 
 
 def _number_anyway(text: str, candidates: list[Action], sentences: list[str], structured: bool) -> Any:

@@ -78,6 +78,12 @@ LINE_NOTES = frozenset({"sphere"})
 
 VARIANT_SUFFIXES = (".txt", ".md", ".json", ".toml")
 
+OBSERVATIONS = ("text", "image", "text+image")
+"""What the model is shown of the scene: its description (the paper), its picture, or both."""
+
+IMAGE_LINE = "The image shows the objects on the table in the current scene."
+"""What stands for S_i in an image observation's text (the picture shows objects and relations)."""
+
 
 def invites_new_set(variant: str) -> bool:
     """Whether a built-in variant invites the model to ask for a different set of actions."""
@@ -260,17 +266,19 @@ def user_prompt(
     candidates: Sequence[Action],
     object_order: Sequence[int] | None = None,
     relations: Sequence[Relation] | None = None,
+    scene: bool = True,
 ) -> str:
     """<S_i><H><A>: objects sentence, relation lines, previous actions, numbered candidates.
 
     Relations default to `llmscaffold.symbolic.relations(state)`; pass them to skip that.
     The history block is left out when the session has no history yet (as the released code).
+    scene=False (image observation): S_i is replaced by IMAGE_LINE, the picture says the rest.
     """
     objs = state.objects
     order = check_order(object_order, len(objs))
     if not candidates:
         raise UserError("the user prompt needs at least one candidate action")
-    lines = _scene_lines(state, order, relations)
+    lines = _scene_lines(state, order, relations) if scene else [IMAGE_LINE]
     if history:
         lines.append("Previously executed actions:")
         lines += [a.sentence(objs) for a in history]
@@ -291,10 +299,24 @@ def messages(
     variants: Mapping[str, str] | None = None,
     structured: bool = False,
     new_set: bool = False,
-) -> list[dict[str, str]]:
-    """A fresh dialogue for one step: [system, user]."""
+    observation: str = "text",
+    image: bytes | None = None,
+) -> list[dict[str, Any]]:
+    """A fresh dialogue for one step: [system, user].
+
+    observation text (the paper): the user content is the prompt text. text+image: the same text
+    then the scene's PNG `image` as an OpenAI image_url part; image: the text without S_i (IMAGE_LINE
+    instead: instructions, history and candidates stay), then the picture.
+    """
     system = system_prompt(variant, notes, variants=variants, structured=structured, new_set=new_set)
-    return [
-        {"role": "system", "content": system},
-        {"role": "user", "content": user_prompt(state, history, candidates, object_order, relations)},
-    ]
+    if observation not in OBSERVATIONS:
+        raise UserError(f"unknown observation {observation!r}; use one of: {', '.join(OBSERVATIONS)}")
+    if (observation == "text") != (image is None):
+        raise UserError(f"observation {observation} {'takes no' if image is not None else 'needs an'} image")
+    text = user_prompt(state, history, candidates, object_order, relations, scene=observation != "image")
+    if image is None:
+        return [{"role": "system", "content": system}, {"role": "user", "content": text}]
+    from llmscaffold.backends.images import image_part
+
+    return [{"role": "system", "content": system},
+            {"role": "user", "content": [{"type": "text", "text": text}, image_part(image)]}]

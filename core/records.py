@@ -83,6 +83,19 @@ class NewSetRequest(Record):
     """True if fresh candidates were drawn; False beyond max_new_sets (a JSON answer's number is then taken, a free-text request is a re-ask)."""
 
 
+class ImageRef(Record):
+    """A picture sent to a model, as recorded: its content hash and size, never its bytes."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    sha256: str
+    """sha256 hex of the PNG bytes (what the response cache keys on)."""
+    width: int
+    """Width in pixels."""
+    height: int
+    """Height in pixels."""
+
+
 class Decision(Record):
     """What a policy chose, and everything needed to audit the choice."""
 
@@ -112,6 +125,10 @@ class Decision(Record):
     """How the action was chosen when no answer could be parsed (e.g. 'random'), else None."""
     new_sets: list[NewSetRequest] = Field(default_factory=list)
     """Every request for a different set of actions in this step, oldest first."""
+    observation: Literal["text", "image", "text+image"] = "text"
+    """What the model was shown: the scene described in text (the paper), its picture, or both."""
+    image: ImageRef | None = None
+    """The picture of state_before sent with the prompt (messages name it by 'sha256:<hex>'), if any."""
 
 
 class StepRecord(Record):

@@ -185,7 +185,10 @@ def write_report(suite: str, bench_id: str, rows: list[dict[str, Any]], out_dir:
     paths = {"report": out / "report.md", "summary_json": out / "summary.json",
              "summary_csv": out / "summary.csv", "results_csv": out / "results.csv"}
     # each file whole or not at all, never onto a store (core.store.outputs)
-    write_text_atomic(paths["report"], markdown(suite, bench_id, summary, chance), what="bench --out")
+    from llmscaffold.evals.observation_report import observation_section  # '' unless pictures were shown
+
+    text = markdown(suite, bench_id, summary, chance) + observation_section(rows)
+    write_text_atomic(paths["report"], text, what="bench --out")
     doc = {"suite": suite, "bench_id": bench_id, "best": top and {"model": top["model"], "variant": top["variant"]},
            "chance_hit_rate": chance, "summary": summary}
     write_text_atomic(paths["summary_json"], json.dumps(_no_nan(doc), indent=2, allow_nan=False) + "\n",

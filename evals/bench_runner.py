@@ -5,7 +5,9 @@ sample_index); a re-run skips what is recorded, and the response cache makes rep
 questions free. The bench id hashes what changes the answers' meaning (suite content,
 temperature, token limit, notes, verification, permutations), not the model list, so adding
 a model to a finished bench only runs that model. The stored model is the client's identity
-(see model_key): the same name behind another server (--api-base) is another row.
+(see model_key): the same name behind another server (--api-base) is another row. So is an
+observation with the scene's picture (observed_key): text and image answers to the same items
+are rows of one bench, compared side by side (evals.observation_report).
 """
 
 from __future__ import annotations
@@ -49,6 +51,28 @@ class BenchConfig(BaseModel):
     """Order-bias presentations per item; None: the item's meta['permutations'] (else 1)."""
     chunk: int = Field(64, ge=1)
     """Requests per complete_many batch; results are stored after each batch."""
+    observations: list[Literal["text", "image", "text+image"]] = Field(default_factory=lambda: ["text"], min_length=1)
+    """What each model is shown: text (the paper's prompt), image, text+image; several compare them on
+    the same items (a picture's rows are stored under observed_key's model name)."""
+    image_size: tuple[int, int] = (512, 384)
+    """Width and height of the pictures (when an observation includes them)."""
+
+    @field_validator("observations")
+    @classmethod
+    def _distinct(cls, v: list[str]) -> list[str]:
+        if len(set(v)) != len(v):
+            raise ValueError(f"observations repeat: {v}")
+        return v
+
+    @field_validator("image_size", mode="before")
+    @classmethod
+    def _size(cls, v: Any) -> Any:
+        from llmscaffold.core.observation import parse_size
+
+        try:
+            return parse_size(v)
+        except UserError as exc:
+            raise ValueError(str(exc)) from None
 
     @field_validator("models", "variants")
     @classmethod
@@ -130,6 +154,12 @@ def model_key(model: str, client: Any) -> str:
     return key
 
 
+def observed_key(key: str, observation: str, size: tuple[int, int]) -> str:
+    """The stored model name of an observation: the model key for text (as before pictures), else
+    'KEY (text+image 512x384)', so that text and picture answers are rows of the same bench."""
+    return key if observation == "text" else f"{key} ({observation} {size[0]}x{size[1]})"
+
+
 class _Task:
     """One presentation of one item: the candidates as shown, their sentences, the scorer."""
 
@@ -155,16 +185,21 @@ def build_tasks(suite: Suite, permutations: int | None) -> list[_Task]:
     return tasks
 
 
-def _render(task: _Task, variant: str, notes: list[str], structured: bool) -> list[dict[str, str]]:
+def _render(task: _Task, variant: str, notes: list[str], structured: bool, observation: str = "text",
+            image: bytes | None = None) -> list[dict[str, Any]]:
     from llmscaffold.core import prompts
 
     msgs = prompts.messages(
         task.item.state, task.item.history, task.shown, variant, notes,
         object_order=task.pres.object_order, relations=task.relations, structured=structured,
+        observation=observation, image=image,
     )
     note = task.item.meta.get("scene_note")  # what relations cannot say (a generated item's offsets)
     if note and isinstance(msgs[-1].get("content"), str):
         msgs[-1] = {**msgs[-1], "content": f"{msgs[-1]['content']}\n{note}"}
+    elif note and observation == "text+image":  # the text part describes the scene; image shows it
+        first, *rest = msgs[-1]["content"]
+        msgs[-1] = {**msgs[-1], "content": [{**first, "text": f"{first['text']}\n{note}"}, *rest]}
     return msgs
 
 
@@ -216,15 +251,20 @@ def run_bench(
     run = _Run(config, store, suite, PhysicsVerifier("kinematic") if own_verifier else verifier, progress)
     try:
         for model in config.models:
-            try:
-                run.model(model, clients[model])
-            except UserError as exc:  # BackendError included: keep what is stored, go on with the others
-                run.result.failures[model] = str(exc)
+            for observation in config.observations:
+                name = model if observation == "text" else f"{model} ({observation})"
+                try:
+                    run.model(model, clients[model], observation)
+                except UserError as exc:  # BackendError included: keep what is stored, go on with the others
+                    run.result.failures[name] = str(exc)
     finally:
         if own_verifier and run.verifier is not None:
             run.verifier.close()
+        run.close()
     result = run.result
-    models, variants = {model_key(m, clients[m]) for m in config.models}, set(config.variants)
+    models = {observed_key(model_key(m, clients[m]), o, config.image_size)
+              for m in config.models for o in config.observations}
+    variants = set(config.variants)
     result.rows = [
         r for r in store.bench_results(result.bench_id)
         if r["model"] in models and r["variant"] in variants and r["sample_index"] < config.samples
@@ -243,14 +283,29 @@ class _Run:
         self.result = BenchResult(bench_id=bench_id(suite, config), suite=suite.name, rows=[])
         self.tasks = build_tasks(suite, config.permutations)
         self.done = store.bench_keys(self.result.bench_id)
-        self._rendered: dict[tuple[str, str, bool], list[dict[str, str]]] = {}
+        self._rendered: dict[tuple[str, str, bool, str], list[dict[str, Any]]] = {}
         self._schemas: dict[int, dict[str, Any]] = {}
+        self.imager: Any = None
+        """Renders the items' states when an observation includes a picture (core.observation)."""
 
-    def _messages(self, task: _Task, variant: str, structured: bool) -> list[dict[str, str]]:
-        key = (task.pres.task_id, variant, structured)
+    def _messages(self, task: _Task, variant: str, structured: bool, observation: str = "text") -> list[dict[str, Any]]:
+        key = (task.pres.task_id, variant, structured, observation)
         if key not in self._rendered:
-            self._rendered[key] = _render(task, variant, self.config.notes, structured)
+            image = None
+            if observation != "text":  # rendered only when a picture is asked, once per item state
+                if self.imager is None:
+                    from llmscaffold.core.observation import SceneImager
+
+                    self.imager = SceneImager(self.config.image_size, keep=len(self.suite.items) or 1)
+                image = self.imager.image(task.item.state).png
+            self._rendered[key] = _render(task, variant, self.config.notes, structured, observation, image)
         return self._rendered[key]
+
+    def close(self) -> None:
+        """Release the renderer's physics client, if one was started."""
+        if self.imager is not None:
+            self.imager.close()
+            self.imager = None
 
     def _schema(self, n: int) -> dict[str, Any]:
         from llmscaffold.core.parsing import choice_schema
@@ -259,13 +314,15 @@ class _Run:
             self._schemas[n] = choice_schema(n)
         return self._schemas[n]
 
-    def model(self, model: str, client: Any) -> None:
+    def model(self, model: str, client: Any, observation: str = "text") -> None:
         """Ask one model everything not yet stored, batch by batch; stop at a failing batch."""
         from llmscaffold.backends.types import Request
 
         # LLMClient.prefers_structured already falls back to its backend's preference
         cfg, structured = self.config, bool(getattr(client, "prefers_structured", False))
-        key = model_key(model, client)
+        key = observed_key(model_key(model, client), observation, cfg.image_size)
+        if observation != "text" and callable(getattr(client, "check_images", None)):
+            client.check_images()  # a text-only model: one line, before anything is rendered or asked
         pending = [
             (task, variant, k)
             for variant in cfg.variants for task in self.tasks for k in range(cfg.samples)
@@ -277,7 +334,7 @@ class _Run:
             # the messages: built without re-validation (it copied every prompt per request).
             requests = [
                 Request.model_construct(
-                    messages=self._messages(task, variant, structured), temperature=cfg.temperature,
+                    messages=self._messages(task, variant, structured, observation), temperature=cfg.temperature,
                     max_tokens=cfg.max_tokens, sample_index=k,
                     json_schema=self._schema(len(task.shown)) if structured else None,
                 )
@@ -295,7 +352,8 @@ class _Run:
                 rows.append(self._row(key, task, variant, k, comp, structured))
             self.result.new += sum(self.store.add_bench_results(rows))  # one transaction per batch
             if self.progress:
-                self.progress(model, min(start + cfg.chunk, len(pending)), len(pending))
+                label = model if observation == "text" else f"{model} ({observation})"
+                self.progress(label, min(start + cfg.chunk, len(pending)), len(pending))
             if failed:  # the model is failing (its retries were spent): stop asking, keep what we have
                 return
 

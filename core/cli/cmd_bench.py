@@ -39,6 +39,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="order-bias probe: P permuted presentations per item (default: the suite's own)")
     p.add_argument("--api-base", metavar="URL",
                    help="OpenAI-compatible server for openai/<name> models, e.g. http://127.0.0.1:8080/v1")
+    from llmscaffold.core.cli.cmd_run import add_observation_flags
+
+    add_observation_flags(p, several=True)
     p.add_argument("--concurrency", type=int, default=4, help="parallel requests per model")
     p.add_argument("--rpm", type=int, metavar="N", help="requests per minute per model, across the concurrent requests")
     p.add_argument("--tpm", type=int, metavar="N", help="tokens per minute per model, across the concurrent requests")
@@ -105,19 +108,21 @@ def run(args: argparse.Namespace) -> int:
         print("note: --samples > 1 at temperature 0 asks the same question K times", file=sys.stderr)
     from pydantic import ValidationError
 
+    from llmscaffold.core.cli.cmd_run import observation_options
     from llmscaffold.core.store import RunStore
     from llmscaffold.core.types import short_error
     from llmscaffold.evals.bench_runner import BenchConfig, make_clients
     from llmscaffold.evals.suite import CURATED_IDS, load_suite
 
     refs = [r for part in _csv(args.suite) for r in (CURATED_IDS if part in ("all", "curated") else [part])]
+    seen = observation_options(args, several=True)
     try:
         configs = [BenchConfig(
             suite=ref, models=args.models, variants=args.variants, samples=args.samples,
             temperature=args.temperature, max_tokens=args.max_tokens, notes=args.notes,
             verify=args.verify, permutations=args.permutations,
             # small batches: progress lines and durable results every few answers from slow models
-            chunk=max(16, 4 * args.concurrency),
+            chunk=max(16, 4 * args.concurrency), **seen,
         ) for ref in dict.fromkeys(refs)]
     except ValidationError as exc:
         raise UserError(f"bad bench option: {short_error(exc)}") from None

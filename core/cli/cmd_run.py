@@ -41,6 +41,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--max-tokens", type=int, help="completion token limit per call")
     p.add_argument("--api-base", metavar="URL",
                    help="OpenAI-compatible server for --model openai/<name> (llama.cpp server, vLLM, LM Studio)")
+    add_observation_flags(p)
     p.add_argument("--policy-option", action="append", metavar="KEY=VALUE",
                    help="extra policy option (VALUE as JSON, else text), e.g. max_reasks=5; repeatable; "
                    "no credentials (they would be stored): use the provider's environment variable")
@@ -57,6 +58,36 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print a machine-readable summary")
     p.set_defaults(func=run)
+
+
+def add_observation_flags(p: argparse.ArgumentParser, several: bool = False) -> None:
+    """--observation and --image-size (run; bench takes several observations, comma-separated)."""
+    p.add_argument("--observation", metavar="text|image|text+image" + (",..." if several else ""),
+                   help="what the model is shown: text (default, the paper's prompt), image (the scene's "
+                        "picture with the instructions and candidates, no state description) or text+image "
+                        "(the prompt plus the picture), for vision models such as gpt-4o"
+                        + ("; several, comma-separated, compare them on the same items" if several else ""))
+    p.add_argument("--image-size", metavar="WxH",
+                   help="size of the picture sent with an image observation (default 512x384)")
+
+
+def observation_options(args: argparse.Namespace, several: bool = False) -> dict:
+    """The observation flags as options ({} when neither is given); UserError on a bad value."""
+    from llmscaffold.core.observation import check_observation, parse_size
+    from llmscaffold.core.types import UserError
+
+    out: dict = {}
+    if getattr(args, "observation", None) is not None:
+        modes = [m.strip() for m in args.observation.split(",") if m.strip()] if several else [args.observation]
+        if not modes:
+            raise UserError("--observation is empty; give text, image or text+image")
+        modes = [check_observation(m) for m in modes]
+        out["observations" if several else "observation"] = modes if several else modes[0]
+    if getattr(args, "image_size", None) is not None:
+        out["image_size"] = parse_size(args.image_size)
+        if not any(m != "text" for m in (out.get("observations") or [out.get("observation", "text")])):
+            raise UserError("--image-size applies to an image observation: add --observation image or text+image")
+    return out
 
 
 def add_executor_flags(p: argparse.ArgumentParser) -> None:
@@ -108,12 +139,17 @@ def build_config(args: argparse.Namespace):  # -> ExperimentConfig
     if overrides["candidates"] is not None and overrides["candidates"] < 1:
         raise UserError(f"--candidates must be at least 1, got {overrides['candidates']}")
     _check_api_base(args.api_base)
-    if args.policy_option or args.api_base:
+    seen = observation_options(args)
+    if args.policy_option or args.api_base or seen:
         options = dict(base.policy_options) if base is not None else {}
         options.update(_policy_options(args.policy_option or []))
+        options.update(seen)  # kept in the run's config: a resume shows the model the same
         if args.api_base:
             options["client_options"] = {**options.get("client_options", {}), "api_base": args.api_base}
         overrides["policy_options"] = options
+    policy = overrides["policy"] or (base.policy if base is not None else "llm")
+    if seen and policy != "llm":
+        raise UserError(f"--observation and --image-size apply to the llm policy, not {policy}")
     if base is not None and overrides["policy"] not in (None, base.policy) and overrides["name"] is None:
         # 'exp2 --policy random' is the paper's baseline for exp2: name it so
         overrides["name"] = f"{base.name}-{overrides['policy']}"
@@ -140,6 +176,7 @@ def _refuse_changes_on_resume(args: argparse.Namespace) -> None:
 
     given = [f"--{f.replace('_', '-')}" for f in _CONFIG_FLAGS if getattr(args, f, None) is not None]
     given += ["--policy-option"] if args.policy_option else []
+    given += [f for f in ("--observation", "--image-size") if getattr(args, f[2:].replace("-", "_"), None)]
     given += ["--config"] if args.config else []
     if args.preset or given:
         what = ", ".join(([args.preset] if args.preset else []) + given)
