@@ -24,7 +24,7 @@ from llmscaffold.evals.order_bias import order_stats
 # hit and parse_ok are over all answers, the others over parsed ones (see _value).
 METRICS: tuple[str, ...] = (
     "hit", "parse_ok", "height_gain", "affordance_violation", "noop", "stable",
-    "physics_height_gain", "physics_stable", "physics_agrees",
+    "physics_height_gain", "physics_stable", "physics_agrees", "reasoning_agrees",
 )
 PRIMARY = "hit"
 N_BOOT = 1000
@@ -63,10 +63,21 @@ def _base_item(row: dict[str, Any]) -> str:
     return str(row["score"].get("item_id") or row["item_id"].split("#", 1)[0])
 
 
-def summarize(rows: Iterable[dict[str, Any]], seed: int = 0) -> list[dict[str, Any]]:
+def excluded_line(rows: Iterable[dict[str, Any]], include_disagreements: bool) -> str:
+    """A line saying how many items the headline leaves out (physics and symbolic disagree), or ''."""
+    items = {_base_item(r) for r in rows if r["score"].get("disagreement")}
+    if not items:
+        return ""
+    if include_disagreements:
+        return f"\n{len(items)} items where physics and the symbolic model disagree are counted (--include-disagreements).\n"
+    return (f"\n{len(items)} items where physics and the symbolic model disagree on a candidate are left out "
+            "of these scores (--include-disagreements counts them).\n")
+
+
+def summarize(rows: Iterable[dict[str, Any]], seed: int = 0, include_disagreements: bool = False) -> list[dict[str, Any]]:
     """One summary per (model, variant), in first-seen order, with metrics as [mean, lo, hi]."""
     cells: dict[tuple[str, str], list[dict[str, Any]]] = defaultdict(list)
-    for r in rows:
+    for r in headline_rows(rows, include_disagreements):
         cells[(r["model"], r["variant"])].append(r)
     out = []
     for (model, variant), cell in cells.items():
@@ -175,19 +186,19 @@ def _flat_rows(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
 
 
 def write_report(suite: str, bench_id: str, rows: list[dict[str, Any]], out_dir: str | Path,
-                 plot: bool = True) -> dict[str, Path]:
+                 plot: bool = True, include_disagreements: bool = False) -> dict[str, Path]:
     """Write report.md, summary.json, summary.csv, results.csv and plot.png; returns the paths."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    summary = summarize(rows)
+    summary = summarize(rows, include_disagreements=include_disagreements)
     top = best(summary)
-    chance = chance_hit_rate(rows)
+    chance = chance_hit_rate(headline_rows(rows, include_disagreements))
     paths = {"report": out / "report.md", "summary_json": out / "summary.json",
              "summary_csv": out / "summary.csv", "results_csv": out / "results.csv"}
     # each file whole or not at all, never onto a store (core.store.outputs)
     from llmscaffold.evals.observation_report import observation_section  # '' unless pictures were shown
 
-    text = markdown(suite, bench_id, summary, chance) + observation_section(rows)
+    text = markdown(suite, bench_id, summary, chance) + observation_section(rows) + excluded_line(rows, include_disagreements)
     write_text_atomic(paths["report"], text, what="bench --out")
     doc = {"suite": suite, "bench_id": bench_id, "best": top and {"model": top["model"], "variant": top["variant"]},
            "chance_hit_rate": chance, "summary": summary}

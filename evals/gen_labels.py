@@ -17,7 +17,7 @@ from typing import Any, Sequence
 from llmscaffold.core.types import Action, SceneState
 
 LABEL_MODE = "kinematic"
-AT_REST_S = 1.0  # seconds a scene with precarious stacks must stand untouched to be used
+AT_REST_S = 0.5  # seconds a scene with precarious stacks must stand untouched to be used
 AT_REST_TOL = 0.002  # m: moving less than this while standing counts as at rest
 _WORLD: Any = None  # this process's PyBullet world, built on first use
 

@@ -174,3 +174,23 @@ def main(argv: list[str] | None = None) -> int:
 
 if __name__ == "__main__":  # pragma: no cover
     sys.exit(main())
+
+
+def listing() -> list[dict[str, Any]]:
+    """Every suite a bench can name: id, kind, category, items, hash (read from the files)."""
+    from llmscaffold.evals.suite import CURATED_IDS, load_suite
+
+    out = []
+    for sid in CURATED_IDS:
+        suite = load_suite(sid)
+        out.append({"id": sid, "kind": "curated", "category": sid.rsplit("-v", 1)[0], "items": len(suite),
+                    "hash": suite.hash, "disagreements": 0})
+    for sid, cat in generated_ids().items():
+        if not suite_path(sid).exists():
+            out.append({"id": sid, "kind": "generated", "category": cat, "items": 0, "hash": "(not generated)",
+                        "disagreements": 0})
+            continue
+        suite = load_generated(sid)
+        out.append({"id": sid, "kind": "generated", "category": cat, "items": len(suite), "hash": suite.hash,
+                    "disagreements": sum(bool(i.meta.get("disagreement")) for i in suite.items)})
+    return out

@@ -162,6 +162,15 @@ def load_suite(ref: str | Path) -> Suite:
     """Load a suite by curated id (e.g. 'sphere-top-v1') or by path to a JSONL file."""
     text_ref = str(ref)
     path = Path(text_ref)
+    if text_ref.startswith("gen-") and not path.exists():
+        from llmscaffold.evals.gen_suites import generated_ids, load_generated
+
+        if text_ref in generated_ids():
+            return load_generated(text_ref)
+    if text_ref.endswith(".gz") and path.is_file():
+        from llmscaffold.evals.gen_suites import read_gz
+
+        return read_gz(path, path.name.removesuffix(".gz").removesuffix(".jsonl"))
     if text_ref in CURATED_IDS and not path.exists():
         path = curated_path(text_ref)
         if not path.exists():
@@ -171,7 +180,7 @@ def load_suite(ref: str | Path) -> Suite:
             )
     elif not path.exists():
         raise UserError(
-            f"no suite {text_ref!r}: give a path to a JSONL file or one of: {', '.join(CURATED_IDS)}"
+            f"no suite {text_ref!r}: give a path to a JSONL file or a suite id (see `llmscaffold bench --list`)"
         )
     if path.is_dir():
         raise UserError(f"{path} is a directory; give a suite JSONL file")

@@ -48,7 +48,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--db", default=None, help="run store file (default: llmscaffold.db)")
     p.add_argument("--out", default=None, metavar="DIR", help="report folder (default: bench-results/<suite>)")
     p.add_argument("--no-plot", action="store_true", help="skip the PNG plot")
-    p.add_argument("--list", action="store_true", help="list the curated suites and exit")
+    p.add_argument("--list", action="store_true",
+                   help="list the suites (curated and generated: size, category, hash) and exit")
+    p.add_argument("--include-disagreements", action="store_true",
+                   help="count generated items where physics and the symbolic model disagree (left out by default)")
     g = p.add_argument_group("freezing states from recorded runs")
     g.add_argument("--freeze", metavar="OUT.jsonl", help="write a suite of recorded states instead of benchmarking")
     g.add_argument("--run", dest="run_id", help="select from this run")
@@ -60,11 +63,15 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def _list() -> int:
-    from llmscaffold.evals.suite import CURATED_IDS, load_suite
+    from llmscaffold.evals.gen_suites import listing
 
-    for suite_id in CURATED_IDS:
-        suite = load_suite(suite_id)
-        print(f"{suite_id}\t{len(suite)} items\t{suite.hash}")
+    rows = listing()
+    width = max(len(r["id"]) for r in rows)
+    print(f"{'suite':<{width}}  {'kind':<9}  {'category':<26}  {'items':>5}  hash              disagreements")
+    for r in rows:
+        print(f"{r['id']:<{width}}  {r['kind']:<9}  {r['category']:<26}  {r['items']:>5}  {r['hash']:<16}  "
+              f"{r['disagreements']}")
+    print(f"{sum(r['items'] for r in rows)} items; 'all' names the curated suites, 'generated' the generated ones")
     return 0
 
 
@@ -114,7 +121,10 @@ def run(args: argparse.Namespace) -> int:
     from llmscaffold.evals.bench_runner import BenchConfig, make_clients
     from llmscaffold.evals.suite import CURATED_IDS, load_suite
 
-    refs = [r for part in _csv(args.suite) for r in (CURATED_IDS if part in ("all", "curated") else [part])]
+    from llmscaffold.evals.gen_suites import generated_ids
+
+    groups = {"all": CURATED_IDS, "curated": CURATED_IDS, "generated": tuple(generated_ids())}
+    refs = [r for part in _csv(args.suite) for r in groups.get(part, [part])]
     seen = observation_options(args, several=True)
     try:
         configs = [BenchConfig(
@@ -136,6 +146,7 @@ def run(args: argparse.Namespace) -> int:
     _check_outputs(args, db, outs, [c.suite for c in configs])  # before any model is asked
     failed = False
     winners: list[tuple[str, str]] = []
+    all_rows: list[dict] = []
     from llmscaffold.backends.ratelimit import local_limiter
     from llmscaffold.core.cli.cmd_run import rate_limit
 
@@ -146,9 +157,11 @@ def run(args: argparse.Namespace) -> int:
         for client in clients.values():  # one window per model, shared by its concurrent requests
             client.rate_limiter = local_limiter(limit) if limit else None
         for config, suite, out in zip(configs, suites, outs):
-            failed |= _one_suite(config, store, clients, out, db, not args.no_plot, winners)
+            failed |= _one_suite(config, store, clients, out, db, not args.no_plot, winners,
+                                 include=args.include_disagreements, rows_out=all_rows)
     if len(configs) > 1:
         _write_index(args.out or "bench-results", winners)
+        _write_leaderboard(args.out or "bench-results", all_rows, args.include_disagreements, not args.no_plot)
     return 2 if failed else 0  # as `run` does when a model fails: fix it, re-run, nothing is asked twice
 
 
@@ -165,7 +178,9 @@ def _check_outputs(args: argparse.Namespace, db: str, outs: list[str], suites: l
     for out in outs:
         check_output_dir(out, _REPORT_FILES, inputs, what="--out", stores=[db])
     if len(outs) > 1:
-        check_output_dir(args.out or "bench-results", ["best.md"], inputs, what="--out", stores=[db])
+        from llmscaffold.evals.leaderboard import FILES
+
+        check_output_dir(args.out or "bench-results", ["best.md", *FILES], inputs, what="--out", stores=[db])
 
 
 class _OnceFilter:
@@ -197,7 +212,8 @@ def _one_retry_line_per_model() -> Iterator[None]:
         log.removeFilter(flt)
 
 
-def _one_suite(config, store, clients, out: str, db: str, plot: bool, winners: list) -> bool:
+def _one_suite(config, store, clients, out: str, db: str, plot: bool, winners: list,
+               include: bool = False, rows_out: list | None = None) -> bool:
     """Run one suite, write its report, print it; True if some model failed."""
     from llmscaffold.evals.bench_report import write_report
     from llmscaffold.evals.bench_runner import run_bench
@@ -206,7 +222,9 @@ def _one_suite(config, store, clients, out: str, db: str, plot: bool, winners: l
         print(f"  {model}: {done}/{total}", file=sys.stderr)
 
     result = run_bench(config, store, clients=clients, progress=progress)
-    paths = write_report(result.suite, result.bench_id, result.rows, out, plot=plot)
+    paths = write_report(result.suite, result.bench_id, result.rows, out, plot=plot, include_disagreements=include)
+    if rows_out is not None:
+        rows_out += [{**r, "suite": result.suite} for r in result.rows]
     text = paths["report"].read_text(encoding="utf-8")
     sys.stdout.write(text)
     winners.append((result.suite, next((ln for ln in text.splitlines() if ln.startswith("Best model on")), "")))
@@ -218,6 +236,14 @@ def _one_suite(config, store, clients, out: str, db: str, plot: bool, winners: l
         print(f"llmscaffold bench: error: {model}: {why} (finished answers are kept; re-run to retry)",
               file=sys.stderr)
     return bool(result.failures)
+
+
+def _write_leaderboard(out: str, rows: list, include: bool, plots: bool) -> None:
+    """leaderboard.md/.html/.json and its plot (PNG, SVG) over every suite benched."""
+    from llmscaffold.evals.leaderboard import write
+
+    paths = write(rows, out, include_disagreements=include, plots=plots)
+    print(f"leaderboard: {', '.join(str(p) for p in paths.values())}")
 
 
 def _write_index(out: str, winners: list[tuple[str, str]]) -> None:
