@@ -116,8 +116,8 @@ def throughput(n: int, seed: int) -> dict[str, float]:
     return out
 
 
-def agreement(mode: str, n: int, seed: int) -> dict:
-    """Compare physics outcomes with predictions over n random actions."""
+def agreement(mode: str, n: int, seed: int, configs=CONFIGS) -> dict:
+    """Compare physics outcomes with predictions over n random actions (sessions alternate configs)."""
     from llmscaffold.physics import World
 
     rng = np.random.default_rng(seed)
@@ -127,7 +127,7 @@ def agreement(mode: str, n: int, seed: int) -> dict:
     examples: list[str] = []
     session = 0
     while total < n:
-        name, shapes = CONFIGS[session % 2]
+        name, shapes = configs[session % len(configs)]
         with World(WorldConfig(objects=make_objects(shapes))) as world:
             state = world.reset(seed * 10_000 + session)
             for _ in range(10):

@@ -187,7 +187,7 @@ class World:
         rng = self.rng if seed is None else np.random.default_rng(int(seed))
         radius = rng.uniform(*JITTER)
         angle = rng.uniform(0.0, 2 * math.pi)
-        grasped = pl.top_of_stack(before, action.source)
+        grasped = _top_of(before, action.source)
         tgt = before.poses[action.target].position
         d = self.config.displacement
         offset = {"top": (0.0, 0.0), "next": (0.0, d), "front": (d, 0.0)}[action.position]
@@ -305,6 +305,19 @@ class World:
             self.close()
         except Exception:
             pass
+
+
+def _top_of(state: SceneState, source: int) -> int:
+    """The object a grasp aimed at source takes: the top of its stack. Scenes with shapes beyond
+    cubes and spheres are read by the symbolic layer (footprints, tilted faces), as it predicts."""
+    if all(o.shape in ("cube", "sphere") for o in state.objects):
+        return pl.top_of_stack(state, source)
+    from llmscaffold.symbolic import SceneGraph
+
+    try:
+        return SceneGraph.from_state(state).top_of(source)
+    except UserError:  # a scene the symbolic reading refuses: the physics' own reading
+        return pl.top_of_stack(state, source)
 
 
 def _same_objects(config: WorldConfig, state: SceneState) -> bool:

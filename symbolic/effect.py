@@ -42,6 +42,7 @@ from llmscaffold.core.types import (
 
 from . import _fast
 from .falls import FALL_GAP, STABLE_FRAC, _toppling, settle as _settle
+from .general import gen_of
 from .general_effect import place_general
 from .scene import _CACHE, Analysis, Layout, Pending, read, remember, remember_moved
 
@@ -217,8 +218,8 @@ class EffectModel:
         if placed.__class__ is int:
             g = action.source if placed == _OFF_TABLE and lay.z[action.source] < TABLE_TOP_Z else ana.top_of(action.source)
             return Prediction(state, (), False, _FAILURES[placed], g, ana, ana)
-        g, nx, ny, nz, falling, _land = placed
-        new_lay, pending, moved, fell = _apply(lay, ana, g, nx, ny, nz, falling, d, True, True)
+        g, nx, ny, nz, falling, _land, turns = placed
+        new_lay, pending, moved, fell = _apply(lay, ana, g, nx, ny, nz, falling, d, True, True, turns)
         after = _fast.state(lay.objects, new_lay.poses)
         remember(after, new_lay, pending, d)
         return Prediction(after, moved, fell, _OK, g, ana, pending)
@@ -253,7 +254,7 @@ def transition(lay: Layout, ana: Analysis, source: int, target: int, position: i
 
 
 def _apply(lay: Layout, ana: Analysis, g: int, nx, ny, nz, falling: list[int], displacement: float,
-           near: bool, lazy: bool):
+           near: bool, lazy: bool, turns=None):
     """The layout after g and the fallen objects went to nx, ny, nz: (layout, analysis or
     Pending, moved, fell)."""
     x, y, z = lay.x, lay.y, lay.z
@@ -262,13 +263,18 @@ def _apply(lay: Layout, ana: Analysis, g: int, nx, ny, nz, falling: list[int], d
     keep = lay.gen is not None  # shapes beyond cubes and spheres keep their orientation (a lying cylinder)
     for i in (falling if g in falling else [g, *falling]):
         if nx[i] != x[i] or ny[i] != y[i] or nz[i] != z[i]:
-            poses[i] = (_fast.pose((nx[i], ny[i], nz[i]), poses[i].orientation) if keep
+            poses[i] = (_fast.pose((nx[i], ny[i], nz[i]), turns.get(i, poses[i].orientation) if turns
+                                   else poses[i].orientation) if keep
                         else _fast.pose((nx[i], ny[i], nz[i])))
             ddx, ddy, ddz = nx[i] - x[i], ny[i] - y[i], nz[i] - z[i]
             if ddx * ddx + ddy * ddy + ddz * ddz > MOVED_TOL * MOVED_TOL:
                 moved.append(i)
     moved.sort()
-    new_lay = lay.moved(tuple(nx), tuple(ny), tuple(nz), tuple(poses))
+    if turns:  # an object turned (a plank leaning): its footprint is read anew
+        nx, ny, nz, poses = tuple(nx), tuple(ny), tuple(nz), tuple(poses)
+        new_lay = Layout(nx, ny, nz, lay.h, lay.sph, lay.objects, poses, lay.pairs, gen_of(lay.objects, poses, nx, ny, nz))
+    else:
+        new_lay = lay.moved(tuple(nx), tuple(ny), tuple(nz), tuple(poses))
     pending = Pending(new_lay, ana, g, not falling or falling == [g], displacement, near)
     return new_lay, (pending if lazy else pending.get()), tuple(moved), bool(falling)
 
@@ -276,8 +282,9 @@ def _apply(lay: Layout, ana: Analysis, g: int, nx, ny, nz, falling: list[int], d
 def place(lay: Layout, ana: Analysis, source: int, target: int, position: int, displacement: float):
     """Where everything ends up: (grasped, xs, ys, zs, fallen objects, what it landed on or -1),
     or an int failure code (1 off the table, 2 unreachable, 3 too wide to grasp)."""
-    if lay.gen is not None:
-        return place_general(lay, ana, source, target, position, displacement)
+    if lay.gen is not None:  # (a leaning plank's new tilt is left out here: searches read heights only)
+        placed = place_general(lay, ana, source, target, position, displacement)
+        return placed if placed.__class__ is int else placed[:6]
     if lay.z[source] < TABLE_TOP_Z or lay.z[target] < TABLE_TOP_Z:  # on the floor
         return _OFF_TABLE
     g = ana.top_of(source)

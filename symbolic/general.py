@@ -19,7 +19,7 @@ import math
 
 from llmscaffold.core.types import TABLE_TOP_Z, UserError
 
-from .geometry import extents, inner_radius, too_wide
+from .geometry import extents, inner_radius, rotation, too_wide
 from .layout import (
     BELOW_TABLE_TOL, LEVEL_TOL, NEAR_PERP, NEAR_TOL, ON_DZ_TOL, ON_XY_FRAC, PENETRATION_TOL, off_table,
 )
@@ -33,9 +33,9 @@ _EXT: dict[tuple, tuple] = {}
 class Gen:
     """Per-object numbers of a general layout (tuples, indexed like the objects)."""
 
-    __slots__ = ("ext", "cx", "cy", "wx", "wy", "flat_top", "round_bottom", "r", "inner", "wide")
+    __slots__ = ("ext", "cx", "cy", "wx", "wy", "flat_top", "round_bottom", "r", "inner", "wide", "plane")
 
-    def __init__(self, ext, x, y, flat_top, round_bottom, r, inner, wide) -> None:
+    def __init__(self, ext, x, y, flat_top, round_bottom, r, inner, wide, plane) -> None:
         self.ext = ext
         """extents(): (-x, +x, -y, +y, -z, +z) reach from the centre of mass."""
         self.cx = tuple(xi + 0.5 * (e[1] - e[0]) for xi, e in zip(x, ext))
@@ -54,10 +54,23 @@ class Gen:
         """geometry.inner_radius."""
         self.wide = wide
         """geometry.too_wide: the gripper cannot close on it."""
+        self.plane = plane
+        """(nx, ny, nz, t): the unit normal of its top face (nz > 0) and the face's distance from
+        the centre, for boxes and upright cylinders (tilted ones too); None for round shapes."""
+
+    def turned(self, i: int, spec, q, x, y) -> "Gen":
+        """The same, object i at orientation q."""
+        e, f, b, w, pl = _ext(spec, q)
+
+        def put(t, v):
+            return t[:i] + (v,) + t[i + 1:]
+
+        return Gen(put(self.ext, e), x, y, put(self.flat_top, f), put(self.round_bottom, b), self.r, self.inner,
+                   put(self.wide, w), put(self.plane, pl))
 
     def moved(self, x, y) -> "Gen":
         """The same objects and orientations at new positions."""
-        return Gen(self.ext, x, y, self.flat_top, self.round_bottom, self.r, self.inner, self.wide)
+        return Gen(self.ext, x, y, self.flat_top, self.round_bottom, self.r, self.inner, self.wide, self.plane)
 
 
 def _ext(spec, q) -> tuple:
@@ -66,7 +79,7 @@ def _ext(spec, q) -> tuple:
     if hit is None:
         if len(_EXT) >= 4096:
             _EXT.clear()
-        hit = _EXT[key] = (*_kind(spec, q), too_wide(spec, q))
+        hit = _EXT[key] = (*_kind(spec, q), too_wide(spec, q), _plane(spec, q))
     return hit
 
 
@@ -80,6 +93,39 @@ def _kind(spec, q) -> tuple:
     return e, shape in ("cube", "plank", "tall_box"), shape == "sphere"
 
 
+def _plane(spec, q):
+    """The top face of a box or an upright cylinder: the body axis nearest the vertical."""
+    if spec.shape not in ("cube", "plank", "tall_box", "cylinder"):
+        return None
+    R = rotation(q)
+    if spec.shape == "cylinder":
+        k, t = 2, 0.5 * spec.size
+    else:
+        k = max(range(3), key=lambda c: abs(R[2][c]))
+        t = spec.half_extents[k]
+    sign = 1.0 if R[2][k] >= 0 else -1.0
+    n = (sign * R[0][k], sign * R[1][k], sign * R[2][k])
+    if n[2] < 1 - TILT_FLAT:  # a cylinder on its side has no flat top
+        return None
+    return (n[0], n[1], n[2], t)
+
+
+def _top_at(i: int, px: float, py: float, x, y, z, gen: Gen) -> float:
+    """Height of object i's top above the point (px, py) (its highest point for round shapes)."""
+    pl = gen.plane[i]
+    if pl is None:
+        return z[i] + gen.ext[i][5]
+    return z[i] + (pl[3] - pl[0] * (px - x[i]) - pl[1] * (py - y[i])) / pl[2]
+
+
+def _bottom_at(i: int, px: float, py: float, x, y, z, gen: Gen) -> float:
+    """Height of object i's bottom above the point (px, py) (its lowest point for round shapes)."""
+    pl = gen.plane[i]
+    if pl is None:
+        return z[i] - gen.ext[i][4]
+    return z[i] - (pl[3] + pl[0] * (px - x[i]) + pl[1] * (py - y[i])) / pl[2]
+
+
 def general(objects) -> bool:
     """Whether a scene with these objects is read here (it holds a shape beyond cube and sphere)."""
     for o in objects:
@@ -91,9 +137,9 @@ def general(objects) -> bool:
 def gen_of(objects, poses, x, y, z) -> Gen:
     """The general numbers of a scene (positions read and checked by the caller), checking that
     nothing is below the table top (or below the floor, beside the table)."""
-    ext, flat, rnd, r, inner, wide = [], [], [], [], [], []
+    ext, flat, rnd, r, inner, wide, plane = [], [], [], [], [], [], []
     for i, (o, p) in enumerate(zip(objects, poses)):
-        e, f, b, w = _ext(o, p.orientation)
+        e, f, b, w, pl = _ext(o, p.orientation)
         below = e[4]
         if z[i] < TABLE_TOP_Z + below - BELOW_TABLE_TOL:
             if not (off_table(x[i], y[i], z[i]) and z[i] >= below - BELOW_TABLE_TOL):
@@ -102,8 +148,8 @@ def gen_of(objects, poses, x, y, z) -> Gen:
                                 f"its lowest point {below:.4f} m below it); lift it onto the table, or off it "
                                 "onto the floor")
         ext.append(e), flat.append(f), rnd.append(b), r.append(0.5 * o.size), inner.append(inner_radius(o))
-        wide.append(w)
-    return Gen(tuple(ext), x, y, tuple(flat), tuple(rnd), tuple(r), tuple(inner), tuple(wide))
+        wide.append(w), plane.append(pl)
+    return Gen(tuple(ext), x, y, tuple(flat), tuple(rnd), tuple(r), tuple(inner), tuple(wide), tuple(plane))
 
 
 def _pair(a: int, b: int, x, y, z, gen: Gen, rels, cand, lo, hi, near) -> None:
@@ -124,18 +170,22 @@ def _pair(a: int, b: int, x, y, z, gen: Gen, rels, cand, lo, hi, near) -> None:
                         f"{math.sqrt(px * px + py * py + pz * pz):.4f} m apart, at least {gap:.4f} m needed); "
                         "move them apart")
     if adx < ON_XY_FRAC * ex and ady < ON_XY_FRAC * ey:
-        up_gap = (z[a] - ea[4]) - (z[b] + eb[5])  # a's bottom over b's top
-        if -ON_DZ_TOL * (ea[4] + eb[5]) < up_gap < ON_DZ_TOL * (ea[4] + eb[5]):
-            cand.append((a, b, dx * dx + dy * dy))
-            return
-        down_gap = (z[b] - eb[4]) - (z[a] + ea[5])
-        if -ON_DZ_TOL * (eb[4] + ea[5]) < down_gap < ON_DZ_TOL * (eb[4] + ea[5]):
-            cand.append((b, a, dx * dx + dy * dy))
+        # faces compared above the middle of the footprints' overlap (tilted boxes by their planes)
+        mx = 0.5 * (max(cx[a] - wx[a], cx[b] - wx[b]) + min(cx[a] + wx[a], cx[b] + wx[b]))
+        my = 0.5 * (max(cy[a] - wy[a], cy[b] - wy[b]) + min(cy[a] + wy[a], cy[b] + wy[b]))
+        if pz >= 0:
+            upper, lower = a, b
+        else:
+            upper, lower = b, a
+        gap = _bottom_at(upper, mx, my, x, y, z, gen) - _top_at(lower, mx, my, x, y, z, gen)
+        tol = ON_DZ_TOL * (gen.ext[upper][4] + gen.ext[lower][5])
+        if -tol < gap < tol:
+            cand.append((upper, lower, dx * dx + dy * dy))
             return
     if not near:
         return
     bot = (z[a] - ea[4]) - (z[b] - eb[4])
-    if (bot if bot >= 0 else -bot) >= LEVEL_TOL * 0.5 * (ea[4] + ea[5] + eb[4] + eb[5]):
+    if (bot if bot >= 0 else -bot) >= LEVEL_TOL * min(ea[4] + ea[5], eb[4] + eb[5]):
         return
     perp = NEAR_PERP * (gen.r[a] + gen.r[b])
     if (px if px >= 0 else -px) < perp:

@@ -12,6 +12,8 @@ semantics it shares with the paper-era fast path).
   of its contacts with every flat support: a plank across two cubes), STABLE_FRAC inside; and
   the centre of mass of everything above each object of the stack must stay over that object's
   support polygon, else that part topples.
+- A long object (a plank) tipping over an edge leans: its far end on the table, the rest on the
+  edge, tilted (its orientation changes; nothing else's does).
 - Fallen objects land on the table beside the column (or just clear of the edge they tipped
   over), in the orientation they had, touching nothing and in no relation.
 """
@@ -23,6 +25,8 @@ import math
 from llmscaffold.core.types import TABLE_TOP_Z, TABLE_X, TABLE_Y
 
 from .falls import FALL_GAP, STABLE_FRAC
+from .geometry import settled
+from .layout import Layout
 from .layout import LEVEL_TOL, NEAR_PERP, NEAR_TOL
 
 CONTACT_MARGIN = 0.001  # as effect.py
@@ -30,11 +34,13 @@ TOP_TOL = 0.003
 REACH_CENTRE_Z = 0.3264
 REACH_RADIUS = 1.3114
 _OFF_TABLE, _UNREACHABLE, _TOO_WIDE = 1, 2, 3
+LEAN_REACH = 1.5  # a tipping object leans on the table if its far end reaches this many support heights out
 
 
 def place_general(lay, ana, source: int, target: int, position: int, displacement: float):
-    """Where everything ends up: (grasped, xs, ys, zs, fallen objects, what it landed on or -1),
-    or an int failure code (1 off the table, 2 unreachable, 3 too wide)."""
+    """Where everything ends up: (grasped, xs, ys, zs, fallen objects, what it landed on or -1,
+    {object: new orientation} of those that turned), or an int failure code (1 off the table,
+    2 unreachable, 3 too wide)."""
     x, y, z, gen = lay.x, lay.y, lay.z, lay.gen
     if z[source] < TABLE_TOP_Z or z[target] < TABLE_TOP_Z:
         return _OFF_TABLE
@@ -50,9 +56,20 @@ def place_general(lay, ana, source: int, target: int, position: int, displacemen
         return _TOO_WIDE
     ext = gen.ext
     eg = ext[g]
+    turns: dict[int, tuple] = {}
+    if lay.poses is not None and not gen.round_bottom[g]:
+        # let go, a tilted object (a plank that leaned) settles flat on what it meets
+        q = lay.poses[g].orientation
+        level = settled(lay.objects[g], q)
+        if level is not q:
+            turns[g] = level
+            gen = gen.turned(g, lay.objects[g], level, x, y)
+            lay = Layout(x, y, z, lay.h, lay.sph, lay.objects, lay.poses, lay.pairs, gen)
+            ext = gen.ext
+            eg = ext[g]
     # g's footprint box at the release point (its centre of mass at rx, ry)
     gcx, gcy = rx + 0.5 * (eg[1] - eg[0]), ry + 0.5 * (eg[3] - eg[2])
-    gwx, gwy = gen.wx[g], gen.wy[g]
+    gwx, gwy = 0.5 * (eg[0] + eg[1]), 0.5 * (eg[2] + eg[3])
     land, cz, off = -1, TABLE_TOP_Z + eg[4], 0.0
     level: list[int] = []
     sph = lay.sph
@@ -86,8 +103,15 @@ def place_general(lay, ana, source: int, target: int, position: int, displacemen
     nx[g], ny[g], nz[g] = rx, ry, cz
     falling: list[int] = []
     if land >= 0:
-        falling = _settle(lay, ana, g, land, level, rx, ry, nx, ny, nz, displacement)
-    return g, nx, ny, nz, falling, land
+        falling = _settle(lay, ana, g, land, level, rx, ry, nx, ny, nz, displacement, turns)
+    return g, nx, ny, nz, falling, land, turns
+
+
+def _quat_mul(a, b) -> tuple[float, float, float, float]:
+    ax, ay, az, aw = a
+    bx, by, bz, bw = b
+    return (aw * bx + ax * bw + ay * bz - az * by, aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw, aw * bw - ax * bx - ay * by - az * bz)
 
 
 def _round_contact(lay, g: int, j: int, rx: float, ry: float, gcx: float, gcy: float):
@@ -164,7 +188,7 @@ def _hull(pts):
     return lower[:-1] + upper[:-1]
 
 
-def _settle(lay, ana, g: int, land: int, level, rx: float, ry: float, nx, ny, nz, displacement: float):
+def _settle(lay, ana, g: int, land: int, level, rx: float, ry: float, nx, ny, nz, displacement: float, turns):
     """What falls when g is let go at (rx, ry) on the supports `level` (land the closest)."""
     gen = lay.gen
     flat = [j for j in level if gen.flat_top[j]]
@@ -180,7 +204,8 @@ def _settle(lay, ana, g: int, land: int, level, rx: float, ry: float, nx, ny, nz
         rects = _rects(lay, g, flat, cx, cy)
         margin = (1.0 - STABLE_FRAC) * min(gen.r[j] for j in flat)
         if not rects or not _inside(rects, rx, ry, margin):
-            if len(flat) == 1 and _slide_off(lay, g, flat[0], rx, ry, nx, ny, nz):
+            if len(flat) == 1 and (_lean(lay, g, flat[0], rx, ry, nz[g], nx, ny, nz, turns)
+                                   or _slide_off(lay, g, flat[0], rx, ry, nx, ny, nz)):
                 return [g]
             falling = [g]
         else:
@@ -235,6 +260,44 @@ def _on_table(lay, i: int, px: float, py: float) -> bool:
     gen = lay.gen
     return (TABLE_X[0] + gen.wx[i] < px < TABLE_X[1] - gen.wx[i]
             and TABLE_Y[0] + gen.wy[i] < py < TABLE_Y[1] - gen.wy[i])
+
+
+def _lean(lay, g: int, land: int, rx: float, ry: float, cz: float, nx, ny, nz, turns) -> bool:
+    """A long object (a plank) let go with its centre of mass beyond land's edge tips over the edge
+    until its far end meets the table, and leans there, on land and the table (its new
+    orientation goes to turns). False if it is too short to reach the table."""
+    gen = lay.gen
+    if lay.poses is None:
+        return False
+    eg = gen.ext[g]
+    top = cz - eg[4]  # land's top
+    height = top - TABLE_TOP_Z
+    dx, dy = rx - gen.cx[land], ry - gen.cy[land]
+    along_x = abs(dx) * gen.wy[land] >= abs(dy) * gen.wx[land]
+    sign = math.copysign(1.0, dx if along_x else dy)
+    if along_x:
+        edge = gen.cx[land] + sign * gen.wx[land]
+        beyond, half = max(0.003, sign * (rx - edge)), gen.wx[g]
+    else:
+        edge = gen.cy[land] + sign * gen.wy[land]
+        beyond, half = max(0.003, sign * (ry - edge)), gen.wy[g]
+    far = beyond + half  # from the edge to g's far end
+    if height <= 0 or far < LEAN_REACH * height:
+        return False
+    tilt = math.asin(height / far)
+    t = eg[4]  # half its thickness
+    along = edge + sign * (beyond * math.cos(tilt) + t * math.sin(tilt))
+    z = top - beyond * math.sin(tilt) + t * math.cos(tilt)
+    px, py = (along, ry) if along_x else (rx, along)
+    if not _on_table(lay, g, px, py):
+        return False
+    # the far end goes down: about +y by +tilt for a far end at +x, about +x by -tilt at +y
+    half_turn = 0.5 * sign * tilt
+    rot = (0.0, math.sin(half_turn), 0.0, math.cos(half_turn)) if along_x else (-math.sin(half_turn), 0.0, 0.0,
+                                                                                  math.cos(half_turn))
+    turns[g] = _quat_mul(rot, turns.get(g, lay.poses[g].orientation))
+    nx[g], ny[g], nz[g] = px, py, z
+    return True
 
 
 def _slide_off(lay, g: int, land: int, rx: float, ry: float, nx, ny, nz) -> bool:

@@ -67,6 +67,44 @@ def inner_radius(spec: ObjectSpec) -> float:
     return (0.25 if spec.shape == "cone" else 0.5) * spec.size
 
 
+def _quat_mul(a, b) -> tuple[float, float, float, float]:
+    ax, ay, az, aw = a
+    bx, by, bz, bw = b
+    return (aw * bx + ax * bw + ay * bz - az * by, aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw, aw * bw - ax * bx - ay * by - az * bz)
+
+
+def _turn(a, b) -> tuple[float, float, float, float]:
+    """The shortest rotation taking unit vector a to unit vector b (not opposite)."""
+    cx, cy, cz = a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]
+    w = 1.0 + a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+    norm = math.sqrt(cx * cx + cy * cy + cz * cz + w * w)
+    return (cx / norm, cy / norm, cz / norm, w / norm)
+
+
+def settled(spec: ObjectSpec, q) -> tuple[float, float, float, float]:
+    """The orientation an object let go at orientation q settles into on a flat surface: a box on
+    the face nearest below it, a cylinder upright or lying, whichever is nearer (yaw kept); q itself
+    for spheres, cones and objects already at rest (within 0.01 rad)."""
+    if spec.shape not in FLAT and spec.shape != "cylinder":
+        return q
+    R = rotation(q)
+    if spec.shape == "cylinder" and abs(R[2][2]) < 0.7:  # lying: its axis goes horizontal
+        a = (R[0][2], R[1][2], R[2][2])
+        h = math.hypot(a[0], a[1])
+        if abs(a[2]) < 0.01:
+            return q
+        target = (a[0] / h, a[1] / h, 0.0)
+    else:
+        k = 2 if spec.shape == "cylinder" else max(range(3), key=lambda c: abs(R[2][c]))
+        sign = 1.0 if R[2][k] >= 0 else -1.0
+        a = (sign * R[0][k], sign * R[1][k], sign * R[2][k])
+        if a[2] > 0.99995:
+            return q
+        target = (0.0, 0.0, 1.0)
+    return _quat_mul(_turn(a, target), q)
+
+
 def yaw_free(q) -> tuple[float, float, float, float]:
     """q with its turn about the vertical removed (the object as if at yaw 0)."""
     x, y, z, w = q
