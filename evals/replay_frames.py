@@ -1,4 +1,4 @@
-"""A replay's pictures: scenes and arm poses rendered in this process or across a pool of processes."""
+"""Pictures of recorded scenes (replays' frames, the viewer's snapshots), rendered here or across processes."""
 
 from __future__ import annotations
 
@@ -32,7 +32,14 @@ class Pose:
     bodies: tuple[tuple[tuple[float, ...], tuple[float, ...]], ...]
 
 
-Job = Scene | Pose
+@dataclass(frozen=True)
+class Still:
+    """A state's main view framed on its own objects, as PNG bytes (the viewer's snapshots)."""
+
+    state: SceneState
+
+
+Job = Scene | Pose | Still
 
 
 def inset(main: np.ndarray, side: np.ndarray) -> np.ndarray:
@@ -54,9 +61,11 @@ class Painter:
         self.renderer = Renderer(world_config, *size)
         self.size, self.points, self.side_points = size, [tuple(p) for p in points], [tuple(p) for p in side_points]
 
-    def paint(self, job: Job) -> np.ndarray:
-        """The job's picture as an (h, w, 3) uint8 array."""
+    def paint(self, job: Job) -> Any:
+        """The job's picture as an (h, w, 3) uint8 array (PNG bytes for a Still)."""
         r = self.renderer
+        if isinstance(job, Still):
+            return r.png(job.state)
         world = r.show(job.state)
         if isinstance(job, Scene):
             main = r.frame("main", self.points)
@@ -97,9 +106,9 @@ def workers_for(n_jobs: int, workers: int | None) -> int:
     return 1 if n_jobs < POOL_MIN_JOBS else max(1, min(DEFAULT_WORKERS, os.cpu_count() or 1))
 
 
-def paint_all(jobs: Sequence[Job], world_config: Any, size: tuple[int, int], points: Sequence,
-              side_points: Sequence, workers: int = 1,
-              progress: Callable[[int, int], None] | None = None) -> list[np.ndarray]:
+def paint_all(jobs: Sequence[Job], world_config: Any, size: tuple[int, int], points: Sequence = (),
+              side_points: Sequence = (), workers: int = 1,
+              progress: Callable[[int, int], None] | None = None) -> list[Any]:
     """Every job's picture, in order; the same pictures whatever the worker count (TinyRenderer is exact)."""
     out: list[np.ndarray] = []
     if workers <= 1 or len(jobs) < 2:

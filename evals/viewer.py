@@ -51,45 +51,66 @@ def step_view(rec: StepRecord, model: Any, images: dict[str, str]) -> dict[str, 
 
 
 def build_viewer(store: Any, run_ids: Sequence[str], out: Path, snapshots: bool = True,
-                 size: tuple[int, int] = VIEW_SIZE, progress: Callable[[int], None] | None = None) -> Path:
-    """Write out/index.html and out/img/*.png for the runs; returns the page's path."""
+                 size: tuple[int, int] = VIEW_SIZE, progress: Callable[[int, int], None] | None = None,
+                 max_snapshots: int | None = None, workers: int | None = None, bench: bool = True) -> Path:
+    """Write out/index.html and out/img/*.png for the runs (and the store's bench results); returns the page.
+
+    max_snapshots: render the pictures of the first N steps of each run only (None: all);
+    workers: processes rendering them (default: 2 when there are many).
+    """
+    from llmscaffold.evals.replay_frames import Still, paint_all, workers_for
     from llmscaffold.symbolic import EffectModel
 
     out = Path(out)
     (out / "img").mkdir(parents=True, exist_ok=True)
-    runs, done = [], 0
-    renderer = None
-    try:
-        for run_id in run_ids:
-            info = store.run(run_id)
-            cfg = info.experiment_config()
-            model = EffectModel(displacement=cfg.displacement)
-            if snapshots:
-                from llmscaffold.evals.snapshots import Renderer
+    loaded = []
+    for run_id in run_ids:
+        info = store.run(run_id)
+        loaded.append((run_id, info, info.experiment_config(), list(store.steps(run_id))))
+    # what is rendered: each state once, the first max_snapshots steps of each run
+    todo: list[tuple[Any, list]] = []
+    for _, _, cfg, recs in loaded:
+        states: dict[str, Any] = {}
+        for rec in recs[:max_snapshots] if snapshots else []:
+            for state in (rec.state_before, rec.state_after):
+                states.setdefault(state.state_id, state)
+        todo.append((cfg, [st for sid, st in states.items() if not (out / f"img/{sid}.png").exists()]))
+    total = sum(len(j) for _, j in todo) + sum(len(r) for *_, r in loaded)
+    done = 0
 
-                if renderer is not None:
-                    renderer.close()
-                renderer = Renderer(cfg.world_config(), *size)
-            sessions: dict[int, list] = {}
-            for rec in store.steps(run_id):
-                images: dict[str, str] = {}
-                for state in (rec.state_before, rec.state_after):
-                    name = f"img/{state.state_id}.png"
-                    if renderer is not None and not (out / name).exists():
-                        (out / name).write_bytes(renderer.png(state))
-                    if renderer is not None:
-                        images[state.state_id] = name
-                sessions.setdefault(rec.session_index, []).append(step_view(rec, model, images))
-                done += 1
-                if progress is not None:
-                    progress(done)
-            runs.append({"id": run_id, "name": info.name, "status": str(getattr(info, "status", "")),
-                         "sessions": [{"index": k, "steps": v} for k, v in sorted(sessions.items())]})
-    finally:
-        if renderer is not None:
-            renderer.close()
+    def tick(k: int, _n: int) -> None:
+        if progress is not None:
+            progress(done + k, total)
+
+    for cfg, states in todo:
+        if states:
+            pngs = paint_all([Still(st) for st in states], cfg.world_config(), size,
+                             workers=workers_for(len(states), workers), progress=tick)
+            for st, data in zip(states, pngs):
+                (out / f"img/{st.state_id}.png").write_bytes(data)
+        done += len(states)
+    runs = []
+    for run_id, info, cfg, recs in loaded:
+        model = EffectModel(displacement=cfg.displacement)
+        shown = {s.state_id for r in recs[:max_snapshots] for s in (r.state_before, r.state_after)} if snapshots else set()
+        sessions: dict[int, list] = {}
+        for rec in recs:
+            images = {sid: f"img/{sid}.png" for sid in (rec.state_before.state_id, rec.state_after.state_id)
+                      if sid in shown}
+            sessions.setdefault(rec.session_index, []).append(step_view(rec, model, images))
+            done += 1
+            tick(0, total)
+        runs.append({"id": run_id, "name": info.name, "status": str(getattr(info, "status", "")),
+                     "sessions": [{"index": k, "steps": v} for k, v in sorted(sessions.items())]})
+    data: dict[str, Any] = {"runs": runs}
+    if bench:
+        from llmscaffold.evals.viewer_bench import bench_view
+
+        data["bench"] = bench_view(store)
     page = out / "index.html"
-    page.write_text(render_page({"runs": runs}), encoding="utf-8")
+    from llmscaffold.core.store.outputs import write_text_atomic
+
+    write_text_atomic(page, render_page(data))
     return page
 
 

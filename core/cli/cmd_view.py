@@ -1,22 +1,27 @@
-"""`llmscaffold view`: an offline HTML viewer of recorded runs (runs, sessions, steps)."""
+"""`llmscaffold view`: an offline HTML viewer of recorded runs (runs, sessions, steps) and bench results."""
 
 from __future__ import annotations
 
 import argparse
-import sys
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     """Register the `view` command."""
     p = sub.add_parser(
-        "view", help="write an offline HTML viewer of recorded runs (snapshots, prompts, answers, candidates)",
-        description="Write DIR/index.html (no CDN) with snapshots beside it in DIR/img; arrow keys or j/k step.",
+        "view", help="write an offline HTML viewer of recorded runs and bench results (snapshots, prompts, answers)",
+        description="Write DIR/index.html (no CDN) with snapshots beside it in DIR/img; arrow keys or j/k step. "
+                    "The store's bench results are shown too: items by model, each choice with its physics label.",
     )
     p.add_argument("--db", default="llmscaffold.db", help="run store file (default: llmscaffold.db here)")
     p.add_argument("--run", dest="run_ids", action="append", metavar="RUN_ID",
                    help="run to show (repeatable; default: every run)")
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--no-snapshots", action="store_true", help="text only (no physics rendering)")
+    p.add_argument("--max-snapshots", type=int, default=None, metavar="N",
+                   help="render the snapshots of each run's first N steps only (default: every step; a 40-session "
+                        "run takes about a minute on 2 cores)")
+    p.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="processes rendering the snapshots (default: 2 when there are many)")
     p.set_defaults(func=run)
 
 
@@ -24,6 +29,7 @@ def run(args: argparse.Namespace) -> int:
     """Write the viewer."""
     from pathlib import Path
 
+    from llmscaffold.core.progress import bar, counter
     from llmscaffold.core.store import RunStore
     from llmscaffold.core.store.outputs import check_output_dir
     from llmscaffold.core.types import UserError
@@ -31,6 +37,10 @@ def run(args: argparse.Namespace) -> int:
 
     if not Path(args.db).exists():
         raise UserError(f"--db {args.db} does not exist; record a run first with `llmscaffold run`")
+    if args.max_snapshots is not None and args.max_snapshots < 0:
+        raise UserError(f"--max-snapshots must be 0 or more, got {args.max_snapshots}")
+    if args.workers is not None and args.workers < 1:
+        raise UserError(f"--workers must be at least 1, got {args.workers}")
     check_output_dir(args.out, ["index.html"], [args.db], stores=[args.db])
     with RunStore(args.db) as store:
         known = [r.run_id for r in store.runs()]
@@ -38,16 +48,14 @@ def run(args: argparse.Namespace) -> int:
         for r in run_ids:
             if r not in known:
                 raise UserError(f"run {r} is not in {args.db}; its runs: {', '.join(known) or 'none'}")
-        bar = None
-        if sys.stderr.isatty():
-            from tqdm import tqdm
+        with bar(None, "view", unit="item") as b:
+            def tick(done: int, total: int) -> None:
+                b.total = total
+                b.update_to(done)
 
-            bar = tqdm(desc="view", unit="step", leave=False)
-        try:
             page = build_viewer(store, run_ids, Path(args.out), not args.no_snapshots,
-                                progress=(lambda k: bar.update(k - bar.n)) if bar else None)
-        finally:
-            if bar:
-                bar.close()
-    print(f"wrote {page} ({len(run_ids)} runs)")
+                                progress=tick if counter(b) else None, max_snapshots=args.max_snapshots,
+                                workers=args.workers)
+        n_bench = len({r["bench_id"] for r in store.bench_results()})
+    print(f"wrote {page} ({len(run_ids)} runs, {n_bench} benches)")
     return 0

@@ -3,15 +3,15 @@
 from __future__ import annotations
 
 import json
-import os
 import re
-import shutil
 import subprocess
 
 import numpy as np
 import pytest
 
 from llmscaffold.core.cli.main import main
+
+from browser_helpers import chromium
 
 
 @pytest.fixture(scope="module")
@@ -45,15 +45,7 @@ def test_page_holds_every_step_with_its_candidates_and_images(site):
 
 
 def _chromium(*args: str, tmp) -> subprocess.CompletedProcess:
-    exe = shutil.which("chromium") or shutil.which("chromium-browser")
-    if exe is None:
-        if os.environ.get("CI") == "true" or os.environ.get("LLMSCAFFOLD_REQUIRE_MODEL") == "1":
-            pytest.fail("chromium is required in CI but missing (scripts/ci_browser.sh installs it)", pytrace=False)
-        pytest.skip("chromium is not installed (scripts/ci_browser.sh installs it)")
-    flags = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-             "--disable-component-update", "--disable-sync", "--no-first-run", f"--user-data-dir={tmp}",
-             "--allow-file-access-from-files", "--virtual-time-budget=3000"]
-    return subprocess.run([exe, *flags, *args], capture_output=True, text=True, timeout=60)
+    return chromium(*args, tmp=tmp)
 
 
 def test_browser_shows_the_step_of_the_fragment_and_passes_the_key_selftest(site, tmp_path):
