@@ -287,6 +287,8 @@ class _Run:
         self._schemas: dict[int, dict[str, Any]] = {}
         self.imager: Any = None
         """Renders the items' states when an observation includes a picture (core.observation)."""
+        self.image_sha: dict[str, str] = {}
+        """sha256 of each item state's picture (by state id), recorded with its rows."""
 
     def _messages(self, task: _Task, variant: str, structured: bool, observation: str = "text") -> list[dict[str, Any]]:
         key = (task.pres.task_id, variant, structured, observation)
@@ -297,7 +299,9 @@ class _Run:
                     from llmscaffold.core.observation import SceneImager
 
                     self.imager = SceneImager(self.config.image_size, keep=len(self.suite.items) or 1)
-                image = self.imager.image(task.item.state).png
+                shown = self.imager.image(task.item.state)
+                self.image_sha[task.item.state.state_id] = shown.sha256
+                image = shown.png
             self._rendered[key] = _render(task, variant, self.config.notes, structured, observation, image)
         return self._rendered[key]
 
@@ -349,7 +353,8 @@ class _Run:
                     self.result.failures.setdefault(model, comp.error)
                     failed = True
                     continue
-                rows.append(self._row(key, task, variant, k, comp, structured))
+                rows.append(self._row(key, task, variant, k, comp, structured,
+                                      self.image_sha.get(task.item.state.state_id) if observation != "text" else None))
             self.result.new += sum(self.store.add_bench_results(rows))  # one transaction per batch
             if self.progress:
                 label = model if observation == "text" else f"{model} ({observation})"
@@ -357,11 +362,14 @@ class _Run:
             if failed:  # the model is failing (its retries were spent): stop asking, keep what we have
                 return
 
-    def _row(self, model: str, task: _Task, variant: str, k: int, comp: Any, structured: bool) -> dict[str, Any]:
+    def _row(self, model: str, task: _Task, variant: str, k: int, comp: Any, structured: bool,
+             image: str | None = None) -> dict[str, Any]:
         shown_index, perr = _parse(comp.text, task, structured)
         score = score_answer(task, shown_index, self.verifier)
         score.update(reasoning_fields(comp.text, task.item.state, task.shown, shown_index))
         score["cached"] = bool(comp.cached)
+        if image is not None:  # the picture the model was shown: its hash, never its bytes
+            score["image_sha256"] = image
         return dict(
             bench_id=self.result.bench_id, suite=self.suite.name, item_id=task.pres.task_id, model=model,
             variant=variant, sample_index=k, raw_response=comp.text, choice_index=shown_index, parse_error=perr,
