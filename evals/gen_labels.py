@@ -111,15 +111,39 @@ def label_item(state: SceneState, candidates: Sequence[Action], key: str) -> lis
     model = EffectModel()
     out = []
     for k, action in enumerate(candidates):
-        phys = physics_label(state, action, action_seed(key, k))
-        sym = symbolic_label(state, action, model)
+        phys = _guarded(physics_label, state, action, action_seed(key, k))
+        sym = _guarded(symbolic_label, state, action, model)
         out.append({
             "physics": phys, "symbolic": sym,
-            "agrees": phys["height_after"] == sym["height_after"] and phys["fell"] == sym["fell"],
+            "agrees": phys["height_after"] == sym["height_after"] and phys["fell"] == sym["fell"]
+            and "error" not in phys and "error" not in sym,
             "rests_agree": phys["on"] == sym["on"],
-            "affordance": affordance_violation(state, action, model.predict(state, action).state_after),
+            "affordance": affordance_violation(state, action, _after(model, state, action)),
         })
     return out
+
+
+def _after(model: Any, state: SceneState, action: Action) -> SceneState:
+    """The symbolic state after the action (the state before where the model cannot say)."""
+    from llmscaffold.core.types import UserError
+
+    try:
+        return model.predict(state, action).state_after
+    except UserError:
+        return state
+
+
+def _guarded(fn: Any, state: SceneState, action: Action, arg: Any) -> dict[str, Any]:
+    """The label, or, where reading the outcome fails (an impossible scene after it), an 'error'
+    label that agrees with nothing, so the item is marked as a disagreement instead of lost."""
+    from llmscaffold.core.types import UserError
+    from llmscaffold.symbolic import tower_height
+
+    try:
+        return fn(state, action, arg)
+    except UserError as exc:
+        return {"status": "error", "error": str(exc)[:300], "height_after": tower_height(state), "fell": True,
+                "displaced": [], "on": [], "noop": False}
 
 
 def label_chunk(jobs: list[tuple[dict[str, Any], list[dict[str, Any]], str, bool]]) -> list[dict[str, Any]]:

@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from llmscaffold.core.types import UserError
+from llmscaffold.evals import gen_shapes  # noqa: F401  (registers the shape categories)
 from llmscaffold.evals.gen_categories import CATEGORIES
 from llmscaffold.evals.gen_labels import LABEL_MODE, default_workers, label_all
 from llmscaffold.evals.gen_scenes import Draft
@@ -41,8 +42,6 @@ def suite_id(category: str) -> str:
 
 def generated_ids() -> dict[str, str]:
     """suite id -> category, for every category whose shapes exist."""
-    from llmscaffold.evals import gen_shapes  # noqa: F401  (registers the shape categories)
-
     return {suite_id(c): c for c in CATEGORIES}
 
 

@@ -44,8 +44,9 @@ def _stacks_after(state: SceneState) -> list[list[int]]:
 
 
 def affordance_violation(state: SceneState, action: Action, state_after: SceneState) -> str | None:
-    """'on_sphere' (something put on a sphere), 'sphere_mid_tower' (a sphere capping a tower
-    while cubes are left outside it, so it ends up mid-tower or blocks the tallest one), or None."""
+    """'on_sphere' (something put on a sphere), 'on_cone_apex' / 'on_lying_cone' /
+    'on_lying_cylinder' (on a shape with no flat top), 'sphere_mid_tower' (a sphere capping a
+    tower while cubes are left outside it, so it ends up mid-tower or blocks the tallest one), or None."""
     from llmscaffold.symbolic import SceneGraph
 
     graph = SceneGraph.from_state(state)
@@ -57,12 +58,30 @@ def affordance_violation(state: SceneState, action: Action, state_after: SceneSt
         return None
     if state.objects[landing].shape == "sphere":
         return "on_sphere"
+    kind = _no_rest(state, landing)
+    if kind:
+        return kind
     if state.objects[moving].shape == "sphere":
         for stack in _stacks_after(state_after):
             if moving in stack and len(stack) > 1:
                 outside = [i for i, o in enumerate(state.objects) if o.shape == "cube" and i not in stack]
                 if outside:
                     return "sphere_mid_tower"
+    return None
+
+
+def _no_rest(state: SceneState, i: int) -> str | None:
+    """'on_cone_apex' or 'on_lying_cylinder' when object i offers no flat top, else None."""
+    shape = state.objects[i].shape
+    if shape not in ("cone", "cylinder"):
+        return None
+    from llmscaffold.symbolic.geometry import rest_name
+
+    rest = rest_name(state.objects[i], state.poses[i].orientation)
+    if shape == "cone" and rest in ("upright", "side"):
+        return "on_cone_apex" if rest == "upright" else "on_lying_cone"
+    if shape == "cylinder" and rest == "lying":
+        return "on_lying_cylinder"
     return None
 
 

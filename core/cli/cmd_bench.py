@@ -50,6 +50,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-plot", action="store_true", help="skip the PNG plot")
     p.add_argument("--list", action="store_true",
                    help="list the suites (curated and generated: size, category, hash) and exit")
+    p.add_argument("--probe", type=_csv, metavar="knowing,plan",
+                   help="also ask the direct questions (knowing vs doing) and/or the free-plan probe; "
+                        "without a suite, 'doing' comes from the generated suites' recorded answers")
     p.add_argument("--include-disagreements", action="store_true",
                    help="count generated items where physics and the symbolic model disagree (left out by default)")
     g = p.add_argument_group("freezing states from recorded runs")
@@ -105,8 +108,13 @@ def run(args: argparse.Namespace) -> int:
     db = args.db or DEFAULT_DB
     if args.freeze:
         return _freeze(args, db)
-    if not args.suite:
+    if not args.suite and not args.probe:
         raise UserError("give a suite (a curated id such as sphere-top-v1, or a JSONL path); see --list")
+    from llmscaffold.core.cli.bench_probes import PROBES
+
+    bad = [p for p in args.probe or [] if p not in PROBES]
+    if bad:
+        raise UserError(f"unknown --probe {bad[0]!r}; use {' or '.join(PROBES)} (comma-separated for both)")
     if not args.models:
         raise UserError("give the models to compare with --models M1,M2")
     if args.concurrency < 1:
@@ -124,7 +132,7 @@ def run(args: argparse.Namespace) -> int:
     from llmscaffold.evals.gen_suites import generated_ids
 
     groups = {"all": CURATED_IDS, "curated": CURATED_IDS, "generated": tuple(generated_ids())}
-    refs = [r for part in _csv(args.suite) for r in groups.get(part, [part])]
+    refs = [r for part in _csv(args.suite or "") for r in groups.get(part, [part])]
     seen = observation_options(args, several=True)
     try:
         configs = [BenchConfig(
@@ -152,13 +160,17 @@ def run(args: argparse.Namespace) -> int:
 
     limit = rate_limit(args)
     with RunStore(db) as store, _one_retry_line_per_model():
-        clients = make_clients(configs[0].models, cache=store.response_cache(),
+        clients = make_clients(configs[0].models if configs else args.models, cache=store.response_cache(),
                                max_concurrency=args.concurrency, api_base=args.api_base)
         for client in clients.values():  # one window per model, shared by its concurrent requests
             client.rate_limiter = local_limiter(limit) if limit else None
         for config, suite, out in zip(configs, suites, outs):
             failed |= _one_suite(config, store, clients, out, db, not args.no_plot, winners,
                                  include=args.include_disagreements, rows_out=all_rows)
+        if args.probe:
+            from llmscaffold.core.cli.bench_probes import run_probes
+
+            run_probes(args.probe, store, clients, all_rows, args.out or "bench-results")
     if len(configs) > 1:
         _write_index(args.out or "bench-results", winners)
         _write_leaderboard(args.out or "bench-results", all_rows, args.include_disagreements, not args.no_plot)
