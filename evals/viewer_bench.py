@@ -45,7 +45,7 @@ def bench_view(store: Any) -> list[dict[str, Any]]:
     for r in rows:
         b = benches.setdefault((r["bench_id"], r["suite"]), {"bench_id": r["bench_id"], "suite": r["suite"],
                                                              "models": [], "items": {}})
-        who = r["model"] if r["variant"] in ("", "default", None) else f"{r['model']} / {r['variant']}"
+        who = f"{r['model']} / {r['variant']}" if r["variant"] else r["model"]  # the prompt variant asked
         if who not in b["models"]:
             b["models"].append(who)
         s = r["score"] or {}
