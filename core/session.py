@@ -10,7 +10,6 @@ recorded state_before, so the records do not depend on the worker count or on re
 from __future__ import annotations
 
 import contextlib
-import sys
 import time
 from typing import TYPE_CHECKING, Any, Callable, Iterator, Protocol
 
@@ -349,8 +348,6 @@ def _run_todo(job: "SessionJob", todo: list[int], pending_steps: int, progress: 
 
 
 def _progress_bar(total: int, desc: str, enabled: bool) -> Any:
-    from tqdm import tqdm
+    from llmscaffold.core.progress import bar
 
-    # disable=None: tqdm shows the bar only when stderr is a terminal
-    return tqdm(total=total, desc=desc, unit="step", file=sys.stderr, disable=None if enabled else True,
-                leave=False, dynamic_ncols=True)
+    return bar(total, desc, unit="step", enabled=enabled)  # on a terminal only

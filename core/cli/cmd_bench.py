@@ -230,8 +230,16 @@ def _one_suite(config, store, clients, out: str, db: str, plot: bool, winners: l
     from llmscaffold.evals.bench_report import write_report
     from llmscaffold.evals.bench_runner import run_bench
 
+    from llmscaffold.core.progress import bar
+
+    bars: dict = {}
+
     def progress(model: str, done: int, total: int) -> None:
-        print(f"  {model}: {done}/{total}", file=sys.stderr)
+        """A bar per model on a terminal; nothing in logs or captured output."""
+        b = bars.get(model) or bars.setdefault(model, bar(total, f"bench {model}", unit="answer"))
+        b.update_to(done)
+        if done >= total:
+            b.close()
 
     result = run_bench(config, store, clients=clients, progress=progress)
     paths = write_report(result.suite, result.bench_id, result.rows, out, plot=plot, include_disagreements=include)

@@ -70,8 +70,14 @@ def run(args: argparse.Namespace) -> int:
 
     opts = Options(run_ids=run_ids, sizes=sizes, seeds=args.seeds, test=args.test, test_seed=args.test_seed,
                    test_mode=args.test_mode, per_cell=args.per_cell)
-    with RunStore(args.db) as store:
-        result = run_protocol(store, opts)
+    from llmscaffold.core.progress import bar, counter
+
+    with RunStore(args.db) as store, bar(None, "learn", unit="fit") as b:
+        def tick(done: int, total: int) -> None:
+            b.total = total
+            b.update_to(done)
+
+        result = run_protocol(store, opts, tick if counter(b) else None)
     written = write(result, out)
     c = result.ceiling
     print(f"test set: {len(result.test.transitions)} rows ({result.test.source}); symbolic ceiling: whole effect "

@@ -6,7 +6,7 @@ from __future__ import annotations
 import statistics
 import time
 from dataclasses import dataclass, field
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 from llmscaffold.core.types import ObjectSpec, UserError
 
@@ -139,8 +139,11 @@ def _mcnemar(a, b) -> float:
     return 1.0 if only_a + only_b == 0 else float(binomtest(only_a, only_a + only_b, 0.5).pvalue)
 
 
-def run_protocol(store: Any, opts: Options) -> LearnResult:
-    """Load the runs, build the shared test set, train and score every (run, size, seed)."""
+def run_protocol(store: Any, opts: Options, progress: Callable[[int, int], None] | None = None) -> LearnResult:
+    """Load the runs, build the shared test set, train and score every (run, size, seed).
+
+    progress: told (fits done, fits in all) after each fit.
+    """
     import numpy as np
 
     if opts.seeds < 1:
@@ -157,7 +160,7 @@ def run_protocol(store: Any, opts: Options) -> LearnResult:
     tall = heights >= tall_from
     ceiling_pred = SymbolicCeiling(float(runs[0].config.get("displacement", 0.15))).predict(test.transitions)
     ceiling_right = all_right(truth, ceiling_pred)
-    curves = []
+    curves, fits = [], 0
     for run in runs:
         curve = Curve(run.run_id, run.label, run.n)
         for n in sizes:
@@ -177,6 +180,9 @@ def run_protocol(store: Any, opts: Options) -> LearnResult:
                         curve.by_height.setdefault(h, []).append(float(right[heights == h].mean()))
                     if seed == 0:
                         curve.p_vs_majority = _mcnemar(right, all_right(truth, maj))
+                fits += 1
+                if progress is not None:
+                    progress(fits, len(runs) * len(sizes) * opts.seeds)
         curve.by_height = {h: median(v) for h, v in curve.by_height.items()}
         curves.append(curve)
     by_height = {int(h): float(ceiling_right[heights == h].mean()) for h in sorted(set(heights.tolist()))}
