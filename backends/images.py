@@ -125,6 +125,20 @@ def text_of(content: Any) -> str:
     return "" if content is None else str(content)
 
 
+def readable(content: Any) -> str:
+    """A message's content as a person reads it: its text, each image as a line '[image sha256:<hex>]'."""
+    if not isinstance(content, list):
+        return text_of(content)
+    lines = []
+    for p in content:
+        if isinstance(p, dict) and p.get("type") == "image_url":
+            url = (p.get("image_url") or {}).get("url", "") if isinstance(p.get("image_url"), dict) else ""
+            lines.append(f"[image {image_ref(url) if url.startswith('data:') else url}]")
+        elif isinstance(p, dict):
+            lines.append(str(p.get("text", "")))
+    return "\n".join(lines)
+
+
 def image_ref(url: str) -> str:
     """'sha256:<hex>' of a data URI's decoded bytes (other URLs unchanged)."""
     if not url.startswith("data:"):

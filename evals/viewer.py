@@ -29,8 +29,10 @@ def _candidates(rec: StepRecord, model: Any) -> list[dict[str, Any]]:
 
 
 def _prompt(rec: StepRecord) -> str:
+    from llmscaffold.backends.images import readable  # an image observation's picture: a line naming its hash
+
     msgs = rec.decision.messages or []
-    return "\n\n".join(f"[{m.get('role', '?')}]\n{m.get('content', '')}" for m in msgs)
+    return "\n\n".join(f"[{m.get('role', '?')}]\n{readable(m.get('content', ''))}" for m in msgs)
 
 
 def step_view(rec: StepRecord, model: Any, images: dict[str, str]) -> dict[str, Any]:

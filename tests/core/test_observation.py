@@ -85,6 +85,11 @@ def test_a_run_records_each_steps_image_hash_not_its_bytes(server):
         for rec, got in zip(steps, sent):
             assert rec.decision.image.sha256 == got.sha256 == fresh.image(rec.state_before).sha256
             assert len(rec.model_dump_json()) < 20_000  # hashes, never megabytes of base64
+    from llmscaffold.evals.viewer import step_view
+    from llmscaffold.symbolic import EffectModel
+
+    prompt = step_view(steps[0], EffectModel(), {})["prompt"]  # the viewer shows text and names the picture
+    assert f"[image sha256:{sent[0].sha256}]" in prompt and "'type'" not in prompt and "There is a" in prompt
     assert main(["run", "--run", run.run_id, "--db", db, "--observation", "image"]) == 2  # a resume keeps it
 
 
