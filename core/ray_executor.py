@@ -1,12 +1,13 @@
-"""Sessions on a Ray cluster: actors run them, their records stream back, the driver commits.
+"""Sessions on a Ray cluster: Ray tasks run them, their records stream back, the driver commits.
 
-Each of --workers actors holds a policy and a world cache (as a pool worker does) and runs a
-session as a streaming generator: one StepRecord (as JSON) per step, with the answers its model
-gave, which the driver writes to the response cache and commits with the step (core.executors'
-StepSink). Workers never open the store for writing: they read the response cache through one
-actor on the driver's node (core.shipped_cache). An actor that dies mid-session is replaced and
-the session runs again from the driver's last committed step, so nothing is lost or duplicated;
-a lost cluster is one UserError line and the run stays resumable. One RateLimit actor holds every model's window.
+Up to --workers sessions run at once, each a streaming generator task: one StepRecord (as JSON)
+per step, with the answers its model gave, which the driver writes to the response cache and
+commits with the step (core.executors' StepSink). A worker process keeps the run's policy and
+world between its tasks (worker_parts), as a pool worker does. Workers never open the store
+for writing: they read the response cache through one actor on the driver's node
+(core.shipped_cache). A worker that dies mid-session is replaced and the session runs again
+from the driver's last committed step, so nothing is lost or duplicated; a lost cluster is one
+UserError line and the run stays resumable. One RateLimit actor holds every model's window.
 """
 
 from __future__ import annotations
@@ -32,8 +33,8 @@ def import_ray() -> Any:
     return ray
 
 
-class _Actors:
-    """The remote classes, defined once Ray is imported (so importing this module does not)."""
+class _Remote:
+    """The remote functions and classes, defined once Ray is imported (so importing this module does not)."""
 
     _made: dict[str, Any] = {}
 
@@ -41,15 +42,24 @@ class _Actors:
     def get(cls) -> dict[str, Any]:
         if not cls._made:
             ray = import_ray()
-            from llmscaffold.backends.ratelimit import WindowLimits
             from llmscaffold.backends.cache import SQLiteCache
+            from llmscaffold.backends.ratelimit import WindowLimits
 
             cls._made = {
                 "limits": ray.remote(num_cpus=0)(WindowLimits),
                 "cache": ray.remote(num_cpus=0)(SQLiteCache),
-                "worker": ray.remote(SessionWorker),
+                # no retry by Ray: a session must continue from the driver's committed steps
+                "session": ray.remote(max_retries=0)(_session_task),
             }
         return cls._made
+
+
+def on_driver_node(ray: Any, remote_class: Any) -> Any:
+    """remote_class's options pinning an actor to this (the driver's) node, where the store is."""
+    from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
+
+    return remote_class.options(scheduling_strategy=NodeAffinitySchedulingStrategy(
+        ray.get_runtime_context().get_node_id(), soft=False))
 
 
 class _ActorLimits:
@@ -72,6 +82,13 @@ class _ActorLimits:
         return ray.get(self.actor.throttle.remote(model, pause_s))
 
 
+def actor_limiter(limits: Any) -> Any:
+    """A RateLimiter over the limits actor (None: no limit)."""
+    from llmscaffold.backends.ratelimit import RateLimiter
+
+    return RateLimiter(_ActorLimits(limits)) if limits is not None else None
+
+
 class _RemoteReader:
     """The response cache's reads, through the cache actor on the driver's node."""
 
@@ -89,35 +106,60 @@ class _RemoteReader:
         return ray.get(self.actor.get_many.remote(list(entries)))
 
 
-class SessionWorker:
-    """A Ray actor: one policy and world cache, sessions streamed one record per step."""
+_PARTS: dict[str, Any] = {}
+"""In a worker process: the parts built for the run (or bench) it last served, by that run's token."""
+
+
+def worker_parts(token: str, build: Callable[[], Any]) -> Any:
+    """The parts of run `token` in this worker process, built on its first task here.
+
+    Ray reuses a worker process for many tasks: the policy, world and clients (and the imports
+    behind them, LiteLLM's seconds among them) are built once per run and process, not per task.
+    """
+    parts = _PARTS.get(token)
+    if parts is None:
+        for old in _PARTS.values():  # one run at a time: the previous run's parts go
+            close = getattr(old, "close", None)
+            if close is not None:
+                close()
+        _PARTS.clear()
+        parts = _PARTS[token] = build()
+    return parts
+
+
+class _SessionParts:
+    """A worker process's policy, world cache, response cache and rate limiter for one run."""
 
     def __init__(self, config_json: str, policy_factory: Any, world_factory: Any, share: int,
-                 limits: Any = None, cache_reader: Any = None) -> None:
-        from llmscaffold.backends import ratelimit
+                 limits: Any, reader: Any) -> None:
         from llmscaffold.core.config import ExperimentConfig
         from llmscaffold.core.session import WorldCache
         from llmscaffold.core.shipped_cache import CacheOnly, ShippedCache
 
         os.environ["LLMSCAFFOLD_PROCESS_SHARE"] = str(share)
-        ratelimit.install(ratelimit.RateLimiter(_ActorLimits(limits)) if limits is not None else None)
+        self.limiter = actor_limiter(limits)
         self.config = ExperimentConfig.model_validate_json(config_json)
-        self.cache = ShippedCache(_RemoteReader(cache_reader)) if cache_reader is not None else None
+        self.cache = ShippedCache(_RemoteReader(reader)) if reader is not None else None
         self.policy = policy_factory(self.config, CacheOnly(self.cache) if self.cache else None)
         self.worlds = WorldCache(world_factory)
 
-    def pid(self) -> int:
-        """This worker's process id (tests kill it)."""
-        return os.getpid()
+    def close(self) -> None:
+        self.worlds.close()
 
-    def session(self, run_id: str, session_index: int, done_json: list[str]) -> Any:
-        """Yield (record JSON, answers to cache) for each step after the committed ones."""
-        from llmscaffold.core.records import StepRecord
-        from llmscaffold.core.session import session_steps
 
-        done = [StepRecord.model_validate_json(s) for s in done_json]
-        for record in session_steps(self.config, run_id, session_index, done, self.policy, self.worlds):
-            yield record.model_dump_json(), self.cache.drain() if self.cache else []
+def _session_task(spec: tuple, run_id: str, session_index: int, done_json: list[str]) -> Any:
+    """A Ray task: ('pid', its pid), then ('step', record JSON, new answers) for each step after `done`."""
+    from llmscaffold.backends import ratelimit
+    from llmscaffold.core.records import StepRecord
+    from llmscaffold.core.session import session_steps
+
+    yield "pid", os.getpid()
+    token, *args = spec
+    parts = worker_parts(token, lambda: _SessionParts(*args))
+    ratelimit.install(parts.limiter)
+    done = [StepRecord.model_validate_json(s) for s in done_json]
+    for record in session_steps(parts.config, run_id, session_index, done, parts.policy, parts.worlds):
+        yield "step", record.model_dump_json(), parts.cache.drain() if parts.cache else []
 
 
 def _check_reachable(address: str | None) -> None:
@@ -138,23 +180,27 @@ def _check_reachable(address: str | None) -> None:
 
 
 class RayExecutor:
-    """Sessions as Ray actor calls on a cluster (address: host:port, 'auto', or None for a local one)."""
+    """Sessions as Ray tasks on a cluster (address: host:port, 'auto', or None for a local one)."""
 
     def __init__(self, address: str | None = None, workers: int = 1, retries: int = RETRIES) -> None:
         self.address = address
         self.workers = workers
         self.retries = retries
         self.pids: set[int] = set()
-        """Process ids of the workers of the current run (tests kill one)."""
+        """Process ids of every worker that ran a session of this executor."""
+        self.running: dict[int, int] = {}
+        """Session index -> process id of the worker running it now (tests kill one)."""
+        self.retried = 0
+        """Sessions started again because their worker died."""
         self.on_commit: Callable[[int], None] | None = None
         """Called with the number of steps committed so far, after each (tests use it)."""
 
     def prepare(self) -> None:
         """Connect to the cluster (or start a local one); UserError if it cannot be reached."""
         ray = import_ray()
+        _check_reachable(self.address)  # first: a connected process must not hide a wrong --address
         if ray.is_initialized():
             return
-        _check_reachable(self.address)
         try:
             ray.init(address=self.address, include_dashboard=False, log_to_driver=False,
                      configure_logging=False)
@@ -165,16 +211,14 @@ class RayExecutor:
                             "`ray start --head` or pass --address HOST:PORT") from None
 
     def run_sessions(self, job: SessionJob, todo: list[int], on_step: Callable[[int], None]) -> None:
-        """Run the sessions on the actors; commit each streamed step here, in order."""
+        """Run the sessions as Ray tasks; commit each streamed step here, in order."""
         ray = import_ray()
         self.prepare()
         try:
             _Run(ray, self, job, todo, on_step).run()
         except UserError:
             raise
-        except ray.exceptions.RaySystemError as exc:
-            raise self._lost(job, exc) from None
-        except ConnectionError as exc:
+        except (ray.exceptions.RaySystemError, ConnectionError) as exc:
             raise self._lost(job, exc) from None
 
     def _lost(self, job: SessionJob, exc: BaseException) -> UserError:
@@ -186,71 +230,58 @@ class RayExecutor:
 
 
 class _Run:
-    """One run_sessions call: the actors, the queue of sessions, the streams being committed."""
+    """One run_sessions call: the queue of sessions, the streams of the tasks running them."""
 
     def __init__(self, ray: Any, ex: RayExecutor, job: SessionJob, todo: list[int],
                  on_step: Callable[[int], None]) -> None:
+        import uuid
+
         from llmscaffold.core.executors import StepSink
 
         self.ray, self.ex, self.job = ray, ex, job
         self.sink = StepSink(job, on_step, ex.on_commit)
         self.queue = deque(todo)
         self.tries: dict[int, int] = {}
-        made = _Actors.get()
+        made = _Remote.get()
         self.limits = made["limits"].remote(job.rate_limit) if job.rate_limit else None
         self.reader = None
-        if job.config.policy == "llm":  # reads the response cache where the store is: the driver's node
-            from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
-
-            here = NodeAffinitySchedulingStrategy(ray.get_runtime_context().get_node_id(), soft=False)
-            self.reader = made["cache"].options(scheduling_strategy=here).remote(job.store.path)
+        if job.config.policy == "llm":  # reads the response cache where the store is
+            self.reader = on_driver_node(ray, made["cache"]).remote(job.store.path)
         self.size = min(ex.workers, len(todo))
-        self.idle = [self._worker() for _ in range(self.size)]
-
-    def _worker(self) -> Any:
-        job = self.job
-        return _Actors.get()["worker"].remote(job.config.model_dump_json(), job.policy_factory,
-                                              job.world_factory, self.size, self.limits, self.reader)
+        self.spec = ray.put((uuid.uuid4().hex, job.config.model_dump_json(), job.policy_factory,
+                             job.world_factory, self.size, self.limits, self.reader))
 
     def run(self) -> None:
         ray, streams = self.ray, {}
         try:
             while self.queue or streams:
-                while self.queue and self.idle:
-                    actor, i = self.idle.pop(), self.queue.popleft()
-                    streams[self._start(actor, i)] = (actor, i)
+                while self.queue and len(streams) < self.size:
+                    i = self.queue.popleft()
+                    streams[self._start(i)] = i
                 ready, _ = ray.wait(list(streams), num_returns=1)
                 for gen in ready:
-                    actor, i = streams[gen]
-                    if self._advance(gen, i):
-                        continue
-                    del streams[gen]
-                    if self._alive(actor):
-                        self.idle.append(actor)
-                    else:  # the worker died: a fresh one, and the session again from its committed steps
-                        self.idle.append(self._worker())
-                        self.queue.appendleft(i)
+                    i = streams[gen]
+                    if not self._advance(gen, i):
+                        del streams[gen]
+                        self.ex.running.pop(i, None)
         finally:
             self.sink.close()
-            with contextlib.suppress(Exception):  # a lost cluster has nothing left to kill
-                for actor, _ in streams.values():
-                    ray.kill(actor)
-                for actor in self.idle:
-                    ray.kill(actor)
+            with contextlib.suppress(Exception):  # a lost cluster has nothing left to stop
+                for gen in streams:
+                    ray.cancel(gen)
                 for extra in (self.limits, self.reader):
                     if extra is not None:
                         ray.kill(extra)
 
-    def _start(self, actor: Any, i: int) -> Any:
+    def _start(self, i: int) -> Any:
         done = self.sink.begin(i)
-        self.ex.pids.add(self.ray.get(actor.pid.remote()))
-        return actor.session.options(num_returns="streaming").remote(self.job.run_id, i, done)
+        return _Remote.get()["session"].options(num_returns="streaming").remote(self.spec, self.job.run_id, i, done)
 
     def _advance(self, gen: Any, i: int) -> bool:
-        """Commit the stream's next step; False when the session ended (done or its worker died)."""
+        """Take the stream's next item (commit a step); False when the session ended or its worker died."""
         ray = self.ray
         try:
-            record_json, answers = ray.get(next(gen))
+            item = ray.get(next(gen))
         except StopIteration:
             self.sink.done(i)
             return False
@@ -260,16 +291,15 @@ class _Run:
             if self.tries[i] > self.ex.retries:
                 raise self.sink.failed(i, UserError(f"its Ray worker died {self.tries[i]} times "
                                                     f"({type(exc).__name__}); the committed steps are kept")) from None
+            self.ex.retried += 1
+            self.queue.appendleft(i)  # again, from its committed steps, in another worker
             return False
         except ray.exceptions.RayTaskError as exc:
             cause = exc.cause if isinstance(getattr(exc, "cause", None), BaseException) else exc
             raise self.sink.failed(i, cause) from None
-        self.sink.step(record_json, answers)
+        if item[0] == "pid":
+            self.ex.running[i] = item[1]
+            self.ex.pids.add(item[1])
+        else:
+            self.sink.step(item[1], item[2])
         return True
-
-    def _alive(self, actor: Any) -> bool:
-        try:
-            self.ray.get(actor.pid.remote(), timeout=30)
-            return True
-        except Exception:
-            return False

@@ -234,8 +234,12 @@ def run_bench(
     clients: dict[str, Any] | None = None,
     progress: Callable[[str, int, int], None] | None = None,
     verifier: PhysicsVerifier | None = None,
+    executor: Any = None,
 ) -> BenchResult:
-    """Run (or resume) a bench; every answer is stored as soon as its batch returns."""
+    """Run (or resume) a bench; every answer is stored as soon as its batch returns.
+
+    executor: where the models are asked (evals.bench_ray.RayBench: Ray workers); None: here.
+    """
     t0 = time.perf_counter()
     suite = load_suite(config.suite)  # a malformed file fails here, before any model is called
     from llmscaffold.core.prompts import system_prompt
@@ -247,8 +251,9 @@ def run_bench(
     missing = [m for m in config.models if m not in clients]
     if missing:
         raise UserError(f"no client for model(s) {', '.join(missing)}")
-    own_verifier = config.verify == "physics" and verifier is None
-    run = _Run(config, store, suite, PhysicsVerifier("kinematic") if own_verifier else verifier, progress)
+    own_verifier = config.verify == "physics" and verifier is None and executor is None
+    make_run = executor.bench_run if executor is not None else _Run  # Ray workers verify with their own
+    run = make_run(config, store, suite, PhysicsVerifier("kinematic") if own_verifier else verifier, progress)
     try:
         for model in config.models:
             for observation in config.observations:

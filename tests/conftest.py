@@ -50,3 +50,23 @@ def _isolated_home(tmp_path, monkeypatch):
     for key in ("OPENAI_API_KEY", "ANTHROPIC_API_KEY", "GEMINI_API_KEY", "MISTRAL_API_KEY"):
         monkeypatch.delenv(key, raising=False)
     yield
+
+
+@pytest.fixture(scope="session")
+def ray_cluster():
+    """One local Ray cluster for every Ray test of the session: 2 CPUs, no dashboard, loopback only."""
+    ray = pytest.importorskip("ray")
+    if not ray.is_initialized():
+        # The workers get the environment of the cluster started here: the loopback server's dummy
+        # key is set for the start only (a runtime_env would not use the workers Ray prestarts).
+        before = os.environ.get("OPENAI_API_KEY")
+        os.environ["OPENAI_API_KEY"] = "sk-loopback-dummy"
+        try:
+            ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, configure_logging=False)
+        finally:
+            if before is None:
+                del os.environ["OPENAI_API_KEY"]
+            else:
+                os.environ["OPENAI_API_KEY"] = before
+    yield ray
+    ray.shutdown()

@@ -45,6 +45,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--concurrency", type=int, default=4, help="parallel requests per model")
     p.add_argument("--rpm", type=int, metavar="N", help="requests per minute per model, across the concurrent requests")
     p.add_argument("--tpm", type=int, metavar="N", help="tokens per minute per model, across the concurrent requests")
+    p.add_argument("--executor", choices=("local", "ray"), default="local",
+                   help="where the questions are asked: this process, or Ray workers (pip install 'llmscaffold[ray]')")
+    p.add_argument("--address", metavar="ADDR",
+                   help="with --executor ray: an existing cluster (HOST:PORT or auto); default: start a local one")
+    p.add_argument("--workers", type=int, default=1,
+                   help="with --executor ray: worker actors, each asking --concurrency requests at once")
     p.add_argument("--db", default=None, help="run store file (default: llmscaffold.db)")
     p.add_argument("--out", default=None, metavar="DIR", help="report folder (default: bench-results/<suite>)")
     p.add_argument("--no-plot", action="store_true", help="skip the PNG plot")
@@ -159,13 +165,14 @@ def run(args: argparse.Namespace) -> int:
     from llmscaffold.core.cli.cmd_run import rate_limit
 
     limit = rate_limit(args)
-    with RunStore(db) as store, _one_retry_line_per_model():
+    executor = _executor(args, limit)
+    with RunStore(db) as store, _one_retry_line_per_model(), executor or contextlib.nullcontext():
         clients = make_clients(configs[0].models if configs else args.models, cache=store.response_cache(),
                                max_concurrency=args.concurrency, api_base=args.api_base)
         for client in clients.values():  # one window per model, shared by its concurrent requests
-            client.rate_limiter = local_limiter(limit) if limit else None
+            client.rate_limiter = local_limiter(limit) if limit and executor is None else None
         for config, suite, out in zip(configs, suites, outs):
-            failed |= _one_suite(config, store, clients, out, db, not args.no_plot, winners,
+            failed |= _one_suite(config, store, clients, out, db, not args.no_plot, winners, executor,
                                  include=args.include_disagreements, rows_out=all_rows)
         if args.probe:
             from llmscaffold.core.cli.bench_probes import run_probes
@@ -224,9 +231,31 @@ def _one_retry_line_per_model() -> Iterator[None]:
         log.removeFilter(flt)
 
 
-def _one_suite(config, store, clients, out: str, db: str, plot: bool, winners: list,
+def _executor(args: argparse.Namespace, limit):  # -> evals.bench_ray.RayBench | None
+    """The Ray bench executor of --executor ray (None: this process); flags checked first."""
+    from llmscaffold.core.types import UserError
+
+    if args.workers < 1:
+        raise UserError(f"--workers must be at least 1, got {args.workers}")
+    if args.executor == "local":
+        if args.address is not None:
+            raise UserError("--address names a Ray cluster: add --executor ray")
+        if args.workers != 1:
+            raise UserError("--workers is for --executor ray; the local bench asks --concurrency requests at once")
+        return None
+    from llmscaffold.core.ray_executor import import_ray
+
+    import_ray()  # no Ray: one line naming the extra, before anything is asked
+    from llmscaffold.evals.bench_ray import RayBench
+
+    return RayBench(address=args.address, workers=args.workers, rate_limit=limit,
+                    max_concurrency=args.concurrency, api_base=args.api_base)
+
+
+def _one_suite(config, store, clients, out: str, db: str, plot: bool, winners: list, executor=None,
                include: bool = False, rows_out: list | None = None) -> bool:
     """Run one suite, write its report, print it; True if some model failed."""
+    from llmscaffold.core.types import UserError
     from llmscaffold.evals.bench_report import write_report
     from llmscaffold.evals.bench_runner import run_bench
 
@@ -241,7 +270,14 @@ def _one_suite(config, store, clients, out: str, db: str, plot: bool, winners: l
         if done >= total:
             b.close()
 
-    result = run_bench(config, store, clients=clients, progress=progress)
+    try:
+        result = run_bench(config, store, clients=clients, progress=progress, executor=executor)
+    except RuntimeError as exc:  # the Ray cluster went away: one line; what is stored stays
+        from llmscaffold.evals.bench_ray import ClusterLost
+
+        if isinstance(exc, ClusterLost):
+            raise UserError(str(exc)) from None
+        raise
     paths = write_report(result.suite, result.bench_id, result.rows, out, plot=plot, include_disagreements=include)
     if rows_out is not None:
         rows_out += [{**r, "suite": result.suite} for r in result.rows]

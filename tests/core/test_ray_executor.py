@@ -26,14 +26,10 @@ from llmscaffold.core.ray_executor import RayExecutor  # noqa: E402
 _TIMINGS = {"run_id", "policy_s", "exec_s", "latency_s", "wall_s"}
 
 
-@pytest.fixture(scope="module")
-def cluster():
-    """One local Ray cluster for the module: 2 CPUs, no dashboard, no network beyond loopback."""
-    # the workers' environment is the cluster's: the loopback server's dummy key is given here
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, configure_logging=False,
-             runtime_env={"env_vars": {"OPENAI_API_KEY": "sk-loopback-dummy"}})
-    yield
-    ray.shutdown()
+@pytest.fixture
+def cluster(ray_cluster):
+    """The session's local Ray cluster (tests/conftest.py)."""
+    return ray_cluster
 
 
 def _strip(value):
@@ -59,7 +55,6 @@ def test_an_unreachable_cluster_is_one_line_and_records_nothing(tmp_path):
     config = make_config(None, policy="random", sessions=1, steps=1, mode="symbolic")
     with RunStore(tmp_path / "x.db") as store:
         ex = RayExecutor(address="127.0.0.1:1")
-        assert not ray.is_initialized()  # this test runs before the module's cluster starts
         with pytest.raises(UserError, match="cannot reach the Ray cluster at 127.0.0.1:1"):
             run_experiment(config, store, executor=ex, progress=False)
         assert store.runs() == []
@@ -88,45 +83,53 @@ def _llm_config(url: str, sessions: int = 3, steps: int = 4):
                        policy_options={"client_options": {"api_base": url, "retries": 0}})
 
 
+class _Server:
+    """Loopback replies that log their arrival times and, at one request, kill a worker mid-session."""
+
+    def __init__(self, kill_at: int = 0, executor=None) -> None:
+        self.arrivals: list[float] = []
+        self.kill_at, self.executor, self.killed = kill_at, executor, []
+        self._lock = threading.Lock()
+
+    def reply(self, messages) -> str:
+        with self._lock:  # the server's own clock: what a provider would count
+            self.arrivals.append(time.monotonic())
+            n = len(self.arrivals)
+        if n == self.kill_at:
+            # every session started is mid-way (each has 4 steps, at most kill_at - 1 are answered);
+            # by now the driver has the process id of every running session's worker: kill one
+            time.sleep(0.5)
+            self.killed = [min(self.executor.running.values())]
+            os.kill(self.killed[0], signal.SIGKILL)
+        return "Selected action is : 2"
+
+
+def windows_ok(times: list[float], cap: int, window: float) -> bool:
+    """No sliding window of `window` seconds, starting at any arrival, holds more than cap."""
+    return all(sum(1 for u in times if t <= u < t + window) <= cap for t in times)
+
+
 @pytest.mark.slow
-def test_a_ray_run_against_a_loopback_server_survives_a_killed_worker(cluster, tmp_path, monkeypatch):
+def test_a_ray_run_against_a_loopback_server_under_one_rate_limit_survives_killed_workers(
+        cluster, tmp_path, monkeypatch):
     monkeypatch.setenv("OPENAI_API_KEY", "sk-test")
-    with LoopbackServer(reply="Selected action is : 2", latency_s=0.05) as server:
+    ex = RayExecutor(workers=2)
+    log = _Server(executor=ex)
+    with LoopbackServer(reply=log.reply) as server:
         config = _llm_config(server.url)
         plain = _records(tmp_path / "plain.db", _run(tmp_path / "plain.db", config))
-        ex = RayExecutor(workers=2)
-
-        def kill_one(committed: int) -> None:
-            if committed == 3:  # mid-session: both workers are busy with their first session
-                os.kill(sorted(ex.pids)[0], signal.SIGKILL)
-
-        ex.on_commit = kill_one
-        killed = _records(tmp_path / "killed.db", _run(tmp_path / "killed.db", config, executor=ex))
-    assert len(ex.pids) == 3  # the dead worker was replaced
+        log.arrivals.clear()
+        log.kill_at = 3
+        # a 1.5 s window stands in for the minute: 6 requests per window across both workers
+        killed = _records(tmp_path / "killed.db", _run(tmp_path / "killed.db", config, executor=ex,
+                                                       rate_limit=RateLimit(rpm=6, window_s=1.5)))
+    assert log.killed and ex.retried >= 1  # a worker died mid-session and its session ran again
     assert len(plain) == 12
     assert killed == plain  # nothing lost, nothing repeated, same answers
+    assert len(log.arrivals) >= 12 and windows_ok(log.arrivals, 6, 1.5)
+    assert max(log.arrivals) - min(log.arrivals) >= 1.5  # the limit made the workers wait
     with RunStore(tmp_path / "killed.db") as store:  # the workers' answers reached the driver's cache
         assert len(store.response_cache()) >= 1
-
-
-@pytest.mark.slow
-def test_one_rate_limit_across_ray_workers(cluster, tmp_path, monkeypatch):
-    monkeypatch.setenv("OPENAI_API_KEY", "sk-test")
-    arrivals: list[float] = []
-    lock = threading.Lock()
-
-    def reply(messages):
-        with lock:
-            arrivals.append(time.monotonic())
-        return "Selected action is : 1"
-
-    with LoopbackServer(reply=reply) as server:
-        # a 1.5 s window stands in for the minute: 6 requests per window
-        _run(tmp_path / "r.db", _llm_config(server.url, sessions=2, steps=5), executor=RayExecutor(workers=2),
-             rate_limit=RateLimit(rpm=6, window_s=1.5))
-    assert len(arrivals) == 10
-    assert all(sum(1 for u in arrivals if t <= u < t + 1.5) <= 6 for t in arrivals)
-    assert max(arrivals) - min(arrivals) >= 1.5
 
 
 @pytest.mark.slow

@@ -1,0 +1,118 @@
+"""`bench --executor ray`: the same rows as a local bench, a killed worker, one rate limit, the CLI."""
+
+from __future__ import annotations
+
+import os
+import signal
+import threading
+import time
+
+import pytest
+
+from llmscaffold.backends import LoopbackServer
+from llmscaffold.backends.ratelimit import RateLimit
+from llmscaffold.core.cli.main import main
+from llmscaffold.core.store import RunStore
+from llmscaffold.evals.bench_runner import BenchConfig, make_clients, run_bench
+
+pytest.importorskip("ray")
+
+from llmscaffold.evals.bench_ray import RayBench  # noqa: E402
+
+
+
+def _sphere_on_top(messages) -> str:
+    """An answer that depends on the question: the sphere-on-top candidate, or (for some) no choice."""
+    if len(messages[-1]["content"]) % 3 == 0:
+        return "I would rather not choose"  # unparsable: a parse-error row is compared too
+    for line in messages[-1]["content"].splitlines():
+        if "sphere on top of" in line and " ) " in line:
+            return "Selected action is : " + line.split(" )")[0]
+    return "Selected action is : 1"
+
+
+def _rows(store, bench_id) -> list[dict]:
+    return [{k: v for k, v in r.items() if k != "created"} for r in store.bench_results(bench_id)]
+
+
+def _bench(path, url, executor=None):
+    config = BenchConfig(suite="sphere-top-v1", models=["openai/loopback"], chunk=16)
+    with RunStore(path) as store:
+        clients = make_clients(config.models, cache=store.response_cache(), api_base=url)
+        result = run_bench(config, store, clients=clients, executor=executor)
+        return result, _rows(store, result.bench_id)
+
+
+class _Server:
+    """Loopback replies that log their arrival times and, at one request, kill a worker mid-shard."""
+
+    def __init__(self) -> None:
+        self.arrivals: list[float] = []
+        self.kill_at, self.bench, self.killed = 0, None, []
+        self._lock = threading.Lock()
+
+    def reply(self, messages) -> str:
+        with self._lock:  # the server's own clock: what a provider would count
+            self.arrivals.append(time.monotonic())
+            n = len(self.arrivals)
+        if n == self.kill_at:
+            # every shard asked so far is mid-way (each has 8 questions, at most 5 are answered);
+            # by now the driver has the process id of every running shard's worker: kill one
+            time.sleep(0.5)
+            self.killed = [min(self.bench.running.values())]
+            os.kill(self.killed[0], signal.SIGKILL)
+        return _sphere_on_top(messages)
+
+
+@pytest.fixture
+def server(ray_cluster, monkeypatch):
+    monkeypatch.setenv("OPENAI_API_KEY", "sk-test")
+    log = _Server()
+    with LoopbackServer(reply=log.reply) as srv:
+        srv.log = log
+        yield srv
+
+
+@pytest.mark.slow  # a local Ray cluster, and workers started again after the kill
+def test_ray_bench_rows_equal_the_local_bench_under_one_rate_limit_with_killed_workers(server, tmp_path):
+    local, local_rows = _bench(tmp_path / "local.db", server.url)
+    assert local.new == 24 and not local.failures
+    assert {r["parse_error"] is None for r in local_rows} == {True, False}  # both kinds of rows compared
+    log = server.log
+    log.arrivals.clear()
+    # 12 requests per 1.5-second window across both workers (the minute scaled down; the same check)
+    with RayBench(workers=2, api_base=server.url, rate_limit=RateLimit(rpm=12, window_s=1.5)) as bench:
+        log.bench, log.kill_at = bench, 6
+        on_ray, ray_rows = _bench(tmp_path / "ray.db", server.url, executor=bench)
+    assert log.killed and bench.retried >= 1  # workers died mid-shard; their shards were asked again
+    assert on_ray.new == 24 and not on_ray.failures and on_ray.bench_id == local.bench_id
+    assert ray_rows == local_rows  # same rows, same order: only ids and timings differ
+    t = sorted(log.arrivals)
+    assert len(t) >= 24 and max(sum(1 for u in t if a <= u < a + 1.5) for a in t) <= 12  # every window
+    assert t[-1] - t[0] >= 1.5  # the limit made the workers wait
+    with RunStore(tmp_path / "ray.db") as store:  # the workers' answers reached the driver's cache
+        cached = len(store.response_cache())
+    with RunStore(tmp_path / "local.db") as store:
+        assert cached == len(store.response_cache()) >= 12
+
+
+@pytest.mark.slow
+def test_the_cli_runs_a_bench_on_ray_and_resumes(server, capsys):
+    argv = ["bench", "sphere-top-v1", "--models", "openai/loopback", "--api-base", server.url, "--db", "c.db",
+            "--out", "out", "--no-plot", "--executor", "ray", "--workers", "2", "--rpm", "600"]
+    assert main(argv) == 0
+    assert "24 new answers" in capsys.readouterr().out
+    assert main(argv) == 0
+    assert "0 new answers, 24 already recorded" in capsys.readouterr().out
+    assert len(server.log.arrivals) == 24  # the second run asked nothing
+
+
+def test_bench_executor_flags_are_checked(capsys):
+    base = ["bench", "sphere-top-v1", "--models", "echo", "--db", "f.db"]
+    assert main(base + ["--workers", "2"]) == 2
+    assert "--workers is for --executor ray" in capsys.readouterr().err
+    assert main(base + ["--address", "auto"]) == 2
+    assert "--executor ray" in capsys.readouterr().err
+    assert main(base + ["--executor", "ray", "--address", "127.0.0.1:1"]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "cannot reach the Ray cluster at 127.0.0.1:1" in err
