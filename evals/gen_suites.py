@@ -189,7 +189,30 @@ def listing() -> list[dict[str, Any]]:
             out.append({"id": sid, "kind": "generated", "category": cat, "items": 0, "hash": "(not generated)",
                         "disagreements": 0})
             continue
-        suite = load_generated(sid)
-        out.append({"id": sid, "kind": "generated", "category": cat, "items": len(suite), "hash": suite.hash,
-                    "disagreements": sum(bool(i.meta.get("disagreement")) for i in suite.items)})
+        out.append({"id": sid, "kind": "generated", "category": cat, **file_info(suite_path(sid))})
     return out
+
+
+def file_info(path: Path) -> dict[str, Any]:
+    """items, hash and disagreements of a gzipped suite file, checking every line's content hash
+    without building the items (what --list needs: the hash of the content, in a blink)."""
+    import hashlib
+    import json
+
+    from llmscaffold.evals.suite import HASH_LEN, content_hash
+
+    hashes, disagreements = [], 0
+    with gzip.open(path, "rt", encoding="utf-8") as fh:
+        for lineno, line in enumerate(fh, start=1):
+            if not line.strip():
+                continue
+            raw = json.loads(line)
+            given = raw.pop("hash", None)
+            got = content_hash(raw)
+            if given is not None and given != got:
+                raise UserError(f"{path}:{lineno}: content hash mismatch (file says {given}, content gives {got}); "
+                                "regenerate it with `python -m llmscaffold.evals.gen_suites`")
+            hashes.append(got)
+            disagreements += bool(raw.get("meta", {}).get("disagreement"))
+    return {"items": len(hashes), "hash": hashlib.sha256("".join(hashes).encode()).hexdigest()[:HASH_LEN],
+            "disagreements": disagreements}

@@ -1,0 +1,133 @@
+"""Benchmark the generated, physics-labelled suites: size, categories, generation rate, a full bench.
+
+Run: python bench/suites.py [--quick] [--json PATH] [--floor NAME=VALUE] [--sample N] [--repeats R]
+Figures (median and range over categories or repeats, with floors):
+- generated items shipped (>= 2,000) and categories (>= 8), read from the package's files;
+- generation with physics labels (kinematic), items per second: each category's first N items
+  regenerated through the same code path as the shipped files (worker processes, one reused
+  PyBullet client each), over repeats; the regenerated items must equal the shipped ones
+  (same version + seed -> same item hashes);
+- a bench of every suite (curated and generated) with the echo fake and a model behind the
+  loopback OpenAI-compatible server (through LiteLLM) finishes; the re-run answers everything
+  from the store with no new calls (the server counts the requests it gets).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
+
+from gate import Gate  # noqa: E402
+
+FLOOR_ITEMS = 2000
+FLOOR_CATEGORIES = 8
+FLOOR_ITEMS_PER_S = 50.0
+REPLY = "<reasoning>Stacking on the tallest tower keeps it standing.</reasoning>\n\nSelected action is : 1"
+
+
+def shipped() -> dict[str, object]:
+    """suite id -> Suite of every generated suite in the package."""
+    from llmscaffold.evals.gen_suites import generated_ids, load_generated
+
+    return {sid: load_generated(sid) for sid in generated_ids()}
+
+
+def generation(suites: dict, n: int) -> tuple[float, float, int, int]:
+    """(items, wall s, items equal to the shipped ones, items compared) over every category's first n items."""
+    from llmscaffold.evals.gen_suites import generate, generated_ids
+
+    total, wall, same = 0, 0.0, 0
+    for sid, cat in generated_ids().items():
+        t0 = time.perf_counter()
+        items, _ = generate(cat, n)
+        wall += time.perf_counter() - t0
+        total += len(items)
+        same += sum(a.hash == b.hash for a, b in zip(items, suites[sid].items[:n]))
+    return total, wall, same, total
+
+
+def full_bench(refs: list[str]) -> tuple[float, int, int, int, int]:
+    """(wall s of the first run, answers stored, new answers on the re-run, server requests on the
+    re-run, server requests on the first run) of every suite, echo + a loopback model."""
+    from llmscaffold.backends import LLMClient
+    from llmscaffold.backends.loopback import LoopbackServer
+    from llmscaffold.core.store import RunStore
+    from llmscaffold.evals.bench_runner import BenchConfig, run_bench
+
+    models = ["echo", "openai/loopback"]
+    with tempfile.TemporaryDirectory() as tmp, LoopbackServer(reply=REPLY) as srv, \
+            RunStore(Path(tmp) / "bench.db") as store:
+        def clients():
+            cache = store.response_cache()
+            return {"echo": LLMClient("echo", cache=cache),
+                    "openai/loopback": LLMClient("openai/loopback", api_base=srv.url, api_key="sk-loopback",
+                                                 cache=cache, max_concurrency=8)}
+
+        def once() -> tuple[float, int, int]:
+            t0, stored, new = time.perf_counter(), 0, 0
+            cl = clients()
+            for ref in refs:
+                res = run_bench(BenchConfig(suite=ref, models=models, chunk=256), store, clients=cl)
+                if res.failures:
+                    raise RuntimeError(f"{ref}: {res.failures}")
+                stored += len(res.rows)
+                new += res.new
+            return time.perf_counter() - t0, stored, new
+
+        r0 = len(srv.requests)
+        wall, stored, _ = once()
+        r1 = len(srv.requests)
+        _, _, new_again = once()
+        r2 = len(srv.requests)
+        return wall, stored, new_again, r2 - r1, r1 - r0
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    Gate.add_arguments(ap, "fewer items per category, one repeat, the bench on two suites (smoke run)")
+    ap.add_argument("--sample", type=int, default=None, help="items per category regenerated (default 60; quick 12)")
+    ap.add_argument("--repeats", type=int, default=None, help="generation repeats (default 3; quick 1)")
+    args = ap.parse_args(argv)
+    n = args.sample or (12 if args.quick else 60)
+    repeats = args.repeats or (1 if args.quick else 3)
+    gate = Gate("suites", args)
+    suites = shipped()
+    from llmscaffold.evals.gen_suites import generated_ids
+    from llmscaffold.evals.suite import CURATED_IDS
+
+    sizes = {sid: len(s) for sid, s in suites.items()}
+    for sid, s in suites.items():
+        gate.note(f"{sid}: {len(s)} items, hash {s.hash}, "
+                  f"{sum(bool(i.meta.get('disagreement')) for i in s.items)} physics/symbolic disagreements")
+    gate.figure("generated_items", "generated, physics-labelled items shipped", [sum(sizes.values())], "count",
+                floor=FLOOR_ITEMS, fmt=",.0f", unit="items")
+    gate.figure("categories", "affordance categories with a generated suite", [len(generated_ids())], "count",
+                floor=FLOOR_CATEGORIES, fmt=".0f")
+    runs = [generation(suites, n) for _ in range(repeats)]
+    gate.figure("generation_items_per_s", f"generation with physics labels (kinematic), {runs[0][0]} items "
+                f"({n} per category, {os.cpu_count()} CPUs)", [t / w for t, w, _, _ in runs], "repeats",
+                floor=FLOOR_ITEMS_PER_S, fmt=",.1f", unit="items/s")
+    gate.figure("regenerated_equal_shipped", "regenerated items equal to the shipped ones (same version + seed)",
+                [s / c for _, _, s, c in runs], "repeats", floor=1.0, fmt=".1%")
+    refs = (["sphere-top-v1", next(iter(generated_ids()))] if args.quick
+            else [*CURATED_IDS, *generated_ids()])
+    wall, stored, new_again, calls_again, calls_first = full_bench(refs)
+    gate.note(f"bench of {len(refs)} suites, echo + openai/loopback (LiteLLM -> loopback server): {stored} answers "
+              f"stored in {wall:.1f} s, {calls_first} server requests")
+    gate.figure("bench_all_answers", f"answers stored by a bench of {len(refs)} suites (2 models)", [stored], "run",
+                floor=1, fmt=",.0f")
+    gate.figure("rerun_new_answers", "new answers when the same bench is run again (all from the store)",
+                [new_again], "run", floor=0, op="<=", fmt=".0f")
+    gate.figure("rerun_server_calls", "loopback server requests on the re-run", [calls_again], "run",
+                floor=0, op="<=", fmt=".0f")
+    return gate.finish()
+
+
+if __name__ == "__main__":
+    sys.exit(main())

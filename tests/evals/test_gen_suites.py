@@ -1,0 +1,140 @@
+"""Generated suites: reproducible from version + seed, physics labels that a fresh world confirms,
+disagreements out of the headline, the shipped files, --list, a loopback bench from the cache."""
+
+from __future__ import annotations
+
+import gzip
+import json
+from collections import Counter
+
+import pytest
+
+from llmscaffold.core.cli.main import main
+from llmscaffold.evals import gen_suites
+from llmscaffold.evals.gen_labels import LABEL_MODE, action_seed
+from llmscaffold.evals.gen_suites import SEEDS, generate, generated_ids, load_generated, suite_path, to_suite
+
+pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")
+
+
+@pytest.fixture(scope="module")
+def sphere_top():
+    """The first 6 sphere-top items, generated at the default settings in this process."""
+    items, stats = generate("sphere-top", 6, workers=1)
+    return items, stats
+
+
+def test_same_version_and_seed_give_the_same_suite_whatever_the_workers(sphere_top):
+    items, stats = sphere_top
+    again, _ = generate("sphere-top", 6, workers=2)  # worker processes: the same labels
+    assert to_suite("s", again).hash == to_suite("s", items).hash
+    other, _ = generate("sphere-top", 6, seed=SEEDS["sphere-top"] + 1, workers=1)
+    assert to_suite("s", other).hash != to_suite("s", items).hash
+    assert stats["items_per_s"] > 0 and stats["candidates"] == sum(len(i.candidates) for i in items)
+
+
+def test_items_are_stratified_and_every_candidate_labelled(sphere_top):
+    items, _ = sphere_top
+    heights = set()
+    for item in items:
+        m = item.meta
+        assert set(m["difficulty"]) == {"tower_height", "n_objects", "n_distractors"}
+        assert f"tower-{m['difficulty']['tower_height']}" in item.tags and "sphere-top" in item.tags
+        assert len(m["labels"]) == len(item.candidates) and m["label_mode"] == LABEL_MODE == "kinematic"
+        for lab in m["labels"]:
+            assert {"status", "height_after", "fell", "displaced", "on"} <= set(lab["physics"]) <= set(lab["symbolic"])
+        heights.add(m["difficulty"]["tower_height"])
+        assert m["best"] and set(m["traps"]).isdisjoint(m["best"])  # a cube put on the sphere is never best
+    assert heights == {1, 2}  # items cycle through the strata, distractor counts fastest
+    counts = Counter()
+    for line in gzip.open(suite_path("gen-sphere-top-v1"), "rt", encoding="utf-8"):
+        d = json.loads(line)["meta"]["difficulty"]
+        counts[(d["tower_height"], d["n_distractors"])] += 1
+    assert len(counts) == 12 and max(counts.values()) - min(counts.values()) <= 1  # 250 items, balanced strata
+
+
+def test_shipped_suites_cover_eight_categories_and_regenerate_identically():
+    ids = generated_ids()
+    assert len(ids) >= 8 and all(suite_path(s).exists() for s in ids)
+    for sid, cat in ids.items():
+        info = gen_suites.file_info(suite_path(sid))
+        assert info["items"] >= 250
+        first, _ = generate(cat, 1, workers=1)  # same code path, same seed: the shipped item 0
+        shipped = json.loads(_first_line(sid))
+        assert first[0].hash == shipped["hash"], sid
+
+
+def _first_line(sid: str) -> str:
+    with gzip.open(suite_path(sid), "rt", encoding="utf-8") as fh:
+        return fh.readline()
+
+
+def test_shipped_labels_match_a_fresh_physics_world():
+    from llmscaffold.evals.gen_labels import symbolic_label
+    from llmscaffold.physics import World
+    from llmscaffold.symbolic import EffectModel, SceneGraph
+
+    model = EffectModel()
+    for sid in ("gen-offset-topple-v1", "gen-cone-apex-v1", "gen-plank-bridge-v1"):
+        item = load_generated(sid).items[3]
+        g = item.meta["generator"]
+        key = gen_suites._key(item.meta["category"], g["seed"], g["index"], g["attempt"])
+        for k, (action, label) in enumerate(zip(item.candidates, item.meta["labels"])):
+            with World.from_state(item.state) as world:  # a new PyBullet client for every candidate
+                out = world.execute(action, "kinematic", seed=action_seed(key, k))
+            after = SceneGraph.from_state(out.state_after)
+            assert (after.tower_height(), out.fell) == (label["physics"]["height_after"], label["physics"]["fell"])
+            assert sorted([r.subject, r.object] for r in after.relations() if r.kind == "on") == label["physics"]["on"]
+            assert symbolic_label(item.state, action, model) == label["symbolic"]
+            assert label["agrees"] == (label["physics"]["height_after"] == label["symbolic"]["height_after"]
+                                       and label["physics"]["fell"] == label["symbolic"]["fell"])
+
+
+@pytest.fixture(scope="module")
+def mixed_suite(tmp_path_factory):
+    """Two offset-topple items where physics and the symbolic model disagree, and three where they agree."""
+    from llmscaffold.evals.suite import write_suite
+
+    items = load_generated("gen-offset-topple-v1").items
+    dis = [i for i in items if i.meta["disagreement"]][:2]
+    agree = [i for i in items if not i.meta["disagreement"]][:3]
+    assert len(dis) == 2 and len(agree) == 3
+    return write_suite(dis + agree, tmp_path_factory.mktemp("mixed") / "mixed.jsonl")
+
+
+def test_disagreement_items_are_out_of_the_headline_unless_asked(mixed_suite, capsys):
+    args = ["bench", str(mixed_suite), "--models", "echo", "--db", "m.db", "--no-plot"]
+    assert main(args + ["--out", "a"]) == 0
+    out = capsys.readouterr().out
+    assert "| echo | interesting | 3 |" in out and "2 items where physics and the symbolic model disagree" in out
+    summary = json.loads(open("a/summary.json").read())["summary"][0]
+    assert summary["items"] == 3
+    assert main(args + ["--out", "b", "--include-disagreements"]) == 0
+    assert "| echo | interesting | 5 |" in capsys.readouterr().out
+    assert json.loads(open("b/summary.json").read())["summary"][0]["items"] == 5
+
+
+def test_list_shows_every_suite_with_size_category_and_hash(capsys):
+    assert main(["bench", "--list"]) == 0
+    out = capsys.readouterr().out
+    for sid, cat in generated_ids().items():
+        line = next(ln for ln in out.splitlines() if ln.startswith(sid + " "))
+        info = gen_suites.file_info(suite_path(sid))
+        assert cat in line and f" {info['items']} " in line and info["hash"] in line
+    assert "sphere-top-v1 " in out and "curated" in out
+    assert gen_suites.file_info(suite_path("gen-sphere-top-v1"))["hash"] == load_generated("gen-sphere-top-v1").hash
+
+
+def test_a_loopback_bench_of_a_generated_suite_reruns_from_the_cache(tmp_path, capsys):
+    from llmscaffold.backends.loopback import LoopbackServer
+
+    items = list(load_generated("gen-cone-apex-v1").items[:8])
+    path = gen_suites.write_gz(items, tmp_path / "gen-cone-small.jsonl.gz")
+    reply = "<reasoning>The cone has a point on top.</reasoning>\nSelected action is : 2"
+    with LoopbackServer(reply=reply) as server:
+        argv = ["bench", str(path), "--models", "openai/loopback,echo", "--api-base", server.url,
+                "--db", "l.db", "--out", "out", "--no-plot"]
+        assert main(argv) == 0
+        assert len(server.requests) == 8
+        assert main(argv) == 0
+        assert len(server.requests) == 8 and "0 new answers" in capsys.readouterr().out

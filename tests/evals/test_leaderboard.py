@@ -1,0 +1,56 @@
+"""The leaderboard across suites, models and variants: per category and overall, files written."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from llmscaffold.backends import LLMClient, MemoryCache, ScriptedBackend
+from llmscaffold.core.store import RunStore
+from llmscaffold.evals import leaderboard
+from llmscaffold.evals.bench_runner import BenchConfig, run_bench
+from llmscaffold.evals.gen_suites import load_generated, write_gz
+
+
+@pytest.fixture(scope="module")
+def rows(tmp_path_factory):
+    """Answers of two scripted models on 6 items each of two generated suites."""
+    tmp = tmp_path_factory.mktemp("lb")
+    refs = []
+    for sid in ("gen-sphere-top-v1", "gen-plank-bridge-v1"):
+        refs.append(str(write_gz(list(load_generated(sid).items[:6]), tmp / f"{sid}.jsonl.gz")))
+    replies = {"first": "<reasoning>I stack it here now</reasoning>\nSelected action is : 1", "second": "Selected action is : 2"}
+    clients = {m: LLMClient(m, cache=MemoryCache(), backend=ScriptedBackend([r], model=m, cycle=True))
+               for m, r in replies.items()}
+    out = []
+    with RunStore(tmp / "lb.db") as store:
+        for ref in refs:
+            res = run_bench(BenchConfig(suite=ref, models=list(clients)), store, clients=clients)
+            out += [{**r, "suite": res.suite} for r in res.rows]
+    return out
+
+
+def test_table_has_overall_and_per_category_scores_with_intervals(rows):
+    board = leaderboard.table(rows)
+    assert set(board["categories"]) == {"sphere-top", "plank-bridge"}
+    overall = {s["model"]: s for s in board["overall"]}
+    assert set(overall) == {"first", "second"} and all(s["items"] == 12 - board["excluded"].get("plank-bridge", 0)
+                                                       for s in overall.values())
+    for s in overall.values():
+        lo_mid_hi = s["hit"]
+        assert lo_mid_hi[1] <= lo_mid_hi[0] <= lo_mid_hi[2]
+    # the first model gives reasoning that never names the objects: it never agrees; the second gives none
+    assert overall["first"]["reasoning_agrees"][0] == 0.0 and "reasoning_agrees" not in overall["second"]
+
+
+def test_files_are_written_in_markdown_html_json_png_and_svg(rows, tmp_path):
+    paths = leaderboard.write(rows, tmp_path / "board")
+    assert set(paths) == {"md", "html", "json", "png", "svg"}
+    md = paths["md"].read_text()
+    assert "## Overall" in md and "| plank-bridge | first | interesting |" in md and "%" in md
+    page = paths["html"].read_text()
+    assert page.startswith("<!doctype html>") and "leaderboard.svg" in page and "<td>sphere-top</td>" in page
+    assert paths["png"].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert b"<svg" in paths["svg"].read_bytes()[:400]
+    assert json.loads(paths["json"].read_text())["categories"]["sphere-top"]
