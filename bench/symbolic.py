@@ -1,9 +1,14 @@
 """Benchmark the symbolic layer: throughput, and agreement of the effect model with physics.
 
 Run: python bench/symbolic.py [--quick] [--json PATH] [--floor NAME=VALUE] [--seeds 5] [--n 1000]
-[--arm-n 500] [--arm-seeds 3] [--speed-n 20000] [--skip-physics].
+[--arm-n 500] [--arm-seeds 3] [--speed-n 20000] [--skip-physics] [--skip-shapes] [--shape-n 300]
+[--shape-seeds 3] [--shape-arm-n 60].
 
 Figures, each the median and range over seeds (never the fastest chunk), with its floor:
+- per new shape (cylinder upright and lying, cone, plank, tall box): agreement with kinematic
+  physics (floor 97%, median over seeds) and with arm physics (printed), random sessions of 3
+  cubes + 2 of the shape; effect predictions for 5 mixed objects (one of each shape but the
+  sphere), warm >= 50,000/s and cold >= 25,000/s;
 - effect predictions per second, warm and cold side by side: warm is 10 candidate actions per
   scene, as a session step or an affordance label asks (the scene's analysis is cached and
   reused), every field of the prediction read (state, moved, fell, tower height, noop); cold
@@ -29,6 +34,7 @@ from gate import Gate
 from llmscaffold.core.types import Action, Pose, SceneState, WorldConfig, make_objects
 from llmscaffold.symbolic import EffectModel, SceneGraph
 from llmscaffold.symbolic import scene as _scene
+from llmscaffold.symbolic.geometry import resting_pose
 
 POSITIONS = ("top", "next", "front")
 # Floors from the spread measured on the shared 2-core development machine (README, Benchmarks)
@@ -37,6 +43,19 @@ COLD_FLOOR = 8_000.0
 GRAPHS_FLOOR = 10_000.0
 AGREEMENT_FLOORS = {"kinematic": 0.985, "arm": 0.975}  # medians over 5 and 3 seeds
 CONFIGS = (("5 cubes", ["cube"] * 5), ("4 cubes + 1 sphere", ["cube"] * 4 + ["sphere"]))
+# Issue 12: per new shape, random sessions of 3 cubes + 2 of the shape ("cylinder:lying": starting
+# lying, rolling); floors on the kinematic median over seeds (arm is printed, not gated).
+SHAPE_CONFIGS = {
+    "cylinder": ["cube"] * 3 + ["cylinder"] * 2,
+    "lying_cylinder": ["cube"] * 3 + ["cylinder:lying"] * 2,
+    "cone": ["cube"] * 3 + ["cone"] * 2,
+    "plank": ["cube"] * 3 + ["plank"] * 2,
+    "tall_box": ["cube"] * 3 + ["tall_box"] * 2,
+}
+SHAPE_FLOOR = 0.97
+MIXED = ["cube", "cylinder", "cone", "plank", "tall_box"]  # the 5 mixed objects of the speed floors
+MIXED_WARM_FLOOR = 50_000.0
+MIXED_COLD_FLOOR = 25_000.0
 
 
 def random_action(rng: np.random.Generator, n: int) -> Action:
@@ -46,8 +65,26 @@ def random_action(rng: np.random.Generator, n: int) -> Action:
     return Action(source=src, target=tgt, position=POSITIONS[int(rng.integers(3))])
 
 
-def random_states(rng: np.random.Generator, count: int) -> list[SceneState]:
-    """Scenes with towers, offsets and fallen objects: random symbolic sessions from spread starts."""
+def mixed_states(rng: np.random.Generator, count: int) -> list[SceneState]:
+    """Scenes of the 5 MIXED objects (the physics' spawn poses), after random symbolic sessions."""
+    from llmscaffold.physics.scene import spawn_poses  # numpy only: no simulator is started
+
+    model = EffectModel()
+    objects = make_objects(MIXED)
+    out: list[SceneState] = []
+    while len(out) < count:
+        state = SceneState(objects=objects, poses=spawn_poses(rng, objects, 0.15))
+        for _ in range(int(rng.integers(0, 8))):
+            state = model.predict(state, random_action(rng, 5)).state_after
+        out.append(state)
+    return out
+
+
+def random_states(rng: np.random.Generator, count: int, mixed: bool = False) -> list[SceneState]:
+    """Scenes with towers, offsets and fallen objects: random symbolic sessions from spread starts
+    (mixed: of the 5 MIXED objects)."""
+    if mixed:
+        return mixed_states(rng, count)
     model = EffectModel()
     out: list[SceneState] = []
     while len(out) < count:
@@ -80,10 +117,10 @@ def _rate(items: list, work) -> float:
     return done / (time.perf_counter() - t0)
 
 
-def throughput(n: int, seed: int) -> dict[str, float]:
-    """Predictions (warm and cold) and scene graphs per second, one run."""
+def throughput(n: int, seed: int, mixed: bool = False) -> dict[str, float]:
+    """Predictions (warm and cold) and scene graphs per second, one run (mixed: of MIXED objects)."""
     rng = np.random.default_rng(seed)
-    scenes = random_states(rng, max(210, n // 10))
+    scenes = random_states(rng, max(210, n // 10), mixed)
     actions = [[random_action(rng, 5) for _ in range(10)] for _ in scenes]
     model = EffectModel()
 
@@ -128,8 +165,13 @@ def agreement(mode: str, n: int, seed: int, configs=CONFIGS) -> dict:
     session = 0
     while total < n:
         name, shapes = configs[session % len(configs)]
-        with World(WorldConfig(objects=make_objects(shapes))) as world:
+        rests = [w.split(":") for w in shapes]  # "cylinder:lying": that shape, starting in that rest
+        with World(WorldConfig(objects=make_objects([r[0] for r in rests]))) as world:
             state = world.reset(seed * 10_000 + session)
+            if any(len(r) > 1 for r in rests):
+                state = world.load(SceneState(objects=state.objects, poses=tuple(
+                    resting_pose(o, *p.position[:2], rest=r[1]) if len(r) > 1 else p
+                    for o, p, r in zip(state.objects, state.poses, rests))), seed=seed * 10_000 + session)
             for _ in range(10):
                 if total >= n:
                     break
@@ -174,6 +216,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--arm-seeds", type=int, default=None, help="seeds of the arm runs (3)")
     parser.add_argument("--skip-physics", action="store_true", help="throughput only")
     parser.add_argument("--modes", default="kinematic,arm", help="physics modes to compare")
+    parser.add_argument("--skip-shapes", action="store_true", help="no per-shape agreement (issue 12's new shapes)")
+    parser.add_argument("--shape-n", type=int, default=None, help="kinematic actions per new shape and seed (300)")
+    parser.add_argument("--shape-seeds", type=int, default=None, help="kinematic seeds per new shape (3)")
+    parser.add_argument("--shape-arm-n", type=int, default=None, help="arm actions per new shape and seed, 2 seeds (60)")
     args = parser.parse_args(argv)
     q = args.quick
     n = args.n or (150 if q else 1000)
@@ -193,6 +239,10 @@ def main(argv: list[str] | None = None) -> int:
             ("graphs_per_s", "scene graphs from poses (relations and tower height)", "graphs", GRAPHS_FLOOR, "graphs/s"))
     for name, label, key, floor, unit in rows:
         gate.figure(name, label, [r[key] for r in runs], "seeds", floor=floor, fmt=",.0f", unit=unit)
+    mixed = [throughput(speed_n, seed, mixed=True) for seed in range(seeds)]
+    for key, floor in (("warm", MIXED_WARM_FLOOR), ("cold", MIXED_COLD_FLOOR)):
+        gate.figure(f"predictions_mixed_{key}_per_s", f"effect predictions, {key}, 5 mixed objects ({', '.join(MIXED)})",
+                    [r[key] for r in mixed], "seeds", floor=floor, fmt=",.0f", unit="predictions/s")
     if not args.skip_physics:
         for mode in [m.strip() for m in args.modes.split(",") if m.strip()]:
             per_seed = [agreement(mode, n if mode == "kinematic" else arm_n, seed)
@@ -211,7 +261,30 @@ def main(argv: list[str] | None = None) -> int:
                 gate.note(f"disagreement: {kind}: {count}")
             for line in per_seed[0]["examples"][:4]:
                 gate.note(f"e.g. {line}")
+        if not args.skip_shapes:
+            shape_agreement(gate, args, q)
     return gate.finish()
+
+
+def shape_agreement(gate: Gate, args, quick: bool) -> None:
+    """Per new shape: agreement with kinematic physics (gated, median over seeds) and arm physics."""
+    n = args.shape_n or (60 if quick else 300)
+    seeds = args.shape_seeds or (2 if quick else 3)
+    arm_n = args.shape_arm_n or (15 if quick else 60)
+    for shape, shapes in SHAPE_CONFIGS.items():
+        cfg = ((f"3 cubes + 2 {shape}", shapes),)
+        for mode, count, floor in (("kinematic", n, SHAPE_FLOOR), ("arm", arm_n, None)):
+            if mode not in args.modes:
+                continue
+            per_seed = [agreement(mode, count, seed, cfg) for seed in range(7, 7 + (seeds if mode == "kinematic" else 2))]
+            gate.figure(f"agreement_{mode}_{shape}", f"agreement with {mode} physics, 3 cubes + 2 {shape.replace('_', ' ')}s "
+                        f"({per_seed[0]['total']} random actions per seed)",
+                        [r["agree"] / r["total"] for r in per_seed], "seeds", floor=floor, fmt=".1%")
+            kinds: Counter = Counter()
+            for r in per_seed:
+                kinds.update(r["kinds"])
+            for kind, count_ in kinds.most_common(3):
+                gate.note(f"disagreement: {kind}: {count_}")
 
 
 if __name__ == "__main__":

@@ -19,7 +19,9 @@ import math
 
 from llmscaffold.core.types import TABLE_TOP_Z, UserError
 
-from .geometry import extents, inner_radius, rotation, too_wide
+from operator import add as _add
+
+from .geometry import extents, inner_radius, rotation, settled, too_wide
 from .layout import (
     BELOW_TABLE_TOL, LEVEL_TOL, NEAR_PERP, NEAR_TOL, ON_DZ_TOL, ON_XY_FRAC, PENETRATION_TOL, off_table,
 )
@@ -28,22 +30,32 @@ ON, NEXT, FRONT = 0, 1, 2
 PAPER = frozenset({"cube", "sphere"})
 TILT_FLAT = 0.9  # |cos| of the axis tilt above which a cylinder counts as upright (flat top)
 _EXT: dict[tuple, tuple] = {}
+_finish = None  # scene._finish (levels and stacks from supports), set by scene.py, which imports this module
 
 
 class Gen:
     """Per-object numbers of a general layout (tuples, indexed like the objects)."""
 
-    __slots__ = ("ext", "cx", "cy", "wx", "wy", "flat_top", "round_bottom", "r", "inner", "wide", "plane")
+    __slots__ = ("ext", "cx", "cy", "wx", "wy", "ox", "oy", "flat_top", "round_bottom", "r", "inner", "wide",
+                 "plane", "settled")
 
-    def __init__(self, ext, x, y, flat_top, round_bottom, r, inner, wide, plane) -> None:
+    def __init__(self, ext, x, y, flat_top, round_bottom, r, inner, wide, plane, settled, shared=None) -> None:
         self.ext = ext
         """extents(): (-x, +x, -y, +y, -z, +z) reach from the centre of mass."""
-        self.cx = tuple(xi + 0.5 * (e[1] - e[0]) for xi, e in zip(x, ext))
-        """Footprint box centres (a lying cone's is off its centre of mass)."""
-        self.cy = tuple(yi + 0.5 * (e[3] - e[2]) for yi, e in zip(y, ext))
-        self.wx = tuple(0.5 * (e[0] + e[1]) for e in ext)
-        """Footprint half-widths."""
-        self.wy = tuple(0.5 * (e[2] + e[3]) for e in ext)
+        if shared is None:
+            self.ox = tuple(0.5 * (e[1] - e[0]) for e in ext)
+            """Offsets of the footprint box centres from the centres of mass (a lying cone's is not 0)."""
+            self.oy = tuple(0.5 * (e[3] - e[2]) for e in ext)
+            self.wx = tuple(0.5 * (e[0] + e[1]) for e in ext)
+            """Footprint half-widths."""
+            self.wy = tuple(0.5 * (e[2] + e[3]) for e in ext)
+        else:  # a layout of the same objects and orientations
+            self.ox, self.oy, self.wx, self.wy = shared.ox, shared.oy, shared.wx, shared.wy
+        self.cx = tuple(map(_add, x, self.ox))
+        """Footprint box centres."""
+        self.cy = tuple(map(_add, y, self.oy))
+        self.settled = settled
+        """geometry.settled: the orientation each settles into when let go (the same object if at rest)."""
         self.flat_top = flat_top
         """Whether things can rest on it: boxes, an upright cylinder (not a sphere, a cone, a lying cylinder)."""
         self.round_bottom = round_bottom
@@ -60,17 +72,18 @@ class Gen:
 
     def turned(self, i: int, spec, q, x, y) -> "Gen":
         """The same, object i at orientation q."""
-        e, f, b, w, pl = _ext(spec, q)
+        e, f, b, w, pl, _ = _ext(spec, q)
 
         def put(t, v):
             return t[:i] + (v,) + t[i + 1:]
 
         return Gen(put(self.ext, e), x, y, put(self.flat_top, f), put(self.round_bottom, b), self.r, self.inner,
-                   put(self.wide, w), put(self.plane, pl))
+                   put(self.wide, w), put(self.plane, pl), put(self.settled, q))
 
     def moved(self, x, y) -> "Gen":
         """The same objects and orientations at new positions."""
-        return Gen(self.ext, x, y, self.flat_top, self.round_bottom, self.r, self.inner, self.wide, self.plane)
+        return Gen(self.ext, x, y, self.flat_top, self.round_bottom, self.r, self.inner, self.wide, self.plane,
+                   self.settled, self)
 
 
 def _ext(spec, q) -> tuple:
@@ -79,7 +92,7 @@ def _ext(spec, q) -> tuple:
     if hit is None:
         if len(_EXT) >= 4096:
             _EXT.clear()
-        hit = _EXT[key] = (*_kind(spec, q), too_wide(spec, q), _plane(spec, q))
+        hit = _EXT[key] = (*_kind(spec, q), too_wide(spec, q), _plane(spec, q), settled(spec, q))
     return hit
 
 
@@ -137,9 +150,10 @@ def general(objects) -> bool:
 def gen_of(objects, poses, x, y, z) -> Gen:
     """The general numbers of a scene (positions read and checked by the caller), checking that
     nothing is below the table top (or below the floor, beside the table)."""
-    ext, flat, rnd, r, inner, wide, plane = [], [], [], [], [], [], []
+    ext, flat, rnd, r, inner, wide, plane, rest = [], [], [], [], [], [], [], []
     for i, (o, p) in enumerate(zip(objects, poses)):
-        e, f, b, w, pl = _ext(o, p.orientation)
+        e, f, b, w, pl, st = _ext(o, p.orientation)
+        rest.append(p.orientation if st == p.orientation else st)
         below = e[4]
         if z[i] < TABLE_TOP_Z + below - BELOW_TABLE_TOL:
             if not (off_table(x[i], y[i], z[i]) and z[i] >= below - BELOW_TABLE_TOL):
@@ -149,7 +163,8 @@ def gen_of(objects, poses, x, y, z) -> Gen:
                                 "onto the floor")
         ext.append(e), flat.append(f), rnd.append(b), r.append(0.5 * o.size), inner.append(inner_radius(o))
         wide.append(w), plane.append(pl)
-    return Gen(tuple(ext), x, y, tuple(flat), tuple(rnd), tuple(r), tuple(inner), tuple(wide), tuple(plane))
+    return Gen(tuple(ext), x, y, tuple(flat), tuple(rnd), tuple(r), tuple(inner), tuple(wide), tuple(plane),
+               tuple(rest))
 
 
 def _pair(a: int, b: int, x, y, z, gen: Gen, rels, cand, lo, hi, near) -> None:
@@ -202,8 +217,6 @@ def _pair(a: int, b: int, x, y, z, gen: Gen, rels, cand, lo, hi, near) -> None:
 
 def analyse_general(lay, displacement: float, near: bool = True):
     """Supports, levels and relations of a general layout (an Analysis, as scene.analyse)."""
-    from .scene import _finish
-
     n = lay.n
     x, y, z, gen = lay.x, lay.y, lay.z, lay.gen
     rels: list = []
@@ -223,8 +236,6 @@ def analyse_general(lay, displacement: float, near: bool = True):
 
 def analyse_general_moved(lay, old, g: int, displacement: float, near: bool = True):
     """analyse_general after only g moved, nothing resting on g before or after; O(n)."""
-    from .scene import _finish
-
     x, y, z, gen = lay.x, lay.y, lay.z, lay.gen
     rels = [r for r in old.rels if r[1] != g and r[2] != g]
     cand: list = []

@@ -25,7 +25,6 @@ import math
 from llmscaffold.core.types import TABLE_TOP_Z, TABLE_X, TABLE_Y
 
 from .falls import FALL_GAP, STABLE_FRAC
-from .geometry import settled
 from .layout import Layout
 from .layout import LEVEL_TOL, NEAR_PERP, NEAR_TOL
 
@@ -34,6 +33,7 @@ TOP_TOL = 0.003
 REACH_CENTRE_Z = 0.3264
 REACH_RADIUS = 1.3114
 _OFF_TABLE, _UNREACHABLE, _TOO_WIDE = 1, 2, 3
+KNOCK_OFF = True  # a lying cylinder up on something is knocked off by what lands on it (as in the physics)
 LEAN_REACH = 1.5  # a tipping object leans on the table if its far end reaches this many support heights out
 
 
@@ -60,7 +60,7 @@ def place_general(lay, ana, source: int, target: int, position: int, displacemen
     if lay.poses is not None and not gen.round_bottom[g]:
         # let go, a tilted object (a plank that leaned) settles flat on what it meets
         q = lay.poses[g].orientation
-        level = settled(lay.objects[g], q)
+        level = gen.settled[g]
         if level is not q:
             turns[g] = level
             gen = gen.turned(g, lay.objects[g], level, x, y)
@@ -195,6 +195,9 @@ def _settle(lay, ana, g: int, land: int, level, rx: float, ry: float, nx, ny, nz
     falling: list[int] = []
     if not flat:  # nothing rests on a sphere, a cone or a lying cylinder
         falling = [g]
+        # a lying cylinder up on something is knocked off it and rolls away (a sphere stays put)
+        falling += [j for j in level if KNOCK_OFF and gen.round_bottom[j] and not lay.sph[j] and ana.support[j] >= 0
+                    and ana.child[j] < 0]
     elif gen.round_bottom[g]:  # it rolls off unless its centre is over a flat top
         if not any(abs(rx - gen.cx[j]) <= gen.wx[j] and abs(ry - gen.cy[j]) <= gen.wy[j] for j in flat):
             falling = [g]

@@ -29,6 +29,7 @@ import weakref
 
 from llmscaffold.core.types import DEFAULT_DISPLACEMENT, SceneState, UserError
 
+from . import general as _general
 from .general import analyse_general, analyse_general_moved
 from .layout import (  # noqa: F401 - the tolerances and layout reading, re-exported
     _FAR, BELOW_TABLE_TOL, LEVEL_TOL, NEAR_PERP, NEAR_TOL, ON_DZ_TOL, ON_XY_FRAC, PENETRATION_TOL, Layout,
@@ -274,6 +275,9 @@ def _finish(support, best, rels, z) -> Analysis:
                 child[s] = i
     rels.sort()
     return Analysis(tuple(support), tuple(child), tuple(level), tuple(rels), tuple(best))
+
+
+_general._finish = _finish  # general.py shares it (an import there would be circular)
 
 
 class Pending:
