@@ -51,7 +51,8 @@ def main(argv: list[str] | None = None) -> int:
                     "--db", str(db), "--no-progress", "--policy-option", "max_reasks=0",
                     "--policy-option", f"client_options={REPLIES}"]) == 0
         t0 = time.perf_counter()
-        assert cli(["view", "--db", str(db), "--out", str(site), *(["--max-snapshots", "10"] if args.quick else [])]) == 0
+        quick = ["--max-snapshots", "10"] if args.quick else []
+        assert cli(["view", "--db", str(db), "--out", str(site), *quick]) == 0
         build = time.perf_counter() - t0
         n_img = len(list((site / "img").glob("*.png")))
         page_ms, wall_s = [], []

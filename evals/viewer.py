@@ -94,7 +94,8 @@ def build_viewer(store: Any, run_ids: Sequence[str], out: Path, snapshots: bool 
     runs = []
     for run_id, info, cfg, recs in loaded:
         model = EffectModel(displacement=cfg.displacement)
-        shown = {s.state_id for r in recs[:max_snapshots] for s in (r.state_before, r.state_after)} if snapshots else set()
+        shown = ({s.state_id for r in recs[:max_snapshots] for s in (r.state_before, r.state_after)}
+                 if snapshots else set())
         sessions: dict[int, list] = {}
         for rec in recs:
             images = {sid: f"img/{sid}.png" for sid in (rec.state_before.state_id, rec.state_after.state_id)
