@@ -200,3 +200,23 @@ def test_order_candidates():
     assert sorted(order_candidates(rng, cands, "shuffled"), key=str) == sorted(cands, key=str)
     with pytest.raises(UserError):
         order_candidates(rng, cands, "random")
+
+
+def test_candidates_stay_valid_for_new_shapes():
+    # putting something on a cone is offered (physics, not the candidates, says it falls)
+    from llmscaffold.symbolic.geometry import resting_pose
+
+    objs = make_objects(["cube", "cone", "plank", "cylinder"])
+    state = SceneState(objects=objs, poses=tuple(
+        resting_pose(o, 0.55 + 0.15 * i, -0.3 + 0.2 * i, rest="lying" if o.shape == "cylinder" else None)
+        for i, o in enumerate(objs)))
+    sampler = ActionSampler(positions=("top", "next", "front"))
+    every = make_candidates(np.random.default_rng(0), state, sampler, mode="all")
+    assert len(every) == len(sampler.all_actions(4))
+    on_cone = Action(source=0, target=1, position="top")
+    assert on_cone in every and on_cone.sentence(objs) == "Put the red cube on top of the green cone"
+    from llmscaffold.symbolic import EffectModel
+
+    assert EffectModel().predict(state, on_cone).fell  # it is offered; the cube falls off the apex
+    drawn = make_candidates(np.random.default_rng(1), state, sampler, k=10)
+    assert all(a.sentence(objs).startswith("Put the ") for a in drawn)
