@@ -85,7 +85,9 @@ def observation_options(args: argparse.Namespace, several: bool = False) -> dict
         out["observations" if several else "observation"] = modes if several else modes[0]
     if getattr(args, "image_size", None) is not None:
         out["image_size"] = parse_size(args.image_size)
-        if not any(m != "text" for m in (out.get("observations") or [out.get("observation", "text")])):
+        asked = out.get("observations") or [out.get("observation", "text")]
+        by_option = any(o.partition("=")[0].strip() == "observation" for o in getattr(args, "policy_option", None) or [])
+        if not by_option and not any(m != "text" for m in asked):
             raise UserError("--image-size applies to an image observation: add --observation image or text+image")
     return out
 
