@@ -86,7 +86,8 @@ def observation_options(args: argparse.Namespace, several: bool = False) -> dict
     if getattr(args, "image_size", None) is not None:
         out["image_size"] = parse_size(args.image_size)
         asked = out.get("observations") or [out.get("observation", "text")]
-        by_option = any(o.partition("=")[0].strip() == "observation" for o in getattr(args, "policy_option", None) or [])
+        options = getattr(args, "policy_option", None) or []
+        by_option = any(o.partition("=")[0].strip() == "observation" for o in options)
         if not by_option and not any(m != "text" for m in asked):
             raise UserError("--image-size applies to an image observation: add --observation image or text+image")
     return out

@@ -71,7 +71,8 @@ def test_echo_fake_says_which_image_it_saw():
     assert line == f"[image sha256:{hashlib.sha256(PNG_A).hexdigest()} 64x48]"
 
 
-@pytest.mark.parametrize("backend", [EchoBackend(accepts_images=False), FailingBackend(), ScriptedBackend(["x"], accepts_images=False)])
+@pytest.mark.parametrize("backend", [EchoBackend(accepts_images=False), FailingBackend(),
+                                     ScriptedBackend(["x"], accepts_images=False)])
 def test_text_only_backends_refuse_in_one_line(backend):
     client = LLMClient("text-model", backend=backend)
     with pytest.raises(BackendError) as info:
