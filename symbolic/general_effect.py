@@ -207,8 +207,8 @@ def _settle(lay, ana, g: int, land: int, level, rx: float, ry: float, nx, ny, nz
         rects = _rects(lay, g, flat, cx, cy)
         margin = (1.0 - STABLE_FRAC) * min(gen.r[j] for j in flat)
         if not rects or not _inside(rects, rx, ry, margin):
-            if len(flat) == 1 and (_lean(lay, g, flat[0], rx, ry, nz[g], nx, ny, nz, turns)
-                                   or _slide_off(lay, g, flat[0], rx, ry, nx, ny, nz)):
+            if len(level) == 1 and (_lean(lay, g, flat[0], rx, ry, nz[g], nx, ny, nz, turns)
+                                    or _slide_off(lay, g, flat[0], rx, ry, nx, ny, nz)):
                 return [g]
             falling = [g]
         else:
@@ -249,6 +249,17 @@ def _toppling(lay, ana, g: int, land: int, nx, ny):
             falling = list(part)
         k = support[k]
     return falling
+
+
+def _clash(lay, i: int, px: float, py: float, pz: float, nx, ny, nz) -> bool:
+    """Whether object i at (px, py, pz) would be inside another (their inner balls overlap)."""
+    gen = lay.gen
+    for j in range(lay.n):
+        if j != i:
+            lim = gen.inner[i] + gen.inner[j]
+            if (px - nx[j]) ** 2 + (py - ny[j]) ** 2 + (pz - nz[j]) ** 2 < lim * lim:
+                return True
+    return False
 
 
 def _clear(lay, i: int, px: float, py: float, nx, ny, others) -> bool:
@@ -292,7 +303,7 @@ def _lean(lay, g: int, land: int, rx: float, ry: float, cz: float, nx, ny, nz, t
     along = edge + sign * (beyond * math.cos(tilt) + t * math.sin(tilt))
     z = top - beyond * math.sin(tilt) + t * math.cos(tilt)
     px, py = (along, ry) if along_x else (rx, along)
-    if not _on_table(lay, g, px, py):
+    if not _on_table(lay, g, px, py) or _clash(lay, g, px, py, z, nx, ny, nz):
         return False
     # the far end goes down: about +y by +tilt for a far end at +x, about +x by -tilt at +y
     half_turn = 0.5 * sign * tilt
