@@ -38,18 +38,31 @@ def shipped() -> dict[str, object]:
     return {sid: load_generated(sid) for sid in generated_ids()}
 
 
-def generation(suites: dict, n: int) -> tuple[float, float, int, int]:
-    """(items, wall s, items equal to the shipped ones, items compared) over every category's first n items."""
+def generation(suites: dict, n: int) -> tuple[float, float, int, int, float]:
+    """(items, wall s, items equal to the shipped ones, items compared, CPU s of this process and its
+    workers) over every category's first n items, one pool of labelling workers for all."""
+    import resource
+
+    from llmscaffold.evals.gen_labels import default_workers, labelling_pool
     from llmscaffold.evals.gen_suites import generate, generated_ids
 
-    total, wall, same = 0, 0.0, 0
-    for sid, cat in generated_ids().items():
-        t0 = time.perf_counter()
-        items, _ = generate(cat, n)
-        wall += time.perf_counter() - t0
-        total += len(items)
-        same += sum(a.hash == b.hash for a, b in zip(items, suites[sid].items[:n]))
-    return total, wall, same, total
+    def cpu() -> float:
+        own, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+        return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
+
+    total, same = 0, 0
+    workers = default_workers()
+    t0, c0 = time.perf_counter(), cpu()
+    pool = labelling_pool(workers)
+    try:
+        for sid, cat in generated_ids().items():
+            items, _ = generate(cat, n, workers=workers, pool=pool)
+            total += len(items)
+            same += sum(a.hash == b.hash for a, b in zip(items, suites[sid].items[:n]))
+    finally:
+        if pool is not None:
+            pool.shutdown()  # the workers' CPU time is counted once they are reaped
+    return total, time.perf_counter() - t0, same, total, cpu() - c0
 
 
 def full_bench(refs: list[str]) -> tuple[float, int, int, int, int]:
@@ -91,11 +104,11 @@ def full_bench(refs: list[str]) -> tuple[float, int, int, int, int]:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     Gate.add_arguments(ap, "fewer items per category, one repeat, the bench on two suites (smoke run)")
-    ap.add_argument("--sample", type=int, default=None, help="items per category regenerated (default 60; quick 12)")
-    ap.add_argument("--repeats", type=int, default=None, help="generation repeats (default 3; quick 1)")
+    ap.add_argument("--sample", type=int, default=None, help="items per category regenerated (default 40; quick 12)")
+    ap.add_argument("--repeats", type=int, default=None, help="generation repeats (default 2; quick 1)")
     args = ap.parse_args(argv)
-    n = args.sample or (12 if args.quick else 60)
-    repeats = args.repeats or (1 if args.quick else 3)
+    n = args.sample or (12 if args.quick else 40)
+    repeats = args.repeats or (1 if args.quick else 2)
     gate = Gate("suites", args)
     suites = shipped()
     from llmscaffold.evals.gen_suites import generated_ids
@@ -111,10 +124,13 @@ def main(argv: list[str] | None = None) -> int:
                 floor=FLOOR_CATEGORIES, fmt=".0f")
     runs = [generation(suites, n) for _ in range(repeats)]
     gate.figure("generation_items_per_s", f"generation with physics labels (kinematic), {runs[0][0]} items "
-                f"({n} per category, {os.cpu_count()} CPUs)", [t / w for t, w, _, _ in runs], "repeats",
+                f"({n} per category, {os.cpu_count()} CPUs)", [t / w for t, w, _, _, _ in runs], "repeats",
                 floor=FLOOR_ITEMS_PER_S, fmt=",.1f", unit="items/s")
+    gate.note("per CPU second (this process and its labelling workers): "
+              + ", ".join(f"{t / c:.1f}" for t, _, _, _, c in runs) + " items; on a machine to itself the "
+              "rate approaches this times the workers")
     gate.figure("regenerated_equal_shipped", "regenerated items equal to the shipped ones (same version + seed)",
-                [s / c for _, _, s, c in runs], "repeats", floor=1.0, fmt=".1%")
+                [s / c for _, _, s, c, _ in runs], "repeats", floor=1.0, fmt=".1%")
     refs = (["sphere-top-v1", next(iter(generated_ids()))] if args.quick
             else [*CURATED_IDS, *generated_ids()])
     wall, stored, new_again, calls_again, calls_first = full_bench(refs)

@@ -168,12 +168,10 @@ def default_workers() -> int:
     return max(1, min(8, n))
 
 
-def label_all(jobs: list[tuple[dict[str, Any], list[dict[str, Any]], str, bool]], workers: int,
-              chunk: int = 8) -> list[dict[str, Any]]:
-    """Label every job, in order, in this process (workers=1) or a pool of worker processes."""
-    chunks = [jobs[i:i + chunk] for i in range(0, len(jobs), chunk)]
-    if workers <= 1 or len(chunks) <= 1:
-        return [r for c in chunks for r in label_chunk(c)]
+def labelling_pool(workers: int) -> Any:
+    """A process pool for label_all (a context manager), or None for labelling in this process."""
+    if workers <= 1:
+        return None
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
@@ -181,5 +179,17 @@ def label_all(jobs: list[tuple[dict[str, Any], list[dict[str, Any]], str, bool]]
     # exists in the parent, so none is shared)
     methods = multiprocessing.get_all_start_methods()
     ctx = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
-    with ProcessPoolExecutor(max_workers=min(workers, len(chunks)), mp_context=ctx) as pool:
+    return ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
+
+
+def label_all(jobs: list[tuple[dict[str, Any], list[dict[str, Any]], str, bool]], workers: int,
+              chunk: int = 8, pool: Any = None) -> list[dict[str, Any]]:
+    """Label every job, in order: in this process (workers=1), in the given pool, or in a pool
+    of `workers` processes made for this call. Each label depends on its job alone."""
+    chunks = [jobs[i:i + chunk] for i in range(0, len(jobs), chunk)]
+    if pool is not None:
         return [r for res in pool.map(label_chunk, chunks) for r in res]
+    if workers <= 1 or len(chunks) <= 1:
+        return [r for c in chunks for r in label_chunk(c)]
+    with labelling_pool(min(workers, len(chunks))) as own:
+        return [r for res in own.map(label_chunk, chunks) for r in res]

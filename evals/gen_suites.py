@@ -22,7 +22,7 @@ import numpy as np
 from llmscaffold.core.types import UserError
 from llmscaffold.evals import gen_shapes  # noqa: F401  (registers the shape categories)
 from llmscaffold.evals.gen_categories import CATEGORIES
-from llmscaffold.evals.gen_labels import LABEL_MODE, default_workers, label_all
+from llmscaffold.evals.gen_labels import LABEL_MODE, default_workers, label_all, labelling_pool
 from llmscaffold.evals.gen_scenes import Draft
 from llmscaffold.evals.suite import Suite, SuiteItem, parse_suite
 
@@ -79,8 +79,11 @@ def _item(category: str, seed: int, index: int, attempt: int, draft: Draft, labe
                      candidates=draft.candidates, tags=tags, meta=meta)
 
 
-def generate(category: str, n: int = SIZE, seed: int | None = None, workers: int | None = None) -> tuple[list[SuiteItem], dict[str, Any]]:
-    """The first n items of a category's suite, labelled; and stats (wall_s, items_per_s, ...)."""
+def generate(category: str, n: int = SIZE, seed: int | None = None, workers: int | None = None,
+             pool: Any = None) -> tuple[list[SuiteItem], dict[str, Any]]:
+    """The first n items of a category's suite, labelled; and stats (wall_s, items_per_s, ...).
+
+    pool: a gen_labels.labelling_pool to label in (several categories share one); None: workers."""
     if category not in CATEGORIES:
         raise UserError(f"unknown category {category!r}; known: {', '.join(CATEGORIES)}")
     seed = SEEDS[category] if seed is None else int(seed)
@@ -93,7 +96,7 @@ def generate(category: str, n: int = SIZE, seed: int | None = None, workers: int
         drafts = {i: _draft(category, seed, i, a) for i, a in pending.items()}
         jobs = [(d.state.to_minimal(), [c.model_dump() for c in d.candidates], _key(category, seed, i, pending[i]),
                  bool(d.meta.get("check_at_rest"))) for i, d in drafts.items()]
-        results = label_all(jobs, workers)
+        results = label_all(jobs, workers, pool=pool)
         retry = {}
         for (i, d), res in zip(drafts.items(), results):
             if res["at_rest"]:
@@ -149,6 +152,12 @@ def load_generated(sid: str) -> Suite:
     return read_gz(path, sid)
 
 
+def _nothing() -> Any:
+    import contextlib
+
+    return contextlib.nullcontext()
+
+
 def main(argv: list[str] | None = None) -> int:
     """Regenerate the shipped suites (or some); one line per suite with its hash and rate."""
     ap = argparse.ArgumentParser(prog="python -m llmscaffold.evals.gen_suites", description=__doc__.splitlines()[0])
@@ -160,13 +169,16 @@ def main(argv: list[str] | None = None) -> int:
     ids = generated_ids()
     cats = [c.strip() for c in args.only.split(",")] if args.only else list(ids.values())
     total, wall = 0, 0.0
-    for cat in cats:
-        items, stats = generate(cat, args.n, workers=args.workers)
-        sid = suite_id(cat)
-        path = write_gz(items, Path(args.out) / f"{sid}.jsonl.gz" if args.out else suite_path(sid))
-        total, wall = total + len(items), wall + stats["wall_s"]
-        print(f"{sid}\t{len(items)} items\t{to_suite(sid, items).hash}\t{stats['items_per_s']:.1f} items/s\t"
-              f"{stats['disagreements']} disagreements\t{path}", flush=True)
+    workers = default_workers() if args.workers is None else args.workers
+    pool = labelling_pool(workers)
+    with pool if pool is not None else _nothing():
+        for cat in cats:
+            items, stats = generate(cat, args.n, workers=workers, pool=pool)
+            sid = suite_id(cat)
+            path = write_gz(items, Path(args.out) / f"{sid}.jsonl.gz" if args.out else suite_path(sid))
+            total, wall = total + len(items), wall + stats["wall_s"]
+            print(f"{sid}\t{len(items)} items\t{to_suite(sid, items).hash}\t{stats['items_per_s']:.1f} items/s\t"
+                  f"{stats['disagreements']} disagreements\t{path}", flush=True)
     print(f"{total} items in {wall:.1f} s: {total / wall:.1f} items/s with physics labels ({LABEL_MODE})")
     return 0
 
