@@ -1,5 +1,9 @@
 """The symbolic effect model: predicts the settled outcome of a pick-and-place without physics.
 
+Scenes with shapes beyond cubes and spheres (cylinders, cones, planks, tall boxes) go through
+symbolic/general_effect.py, which shares these semantics and adds footprints, support polygons
+and the too_wide status; cubes and spheres alone keep the fast path below, unchanged.
+
 Semantics (those of physics.World, see docs/INTERFACES.md):
 
 - Grasp: the gripper descends on the source and closes on what it meets first, the top of the

@@ -16,10 +16,9 @@ world-axis extents at its orientation (symbolic.geometry.extents, cached per ori
 from __future__ import annotations
 
 import math
+from operator import add as _add
 
 from llmscaffold.core.types import TABLE_TOP_Z, UserError
-
-from operator import add as _add
 
 from .geometry import extents, inner_radius, rotation, settled, too_wide
 from .layout import (
