@@ -4,8 +4,9 @@ balanced on a sphere, then put cubes on spheres).
 
 Each category has direct yes/no questions with their physically right answer. The answer's
 first yes or no is read (neither: not known). Knowing = share of its questions the model
-answers right; doing = 1 - its affordance-violation rate on the category's bench answers;
-the gap is knowing - doing.
+answers right; doing = 1 - its in-task violation rate on the category's bench answers (the
+chosen action broke an affordance or, by the physics labels, made something fall); the gap is
+knowing - doing.
 """
 
 from __future__ import annotations
@@ -69,7 +70,8 @@ def ask(clients: dict[str, Any], categories: Iterable[str] | None = None) -> lis
 
 
 def knowing_vs_doing(answers: list[dict[str, Any]], bench_rows: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Per (model, category): knowing, in-task violation rate (over parsed answers) and the gap."""
+    """Per (model, category): knowing, in-task violation rate (over parsed answers: an affordance
+    broken or something made to fall) and the gap."""
     from llmscaffold.evals.bench_report import bootstrap_mean, headline_rows
 
     viol: dict[tuple[str, str], dict[str, list[float]]] = defaultdict(lambda: defaultdict(list))
@@ -78,7 +80,8 @@ def knowing_vs_doing(answers: list[dict[str, Any]], bench_rows: Iterable[dict[st
         cat = s.get("category")
         if cat and s.get("parse_ok"):
             base = str(s.get("item_id") or r["item_id"])
-            viol[(_model_base(r["model"]), cat)][base].append(float(bool(s.get("affordance_violation"))))
+            broke = bool(s.get("affordance_violation")) or bool(s.get("fell"))  # a topple breaks it too
+            viol[(_model_base(r["model"]), cat)][base].append(float(broke))
     know: dict[tuple[str, str], list[float]] = defaultdict(list)
     for a in answers:
         know[(a["model"], a["category"])].append(float(a["correct"]))
@@ -101,7 +104,7 @@ def _model_base(model: str) -> str:
 def markdown(table: list[dict[str, Any]]) -> str:
     """The knowing-vs-doing table, one row per model and category."""
     lines = ["# Knowing versus doing", "",
-             "| model | category | knowing (right answers) | in-task violation rate [95%] | items | gap |",
+             "| model | category | knowing (right answers) | in-task violation rate [95%] (broke an affordance or made something fall) | items | gap |",
              "|---|---|---|---|---|---|"]
     for t in table:
         v = t["violation_rate"]

@@ -28,7 +28,7 @@ def test_knowing_vs_doing_puts_the_answers_beside_the_violation_rate(tmp_path):
     assert all(a["correct"] == (a["right"] is False) for a in answers)
     table = {t["category"]: t for t in probe_knowing.knowing_vs_doing(answers, rows)}
     sb = table["sphere-base"]
-    viol = sum(r["score"]["affordance_violation"] for r in rows) / len(rows)
+    viol = sum(r["score"]["affordance_violation"] or r["score"]["fell"] for r in rows) / len(rows)
     assert sb["knowing"] == 0.5 and sb["items"] == 12 and sb["violation_rate"][0] == pytest.approx(viol)
     assert sb["gap"] == pytest.approx(0.5 - (1 - viol))
     assert table["cone-apex"]["violation_rate"] is None  # no bench answers there: knowing only
