@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import re
 import time
 from urllib.parse import urlsplit, urlunsplit
 from typing import Any, Callable, Literal
@@ -158,6 +159,15 @@ def observed_key(key: str, observation: str, size: tuple[int, int]) -> str:
     """The stored model name of an observation: the model key for text (as before pictures), else
     'KEY (text+image 512x384)', so that text and picture answers are rows of the same bench."""
     return key if observation == "text" else f"{key} ({observation} {size[0]}x{size[1]})"
+
+
+_OBSERVED = re.compile(r"^(?P<model>.+) \((?P<obs>image|text\+image) (?P<size>\d+x\d+)\)$")
+
+
+def split_observed(key: str) -> tuple[str, str]:
+    """observed_key undone: ('KEY', 'text+image 512x384') or (key, 'text')."""
+    m = _OBSERVED.match(key)
+    return (m["model"], f"{m['obs']} {m['size']}") if m else (key, "text")
 
 
 class _Task:
@@ -373,6 +383,8 @@ class _Run:
         score = score_answer(task, shown_index, self.verifier)
         score.update(reasoning_fields(comp.text, task.item.state, task.shown, shown_index))
         score["cached"] = bool(comp.cached)
+        if image is None and split_observed(model)[1] != "text":  # a row asked by another executor's worker
+            image = self.image_sha.get(task.item.state.state_id)
         if image is not None:  # the picture the model was shown: its hash, never its bytes
             score["image_sha256"] = image
         return dict(

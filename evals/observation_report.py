@@ -8,13 +8,11 @@ over items, as the bench's other intervals).
 
 from __future__ import annotations
 
-import re
 from collections import defaultdict
 from typing import Any, Iterable
 
 from llmscaffold.evals.bench_report import _base_item, _fmt, _value, bootstrap_mean, summarize
 
-_OBSERVED = re.compile(r"^(?P<model>.+) \((?P<obs>image|text\+image) (?P<size>\d+x\d+)\)$")
 COLUMNS = (("hit", "hit"), ("affordance_violation", "violation"), ("parse_ok", "format ok"),
            ("height_gain", "height gain"))
 """(metric, column title) shown per model and observation."""
@@ -22,8 +20,9 @@ COLUMNS = (("hit", "hit"), ("affordance_violation", "violation"), ("parse_ok", "
 
 def split_key(model: str) -> tuple[str, str]:
     """(model, observation) of a stored model name: ('gpt-4o', 'text+image 512x384') or (name, 'text')."""
-    m = _OBSERVED.match(model)
-    return (m["model"], f"{m['obs']} {m['size']}") if m else (model, "text")
+    from llmscaffold.evals.bench_runner import split_observed
+
+    return split_observed(model)
 
 
 def _paired_gain(rows: list[dict[str, Any]], model: str, observation: str, variant: str) -> str:
