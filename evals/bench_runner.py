@@ -62,7 +62,7 @@ class BenchConfig(BaseModel):
     @classmethod
     def _distinct(cls, v: list[str]) -> list[str]:
         if len(set(v)) != len(v):
-            raise ValueError(f"observations repeat: {v}")
+            raise ValueError(f"{v} names a mode twice")
         return v
 
     @field_validator("image_size", mode="before")
