@@ -27,7 +27,11 @@ class Completion(ModelCall):
 
 @runtime_checkable
 class Backend(Protocol):
-    """Something that completes a chat: the one method every backend implements."""
+    """Something that completes a chat: the one method every backend implements.
+
+    A backend that takes OpenAI image_url parts says so with `accepts_images = True` (absent: text
+    only, and the client refuses a picture in one line, naming `text_only_reason` when it is set).
+    """
 
     prefers_structured: bool
     """True if free-text answers do not follow formats and JSON-schema output should be asked."""
