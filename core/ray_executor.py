@@ -179,6 +179,30 @@ def _check_reachable(address: str | None) -> None:
                         "`ray start --head` there, or pass --address auto on a node of it") from None
 
 
+class ClusterGone(ConnectionError):
+    """The cluster's control store (GCS) stopped answering while the driver waited on it."""
+
+
+def wait_one(ray: Any, refs: list, idle_check_s: float = 1.0) -> list:
+    """ray.wait for one ready ref; ClusterGone as soon as the cluster's GCS stops answering.
+
+    Left alone, a driver whose head node died waits a minute for it and is then ended by Ray's
+    core without a word from us (and without Python's clean-up): look whenever nothing came.
+    """
+    import socket
+
+    while True:
+        ready, _ = ray.wait(refs, num_returns=1, timeout=idle_check_s)
+        if ready:
+            return ready
+        address = ray.get_runtime_context().gcs_address
+        host, _, port = address.rpartition(":")
+        try:
+            socket.create_connection((host, int(port)), timeout=3).close()
+        except OSError as exc:
+            raise ClusterGone(f"its head node at {address} does not answer ({exc.strerror or exc})") from None
+
+
 class RayExecutor:
     """Sessions as Ray tasks on a cluster (address: host:port, 'auto', or None for a local one)."""
 
@@ -258,15 +282,18 @@ class _Run:
                 while self.queue and len(streams) < self.size:
                     i = self.queue.popleft()
                     streams[self._start(i)] = i
-                ready, _ = ray.wait(list(streams), num_returns=1)
-                for gen in ready:
+                for gen in wait_one(ray, list(streams)):
                     i = streams[gen]
                     if not self._advance(gen, i):
                         del streams[gen]
                         self.ex.running.pop(i, None)
+        except ClusterGone:
+            streams = {}  # nothing left to stop; asking the cluster would wait for it a minute
+            self.limits = self.reader = None
+            raise
         finally:
             self.sink.close()
-            with contextlib.suppress(Exception):  # a lost cluster has nothing left to stop
+            with contextlib.suppress(Exception):
                 for gen in streams:
                     ray.cancel(gen)
                 for extra in (self.limits, self.reader):
@@ -285,7 +312,7 @@ class _Run:
         except StopIteration:
             self.sink.done(i)
             return False
-        except (ray.exceptions.RayActorError, ray.exceptions.WorkerCrashedError,
+        except (ray.exceptions.RayActorError, ray.exceptions.WorkerCrashedError, ray.exceptions.NodeDiedError,
                 ray.exceptions.ObjectLostError) as exc:
             self.tries[i] = self.tries.get(i, 0) + 1
             if self.tries[i] > self.ex.retries:

@@ -215,6 +215,8 @@ class RayBench:
     def ask(self, run: "_RayRun", model: str, key: str, shards: list[list[tuple[int, str, int]]],
             observation: str = "text") -> list[tuple]:
         """Each shard's (rows, errors, answers, executions), in shard order; a dead worker's is asked again."""
+        from llmscaffold.core.ray_executor import ClusterGone, wait_one
+
         ray = self._ray
         try:
             task = _remote_shard(ray).options(num_returns="streaming")
@@ -226,7 +228,7 @@ class RayBench:
                     while queue and len(streams) < self.workers:
                         s = queue.pop(0)
                         streams[task.remote(spec, bench, model, key, shards[s], observation)] = s
-                    (gen,), _ = ray.wait(list(streams), num_returns=1)
+                    (gen, *_) = wait_one(ray, list(streams))
                     s = streams[gen]
                     try:
                         item = ray.get(next(gen))
@@ -234,7 +236,7 @@ class RayBench:
                         del streams[gen]
                         self.running.pop(s, None)
                         continue
-                    except (ray.exceptions.RayActorError, ray.exceptions.WorkerCrashedError,
+                    except (ray.exceptions.RayActorError, ray.exceptions.WorkerCrashedError, ray.exceptions.NodeDiedError,
                             ray.exceptions.ObjectLostError) as exc:
                         del streams[gen]
                         self.running.pop(s, None)
@@ -253,6 +255,9 @@ class RayBench:
                         self.pids.add(item[1])
                     else:
                         out[s] = item[1:]
+            except ClusterGone:
+                self._limits, self._readers, streams = None, [], {}  # nothing left to stop or kill
+                raise
             finally:
                 for gen in streams:  # a failure: the other shards' answers are not wanted
                     try:

@@ -2,10 +2,15 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
+import shutil
 import signal
+import socket
+import sqlite3
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 
@@ -132,28 +137,79 @@ def test_a_ray_run_against_a_loopback_server_under_one_rate_limit_survives_kille
         assert len(store.response_cache()) >= 1
 
 
+def _steps(db) -> int:
+    try:
+        with contextlib.closing(sqlite3.connect(f"file:{db}?mode=ro", uri=True)) as conn:
+            return conn.execute("SELECT COUNT(*) FROM steps").fetchone()[0]
+    except sqlite3.Error:  # not created yet
+        return 0
+
+
+def _until(proc, db, n: int) -> None:
+    """Wait until the store holds n steps (the driver must still be running then)."""
+    deadline = time.monotonic() + 120
+    while _steps(db) < n:
+        assert proc.poll() is None, proc.communicate()
+        assert time.monotonic() < deadline
+        time.sleep(0.05)
+
+
+@pytest.fixture
+def head_node():
+    """A head node of its own (`ray start --head --block` in a new process group), and its address."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    temp = tempfile.mkdtemp(prefix="rayh")  # short: Ray's socket paths must fit in 107 characters
+    head = subprocess.Popen(
+        [os.path.join(os.path.dirname(sys.executable), "ray"), "start", "--head", f"--port={port}", "--num-cpus=1",
+         "--include-dashboard=false", "--disable-usage-stats", "--block", f"--temp-dir={temp}"],
+        start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        _check = time.monotonic() + 60
+        while True:
+            try:
+                socket.create_connection(("127.0.0.1", port), timeout=1).close()
+                break
+            except OSError:
+                assert head.poll() is None and time.monotonic() < _check, "the head node did not start"
+                time.sleep(0.1)
+        yield head, f"127.0.0.1:{port}"
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(head.pid, signal.SIGKILL)  # the head and every process it started
+        head.wait()
+        shutil.rmtree(temp, ignore_errors=True)
+
+
 @pytest.mark.slow
-def test_a_lost_cluster_is_one_line_and_the_run_stays_resumable(cluster, tmp_path, monkeypatch):
-    config = make_config(None, policy="random", sessions=2, steps=3, mode="symbolic")
-    real_wait = ray.wait
-    calls = {"n": 0}
-
-    def failing_wait(*a, **kw):
-        calls["n"] += 1
-        if calls["n"] > 2:
-            raise ray.exceptions.RaySystemError("GCS is gone")
-        return real_wait(*a, **kw)
-
-    monkeypatch.setattr(ray, "wait", failing_wait)
-    with RunStore(tmp_path / "l.db") as store:
-        with pytest.raises(UserError, match="lost the Ray cluster.*--run"):
-            run_experiment(config, store, executor=RayExecutor(workers=1), progress=False)
-        run_id = store.runs()[0].run_id
-        kept = store.runs()[0].n_steps
-    monkeypatch.setattr(ray, "wait", real_wait)
-    resumed = _records(tmp_path / "l.db", _run(tmp_path / "l.db", None, run_id=run_id, executor=RayExecutor()))
-    fresh = _records(tmp_path / "f.db", _run(tmp_path / "f.db", config))
-    assert kept >= 1 and resumed == fresh
+def test_a_killed_driver_resumes_and_a_lost_cluster_is_one_line_and_resumable(cluster, head_node, tmp_path):
+    head, address = head_node
+    db = tmp_path / "k.db"
+    config = make_config(None, policy="random", sessions=12, steps=4, mode="kinematic", seed=5)
+    cli = [sys.executable, "-m", "llmscaffold.core.cli.main", "run", "--db", str(db), "--no-progress",
+           "--executor", "ray", "--address", address]
+    env = dict(os.environ, RAY_USAGE_STATS_ENABLED="0")
+    first = subprocess.Popen(cli + ["--policy", "random", "--sessions", "12", "--steps", "4", "--mode", "kinematic",
+                                    "--seed", "5"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    _until(first, db, 4)
+    first.kill()  # kill -9 of the driver mid-run
+    first.wait()
+    with RunStore(db) as store:
+        (run,) = store.runs()
+    second = subprocess.Popen(cli + ["--resume", "--run", run.run_id], stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True, env=env)
+    _until(second, db, _steps(db) + 4)  # it took the dead driver's lease over and went on
+    os.killpg(head.pid, signal.SIGKILL)  # the whole cluster goes: head, raylet, workers
+    _, err = second.communicate(timeout=120)
+    assert second.returncode == 2
+    (line,) = err.strip().splitlines()  # one line, no traceback
+    assert f"lost the Ray cluster at {address}" in line and f"--resume --run {run.run_id}" in line
+    kept = _steps(db)
+    assert 8 <= kept < 48
+    # resumed on another cluster (this session's), the records are those of an uninterrupted run
+    resumed = _records(db, _run(db, None, run_id=run.run_id, executor=RayExecutor(workers=2)))
+    assert resumed == _records(tmp_path / "plain.db", _run(tmp_path / "plain.db", config))
 
 
 def test_help_does_not_import_ray():
