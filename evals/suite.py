@@ -180,7 +180,8 @@ def load_suite(ref: str | Path) -> Suite:
             )
     elif not path.exists():
         raise UserError(
-            f"no suite {text_ref!r}: give a path to a JSONL file or a suite id (see `llmscaffold bench --list`)"
+            f"no suite {text_ref!r}: give a path to a JSONL file or one of: {', '.join(CURATED_IDS)} "
+            "(or a generated suite: see `llmscaffold bench --list`)"
         )
     if path.is_dir():
         raise UserError(f"{path} is a directory; give a suite JSONL file")
