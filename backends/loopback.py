@@ -48,6 +48,8 @@ class LoopbackServer:
         """HTTP status of injected failures (500 server error, 429 rate limit, ...)."""
         self.requests: list[dict[str, Any]] = []
         """Bodies of the requests received, in arrival order."""
+        self.arrivals: list[float] = []
+        """time.monotonic() when each request was received, in arrival order (rate-limit checks)."""
         self.images: list[list[PNGInfo]] = []
         """The decoded PNG images of each request, in arrival order (an empty list for text only)."""
         self._lock = threading.Lock()
@@ -136,6 +138,7 @@ class LoopbackServer:
             problem = str(exc)
         with self._lock:
             self.requests.append(body)
+            self.arrivals.append(time.monotonic())
             self.images.append(images or [])
             index = len(self.requests)
         if images is None:
