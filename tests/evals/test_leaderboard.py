@@ -54,3 +54,24 @@ def test_files_are_written_in_markdown_html_json_png_and_svg(rows, tmp_path):
     assert paths["png"].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert b"<svg" in paths["svg"].read_bytes()[:400]
     assert json.loads(paths["json"].read_text())["categories"]["sphere-top"]
+
+
+@pytest.mark.slow
+def test_the_page_renders_its_tables_and_plot_in_headless_chromium(rows, tmp_path):
+    import numpy as np
+    from PIL import Image
+
+    from browser_helpers import chromium
+
+    paths = leaderboard.write(rows, tmp_path / "board")
+    dom = chromium("--dump-dom", paths["html"].as_uri(), tmp=tmp_path / "prof").stdout
+    assert dom.count("<tr>") >= 1 + 2 + 1 + 4 and "<td>plank-bridge</td>" in dom
+    def ink_depth(page, prof) -> int:
+        shot = tmp_path / f"{prof}.png"
+        chromium(f"--screenshot={shot}", "--window-size=1000,1600", page.as_uri(), tmp=tmp_path / prof)
+        img = np.asarray(Image.open(shot).convert("L")).astype(float)
+        return int(np.where(img.std(axis=1) > 10)[0].max())
+
+    with_plot = ink_depth(paths["html"], "a")
+    paths["svg"].unlink()  # the same page with its plot missing: a broken-image icon at most
+    assert with_plot > ink_depth(paths["html"], "b") + 150  # the plot was drawn below the tables
