@@ -16,7 +16,9 @@ from llmscaffold.evals.replay_frames import Job, Pose, Scene, paint_all, workers
 FORMATS = (".gif", ".mp4")
 FPS = 10
 HOLD_S = 1.2  # how long the before and after frames stay up
-MOTION_FRAMES = 6  # arm-motion frames per action: enough to follow it, cheap enough for 30 s a session
+# Arm-motion frames per action, evenly spaced after its start (the arm at home there is the
+# 'before' frame already): reach, grasp, carry, place, away. Each is a render, the replay's main cost.
+MOTION_FRAMES = 5
 SAMPLE_EVERY = 10  # simulation steps between recorded arm poses (each costs microseconds, not a render)
 CAPTION_H = 64
 DEFAULT_SIZE = (640, 480)
@@ -88,7 +90,8 @@ def _motion(world: Any, rec: StepRecord) -> list[Pose]:
         del sim.step
     if not samples:
         return []
-    picks = np.linspace(0, len(samples) - 1, min(MOTION_FRAMES, len(samples))).round().astype(int)
+    last = len(samples) - 1
+    picks = dict.fromkeys(round(i * last / MOTION_FRAMES) for i in range(1, MOTION_FRAMES + 1))
     return [samples[k] for k in picks]
 
 

@@ -10,7 +10,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "report", help="write figures and a report (Markdown + HTML) of recorded runs",
         description="Read runs from the store and write the paper's figures (PNG and SVG), report.md and a "
-                    "self-contained report.html with tables, significance tests and scene snapshots.",
+                    "self-contained report.html with tables, significance tests, scene snapshots and, for each run, a "
+                    "replay (GIF) of the session with the tallest tower.",
     )
     p.add_argument("--db", default="llmscaffold.db", help="run store (default: llmscaffold.db)")
     p.add_argument("--out", default="report", help="output folder (default: report)")

@@ -47,7 +47,7 @@ def test_arm_mode_reenacts_the_motion(tmp_path):
         run_id = store.runs()[-1].run_id
         done = replay(store, run_id, 0, tmp_path / "a.gif", (160, 120), workers=1)
         two = replay(store, run_id, 0, tmp_path / "b.gif", (160, 120), workers=2)
-    assert done.motion_steps == 1 and done.frames > 2 * 12 and done.pictures == 2 + 6
+    assert done.motion_steps == 1 and done.frames == 2 * 12 + 5 and done.pictures == 2 + 5
     # two rendering processes write the very same file as one
     assert two.workers == 2 and (tmp_path / "b.gif").read_bytes() == (tmp_path / "a.gif").read_bytes()
 
