@@ -8,8 +8,8 @@ world-axis extents at its orientation (symbolic.geometry.extents, cached per ori
   its centre, b's above it), and their footprint boxes overlap by ON_XY_FRAC of their summed
   half-widths on both axes: a plank across two cubes is on both. Levels and stacks follow the
   primary support, the horizontally closest.
-- next / front: as for cubes (centres about +d apart in y / x, within NEAR_PERP of the mean
-  width across), bottoms level within LEVEL_TOL of the mean half-height.
+- next / front: as for cubes (centres about +d apart in y / x, within NEAR_PERP of the two
+  half-widths across), bottoms level within LEVEL_TOL of the two half-widths.
 - interpenetration: centres closer than the two inner radii (a cone's is a quarter of its width).
 """
 
@@ -199,7 +199,9 @@ def _pair(a: int, b: int, x, y, z, gen: Gen, rels, cand, lo, hi, near) -> None:
     if not near:
         return
     bot = (z[a] - ea[4]) - (z[b] - eb[4])
-    if (bot if bot >= 0 else -bot) >= LEVEL_TOL * min(ea[4] + ea[5], eb[4] + eb[5]):
+    # bottoms level within LEVEL_TOL of the two half-widths (as for cubes): less than the height of
+    # anything one of them could stand on, however tall they are themselves
+    if (bot if bot >= 0 else -bot) >= LEVEL_TOL * (gen.r[a] + gen.r[b]):
         return
     perp = NEAR_PERP * (gen.r[a] + gen.r[b])
     if (px if px >= 0 else -px) < perp:
