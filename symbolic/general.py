@@ -223,8 +223,15 @@ def analyse_general(lay, displacement: float, near: bool = True):
     rels: list = []
     cand: list = []
     lo, hi = displacement * (1.0 - NEAR_TOL), displacement * (1.0 + NEAR_TOL)
+    cx, cy, wx, wy = gen.cx, gen.cy, gen.wx, gen.wy
     for a in range(n):
         for b in range(a + 1, n):
+            # apart in x and y by more than touching and the next/front windows: no relation (inline:
+            # most pairs, and the call costs more than the test)
+            dx, dy = cx[a] - cx[b], cy[a] - cy[b]
+            ex, ey = wx[a] + wx[b] + hi, wy[a] + wy[b] + hi
+            if (dx >= ex or dx <= -ex) and (dy >= ey or dy <= -ey):
+                continue
             _pair(a, b, x, y, z, gen, rels, cand, lo, hi, near)
     support = [-1] * n
     best = [math.inf] * n
@@ -232,7 +239,7 @@ def analyse_general(lay, displacement: float, near: bool = True):
         rels.append((ON, upper, lower))
         if d2 < best[upper] or (d2 == best[upper] and lower < support[upper]):
             best[upper], support[upper] = d2, lower
-    return _finish(support, best, rels, [zi - e[4] for zi, e in zip(z, gen.ext)])
+    return _finish(support, best, rels, z)  # a support's centre is below what it carries
 
 
 def analyse_general_moved(lay, old, g: int, displacement: float, near: bool = True):
@@ -241,8 +248,14 @@ def analyse_general_moved(lay, old, g: int, displacement: float, near: bool = Tr
     rels = [r for r in old.rels if r[1] != g and r[2] != g]
     cand: list = []
     lo, hi = displacement * (1.0 - NEAR_TOL), displacement * (1.0 + NEAR_TOL)
+    cx, cy, wx, wy = gen.cx, gen.cy, gen.wx, gen.wy
+    gx, gy, gwx, gwy = cx[g], cy[g], wx[g] + hi, wy[g] + hi
     for b in range(lay.n):
         if b != g:
+            dx, dy = gx - cx[b], gy - cy[b]
+            ex, ey = gwx + wx[b], gwy + wy[b]
+            if (dx >= ex or dx <= -ex) and (dy >= ey or dy <= -ey):
+                continue  # as in analyse_general
             _pair(g, b, x, y, z, gen, rels, cand, lo, hi, near)
     support = list(old.support)
     best = list(old.best)
@@ -253,4 +266,4 @@ def analyse_general_moved(lay, old, g: int, displacement: float, near: bool = Tr
         rels.append((ON, upper, lower))
         if d2 < best[g] or (d2 == best[g] and lower < support[g]):
             best[g], support[g] = d2, lower
-    return _finish(support, best, rels, [zi - e[4] for zi, e in zip(z, gen.ext)])
+    return _finish(support, best, rels, z)  # a support's centre is below what it carries
