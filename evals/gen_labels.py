@@ -182,14 +182,19 @@ def labelling_pool(workers: int) -> Any:
     return ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
 
 
-def label_all(jobs: list[tuple[dict[str, Any], list[dict[str, Any]], str, bool]], workers: int,
-              chunk: int = 8, pool: Any = None) -> list[dict[str, Any]]:
-    """Label every job, in order: in this process (workers=1), in the given pool, or in a pool
-    of `workers` processes made for this call. Each label depends on its job alone."""
+def run_chunks(fn: Any, jobs: list[Any], workers: int, chunk: int = 8, pool: Any = None) -> list[Any]:
+    """fn over chunks of jobs, results in job order: in this process (workers=1), in the given
+    pool, or in a pool of `workers` processes made for this call. fn's results depend on the jobs alone."""
     chunks = [jobs[i:i + chunk] for i in range(0, len(jobs), chunk)]
     if pool is not None:
-        return [r for res in pool.map(label_chunk, chunks) for r in res]
+        return [r for res in pool.map(fn, chunks) for r in res]
     if workers <= 1 or len(chunks) <= 1:
-        return [r for c in chunks for r in label_chunk(c)]
+        return [r for c in chunks for r in fn(c)]
     with labelling_pool(min(workers, len(chunks))) as own:
-        return [r for res in own.map(label_chunk, chunks) for r in res]
+        return [r for res in own.map(fn, chunks) for r in res]
+
+
+def label_all(jobs: list[tuple[dict[str, Any], list[dict[str, Any]], str, bool]], workers: int,
+              chunk: int = 8, pool: Any = None) -> list[dict[str, Any]]:
+    """label_chunk over every job, in order (see run_chunks)."""
+    return run_chunks(label_chunk, jobs, workers, chunk, pool)

@@ -22,7 +22,7 @@ import numpy as np
 from llmscaffold.core.types import UserError
 from llmscaffold.evals import gen_shapes  # noqa: F401  (registers the shape categories)
 from llmscaffold.evals.gen_categories import CATEGORIES
-from llmscaffold.evals.gen_labels import LABEL_MODE, default_workers, label_all, labelling_pool
+from llmscaffold.evals.gen_labels import LABEL_MODE, default_workers, labelling_pool, run_chunks
 from llmscaffold.evals.gen_scenes import Draft
 from llmscaffold.evals.suite import Suite, SuiteItem, parse_suite
 
@@ -79,11 +79,28 @@ def _item(category: str, seed: int, index: int, attempt: int, draft: Draft, labe
                      candidates=draft.candidates, tags=tags, meta=meta)
 
 
+def make_item(category: str, seed: int, index: int, attempt: int) -> SuiteItem | None:
+    """Draft item `index` (draw `attempt`) and label it; None if its scene does not stand in the physics."""
+    from llmscaffold.evals.gen_labels import at_rest, label_item
+
+    draft = _draft(category, seed, index, attempt)
+    if draft.meta.get("check_at_rest") and not at_rest(draft.state):
+        return None
+    labels = label_item(draft.state, draft.candidates, _key(category, seed, index, attempt))
+    return _item(category, seed, index, attempt, draft, labels)
+
+
+def make_chunk(jobs: list[tuple[str, int, int, int]]) -> list[SuiteItem | None]:
+    """Worker entry: make_item for each (category, seed, index, attempt)."""
+    return [make_item(*job) for job in jobs]
+
+
 def generate(category: str, n: int = SIZE, seed: int | None = None, workers: int | None = None,
              pool: Any = None) -> tuple[list[SuiteItem], dict[str, Any]]:
     """The first n items of a category's suite, labelled; and stats (wall_s, items_per_s, ...).
 
-    pool: a gen_labels.labelling_pool to label in (several categories share one); None: workers."""
+    Items are drafted, labelled and built in worker processes (each item depends on its own
+    seeds only); pool: a gen_labels.labelling_pool several categories share; None: workers."""
     if category not in CATEGORIES:
         raise UserError(f"unknown category {category!r}; known: {', '.join(CATEGORIES)}")
     seed = SEEDS[category] if seed is None else int(seed)
@@ -93,16 +110,13 @@ def generate(category: str, n: int = SIZE, seed: int | None = None, workers: int
     done: dict[int, SuiteItem] = {}
     redraws = 0
     while pending:
-        drafts = {i: _draft(category, seed, i, a) for i, a in pending.items()}
-        jobs = [(d.state.to_minimal(), [c.model_dump() for c in d.candidates], _key(category, seed, i, pending[i]),
-                 bool(d.meta.get("check_at_rest"))) for i, d in drafts.items()]
-        results = label_all(jobs, workers, pool=pool)
+        jobs = [(category, seed, i, a) for i, a in pending.items()]
         retry = {}
-        for (i, d), res in zip(drafts.items(), results):
-            if res["at_rest"]:
-                done[i] = _item(category, seed, i, pending[i], d, res["labels"])
-            elif pending[i] + 1 < MAX_ATTEMPTS:
-                retry[i] = pending[i] + 1
+        for (_, _, i, a), item in zip(jobs, run_chunks(make_chunk, jobs, workers, pool=pool)):
+            if item is not None:
+                done[i] = item
+            elif a + 1 < MAX_ATTEMPTS:
+                retry[i] = a + 1
                 redraws += 1
             else:
                 raise RuntimeError(f"{category} item {i}: no standing scene in {MAX_ATTEMPTS} draws")
