@@ -40,9 +40,15 @@ def table(rows: Iterable[dict[str, Any]], include_disagreements: bool = False) -
     by_cat: dict[str, list[dict[str, Any]]] = defaultdict(list)
     for r in kept:
         by_cat[_category(r)].append(r)
+    by_level: dict[tuple[str, int], list[dict[str, Any]]] = defaultdict(list)
+    for r in kept:
+        for axis, level in (r["score"].get("difficulty") or {}).items():
+            by_level[(axis, int(level))].append(r)
     return {
         "overall": summarize(kept, include_disagreements=True),
         "categories": {c: summarize(rs, include_disagreements=True) for c, rs in by_cat.items()},
+        "difficulty": {f"{axis}={level}": summarize(rs, include_disagreements=True)
+                       for (axis, level), rs in sorted(by_level.items())},
         "excluded": {c: len(v) for c, v in excluded.items()},
         "include_disagreements": include_disagreements,
     }
@@ -66,6 +72,13 @@ def markdown(board: dict[str, Any], title: str = "Leaderboard") -> str:
         for s in summary:
             lines.append("| " + " | ".join([cat, s["model"], s["variant"], str(s["items"])]
                                            + [_fmt(s.get(m), pct) for m, _, pct in COLUMNS]) + " |")
+    if board.get("difficulty"):
+        lines += ["", "## By difficulty (all categories pooled)", "",
+                  "| stratum | model | variant | items | chose best | broke affordance |", "|---|---|---|---|---|---|"]
+        for level, summary in board["difficulty"].items():
+            for s in summary:
+                lines.append(f"| {level} | {s['model']} | {s['variant']} | {s['items']} | {_fmt(s.get('hit'))} | "
+                             f"{_fmt(s.get('affordance_violation'))} |")
     excluded = {c: n for c, n in board["excluded"].items() if n}
     lines.append("")
     if excluded and not board["include_disagreements"]:

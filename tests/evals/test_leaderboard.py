@@ -49,6 +49,7 @@ def test_files_are_written_in_markdown_html_json_png_and_svg(rows, tmp_path):
     assert set(paths) == {"md", "html", "json", "png", "svg"}
     md = paths["md"].read_text()
     assert "## Overall" in md and "| plank-bridge | first | interesting |" in md and "%" in md
+    assert "| tower_height=1 | first | interesting |" in md and "| n_distractors=2 | second |" in md
     page = paths["html"].read_text()
     assert page.startswith("<!doctype html>") and "leaderboard.svg" in page and "<td>sphere-top</td>" in page
     assert paths["png"].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
