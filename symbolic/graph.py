@@ -72,6 +72,14 @@ class SceneGraph:
         """Height of the tallest tower: 1 for lone objects, the longest on-chain otherwise."""
         return self._ana.height
 
+    def metric_height(self) -> float:
+        """Height in metres of the highest point above the table top (0 if all are on the floor);
+        tower_height counts objects, this measures them (a tall box is 10 cm, a plank 5 cm flat)."""
+        lay = self._lay
+        gen = lay.gen
+        tops = [z + (gen.ext[i][5] if gen is not None else lay.h[i]) for i, z in enumerate(lay.z) if z >= TABLE_TOP_Z]
+        return max(0.0, max(tops, default=TABLE_TOP_Z) - TABLE_TOP_Z)
+
     def heights(self) -> dict[int, int]:
         """Level of each object: 1 on the table, 2 on one object, and so on."""
         return dict(enumerate(self._ana.level))

@@ -140,6 +140,7 @@ def test_relations_generalise_and_heights_count_objects():
                    [(0.7, 0.0), (0.7, 0.0, None, 0.45), (0.7, 0.0, None, 0.5), (0.7, 0.3)])
     graph = SceneGraph.from_state(state)
     assert graph.tower_height() == 3 and graph.stacks()[0] == [0, 1, 2]
+    assert graph.metric_height() == pytest.approx(0.05 + 0.05 + 0.10)
     assert graph.top_of(0) == 2
     # next / front between different shapes, 15 cm apart at the same level
     side = _state(["plank", "cone", "tall_box"], [(0.7, 0.0), (0.7, 0.15), (0.85, 0.0)])
