@@ -84,6 +84,15 @@ def place_general(lay, ana, source: int, target: int, position: int, displacemen
             c = _round_contact(lay, g, j, rx, ry, gcx, gcy)
             if c is None:
                 continue
+        elif lay.objects[j].shape == "cone" and ext[j][5] > 2.99 * ext[j][4]:  # an upright cone
+            # its slant rises to the apex: g meets it where its footprint comes nearest the axis
+            r = gen.r[j]
+            qx = max(0.0, abs(x[j] - gcx) - gwx)
+            qy = max(0.0, abs(y[j] - gcy) - gwy)
+            d = math.sqrt(qx * qx + qy * qy)
+            if d >= r - CONTACT_MARGIN:
+                continue
+            c = z[j] - ext[j][4] + 2.0 * r * (1.0 - d / r) + eg[4]  # a cone as tall as it is wide
         else:
             c = z[j] + ext[j][5] + eg[4]
         d2 = (x[j] - rx) ** 2 + (y[j] - ry) ** 2
