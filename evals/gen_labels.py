@@ -4,8 +4,8 @@ prediction beside it, and whether the two agree.
 Labels come from kinematic mode (the object is put at the release pose and physics settles
 it; World.execute(mode="kinematic")), each candidate from a freshly loaded world with its own
 release seed, so a label depends on the state, the action and the seed only: the same item
-gets the same labels in any worker and any order. Items are labelled in chunks by worker
-processes, one reused PyBullet client per worker.
+gets the same labels in any worker and any order. Items are made in chunks by worker
+processes (run_chunks), one reused PyBullet client per worker.
 """
 
 from __future__ import annotations
@@ -146,19 +146,6 @@ def _guarded(fn: Any, state: SceneState, action: Action, arg: Any) -> dict[str, 
                 "displaced": [], "on": [], "noop": False}
 
 
-def label_chunk(jobs: list[tuple[dict[str, Any], list[dict[str, Any]], str, bool]]) -> list[dict[str, Any]]:
-    """Worker entry: [(state minimal form, candidates, key, check_at_rest)] -> [{at_rest, labels}]."""
-    results = []
-    for state_min, cands, key, check in jobs:
-        state = SceneState.from_minimal(state_min)
-        actions = [Action(**c) for c in cands]
-        if check and not at_rest(state):
-            results.append({"at_rest": False, "labels": []})
-            continue
-        results.append({"at_rest": True, "labels": label_item(state, actions, key)})
-    return results
-
-
 def default_workers() -> int:
     """Worker processes for labelling: the CPUs this process may use, at most 8."""
     try:
@@ -169,7 +156,7 @@ def default_workers() -> int:
 
 
 def labelling_pool(workers: int) -> Any:
-    """A process pool for label_all (a context manager), or None for labelling in this process."""
+    """A process pool for run_chunks (a context manager), or None for labelling in this process."""
     if workers <= 1:
         return None
     import multiprocessing
@@ -192,9 +179,3 @@ def run_chunks(fn: Any, jobs: list[Any], workers: int, chunk: int = 8, pool: Any
         return [r for c in chunks for r in fn(c)]
     with labelling_pool(min(workers, len(chunks))) as own:
         return [r for res in own.map(fn, chunks) for r in res]
-
-
-def label_all(jobs: list[tuple[dict[str, Any], list[dict[str, Any]], str, bool]], workers: int,
-              chunk: int = 8, pool: Any = None) -> list[dict[str, Any]]:
-    """label_chunk over every job, in order (see run_chunks)."""
-    return run_chunks(label_chunk, jobs, workers, chunk, pool)
