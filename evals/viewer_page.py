@@ -102,7 +102,10 @@ function show(i) {
   if (location.hash !== "#" + key(cur)) history.replaceState(null, "", "#" + key(cur));
 }
 function fromHash() { const h = location.hash.slice(1); const i = flat.findIndex((_, k) => key(k) === h); return i < 0 ? 0 : i; }
-function route() { const m = /^#bench-(\d+)$/.exec(location.hash); if (m && BENCH[+m[1]]) showBench(+m[1]); else show(fromHash()); }
+function route() {
+  const m = /^#bench-(\d+)$/.exec(location.hash);
+  if (m && BENCH[+m[1]]) showBench(+m[1]); else if (!flat.length && BENCH.length) showBench(0); else show(fromHash());
+}
 document.addEventListener("keydown", e => {
   if (e.key === "ArrowRight" || e.key === "j") show(cur + 1);
   else if (e.key === "ArrowLeft" || e.key === "k") show(cur - 1);
