@@ -89,7 +89,7 @@ def actor_limiter(limits: Any) -> Any:
     return RateLimiter(_ActorLimits(limits)) if limits is not None else None
 
 
-class _RemoteReader:
+class RemoteReader:
     """The response cache's reads, through the cache actor on the driver's node."""
 
     def __init__(self, actor: Any) -> None:
@@ -139,7 +139,7 @@ class _SessionParts:
         os.environ["LLMSCAFFOLD_PROCESS_SHARE"] = str(share)
         self.limiter = actor_limiter(limits)
         self.config = ExperimentConfig.model_validate_json(config_json)
-        self.cache = ShippedCache(_RemoteReader(reader)) if reader is not None else None
+        self.cache = ShippedCache(RemoteReader(reader)) if reader is not None else None
         self.policy = policy_factory(self.config, CacheOnly(self.cache) if self.cache else None)
         self.worlds = WorldCache(world_factory)
 
@@ -312,8 +312,8 @@ class _Run:
         except StopIteration:
             self.sink.done(i)
             return False
-        except (ray.exceptions.RayActorError, ray.exceptions.WorkerCrashedError, ray.exceptions.NodeDiedError,
-                ray.exceptions.ObjectLostError) as exc:
+        except (ray.exceptions.RayActorError, ray.exceptions.WorkerCrashedError,
+                ray.exceptions.NodeDiedError, ray.exceptions.ObjectLostError) as exc:
             self.tries[i] = self.tries.get(i, 0) + 1
             if self.tries[i] > self.ex.retries:
                 raise self.sink.failed(i, UserError(f"its Ray worker died {self.tries[i]} times "

@@ -1,14 +1,15 @@
 """`bench --executor ray`: a bench's questions as Ray tasks; answers and rows stream back to the driver.
 
-run_bench(..., executor=RayBench(...)) asks each batch of a model's pending questions on
---workers Ray actors, one shard each. An actor renders, asks (through the shared rate limit
-and the store's response cache, read on the driver's node), parses and scores its shard, and
-returns the rows with the new answers; the driver, the store's one writer, writes the answers
-to the cache and the batch's rows in one transaction, in the order the local runner writes
-them, so the rows equal a local bench's apart from ids and timings. Requests that share a cache
-key go to one shard, so a repeat is a cache hit as it is locally. A dead actor's shard is asked
-again on a fresh one (nothing of it was stored); a lost cluster raises ClusterLost, and the
-same command run again asks only what is not stored.
+run_bench(..., executor=RayBench(...)) splits each batch of a model's pending questions into one
+shard per worker and asks the shards as Ray tasks, at most --workers at once. A task renders,
+asks (through the shared rate limit and the store's response cache, read on the driver's node),
+parses and scores its shard in a worker process that keeps the bench's tasks and clients
+between shards, and returns the rows with the new answers; the driver, the store's one writer,
+writes the answers to the cache and the batch's rows in one transaction, in the order the local
+runner writes them, so the rows equal a local bench's apart from ids and timings. Requests that
+share a cache key go to one shard, so a repeat is a cache hit as it is locally. A dead worker's
+shard is asked again in another (nothing of it was stored); a lost cluster raises ClusterLost,
+and the same command run again asks only what is not stored.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from llmscaffold.evals.bench_runner import BenchConfig, _Run, model_key, observe
 from llmscaffold.evals.suite import Suite
 
 RETRIES = 3
-"""How often one shard is asked again after its actor died."""
+"""How often one shard is asked again after its worker died."""
 
 
 class ClusterLost(RuntimeError):
@@ -46,12 +47,12 @@ class _BenchParts:
     """A worker process's clients (per model) and _Run (per bench) for one RayBench."""
 
     def __init__(self, max_concurrency: int, api_base: str | None, share: int, limits: Any, reader: Any) -> None:
-        from llmscaffold.core.ray_executor import _RemoteReader, actor_limiter
+        from llmscaffold.core.ray_executor import RemoteReader, actor_limiter
         from llmscaffold.core.shipped_cache import ShippedCache
 
         os.environ["LLMSCAFFOLD_PROCESS_SHARE"] = str(share)
         self.limiter = actor_limiter(limits)
-        self.cache = ShippedCache(_RemoteReader(reader))
+        self.cache = ShippedCache(RemoteReader(reader))
         self.options = (max_concurrency, api_base)
         self.clients: dict[str, Any] = {}
         self.runs: dict[str, _Run] = {}
@@ -169,7 +170,7 @@ class RayBench:
         self.close()
 
     def close(self) -> None:
-        """Kill the actors this bench started (the cluster stays)."""
+        """Kill the rate-limit and cache actors this bench started (the cluster stays)."""
         ray = self._ray
         if ray is None:
             return
@@ -236,8 +237,8 @@ class RayBench:
                         del streams[gen]
                         self.running.pop(s, None)
                         continue
-                    except (ray.exceptions.RayActorError, ray.exceptions.WorkerCrashedError, ray.exceptions.NodeDiedError,
-                            ray.exceptions.ObjectLostError) as exc:
+                    except (ray.exceptions.RayActorError, ray.exceptions.WorkerCrashedError,
+                            ray.exceptions.NodeDiedError, ray.exceptions.ObjectLostError) as exc:
                         del streams[gen]
                         self.running.pop(s, None)
                         tries[s] += 1
@@ -276,7 +277,7 @@ class RayBench:
 
 
 class _RayRun(_Run):
-    """bench_runner's _Run with model() asking the batches on the RayBench's actors."""
+    """bench_runner's _Run with model() asking the batches on the RayBench's workers."""
 
     def __init__(self, bench: RayBench, config: BenchConfig, store: Any, suite: Suite,
                  progress: Callable[[str, int, int], None] | None) -> None:
@@ -285,7 +286,7 @@ class _RayRun(_Run):
         self.verifier = _Executed()  # type: ignore[assignment]  # its count: the workers' executions
 
     def model(self, model: str, client: Any, observation: str = "text") -> None:
-        """Ask one model everything not yet stored, batch by batch on the actors; stop at a failing batch."""
+        """Ask one model everything not yet stored, batch by batch on the workers; stop at a failing batch."""
         from llmscaffold.core.shipped_cache import commit_answers
 
         cfg, structured = self.config, bool(getattr(client, "prefers_structured", False))

@@ -1,4 +1,4 @@
-"""Sessions on a local Ray cluster: same records as local, a killed worker loses nothing, one rate limit."""
+"""Sessions on Ray: records as local, killed workers and driver lose nothing, a lost cluster, one rate limit."""
 
 from __future__ import annotations
 
@@ -72,7 +72,7 @@ def test_executor_flags_are_checked():
         RayExecutor(address="nonsense").prepare()
 
 
-@pytest.mark.slow  # the module's Ray tests take about a minute on 2 cores
+@pytest.mark.slow  # a local Ray cluster (shared by the session's Ray tests) and its workers
 def test_same_records_as_a_single_process_and_the_local_pool(cluster, tmp_path):
     config = make_config(None, policy="random", sessions=4, steps=4, mode="symbolic", seed=7)
     one = _records(tmp_path / "one.db", _run(tmp_path / "one.db", config))
