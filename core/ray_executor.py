@@ -195,10 +195,14 @@ def wait_one(ray: Any, refs: list, idle_check_s: float = 1.0) -> list:
         ready, _ = ray.wait(refs, num_returns=1, timeout=idle_check_s)
         if ready:
             return ready
-        address = ray.get_runtime_context().gcs_address
-        host, _, port = address.rpartition(":")
         try:
-            socket.create_connection((host, int(port)), timeout=3).close()
+            address = ray.get_runtime_context().gcs_address
+            host, _, port = address.rpartition(":")
+            port_n = int(port)
+        except Exception:  # no GCS address to look at (Ray Client, ray://): Ray's own errors must do
+            continue
+        try:
+            socket.create_connection((host, port_n), timeout=3).close()
         except OSError as exc:
             raise ClusterGone(f"its head node at {address} does not answer ({exc.strerror or exc})") from None
 
