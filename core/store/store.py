@@ -69,7 +69,7 @@ class RunStore(BenchResults):
         self._conn = connect(self.path)
         self._lock = threading.RLock()
         self._leases: dict[str, str] = {}  # run_id -> token of the leases this store took (and releases)
-        self._tokens: dict[str, str] = {}  # the tokens it writes under: its own and those adopted
+        self._tokens: dict[str, str] = {}  # the tokens it writes under (workers never write: the driver does)
         self._beats: dict[str, float] = {}  # run_id -> monotonic time of its last heartbeat
         try:
             migrate(self._conn, self.path)
@@ -185,15 +185,6 @@ class RunStore(BenchResults):
             token = lease.acquire(c, run_id, takeover=takeover)
         self._leases[run_id] = self._tokens[run_id] = token
         return token
-
-    def lease_of(self, run_id: str) -> tuple[str, str] | None:
-        """(run_id, token) of the lease this store writes the run under, for its worker processes."""
-        token = self._tokens.get(run_id)
-        return (run_id, token) if token is not None else None
-
-    def adopt_lease(self, run_id: str, token: str) -> None:
-        """Write under a lease another store of this run's writer took (a worker process)."""
-        self._tokens[run_id] = token
 
     def release_lease(self, run_id: str) -> None:
         """Give up a lease this store took; a store that cannot be written keeps it (it goes stale)."""
