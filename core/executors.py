@@ -3,7 +3,7 @@
 The session runner hands an executor a SessionJob (what to run, under which lease) and the
 sessions to do; the executor gets every step committed to the run store and raises what a
 session raised. `LocalExecutor` runs them in this process or in forked worker processes
-(core.local_pool); `core.ray_executor.RayExecutor` runs them as Ray actors. Workers never write
+(core.local_pool); `core.ray_executor.RayExecutor` runs them as Ray tasks. Workers never write
 the store: their step records and new answers stream back to the driver, which holds the
 run's lease and commits each step as it arrives (SQLite's one writer). Both share one rate
 limit per model across their workers (backends.ratelimit).
