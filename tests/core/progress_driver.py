@@ -20,12 +20,12 @@ def commands(d: Path) -> list[tuple[str, list[str]]]:
         ("report", ["report", "--db", db, "--out", str(d / "rep"), "--no-exact", "--no-snapshots"]),
         ("bench", ["bench", "sphere-top-v1", "--models", "drivefake", "--db", str(d / "b.db"), "--out", str(d / "bo")]),
         # a small test set (3 items per cell, not 30): the bar is what is tested, not the learner
-        ("learn", ["learn", "--db", db, "--out", str(d / "learn"), "--sizes", "5", "--seeds", "2", "--per-cell", "3"]),
+        ("learn", ["learn", "--db", db, "--out", str(d / "learn"), "--sizes", "5", "--seeds", "1", "--per-cell", "3"]),
     ]
 
 
-def main(d: Path) -> int:
-    """Run every command; 1 if one failed."""
+def main(d: Path, only: tuple[str, ...] | None = None) -> int:
+    """Run every command (or those named in only); 1 if one failed."""
     from llmscaffold.backends import ScriptedBackend, register_backend
     from llmscaffold.core.cli.main import main as cli
 
@@ -35,6 +35,8 @@ def main(d: Path) -> int:
 
     failed = 0
     for name, argv in commands(d):
+        if only is not None and name not in only:
+            continue
         print(f"@@ {name}", file=sys.stderr, flush=True)
         t0 = time.perf_counter()
         failed |= cli(argv) != 0

@@ -85,10 +85,12 @@ def test_piped_every_command_is_quiet(tmp_path, capfd, monkeypatch):
     finally:
         sys.path.remove(str(DRIVER.parent))
     monkeypatch.chdir(tmp_path)
-    assert drive(tmp_path) == 0
+    # replay and report are run piped by their own tests, which assert the same (test_replay, test_report)
+    quiet = ("run", "view", "bench", "learn")
+    assert drive(tmp_path, quiet) == 0
     out, err = capfd.readouterr()
     sections = _sections(err)
-    assert set(sections) == set(NAMES)
+    assert set(sections) == set(quiet)
     for name, text in sections.items():
         assert not BAR.search(text) and "\r" not in text and "\x1b[" not in text, (name, text[-300:])
     assert "recorded in" in out and not BAR.search(out) and "\r" not in out

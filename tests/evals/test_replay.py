@@ -20,7 +20,9 @@ def db(tmp_path_factory):
 def test_gif_has_before_and_after_frames_with_captions(db, tmp_path, capsys):
     out = tmp_path / "s.gif"
     assert main(["replay", "--db", str(db), "--session", "1", "--out", str(out), "--size", "320x240"]) == 0
-    assert "session 1, 2 steps" in capsys.readouterr().out
+    printed, err = capsys.readouterr()
+    assert "session 1, 2 steps" in printed
+    assert "\r" not in err + printed and "%|" not in err and "picture/s" not in err  # no progress bar off a terminal
     frames = iio.imread(out, index=None)
     assert frames.shape[1:] == (240 + 64, 320, 3)
     assert len(frames) >= 4  # before and after of each step (repeats merged by the encoder)

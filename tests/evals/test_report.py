@@ -128,8 +128,9 @@ def test_unknown_run_id(db, tmp_path, capsys):
 def test_cli_report_prints_paths(db, tmp_path, capsys):
     path, *_ = db
     assert main(["report", "--db", str(path), "--out", str(tmp_path / "o"), "--no-snapshots", "--no-exact"]) == 0
-    out = capsys.readouterr().out
+    out, err = capsys.readouterr()
     assert "report.html" in out and (tmp_path / "o" / "report.html").exists()
+    assert "\r" not in err + out and "%|" not in err and "part/s" not in err  # no progress bar off a terminal
 
 
 def test_run_label():
