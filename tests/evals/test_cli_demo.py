@@ -23,6 +23,8 @@ def test_demo_without_local_model_runs_random_and_says_how_to_install(tmp_path, 
     assert plot.endswith("_heights.png") and (tmp_path / "d" / "figures").is_dir()
     assert open(plot, "rb").read(4) == b"\x89PNG"
     assert (tmp_path / "d" / "report.html").exists() and (tmp_path / "d" / "report.md").exists()
+    [gif] = [line.split()[1] for line in out.splitlines() if line.startswith("replay: ")]  # the random run's
+    assert open(gif, "rb").read(4) == b"GIF8" and "data:image/gif" in (tmp_path / "d" / "report.html").read_text()
     with RunStore(tmp_path / "d" / "demo.db") as store:
         runs = store.runs()
     assert [r.config["policy"] for r in runs] == ["random"]
