@@ -60,6 +60,7 @@ def build_viewer(store: Any, run_ids: Sequence[str], out: Path, snapshots: bool 
     max_snapshots: render the pictures of the first N steps of each run only (None: all);
     workers: processes rendering them (default: 2 when there are many).
     """
+    from llmscaffold.core.store.outputs import atomic_output, write_text_atomic
     from llmscaffold.evals.replay_frames import Still, paint_all, workers_for
     from llmscaffold.symbolic import EffectModel
 
@@ -89,7 +90,9 @@ def build_viewer(store: Any, run_ids: Sequence[str], out: Path, snapshots: bool 
             pngs = paint_all([Still(st) for st in states], cfg.world_config(), size,
                              workers=workers_for(len(states), workers), progress=tick)
             for st, data in zip(states, pngs):
-                (out / f"img/{st.state_id}.png").write_bytes(data)
+                # whole or not at all: a file left half-written would be taken as rendered next time
+                with atomic_output(out / f"img/{st.state_id}.png") as tmp:
+                    tmp.write_bytes(data)
         done += len(states)
     runs = []
     for run_id, info, cfg, recs in loaded:
@@ -111,8 +114,6 @@ def build_viewer(store: Any, run_ids: Sequence[str], out: Path, snapshots: bool 
 
         data["bench"] = bench_view(store)
     page = out / "index.html"
-    from llmscaffold.core.store.outputs import write_text_atomic
-
     write_text_atomic(page, render_page(data))
     return page
 
