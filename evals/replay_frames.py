@@ -90,7 +90,7 @@ def _init(world_config: Any, size: tuple[int, int], points: Sequence, side_point
     _PAINTER = Painter(world_config, size, points, side_points)
 
 
-def _paint(job: Job) -> np.ndarray:
+def _paint(job: Job) -> Any:
     assert _PAINTER is not None
     return _PAINTER.paint(job)
 
@@ -110,8 +110,11 @@ def paint_all(jobs: Sequence[Job], world_config: Any, size: tuple[int, int], poi
               side_points: Sequence = (), workers: int = 1,
               progress: Callable[[int, int], None] | None = None) -> list[Any]:
     """Every job's picture, in order; the same pictures whatever the worker count (TinyRenderer is exact)."""
-    out: list[np.ndarray] = []
-    if workers <= 1 or len(jobs) < 2:
+    import multiprocessing as mp
+
+    out: list[Any] = []
+    # a daemonic process (a pool's worker) may not start processes of its own: it renders alone
+    if workers <= 1 or len(jobs) < 2 or mp.current_process().daemon:
         painter = Painter(world_config, size, points, side_points)
         try:
             for job in jobs:
@@ -121,7 +124,6 @@ def paint_all(jobs: Sequence[Job], world_config: Any, size: tuple[int, int], poi
         finally:
             painter.close()
         return out
-    import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor
 
     # fork, as the session executor does: no re-import, and a script without a __main__ guard works;
