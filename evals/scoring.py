@@ -285,9 +285,17 @@ def reasoning_fields(text: str, state: SceneState, shown: list[Action] | tuple[A
     """
     from llmscaffold.core.parsing import extract_reasoning
 
+    import json
     import re
 
-    reasoning = extract_reasoning(text or "")
+    try:  # a structured answer: {"reasoning": ..., "selected_action": n}
+        data = json.loads(text or "")
+    except ValueError:
+        data = None
+    if isinstance(data, dict) and isinstance(data.get("reasoning"), str):
+        reasoning = data["reasoning"]
+    else:
+        reasoning = extract_reasoning(text or "")
     reasoning = "\n".join(ln for ln in reasoning.splitlines() if not re.search(r"selected\s+action", ln, re.I))
     if shown_index is None or not 1 <= shown_index <= len(shown) or len(reasoning.split()) < MIN_REASONING_WORDS:
         return {"has_reasoning": bool(reasoning.split()), "reasoning_agrees": None}

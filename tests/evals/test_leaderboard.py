@@ -76,3 +76,21 @@ def test_the_page_renders_its_tables_and_plot_in_headless_chromium(rows, tmp_pat
     with_plot = ink_depth(paths["html"], "a")
     paths["svg"].unlink()  # the same page with its plot missing: a broken-image icon at most
     assert with_plot > ink_depth(paths["html"], "b") + 150  # the plot was drawn below the tables
+
+
+def test_reasoning_agreement_reads_tags_plain_text_and_structured_answers():
+    from llmscaffold.evals.scoring import reasoning_fields
+
+    item = load_generated("gen-sphere-top-v1").items[9]  # a 4-cube tower and the sphere
+    objs, cands = item.state.objects, item.candidates
+    a = cands[0]
+    said = f"I put the {objs[a.source].name} {'on top of' if a.position == 'top' else a.position + ' to'} the {objs[a.target].name}"
+    if a.position == "front":
+        said = f"I put the {objs[a.source].name} in front of the {objs[a.target].name}"
+    assert reasoning_fields(f"<reasoning>{said}</reasoning>\nSelected action is : 1", item.state, cands, 1) == \
+        {"has_reasoning": True, "reasoning_agrees": True}
+    assert reasoning_fields(json.dumps({"reasoning": said, "selected_action": 1}), item.state, cands, 1)["reasoning_agrees"]
+    other = next(k for k, c in enumerate(cands, 1) if {c.source, c.target} != {a.source, a.target})
+    assert reasoning_fields(f"{said}.\nSelected action is : {other}", item.state, cands, other)["reasoning_agrees"] is False
+    assert reasoning_fields("Selected action is : 1", item.state, cands, 1) == {"has_reasoning": False, "reasoning_agrees": None}
+    assert reasoning_fields(said, item.state, cands, None)["reasoning_agrees"] is None  # no choice: nothing to agree with
