@@ -223,6 +223,18 @@ class EffectModel:
             g = action.source if placed == _OFF_TABLE and lay.z[action.source] < TABLE_TOP_Z else ana.top_of(action.source)
             return Prediction(state, (), False, _FAILURES[placed], g, ana, ana)
         g, nx, ny, nz, falling, _land, turns = placed
+        if not falling and not turns:  # the common case: only g moves, as the fast path's
+            x, y, z = lay.x, lay.y, lay.z
+            ddx, ddy, ddz = nx[g] - x[g], ny[g] - y[g], nz[g] - z[g]
+            poses = list(lay.poses)
+            poses[g] = _fast.pose((nx[g], ny[g], nz[g]), poses[g].orientation)
+            poses = tuple(poses)
+            nx, ny = tuple(nx), tuple(ny)
+            new_lay = Layout(nx, ny, tuple(nz), lay.h, lay.sph, lay.objects, poses, lay.pairs, lay.gen.moved(nx, ny))
+            after = _fast.state(lay.objects, poses)
+            entry = remember_moved(after, new_lay, ana, g, d)
+            moved = (g,) if ddx * ddx + ddy * ddy + ddz * ddz > MOVED_TOL * MOVED_TOL else ()
+            return Prediction(after, moved, False, _OK, g, ana, entry)
         new_lay, pending, moved, fell = _apply(lay, ana, g, nx, ny, nz, falling, d, True, True, turns)
         after = _fast.state(lay.objects, new_lay.poses)
         remember(after, new_lay, pending, d)
