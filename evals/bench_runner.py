@@ -206,7 +206,9 @@ def _render(task: _Task, variant: str, notes: list[str], structured: bool, obser
     )
     note = task.item.meta.get("scene_note")  # what relations cannot say (a generated item's offsets)
     if note and isinstance(msgs[-1].get("content"), str):
-        msgs[-1] = {**msgs[-1], "content": f"{msgs[-1]['content']}\n{note}"}
+        text = msgs[-1]["content"]
+        head, sep, tail = text.rpartition("\n\nPossible actions:")  # after the scene, before the actions
+        msgs[-1] = {**msgs[-1], "content": f"{head}\n\n{note}{sep}{tail}" if sep else f"{text}\n{note}"}
     elif note and observation == "text+image":  # the text part describes the scene; image shows it
         first, *rest = msgs[-1]["content"]
         msgs[-1] = {**msgs[-1], "content": [{**first, "text": f"{first['text']}\n{note}"}, *rest]}
