@@ -27,6 +27,7 @@ from .layout import (
 
 ON, NEXT, FRONT = 0, 1, 2
 PAPER = frozenset({"cube", "sphere"})
+_SLACK = 0.02  # m: more than footprint centres and centres of mass differ (a lying cone's, 6 mm)
 TILT_FLAT = 0.9  # |cos| of the axis tilt above which a cylinder counts as upright (flat top)
 _EXT: dict[tuple, tuple] = {}
 _finish = None  # scene._finish (levels and stacks from supports), set by scene.py, which imports this module
@@ -223,14 +224,18 @@ def analyse_general(lay, displacement: float, near: bool = True):
     rels: list = []
     cand: list = []
     lo, hi = displacement * (1.0 - NEAR_TOL), displacement * (1.0 + NEAR_TOL)
-    cx, cy, wx, wy = gen.cx, gen.cy, gen.wx, gen.wy
+    cx, cy, wx, wy, r = gen.cx, gen.cy, gen.wx, gen.wy, gen.r
+    far = hi + _SLACK
     for a in range(n):
         for b in range(a + 1, n):
-            # apart in x and y by more than touching and the next/front windows: no relation (inline:
-            # most pairs, and the call costs more than the test)
+            # neither touching nor in a next/front window: no relation (inline: most pairs, and
+            # the call costs more than the test)
             dx, dy = cx[a] - cx[b], cy[a] - cy[b]
-            ex, ey = wx[a] + wx[b] + hi, wy[a] + wy[b] + hi
-            if (dx >= ex or dx <= -ex) and (dy >= ey or dy <= -ey):
+            adx = dx if dx >= 0 else -dx
+            ady = dy if dy >= 0 else -dy
+            perp = NEAR_PERP * (r[a] + r[b]) + _SLACK
+            if not ((adx < wx[a] + wx[b] + _SLACK and ady < wy[a] + wy[b] + _SLACK)
+                    or (adx < perp and ady < far) or (ady < perp and adx < far)):
                 continue
             _pair(a, b, x, y, z, gen, rels, cand, lo, hi, near)
     support = [-1] * n
@@ -248,13 +253,17 @@ def analyse_general_moved(lay, old, g: int, displacement: float, near: bool = Tr
     rels = [r for r in old.rels if r[1] != g and r[2] != g]
     cand: list = []
     lo, hi = displacement * (1.0 - NEAR_TOL), displacement * (1.0 + NEAR_TOL)
-    cx, cy, wx, wy = gen.cx, gen.cy, gen.wx, gen.wy
-    gx, gy, gwx, gwy = cx[g], cy[g], wx[g] + hi, wy[g] + hi
+    cx, cy, wx, wy, r = gen.cx, gen.cy, gen.wx, gen.wy, gen.r
+    gx, gy, gwx, gwy, gr = cx[g], cy[g], wx[g] + _SLACK, wy[g] + _SLACK, r[g]
+    far = hi + _SLACK
     for b in range(lay.n):
         if b != g:
             dx, dy = gx - cx[b], gy - cy[b]
-            ex, ey = gwx + wx[b], gwy + wy[b]
-            if (dx >= ex or dx <= -ex) and (dy >= ey or dy <= -ey):
+            adx = dx if dx >= 0 else -dx
+            ady = dy if dy >= 0 else -dy
+            perp = NEAR_PERP * (gr + r[b]) + _SLACK
+            if not ((adx < gwx + wx[b] and ady < gwy + wy[b]) or (adx < perp and ady < far)
+                    or (ady < perp and adx < far)):
                 continue  # as in analyse_general
             _pair(g, b, x, y, z, gen, rels, cand, lo, hi, near)
     support = list(old.support)
