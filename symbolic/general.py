@@ -55,7 +55,7 @@ class Gen:
         """Footprint box centres."""
         self.cy = tuple(map(_add, y, self.oy))
         self.settled = settled
-        """geometry.settled: the orientation each settles into when let go (the same object if at rest)."""
+        """geometry.settled: the orientation each settles into when let go (None if at rest)."""
         self.flat_top = flat_top
         """Whether things can rest on it: boxes, an upright cylinder (not a sphere, a cone, a lying cylinder)."""
         self.round_bottom = round_bottom
@@ -78,7 +78,7 @@ class Gen:
             return t[:i] + (v,) + t[i + 1:]
 
         return Gen(put(self.ext, e), x, y, put(self.flat_top, f), put(self.round_bottom, b), self.r, self.inner,
-                   put(self.wide, w), put(self.plane, pl), put(self.settled, q))
+                   put(self.wide, w), put(self.plane, pl), put(self.settled, None))
 
     def moved(self, x, y) -> "Gen":
         """The same objects and orientations at new positions."""
@@ -150,20 +150,39 @@ def general(objects) -> bool:
 def gen_of(objects, poses, x, y, z) -> Gen:
     """The general numbers of a scene (positions read and checked by the caller), checking that
     nothing is below the table top (or below the floor, beside the table)."""
-    ext, flat, rnd, r, inner, wide, plane, rest = [], [], [], [], [], [], [], []
-    for i, (o, p) in enumerate(zip(objects, poses)):
-        e, f, b, w, pl, st = _ext(o, p.orientation)
-        rest.append(p.orientation if st == p.orientation else st)
+    key = tuple([(o.shape, o.size, p.orientation) for o, p in zip(objects, poses)])
+    t = _GENS.get(key)
+    if t is None:
+        t = _template(objects, poses)
+        if len(_GENS) >= 1024:
+            _GENS.clear()
+        _GENS[key] = t
+    for i, e in enumerate(t.ext):
         below = e[4]
         if z[i] < TABLE_TOP_Z + below - BELOW_TABLE_TOL:
             if not (off_table(x[i], y[i], z[i]) and z[i] >= below - BELOW_TABLE_TOL):
                 where = "the floor" if off_table(x[i], y[i], z[i]) else "the table top"
-                raise UserError(f"invalid scene: object {i} ({o.name}) is below {where} (centre z = {z[i]:.4f} m, "
-                                f"its lowest point {below:.4f} m below it); lift it onto the table, or off it "
-                                "onto the floor")
+                raise UserError(f"invalid scene: object {i} ({objects[i].name}) is below {where} (centre z = "
+                                f"{z[i]:.4f} m, its lowest point {below:.4f} m below it); lift it onto the table, "
+                                "or off it onto the floor")
+    return t.moved(x, y)
+
+
+# The orientation-dependent numbers of a set of objects, per (shape, size, orientation) of each:
+# most states of a session or a benchmark share them (only the moved object's pose changes, and
+# it keeps its orientation). Bounded.
+_GENS: dict[tuple, Gen] = {}
+
+
+def _template(objects, poses) -> Gen:
+    ext, flat, rnd, r, inner, wide, plane, rest = [], [], [], [], [], [], [], []
+    for o, p in zip(objects, poses):
+        e, f, b, w, pl, st = _ext(o, p.orientation)
+        rest.append(None if st == p.orientation else st)
         ext.append(e), flat.append(f), rnd.append(b), r.append(0.5 * o.size), inner.append(inner_radius(o))
         wide.append(w), plane.append(pl)
-    return Gen(tuple(ext), x, y, tuple(flat), tuple(rnd), tuple(r), tuple(inner), tuple(wide), tuple(plane),
+    zero = (0.0,) * len(ext)
+    return Gen(tuple(ext), zero, zero, tuple(flat), tuple(rnd), tuple(r), tuple(inner), tuple(wide), tuple(plane),
                tuple(rest))
 
 

@@ -59,9 +59,8 @@ def place_general(lay, ana, source: int, target: int, position: int, displacemen
     turns: dict[int, tuple] = {}
     if lay.poses is not None and not gen.round_bottom[g]:
         # let go, a tilted object (a plank that leaned) settles flat on what it meets
-        q = lay.poses[g].orientation
         level = gen.settled[g]
-        if level is not q:
+        if level is not None:
             turns[g] = level
             gen = gen.turned(g, lay.objects[g], level, x, y)
             lay = Layout(x, y, z, lay.h, lay.sph, lay.objects, lay.poses, lay.pairs, gen)
