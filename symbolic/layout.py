@@ -65,7 +65,7 @@ def layout_of(state: SceneState) -> Layout:
         return _layout_checked(objects, poses)
     hs, sph, pairs, is_gen = known
     if is_gen:
-        return _layout_checked(objects, poses)
+        return _layout_general(objects, poses, hs, sph, pairs)
     xs, ys, zs = [], [], []
     i = 0
     # the objects are valid (checked once per objects tuple): only the poses are read here,
@@ -80,6 +80,24 @@ def layout_of(state: SceneState) -> Layout:
         xs.append(x), ys.append(y), zs.append(z)
         i += 1
     return Layout(tuple(xs), tuple(ys), tuple(zs), hs, sph, objects, poses, pairs)
+
+
+def _layout_general(objects, poses, hs, sph, pairs) -> Layout:
+    """layout_of for valid objects among which a shape beyond cube and sphere: the poses read as
+    there, the heights checked by each object's lowest point (general.gen_of)."""
+    from .general import gen_of
+
+    xs, ys, zs = [], [], []
+    i = 0
+    for pose in poses:
+        x, y, z = pose.position
+        qx, qy, qz, qw = pose.orientation
+        if not -1e9 < x + y + z + qx + qy + qz + qw < 1e9:
+            _reject(i, objects[i], pose)
+        xs.append(x), ys.append(y), zs.append(z)
+        i += 1
+    xs, ys, zs = tuple(xs), tuple(ys), tuple(zs)
+    return Layout(xs, ys, zs, hs, sph, objects, poses, pairs, gen_of(objects, poses, xs, ys, zs))
 
 
 # Half sizes, sphere flags and pair constants per objects tuple (the same tuple is shared by every state of a
