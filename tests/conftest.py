@@ -2,7 +2,15 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
 
 import pytest
 
@@ -70,3 +78,32 @@ def ray_cluster():
                 os.environ["OPENAI_API_KEY"] = before
     yield ray
     ray.shutdown()
+
+
+@pytest.fixture
+def head_node():
+    """A head node of its own (`ray start --head --block` in a new process group), and its address."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    temp = tempfile.mkdtemp(prefix="rayh")  # short: Ray's socket paths must fit in 107 characters
+    head = subprocess.Popen(
+        [os.path.join(os.path.dirname(sys.executable), "ray"), "start", "--head", f"--port={port}", "--num-cpus=1",
+         "--include-dashboard=false", "--disable-usage-stats", "--block", f"--temp-dir={temp}"],
+        start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+        env=dict(os.environ, OPENAI_API_KEY="sk-loopback-dummy", RAY_USAGE_STATS_ENABLED="0"))
+    try:
+        _check = time.monotonic() + 60
+        while True:
+            try:
+                socket.create_connection(("127.0.0.1", port), timeout=1).close()
+                break
+            except OSError:
+                assert head.poll() is None and time.monotonic() < _check, "the head node did not start"
+                time.sleep(0.1)
+        yield head, f"127.0.0.1:{port}"
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(head.pid, signal.SIGKILL)  # the head and every process it started
+        head.wait()
+        shutil.rmtree(temp, ignore_errors=True)

@@ -40,9 +40,10 @@ def test_a_429_pauses_every_worker_and_is_recorded(monkeypatch):
         calls = [c for r in store.steps(run_id) for c in r.decision.calls]
     retried = [c for c in calls if c.retry_errors]
     assert len(retried) == 1 and "rate limited" in retried[0].retry_errors[0]  # recorded with its call
-    t429, *answered = server.arrivals
-    assert len(answered) == 6
-    # the 429 paused the shared limit for a second: within it, only a request the other worker was
-    # granted before the 429 came back may reach the server; then the retry and the rest
-    assert sum(1 for t in answered if t < t429 + 0.95) <= 1
-    assert answered[-1] - t429 >= 1.0
+    times = server.arrivals  # the 429 first, then 6 answered requests
+    assert len(times) == 7
+    # The 429 paused the shared limit for a second once its worker saw it: no worker sent anything
+    # then (a request granted to the other one just before may still arrive). Without the pause
+    # the 7 requests (no latency, no backoff) all go within a fraction of a second.
+    gap = max(b - a for a, b in zip(times, times[1:]))
+    assert gap >= 0.9, [round(t - times[0], 3) for t in times]

@@ -116,3 +116,41 @@ def test_bench_executor_flags_are_checked(capsys):
     assert main(base + ["--executor", "ray", "--address", "127.0.0.1:1"]) == 2
     err = capsys.readouterr().err
     assert len(err.strip().splitlines()) == 1 and "cannot reach the Ray cluster at 127.0.0.1:1" in err
+
+
+@pytest.mark.slow
+def test_a_bench_that_loses_its_cluster_is_one_line_and_the_same_command_continues(server, head_node, tmp_path):
+    import subprocess
+    import sys
+
+    head, address = head_node
+    local, local_rows = _bench(tmp_path / "local.db", server.url)
+    log = server.log
+    log.arrivals.clear()
+
+    def kill_head(messages):  # at the 20th request: the second batch (the first one's 16 rows are stored)
+        with log._lock:
+            log.arrivals.append(time.monotonic())
+            n = len(log.arrivals)
+        if n == 20:
+            os.killpg(head.pid, signal.SIGKILL)  # the whole cluster: head, raylet, workers
+        return _sphere_on_top(messages)
+
+    server.reply = kill_head
+    db = tmp_path / "b.db"
+    argv = [sys.executable, "-m", "llmscaffold.core.cli.main", "bench", "sphere-top-v1", "--models", "openai/loopback",
+            "--api-base", server.url, "--db", str(db), "--out", str(tmp_path / "out"), "--no-plot",
+            "--executor", "ray", "--address", address, "--concurrency", "1"]
+    done = subprocess.run(argv, capture_output=True, text=True, timeout=180,
+                          env=dict(os.environ, OPENAI_API_KEY="sk-test", RAY_USAGE_STATS_ENABLED="0"))
+    assert done.returncode == 2, done.stderr
+    (line,) = done.stderr.strip().splitlines()  # one line, no traceback
+    assert f"lost the Ray cluster at {address}" in line and "run the same command again" in line
+    with RunStore(db) as store:
+        assert len(store.bench_results(local.bench_id)) == 16  # the first batch is kept
+    server.reply = log.reply
+    log.arrivals.clear()
+    with RayBench(workers=2, api_base=server.url) as bench:  # again, on another cluster (this session's)
+        again, rows = _bench(db, server.url, executor=bench)
+    assert again.new == 8 and len(log.arrivals) <= 8  # only what was not stored is asked
+    assert rows == local_rows
