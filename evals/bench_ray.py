@@ -38,7 +38,7 @@ class _NoneStored:
 
 
 class _Executed:
-    """The physics executions the workers report, as a verifier's count."""
+    """The physics executions the workers report, as a verifier's count (each worker's distinct ones, summed)."""
 
     executed = 0
 

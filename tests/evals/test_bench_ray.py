@@ -97,12 +97,21 @@ def test_ray_bench_rows_equal_the_local_bench_under_one_rate_limit_with_killed_w
 
 
 @pytest.mark.slow
-def test_the_cli_runs_a_bench_on_ray_and_resumes(server, capsys):
-    argv = ["bench", "sphere-top-v1", "--models", "openai/loopback", "--api-base", server.url, "--db", "c.db",
-            "--out", "out", "--no-plot", "--executor", "ray", "--workers", "2", "--rpm", "600"]
-    assert main(argv) == 0
-    assert "24 new answers" in capsys.readouterr().out
-    assert main(argv) == 0
+def test_the_cli_runs_a_physics_verified_bench_on_ray_as_locally_and_resumes(server, capsys):
+    base = ["bench", "sphere-top-v1", "--models", "openai/loopback", "--api-base", server.url, "--no-plot",
+            "--verify", "physics"]
+    assert main(base + ["--db", "l.db", "--out", "local"]) == 0
+    local = capsys.readouterr().out
+    server.log.arrivals.clear()
+    ray_argv = base + ["--db", "c.db", "--out", "out", "--executor", "ray", "--workers", "2", "--rpm", "600"]
+    assert main(ray_argv) == 0
+    on_ray = capsys.readouterr().out
+    assert "24 new answers" in on_ray
+    # the same report (table, best model) and the same physics count, the workers' counts summed
+    assert on_ray.split("\n24 new answers")[0] == local.split("\n24 new answers")[0].replace("local/", "out/")
+    physics = [ln for ln in local.splitlines() if ln.startswith("physics:")]
+    assert physics and physics == [ln for ln in on_ray.splitlines() if ln.startswith("physics:")]
+    assert main(ray_argv) == 0
     assert "0 new answers, 24 already recorded" in capsys.readouterr().out
     assert len(server.log.arrivals) == 24  # the second run asked nothing
 
