@@ -63,6 +63,12 @@ def _base_item(row: dict[str, Any]) -> str:
     return str(row["score"].get("item_id") or row["item_id"].split("#", 1)[0])
 
 
+def headline_rows(rows: Iterable[dict[str, Any]], include_disagreements: bool = False) -> list[dict[str, Any]]:
+    """The rows the headline scores: items whose physics and symbolic labels disagree are left
+    out unless include_disagreements (curated items have no labels, so they always count)."""
+    return [r for r in rows if include_disagreements or not r["score"].get("disagreement")]
+
+
 def excluded_line(rows: Iterable[dict[str, Any]], include_disagreements: bool) -> str:
     """A line saying how many items the headline leaves out (physics and symbolic disagree), or ''."""
     items = {_base_item(r) for r in rows if r["score"].get("disagreement")}
