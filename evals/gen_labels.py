@@ -169,7 +169,7 @@ def labelling_pool(workers: int) -> Any:
     return ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
 
 
-def run_chunks(fn: Any, jobs: list[Any], workers: int, chunk: int = 8, pool: Any = None) -> list[Any]:
+def run_chunks(fn: Any, jobs: list[Any], workers: int, chunk: int = 2, pool: Any = None) -> list[Any]:
     """fn over chunks of jobs, results in job order: in this process (workers=1), in the given
     pool, or in a pool of `workers` processes made for this call. fn's results depend on the jobs alone."""
     chunks = [jobs[i:i + chunk] for i in range(0, len(jobs), chunk)]
