@@ -25,7 +25,7 @@ from gate import _table, parse_floors
 
 HERE = Path(__file__).resolve().parent
 # (bench/ray_cluster.py, not ray.py: a script named ray.py would shadow the ray package)
-SCRIPTS = ("decision", "runtime", "frozen", "symbolic", "physics", "render", "viewer", "observation", "backends",
+SCRIPTS = ("decision", "runtime", "frozen", "symbolic", "symbolic_jitter", "physics", "render", "viewer", "observation", "backends",
            "embedded", "learning", "experiments", "ray_cluster", "suites")
 """Roughly in order of cost: the cheap ones first."""
 NEEDS = {"ray_cluster": ("ray", "pip install 'llmscaffold[ray]'"), "embedded": ("llama_cpp", "pip install 'llmscaffold[local]'")}
