@@ -10,11 +10,13 @@ with its own release jitter (World.execute's seed). Printed per shape, medians [
 seeds (info rows, no floors):
 - agreement: as bench/symbolic.py's (the symbolic prediction against the session's physics);
 - jitter ceiling: the mean share of the draws that the most frequent outcome takes, the best
-  any predictor can agree with when it does not know the jitter (the symbolic model is one);
+  any predictor can agree with when it does not know the jitter (the symbolic model is one); an
+  estimate from few draws, which reads high (the largest of a few sampled shares);
 - expected agreement: the mean share of the draws that the prediction's outcome takes;
 - the session's disagreements, split by what the draws say: the session's outcome is none of
-  the draws' (the session's world differs from a fresh rebuild of its state: motion carried
-  over from earlier actions), "jitter-decided" (the draws end in more than one outcome;
+  the draws' (the jitter spreads the outcomes wider than the draws sample: the cases looked at
+  had velocities under 1 cm/s before the action, nothing carried over), "jitter-decided" (the
+  draws end in more than one outcome;
   "prediction among them" when one of them is the predicted one) or "every draw the same" (the
   jitter does not decide it: a model error), and printed examples of the last.
 An outcome is what the agreement compares: the relation triples and the tower height.
@@ -90,7 +92,7 @@ def run(shape: str, n: int, seed: int, draws: int, keep: int = 4) -> dict:
                     if got == predicted:
                         agree += 1
                     elif got not in outs:
-                        kinds["the session's physics ends in none of the draws' outcomes (motion carried over)"] += 1
+                        kinds["the session's outcome is none of the draws' (more outcomes than the draws sample)"] += 1
                     elif len(outs) > 1:
                         kinds["jitter-decided, prediction among the draws" if outs[predicted]
                               else "jitter-decided, prediction in no draw"] += 1
