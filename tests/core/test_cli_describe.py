@@ -73,7 +73,7 @@ def test_json(state_file, capsys):
     (json.dumps({"objects": 3, "poses": []}), "invalid state"),
     (json.dumps({**STATE, "poses": STATE["poses"][:3]}), "3 poses"),
     (json.dumps({**STATE, "poses": [[0, 0]] * 4}), "a pose is"),
-    (json.dumps({"objects": [{"shape": "cone", "color": "red"}], "poses": [[0.6, 0, 0.425]]}), "invalid state"),
+    (json.dumps({"objects": [{"shape": "pyramid", "color": "red"}, {"shape": "cube", "color": "blue"}], "poses": [[0.6, 0, 0.425], [0.8, 0, 0.425]]}), "invalid state"),
     (json.dumps({**STATE, "poses": [[0.6, 0.0, 0.425, 0, 0, 0, 1]] * 4}), ""),  # all in one place
     (json.dumps({**STATE, "poses": [[0.6, 0.0, 0.2, 0, 0, 0, 1]] + STATE["poses"][1:]}), ""),  # under the table
     ("\xff\xfe", ""),

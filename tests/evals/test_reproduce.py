@@ -93,9 +93,10 @@ def test_reproduce_echo_backend_records_steps_without_action(tmp_path):
 @pytest.mark.local_model
 def test_reproduce_on_the_embedded_model(tmp_path, capsys, monkeypatch):
     monkeypatch.delenv("OPENAI_API_KEY", raising=False)
-    # One session per preset: every preset's real prompt on the real model, end to end (180
-    # answers at 2 sessions cost about 4 minutes of the suite's 15; the session loop is the same).
-    args = ["reproduce", "--sessions", "1", "--mode", "symbolic", "--db", str(tmp_path / "r.db"),
+    # One short session per preset: every preset's real prompts on the real model, end to end.
+    # (2 x 10 steps took 8 of the suite's 15 minutes; a default 10-step exp1 session and every
+    # prompt kind at default settings are in test_embedded_defaults.py.)
+    args = ["reproduce", "--sessions", "1", "--steps", "4", "--mode", "symbolic", "--db", str(tmp_path / "r.db"),
             "--out", str(tmp_path / "out"), "--no-progress"]
     assert main(args) == 0
     md = (tmp_path / "out" / "report.md").read_text()
@@ -105,4 +106,4 @@ def test_reproduce_on_the_embedded_model(tmp_path, capsys, monkeypatch):
         assert f"| {name} |" in md or name.endswith("-ask")
     with RunStore(tmp_path / "r.db") as store:
         runs = store.runs()
-    assert len(runs) == len(reproduce.plan(sessions=1, mode="symbolic")) and all(r.n_steps == 10 for r in runs)
+    assert len(runs) == len(reproduce.plan(sessions=1, steps=4, mode="symbolic")) and all(r.n_steps == 4 for r in runs)
