@@ -12,7 +12,9 @@ from __future__ import annotations
 import hashlib
 import re
 from collections import OrderedDict
-from typing import Any, NamedTuple
+from typing import Annotated, Any, NamedTuple
+
+from pydantic import BeforeValidator
 
 from llmscaffold.core.prompts import OBSERVATIONS
 from llmscaffold.core.records import ImageRef
@@ -61,6 +63,16 @@ def parse_size(text: str | tuple[int, int] | list[int]) -> tuple[int, int]:
         raise UserError(f"image size {w}x{h}: width and height must be between 16 and 4096 pixels")
     return w, h
 
+
+def _size_field(v: Any) -> tuple[int, int]:
+    try:
+        return parse_size(v)
+    except UserError as exc:
+        raise ValueError(str(exc)) from None  # pydantic names the field and wraps it
+
+
+ImageSize = Annotated[tuple[int, int], BeforeValidator(_size_field)]
+"""A config field holding (width, height): 'WxH' or a pair, 16..4096 pixels each."""
 
 class SceneImager:
     """Renders states for a model: one PyBullet world reused, each state rendered once (kept by state id)."""

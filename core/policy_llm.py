@@ -23,6 +23,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from llmscaffold.core import prompts
 from llmscaffold.core.candidates import ActionSampler, CandidateMode, make_candidates, order_candidates
+from llmscaffold.core.observation import IMAGE_SIZE, ImageSize
 from llmscaffold.core.parsing import NewSet, ParseError, choice_schema, parse_answer
 from llmscaffold.core.records import Decision, ModelCall, NewSetRequest, Observation, ParseFailure
 from llmscaffold.core.types import Action, Position, UserError, short_error
@@ -80,18 +81,8 @@ class LLMPolicyConfig(BaseModel):
     observation: Literal["text", "image", "text+image"] = "text"
     """What the model is shown: text (the paper), image (the scene's picture with the instructions and
     candidates, no state description) or text+image (the paper's prompt plus the picture)."""
-    image_size: tuple[int, int] = (512, 384)
+    image_size: ImageSize = IMAGE_SIZE
     """Width and height of the picture (pixels, 16..4096) when the observation includes it."""
-
-    @field_validator("image_size", mode="before")
-    @classmethod
-    def _size(cls, v: Any) -> Any:
-        from llmscaffold.core.observation import parse_size
-
-        try:
-            return parse_size(v)
-        except UserError as exc:
-            raise ValueError(str(exc)) from None
 
 
 def _config_error(exc: ValidationError) -> UserError:

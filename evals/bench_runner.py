@@ -21,6 +21,7 @@ from typing import Any, Callable, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
+from llmscaffold.core.observation import IMAGE_SIZE, ImageSize
 from llmscaffold.core.types import UserError
 from llmscaffold.evals.order_bias import Presentation, presentation_fields, presentations
 from llmscaffold.evals.scoring import ItemScorer, PhysicsVerifier, reasoning_fields, scorer_for
@@ -55,7 +56,7 @@ class BenchConfig(BaseModel):
     observations: list[Literal["text", "image", "text+image"]] = Field(default_factory=lambda: ["text"], min_length=1)
     """What each model is shown: text (the paper's prompt), image, text+image; several compare them on
     the same items (a picture's rows are stored under observed_key's model name)."""
-    image_size: tuple[int, int] = (512, 384)
+    image_size: ImageSize = IMAGE_SIZE
     """Width and height of the pictures (when an observation includes them)."""
 
     @field_validator("observations")
@@ -64,16 +65,6 @@ class BenchConfig(BaseModel):
         if len(set(v)) != len(v):
             raise ValueError(f"{v} names a mode twice")
         return v
-
-    @field_validator("image_size", mode="before")
-    @classmethod
-    def _size(cls, v: Any) -> Any:
-        from llmscaffold.core.observation import parse_size
-
-        try:
-            return parse_size(v)
-        except UserError as exc:
-            raise ValueError(str(exc)) from None
 
     @field_validator("models", "variants")
     @classmethod
