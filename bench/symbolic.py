@@ -60,6 +60,16 @@ SHAPE_FLOOR = 0.97
 MIXED = ["cube", "cylinder", "cone", "plank", "tall_box"]  # 5 objects of the new shapes mixed (speed: info)
 
 
+def start_state(world, rests: list[list[str]], seed: int) -> SceneState:
+    """The world reset at seed, each object in the rest its entry names ("cylinder:lying")."""
+    state = world.reset(seed)
+    if any(len(r) > 1 for r in rests):
+        state = world.load(SceneState(objects=state.objects, poses=tuple(
+            resting_pose(o, *p.position[:2], rest=r[1]) if len(r) > 1 else p
+            for o, p, r in zip(state.objects, state.poses, rests))), seed=seed)
+    return state
+
+
 def random_action(rng: np.random.Generator, n: int) -> Action:
     """Uniform source, uniform other target, uniform position."""
     src = int(rng.integers(n))
@@ -169,11 +179,7 @@ def agreement(mode: str, n: int, seed: int, configs=CONFIGS) -> dict:
         name, shapes = configs[session % len(configs)]
         rests = [w.split(":") for w in shapes]  # "cylinder:lying": that shape, starting in that rest
         with World(WorldConfig(objects=make_objects([r[0] for r in rests]))) as world:
-            state = world.reset(seed * 10_000 + session)
-            if any(len(r) > 1 for r in rests):
-                state = world.load(SceneState(objects=state.objects, poses=tuple(
-                    resting_pose(o, *p.position[:2], rest=r[1]) if len(r) > 1 else p
-                    for o, p, r in zip(state.objects, state.poses, rests))), seed=seed * 10_000 + session)
+            state = start_state(world, rests, seed * 10_000 + session)
             for _ in range(10):
                 if total >= n:
                     break

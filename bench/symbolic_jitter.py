@@ -33,8 +33,7 @@ import numpy as np
 from gate import Gate
 from llmscaffold.core.types import SceneState, WorldConfig, make_objects
 from llmscaffold.symbolic import EffectModel, SceneGraph
-from llmscaffold.symbolic.geometry import resting_pose
-from symbolic import SHAPE_CONFIGS, random_action
+from symbolic import SHAPE_CONFIGS, random_action, start_state
 
 
 def _key(state: SceneState):
@@ -68,11 +67,7 @@ def run(shape: str, n: int, seed: int, draws: int, keep: int = 4) -> dict:
     with World(WorldConfig(objects=objects)) as probe:
         while total < n:
             with World(WorldConfig(objects=objects)) as world:
-                state = world.reset(seed * 10_000 + session)
-                if any(len(r) > 1 for r in rests):
-                    state = world.load(SceneState(objects=state.objects, poses=tuple(
-                        resting_pose(o, *p.position[:2], rest=r[1]) if len(r) > 1 else p
-                        for o, p, r in zip(state.objects, state.poses, rests))), seed=seed * 10_000 + session)
+                state = start_state(world, rests, seed * 10_000 + session)
                 for _ in range(10):
                     if total >= n:
                         break
