@@ -235,26 +235,41 @@ def _supports(ana, k: int):
 def _toppling(lay, ana, g: int, land: int, nx, ny):
     """The part above the first object (bottom-most failure wins) whose support polygon no longer
     holds the centre of mass of what rests on it."""
+    m = lay.objects[g].mass
+    return _topples_below(lay, ana, [g], m, m * nx[g], m * ny[g], land, nx, ny)
+
+
+def _topples_below(lay, ana, part, mass: float, mx: float, my: float, k: int, nx, ny) -> list[int]:
+    """What falls of `part` (mass, first moments) resting on k, walking down k's stack."""
     gen = lay.gen
-    masses = [o.mass for o in lay.objects]
-    part = [g]
-    mass, mx, my = masses[g], masses[g] * nx[g], masses[g] * ny[g]
-    falling: list[int] = []
-    k = land
     support = ana.support
+    part = list(part)
+    falling: list[int] = []
     while k >= 0:
+        mk = lay.objects[k].mass
         part.append(k)
-        mass += masses[k]
-        mx += masses[k] * nx[k]
-        my += masses[k] * ny[k]
+        mass += mk
+        mx += mk * nx[k]
+        my += mk * ny[k]
         under = [j for j in _supports(ana, k) if gen.flat_top[j]]
         if support[k] < 0 or not under:
             break
         ek = gen.ext[k]
-        rects = _rects(lay, k, under, nx[k] + 0.5 * (ek[1] - ek[0]), ny[k] + 0.5 * (ek[3] - ek[2]))
+        kx, ky = nx[k] + 0.5 * (ek[1] - ek[0]), ny[k] + 0.5 * (ek[3] - ek[2])
+        rects = _rects(lay, k, under, kx, ky)
         margin = (1.0 - STABLE_FRAC) * min(gen.r[j] for j in under)
         if not rects or not _inside(rects, mx / mass, my / mass, margin):
             falling = list(part)
+        elif len(rects) > 1:
+            # A bridge (a plank across two stacks): each stack carries a share of the load at its
+            # contact patch, not the whole load at the bridge's centre of mass.
+            share = mass / len(rects)
+            below: list[int] = []
+            for j in under:
+                for x0, x1, y0, y1 in _rects(lay, k, [j], kx, ky):
+                    cx, cy = 0.5 * (x0 + x1), 0.5 * (y0 + y1)
+                    below += _topples_below(lay, ana, [], share, share * cx, share * cy, j, nx, ny)
+            return part + below if below else falling
         k = support[k]
     return falling
 

@@ -44,6 +44,20 @@ def test_plank_across_two_cubes_is_on_both_and_stays(mode):
     assert rels == _rels(pred) and height == pred.tower_height
 
 
+def test_a_cube_on_a_bridge_over_two_stacks_stays_in_physics_and_prediction():
+    # A plank across two 2-cube stacks 15 cm apart: each stack carries its share of a cube put on
+    # the plank's middle at its contact patch (the model once put the whole load on one stack).
+    objs = make_objects(["cube", "cube", "cube", "cube", "plank", "cube"])
+    base = [(0.8, -0.075, 0.4), (0.8, -0.075, 0.45), (0.8, 0.075, 0.4), (0.8, 0.075, 0.45),
+            (0.8, 0.0, 0.5),
+            (0.6, 0.3, 0.4)]
+    state = SceneState(objects=objs, poses=tuple(resting_pose(o, x, y, base_z=z)
+                                                 for o, (x, y, z) in zip(objs, base)))
+    rels, height, out, pred = _both(state, Action(source=5, target=4, position="top"))
+    assert not out.fell and height == 4 and {("on", 5, 4), ("on", 4, 1), ("on", 4, 3)} <= rels
+    assert not pred.fell and pred.tower_height == 4 and rels == _rels(pred)
+
+
 @pytest.mark.parametrize("mode", ["kinematic", "arm"])
 def test_a_cube_on_a_cone_apex_falls(mode):
     state = _state(["cone", "cube"], [(0.7, 0.0), (0.8, 0.3)])
