@@ -49,8 +49,7 @@ def test_a_cube_on_a_bridge_over_two_stacks_stays_in_physics_and_prediction():
     # the plank's middle at its contact patch (the model once put the whole load on one stack).
     objs = make_objects(["cube", "cube", "cube", "cube", "plank", "cube"])
     base = [(0.8, -0.075, 0.4), (0.8, -0.075, 0.45), (0.8, 0.075, 0.4), (0.8, 0.075, 0.45),
-            (0.8, 0.0, 0.5),
-            (0.6, 0.3, 0.4)]
+            (0.8, 0.0, 0.5), (0.6, 0.3, 0.4)]
     state = SceneState(objects=objs, poses=tuple(resting_pose(o, x, y, base_z=z)
                                                  for o, (x, y, z) in zip(objs, base)))
     rels, height, out, pred = _both(state, Action(source=5, target=4, position="top"))
