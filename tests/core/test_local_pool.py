@@ -12,24 +12,16 @@ from llmscaffold.core.policies import make_policy
 from llmscaffold.core.session import run_experiment, session_seed, step_seed
 from llmscaffold.core.store import RunStore
 from llmscaffold.core.types import UserError
+from record_helpers import strip_timings
 
 CFG = ExperimentConfig(objects="4 cubes", policy="random", mode="symbolic", sessions=4, steps=4, seed=3)
 
 
-_TIMINGS = {"run_id", "policy_s", "exec_s", "latency_s", "wall_s"}
-
-
-def _strip(value):
-    if isinstance(value, dict):
-        return {k: _strip(v) for k, v in value.items() if k not in _TIMINGS}
-    if isinstance(value, list):
-        return [_strip(v) for v in value]
-    return value
 
 
 def _records(store, run_id):
     """Every field of every step but ids and timings."""
-    return [_strip(r.model_dump(mode="json")) for r in store.steps(run_id)]
+    return [strip_timings(r.model_dump(mode="json")) for r in store.steps(run_id)]
 
 
 class _KillsItsWorker:

@@ -8,7 +8,6 @@ import signal
 import sqlite3
 import subprocess
 import sys
-import threading
 import time
 
 import pytest
@@ -20,12 +19,12 @@ from llmscaffold.core.executors import make_executor
 from llmscaffold.core.session import run_experiment
 from llmscaffold.core.store import RunStore
 from llmscaffold.core.types import UserError
+from record_helpers import KillingReplies, strip_timings
 
 ray = pytest.importorskip("ray")
 
 from llmscaffold.core.ray_executor import RayExecutor  # noqa: E402
 
-_TIMINGS = {"run_id", "policy_s", "exec_s", "latency_s", "wall_s"}
 
 
 @pytest.fixture
@@ -34,18 +33,10 @@ def cluster(ray_cluster):
     return ray_cluster
 
 
-def _strip(value):
-    if isinstance(value, dict):
-        return {k: _strip(v) for k, v in value.items() if k not in _TIMINGS}
-    if isinstance(value, list):
-        return [_strip(v) for v in value]
-    return value
-
-
 def _records(path, run_id) -> list[dict]:
     with RunStore(path) as store:
         assert store.run(run_id).status == "done"
-        return [_strip(r.model_dump(mode="json")) for r in store.steps(run_id)]
+        return [strip_timings(r.model_dump(mode="json")) for r in store.steps(run_id)]
 
 
 def _run(path, config, **kw) -> str:
@@ -85,27 +76,6 @@ def _llm_config(url: str, sessions: int = 3, steps: int = 4):
                        policy_options={"client_options": {"api_base": url, "retries": 0}})
 
 
-class _Server:
-    """Loopback replies that log their arrival times and, at one request, kill a worker mid-session."""
-
-    def __init__(self, kill_at: int = 0, executor=None) -> None:
-        self.arrivals: list[float] = []
-        self.kill_at, self.executor, self.killed = kill_at, executor, []
-        self._lock = threading.Lock()
-
-    def reply(self, messages) -> str:
-        with self._lock:  # the server's own clock: what a provider would count
-            self.arrivals.append(time.monotonic())
-            n = len(self.arrivals)
-        if n == self.kill_at:
-            # every session started is mid-way (each has 4 steps, at most kill_at - 1 are answered);
-            # by now the driver has the process id of every running session's worker: kill one
-            time.sleep(0.5)
-            self.killed = [min(self.executor.running.values())]
-            os.kill(self.killed[0], signal.SIGKILL)
-        return "Selected action is : 2"
-
-
 def windows_ok(times: list[float], cap: int, window: float) -> bool:
     """No sliding window of `window` seconds, starting at any arrival, holds more than cap."""
     return all(sum(1 for u in times if t <= u < t + window) <= cap for t in times)
@@ -116,7 +86,7 @@ def test_a_ray_run_against_a_loopback_server_under_one_rate_limit_survives_kille
         cluster, tmp_path, monkeypatch):
     monkeypatch.setenv("OPENAI_API_KEY", "sk-test")
     ex = RayExecutor(workers=2)
-    log = _Server(executor=ex)
+    log = KillingReplies(lambda messages: "Selected action is : 2", workers=ex)
     with LoopbackServer(reply=log.reply) as server:
         config = _llm_config(server.url)
         plain = _records(tmp_path / "plain.db", _run(tmp_path / "plain.db", config))

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import os
 import signal
-import threading
 import time
 
 import pytest
@@ -14,6 +13,7 @@ from llmscaffold.backends.ratelimit import RateLimit
 from llmscaffold.core.cli.main import main
 from llmscaffold.core.store import RunStore
 from llmscaffold.evals.bench_runner import BenchConfig, make_clients, run_bench
+from record_helpers import KillingReplies
 
 pytest.importorskip("ray")
 
@@ -43,31 +43,10 @@ def _bench(path, url, executor=None):
         return result, _rows(store, result.bench_id)
 
 
-class _Server:
-    """Loopback replies that log their arrival times and, at one request, kill a worker mid-shard."""
-
-    def __init__(self) -> None:
-        self.arrivals: list[float] = []
-        self.kill_at, self.bench, self.killed = 0, None, []
-        self._lock = threading.Lock()
-
-    def reply(self, messages) -> str:
-        with self._lock:  # the server's own clock: what a provider would count
-            self.arrivals.append(time.monotonic())
-            n = len(self.arrivals)
-        if n == self.kill_at:
-            # every shard asked so far is mid-way (each has 8 questions, at most 5 are answered);
-            # by now the driver has the process id of every running shard's worker: kill one
-            time.sleep(0.5)
-            self.killed = [min(self.bench.running.values())]
-            os.kill(self.killed[0], signal.SIGKILL)
-        return _sphere_on_top(messages)
-
-
 @pytest.fixture
 def server(ray_cluster, monkeypatch):
     monkeypatch.setenv("OPENAI_API_KEY", "sk-test")
-    log = _Server()
+    log = KillingReplies(_sphere_on_top)
     with LoopbackServer(reply=log.reply) as srv:
         srv.log = log
         yield srv
@@ -82,7 +61,7 @@ def test_ray_bench_rows_equal_the_local_bench_under_one_rate_limit_with_killed_w
     log.arrivals.clear()
     # 12 requests per 1.5-second window across both workers (the minute scaled down; the same check)
     with RayBench(workers=2, api_base=server.url, rate_limit=RateLimit(rpm=12, window_s=1.5)) as bench:
-        log.bench, log.kill_at = bench, 6
+        log.workers, log.kill_at = bench, 6
         on_ray, ray_rows = _bench(tmp_path / "ray.db", server.url, executor=bench)
     assert log.killed and bench.retried >= 1  # workers died mid-shard; their shards were asked again
     assert on_ray.new == 24 and not on_ray.failures and on_ray.bench_id == local.bench_id
