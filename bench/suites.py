@@ -3,10 +3,11 @@
 Run: python bench/suites.py [--quick] [--json PATH] [--floor NAME=VALUE] [--sample N] [--repeats R]
 Figures (median and range over categories or repeats, with floors):
 - generated items shipped (>= 2,000) and categories (>= 8), read from the package's files;
-- generation with physics labels (kinematic), items per second: each category's first N items
-  regenerated through the same code path as the shipped files (worker processes, one reused
-  PyBullet client each), over repeats; the regenerated items must equal the shipped ones
-  (same version + seed -> same item hashes);
+- generation with physics labels (kinematic), items per second: every category's suite (all 250
+  items by default; --sample N: the first N) regenerated through the same code path as the
+  shipped files (worker processes, one reused PyBullet client each, the pool's start-up timed
+  too), over repeats; the regenerated items must equal the shipped ones (same version + seed ->
+  same item hashes);
 - a bench of every suite (curated and generated) with the echo fake and a model behind the
   loopback OpenAI-compatible server (through LiteLLM) finishes; the re-run answers everything
   from the store with no new calls (the server counts the requests it gets).
@@ -28,6 +29,7 @@ from gate import Gate  # noqa: E402
 FLOOR_ITEMS = 2000
 FLOOR_CATEGORIES = 8
 FLOOR_ITEMS_PER_S = 50.0
+SIZE = 250  # items per generated suite (evals.gen_suites.SIZE): the whole generation is timed
 REPLY = "<reasoning>Stacking on the tallest tower keeps it standing.</reasoning>\n\nSelected action is : 1"
 
 
@@ -40,11 +42,12 @@ def shipped() -> dict[str, object]:
 
 def generation(suites: dict, n: int) -> tuple[float, float, int, int, float]:
     """(items, wall s, items equal to the shipped ones, items compared, CPU s of this process and its
-    workers) over every category's first n items, one pool of labelling workers for all."""
+    workers) over every category's first n items, one pool of labelling workers and one stream of
+    jobs for all (the clock runs from before the pool starts to after the last item)."""
     import resource
 
     from llmscaffold.evals.gen_labels import default_workers, labelling_pool
-    from llmscaffold.evals.gen_suites import generate, generated_ids
+    from llmscaffold.evals.gen_suites import generate_many, generated_ids
 
     def cpu() -> float:
         own, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
@@ -55,8 +58,10 @@ def generation(suites: dict, n: int) -> tuple[float, float, int, int, float]:
     t0, c0 = time.perf_counter(), cpu()
     pool = labelling_pool(workers)
     try:
-        for sid, cat in generated_ids().items():
-            items, _ = generate(cat, n, workers=workers, pool=pool)
+        ids = generated_ids()
+        made = generate_many(list(ids.values()), n, workers=workers, pool=pool)
+        for sid, cat in ids.items():
+            items, _ = made[cat]
             total += len(items)
             same += sum(a.hash == b.hash for a, b in zip(items, suites[sid].items[:n]))
     finally:
@@ -104,10 +109,11 @@ def full_bench(refs: list[str]) -> tuple[float, int, int, int, int]:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     Gate.add_arguments(ap, "fewer items per category, one repeat, the bench on two suites (smoke run)")
-    ap.add_argument("--sample", type=int, default=None, help="items per category regenerated (default 40; quick 12)")
+    ap.add_argument("--sample", type=int, default=None,
+                    help="items per category regenerated (default: all 250, as the shipped files; quick 12)")
     ap.add_argument("--repeats", type=int, default=None, help="generation repeats (default 2; quick 1)")
     args = ap.parse_args(argv)
-    n = args.sample or (12 if args.quick else 40)
+    n = args.sample or (12 if args.quick else SIZE)
     repeats = args.repeats or (1 if args.quick else 2)
     gate = Gate("suites", args)
     suites = shipped()

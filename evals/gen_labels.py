@@ -2,7 +2,8 @@
 prediction beside it, and whether the two agree.
 
 Labels come from kinematic mode (the object is put at the release pose and physics settles
-it; World.execute(mode="kinematic")), each candidate from a freshly loaded world with its own
+it; World.execute(mode="kinematic")), each candidate from the state as a freshly loaded world
+holds it (World.put_back where the objects are the same, bit for bit a fresh load), with its own
 release seed, so a label depends on the state, the action and the seed only: the same item
 gets the same labels in any worker and any order. Items are made in chunks by worker
 processes (run_chunks), one reused PyBullet client per worker.
@@ -28,12 +29,14 @@ def action_seed(item_key: str, k: int) -> int:
 
 
 def _world(state: SceneState) -> Any:
-    """This process's world holding exactly the state, its objects freshly created."""
+    """This process's world holding exactly the state, as a freshly loaded world holds it."""
     global _WORLD
     if _WORLD is None:
         from llmscaffold.physics import World
 
         _WORLD = World.from_state(state)
+    elif tuple(_WORLD.config.objects) == tuple(state.objects) and getattr(_WORLD, "_robot", None) is None:
+        _WORLD.put_back(state)  # the same objects: moved, not made again (a tenth of the cost)
     else:
         _reload(_WORLD, state)
     return _WORLD
@@ -65,12 +68,24 @@ def _on(relations: Sequence[Any]) -> list[list[int]]:
     return sorted([r.subject, r.object] for r in relations if r.kind == "on")
 
 
+_BEFORE: list[Any] = [None, None]  # the last state labelled and its scene graph (every candidate asks)
+
+
+def _before(state: SceneState) -> Any:
+    """The scene graph of the state before the action, read once for all of an item's candidates."""
+    from llmscaffold.symbolic import SceneGraph
+
+    if _BEFORE[0] is not state:
+        _BEFORE[:] = [state, SceneGraph.from_state(state)]
+    return _BEFORE[1]
+
+
 def physics_label(state: SceneState, action: Action, seed: int) -> dict[str, Any]:
     """What the action does in PyBullet (kinematic): status, height, what fell, what rests on what."""
     from llmscaffold.symbolic import SceneGraph
 
     out = _world(state).execute(action, LABEL_MODE, seed=seed)
-    before, after = SceneGraph.from_state(state), SceneGraph.from_state(out.state_after)
+    before, after = _before(state), SceneGraph.from_state(out.state_after)
     grasped = before.top_of(action.source)
     return {
         "status": str(getattr(out.status, "value", out.status)),

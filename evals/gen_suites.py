@@ -100,33 +100,45 @@ def generate(category: str, n: int = SIZE, seed: int | None = None, workers: int
     """The first n items of a category's suite, labelled; and stats (wall_s, items_per_s, ...).
 
     Items are drafted, labelled and built in worker processes (each item depends on its own
-    seeds only); pool: a gen_labels.labelling_pool several categories share; None: workers."""
-    if category not in CATEGORIES:
-        raise UserError(f"unknown category {category!r}; known: {', '.join(CATEGORIES)}")
-    seed = SEEDS[category] if seed is None else int(seed)
+    seeds only); pool: a gen_labels.labelling_pool several calls share; None: workers."""
+    seeds = None if seed is None else {category: int(seed)}
+    return generate_many([category], n, seeds, workers, pool)[category]
+
+
+def generate_many(categories: list[str], n: int = SIZE, seeds: dict[str, int] | None = None,
+                  workers: int | None = None, pool: Any = None) -> dict[str, tuple[list[SuiteItem], dict[str, Any]]]:
+    """Several categories' first n items, as generate gives each, made as one stream of jobs (no
+    worker waits for another's last chunk of a category); stats' wall_s and items_per_s are the run's."""
+    unknown = [c for c in categories if c not in CATEGORIES]
+    if unknown:
+        raise UserError(f"unknown category {unknown[0]!r}; known: {', '.join(CATEGORIES)}")
+    seed_of = {c: int((seeds or {}).get(c, SEEDS[c])) for c in categories}
     workers = default_workers() if workers is None else workers
     t0 = time.perf_counter()
-    pending = {i: 0 for i in range(n)}
-    done: dict[int, SuiteItem] = {}
-    redraws = 0
+    pending = {(c, i): 0 for c in categories for i in range(n)}
+    done: dict[tuple[str, int], SuiteItem] = {}
+    redraws = dict.fromkeys(categories, 0)
     while pending:
-        jobs = [(category, seed, i, a) for i, a in pending.items()]
+        jobs = [(c, seed_of[c], i, a) for (c, i), a in pending.items()]
         retry = {}
-        for (_, _, i, a), item in zip(jobs, run_chunks(make_chunk, jobs, workers, pool=pool)):
+        for (c, _, i, a), item in zip(jobs, run_chunks(make_chunk, jobs, workers, pool=pool)):
             if item is not None:
-                done[i] = item
+                done[c, i] = item
             elif a + 1 < MAX_ATTEMPTS:
-                retry[i] = a + 1
-                redraws += 1
+                retry[c, i] = a + 1
+                redraws[c] += 1
             else:
-                raise RuntimeError(f"{category} item {i}: no standing scene in {MAX_ATTEMPTS} draws")
+                raise RuntimeError(f"{c} item {i}: no standing scene in {MAX_ATTEMPTS} draws")
         pending = retry
-    items = [done[i] for i in range(n)]
     wall = time.perf_counter() - t0
-    stats = {"wall_s": wall, "items_per_s": n / wall if wall else float("inf"), "workers": workers,
-             "redraws": redraws, "disagreements": sum(bool(it.meta["disagreement"]) for it in items),
-             "candidates": sum(len(it.candidates) for it in items)}
-    return items, stats
+    out = {}
+    for c in categories:
+        items = [done[c, i] for i in range(n)]
+        out[c] = items, {"wall_s": wall, "items_per_s": n * len(categories) / wall if wall else float("inf"),
+                         "workers": workers, "redraws": redraws[c],
+                         "disagreements": sum(bool(it.meta["disagreement"]) for it in items),
+                         "candidates": sum(len(it.candidates) for it in items)}
+    return out
 
 
 def to_suite(sid: str, items: list[SuiteItem]) -> Suite:
@@ -182,23 +194,21 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     ids = generated_ids()
     cats = [c.strip() for c in args.only.split(",")] if args.only else list(ids.values())
-    total, wall = 0, 0.0
     workers = default_workers() if args.workers is None else args.workers
     pool = labelling_pool(workers)
     with pool if pool is not None else _nothing():
-        for cat in cats:
-            items, stats = generate(cat, args.n, workers=workers, pool=pool)
-            sid = suite_id(cat)
-            path = write_gz(items, Path(args.out) / f"{sid}.jsonl.gz" if args.out else suite_path(sid))
-            total, wall = total + len(items), wall + stats["wall_s"]
-            print(f"{sid}\t{len(items)} items\t{to_suite(sid, items).hash}\t{stats['items_per_s']:.1f} items/s\t"
-                  f"{stats['disagreements']} disagreements\t{path}", flush=True)
-    print(f"{total} items in {wall:.1f} s: {total / wall:.1f} items/s with physics labels ({LABEL_MODE})")
+        made = generate_many(cats, args.n, workers=workers, pool=pool)
+    total, wall = 0, 0.0
+    for cat, (items, stats) in made.items():
+        sid = suite_id(cat)
+        path = write_gz(items, Path(args.out) / f"{sid}.jsonl.gz" if args.out else suite_path(sid))
+        total, wall = total + len(items), stats["wall_s"]
+        print(f"{sid}\t{len(items)} items\t{to_suite(sid, items).hash}\t{stats['disagreements']} disagreements"
+              f"\t{path}", flush=True)
+    print(f"{total} items in {wall:.1f} s: {total / wall:.1f} items/s with physics labels ({LABEL_MODE}, "
+          f"{workers} worker{'s' if workers != 1 else ''})")
     return 0
 
-
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
 
 
 def listing() -> list[dict[str, Any]]:
@@ -242,3 +252,7 @@ def file_info(path: Path) -> dict[str, Any]:
             disagreements += bool(raw.get("meta", {}).get("disagreement"))
     return {"items": len(hashes), "hash": hashlib.sha256("".join(hashes).encode()).hexdigest()[:HASH_LEN],
             "disagreements": disagreements}
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from typing import Any, Literal
@@ -81,6 +82,8 @@ class World:
         self._bodies: list[int] = []
         self.rng = np.random.default_rng(0)
         self.seed: int | None = None
+        self._put: SceneState | None = None  # the state put_back last checked, and its seed
+        self._put_seed = 0
 
     # -- building ----------------------------------------------------------------------
     def reset(self, seed: int) -> SceneState:
@@ -130,6 +133,32 @@ class World:
         self._robot = None
         self._built = True
         self._bodies = [create_object(p, cid, o, pose) for o, pose in zip(state.objects, state.poses)]
+
+    def put_back(self, state: SceneState) -> None:
+        """Move every object to the state's pose, at rest, as load(state) would, without rebuilding.
+
+        For a state with this world's objects (in the same order) and no arm loaded; anything else
+        loads. Each body's collision object leaves the world and comes back (a filter reset), which
+        drops its contact caches, so what follows is step for step what follows load(state)
+        (tests/physics/test_put_back.py compares the poses bit for bit). Costs microseconds where a
+        load costs milliseconds. The world's Generator is reseeded as load does.
+        """
+        if (not self._built or self._robot is not None
+                or tuple(self.config.objects) != tuple(state.objects)):
+            self.load(state)
+            return
+        if state is not self._put:  # the same state again (each candidate of an item): checked once
+            _check_rebuildable(state)
+            self._put, self._put_seed = state, int(state.state_id, 16)
+        p, cid = self._p, self._cid
+        for body, pose in zip(self._bodies, state.poses):
+            p.resetBasePositionAndOrientation(body, pose.position, pose.orientation, physicsClientId=cid)
+            p.resetBaseVelocity(body, (0, 0, 0), (0, 0, 0), physicsClientId=cid)
+            # in the world's order, as load creates them: the collision objects' order decides the solver's
+            p.setCollisionFilterGroupMask(body, -1, 1, -1, physicsClientId=cid)
+        self._sim.steps = 0
+        self.seed = self._put_seed
+        self.rng = np.random.default_rng(self.seed)
 
     def state(self) -> SceneState:
         """The scene as it is now."""
@@ -221,9 +250,8 @@ class World:
 
     def _reach(self, grasp: np.ndarray, release: np.ndarray) -> str:
         """Empty if the arm can reach both poses, else why not."""
-        kin, seed = Robot.kinematics(), Robot.home()
         for label, pt in (("grasp", grasp), ("release", release)):
-            if kin.ik(pt, down_rotation(0.0), seed)[1] > IK_POS_TOL:
+            if not _reachable(*(float(c) for c in pt)):
                 return f"the {label} point {np.round(pt, 3).tolist()} is out of the arm's reach"
         return ""
 
@@ -305,6 +333,13 @@ class World:
             self.close()
         except Exception:
             pass
+
+
+@functools.lru_cache(maxsize=4096)
+def _reachable(x: float, y: float, z: float) -> bool:
+    """Whether the tool reaches the point pointing down, from home (a grasp point comes back for
+    every candidate action on the same scene: the IK is asked once)."""
+    return bool(Robot.kinematics().ik(np.array((x, y, z)), down_rotation(0.0), Robot.home())[1] <= IK_POS_TOL)
 
 
 def _top_of(state: SceneState, source: int) -> int:

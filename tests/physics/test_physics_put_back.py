@@ -1,0 +1,61 @@
+"""World.put_back: the objects moved back to a state's poses give, step for step, what a fresh load gives."""
+
+from __future__ import annotations
+
+import pytest
+
+from llmscaffold.core.types import Action
+from llmscaffold.evals.gen_suites import load_generated
+from llmscaffold.physics import World
+
+from physics_helpers import tower
+
+ACTIONS = [Action(source=s, target=t, position=p) for s, t, p in
+           ((3, 0, "top"), (4, 2, "top"), (0, 4, "next"), (3, 4, "top"), (4, 0, "front"), (2, 3, "top"))]
+
+
+def _fresh(state, action, seed):
+    with World.from_state(state) as world:
+        return world.execute(action, "kinematic", seed=seed).state_after
+
+
+@pytest.mark.parametrize("sid", ["gen-plank-bridge-v1", "gen-lying-cylinder-v1", "gen-offset-topple-v1"])
+def test_put_back_is_bit_for_bit_a_fresh_load(sid):
+    items = load_generated(sid).items[:3]
+    world = World.from_state(items[0].state)
+    try:
+        for item in items:
+            for k, action in enumerate(item.candidates):
+                world.put_back(item.state)  # after an earlier action, and after another item's scene
+                got = world.execute(action, "kinematic", seed=k).state_after
+                assert got.poses == _fresh(item.state, action, k).poses, (item.id, action)
+    finally:
+        world.close()
+
+
+def test_put_back_after_a_fall_forgets_the_contacts():
+    # the plain move (no filter reset) keeps contact caches: a tower knocked over and put back
+    # then stands differently from a fresh load; put_back must not
+    state = tower(3, extra=[("sphere", (0.75, 0.2, 0.425)), ("cube", (0.6, -0.2, 0.425))])
+    world = World.from_state(state)
+    try:
+        for seed, action in enumerate(ACTIONS):
+            world.put_back(state)
+            assert world.state().poses == state.poses
+            assert world.execute(action, "kinematic", seed=seed).state_after.poses == \
+                _fresh(state, action, seed).poses, action
+    finally:
+        world.close()
+
+
+def test_put_back_loads_where_it_cannot_move():
+    state = tower(2, extra=[("sphere", (0.75, 0.2, 0.425))])
+    other = tower(3)
+    with World.from_state(state) as world:
+        world.put_back(other)  # other objects: a load
+        assert world.state().objects == other.objects and world.state().poses == other.poses
+        world.show_arm()
+        world.put_back(other)  # with the arm loaded: a load, which drops the arm
+        assert world._robot is None and world.state().poses == other.poses
+        world.put_back(other)
+        assert world.seed == int(other.state_id, 16)  # the world's Generator reseeded as load does
