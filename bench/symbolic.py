@@ -2,12 +2,21 @@
 
 Run: python bench/symbolic.py [--quick] [--json PATH] [--floor NAME=VALUE] [--seeds 5] [--n 1000]
 [--arm-n 500] [--arm-seeds 3] [--speed-n 20000] [--skip-physics] [--skip-shapes] [--shape-n 300]
-[--shape-seeds 3] [--shape-arm-n 60].
+[--shape-seeds 3] [--shape-arm-n 60] [--draws 6].
 
 Figures, each the median and range over seeds (never the fastest chunk), with its floor:
-- per new shape (cylinder upright and lying, cone, plank, tall box): agreement with kinematic
-  physics (floor 97%, median over seeds) and with arm physics (printed), random sessions of 3
-  cubes + 2 of the shape; effect predictions for 5 objects of the new shapes mixed (one of each
+- per new shape (cylinder upright and lying, cone, plank, tall box), random sessions of 3 cubes
+  + 2 of the shape: the agreement with kinematic physics on the jitter-stable actions (floor 97%,
+  median over seeds). Every action is also executed `--draws` (6) times more from a fresh
+  rebuild of its state, each with its own release jitter (4-8 mm, physics.world.JITTER); it is
+  jitter-stable when the session's run and all the re-runs end in the same outcome (relation
+  triples and tower height), and the figure is the share of those whose prediction is that
+  outcome (the sessions and actions are those drawn, no other filter). Beside it (info): the
+  strict agreement over every action (the session's run against the prediction), the jitter
+  ceiling (the mean share of an action's runs its most frequent outcome takes: the best a
+  prediction blind to the jitter can score, an estimate that reads high with few runs) and the
+  share of the actions that are jitter-decided (not stable); the agreement with arm physics
+  (info, no re-runs); effect predictions for 5 objects of the new shapes mixed (one of each
   shape but the sphere), warm and cold (info: issue 12's speed floors are the cube/sphere mix's);
 - effect predictions per second for 5 mixed objects (5 cubes, or 4 cubes + 1 sphere: the scenes
   whose speed issue 12 says must "stay"), warm >= 50,000/s and cold >= 25,000/s (issue 12's
@@ -165,53 +174,122 @@ def throughput(n: int, seed: int, mixed: bool = False) -> dict[str, float]:
     return out
 
 
-def agreement(mode: str, n: int, seed: int, configs=CONFIGS) -> dict:
-    """Compare physics outcomes with predictions over n random actions (sessions alternate configs)."""
+def outcome_key(state: SceneState):
+    """What agreement compares: the relation triples and the tower height (None for a state the
+    symbolic reading refuses, e.g. an object off the table)."""
+    try:
+        graph = SceneGraph.from_state(state)
+    except ValueError:
+        return None
+    return graph.relation_triples(), graph.tower_height()
+
+
+def describe(state: SceneState) -> str:
+    """Each object's index, shape, position and (when turned) orientation, for printed examples."""
+    def turned(q) -> str:
+        return "" if abs(abs(q[3]) - 1.0) < 1e-4 else " q(" + ",".join(f"{c:.3f}" for c in q) + ")"
+
+    return " ".join(f"{i}:{o.shape}({p.position[0]:.3f},{p.position[1]:.3f},{p.position[2]:.3f}{turned(p.orientation)})"
+                    for i, (o, p) in enumerate(zip(state.objects, state.poses)))
+
+
+def jitter_draws(probe, state: SceneState, action: Action, mode: str, seeds) -> Counter:
+    """The outcomes of the action executed from a fresh rebuild of the state (World.load on the
+    reused probe world: one client) once per seed, each with that seed's release jitter."""
+    outs: Counter = Counter()
+    for s in seeds:
+        probe.load(state, seed=0)
+        outs[outcome_key(probe.execute(action, mode, seed=s).state_after)] += 1
+    return outs
+
+
+def agreement(mode: str, n: int, seed: int, configs=CONFIGS, draws: int = 0, keep: int = 8) -> dict:
+    """Compare physics outcomes with predictions over n random actions (sessions alternate configs).
+
+    draws > 0: each action is also executed `draws` times from a fresh rebuild of its state with
+    its own release jitter (the sessions, actions and their physics are the same as with none).
+    An action is jitter-stable when the session's outcome and every draw's are one and the same;
+    the result then also counts the stable actions ("stable") and those predicted ("stable_agree"),
+    the summed share of the action's runs (the session's and the draws) that the most frequent
+    outcome takes ("ceiling": the best a jitter-blind prediction agrees, per action), the summed
+    share of the runs the prediction takes ("expected"), and the disagreements by what the draws say
+    ("jitter_kinds", examples of model errors in "model_errors").
+    """
     from llmscaffold.physics import World
 
     rng = np.random.default_rng(seed)
     model = EffectModel()
     agree, total, phys_s, sym_s = 0, 0, 0.0, 0.0
+    stable = stable_agree = 0
+    ceiling = expected = 0.0
     kinds: Counter = Counter()
+    jitter_kinds: Counter = Counter()
     examples: list[str] = []
+    model_errors: list[str] = []
     session = 0
-    while total < n:
-        name, shapes = configs[session % len(configs)]
-        rests = [w.split(":") for w in shapes]  # "cylinder:lying": that shape, starting in that rest
-        with World(WorldConfig(objects=make_objects([r[0] for r in rests]))) as world:
-            state = start_state(world, rests, seed * 10_000 + session)
-            for _ in range(10):
-                if total >= n:
-                    break
-                action = random_action(rng, 5)
-                t0 = time.perf_counter()
-                pred = model.predict(state, action)
-                sym_s += time.perf_counter() - t0
-                t0 = time.perf_counter()
-                out = world.execute(action, mode)
-                phys_s += time.perf_counter() - t0
-                total += 1
-                try:
-                    graph = SceneGraph.from_state(out.state_after)
-                except ValueError as exc:  # the physics left a state we refuse (e.g. off the table)
-                    kinds[f"physics state refused ({out.status.value})"] += 1
-                    if len(examples) < 8:
-                        examples.append(f"{name} {action}: {exc}")
-                    break
-                same = graph.relation_triples() == tuple((("on", "next", "front")[c], s, o) for c, s, o in pred.rels)
-                same = same and graph.tower_height() == pred.tower_height
-                if same:
-                    agree += 1
-                else:
-                    kinds[f"physics {out.status.value}, predicted {pred.status.value}"
-                          f"{', fell' if out.fell else ''}"] += 1
-                    if len(examples) < 8:
-                        examples.append(f"{name} {action}: physics {graph.relation_triples()} h{graph.tower_height()}"
-                                        f" vs predicted {pred.relations()} h{pred.tower_height}")
-                state = out.state_after
-        session += 1
+    probe = World(WorldConfig(objects=make_objects([w.split(":")[0] for w in configs[0][1]]))) if draws else None
+    try:
+        while total < n:
+            name, shapes = configs[session % len(configs)]
+            rests = [w.split(":") for w in shapes]  # "cylinder:lying": that shape, starting in that rest
+            with World(WorldConfig(objects=make_objects([r[0] for r in rests]))) as world:
+                state = start_state(world, rests, seed * 10_000 + session)
+                for _ in range(10):
+                    if total >= n:
+                        break
+                    action = random_action(rng, 5)
+                    t0 = time.perf_counter()
+                    pred = model.predict(state, action)
+                    sym_s += time.perf_counter() - t0
+                    predicted = (tuple((("on", "next", "front")[c], s, o) for c, s, o in pred.rels), pred.tower_height)
+                    outs = (jitter_draws(probe, state, action, mode, (seed * 1_000_003 + total * 101 + k
+                                                                      for k in range(draws)))
+                            if probe is not None else None)
+                    t0 = time.perf_counter()
+                    out = world.execute(action, mode)
+                    phys_s += time.perf_counter() - t0
+                    total += 1
+                    got = outcome_key(out.state_after)
+                    same = got == predicted
+                    agree += same
+                    if outs is not None:
+                        runs = outs + Counter([got])
+                        ceiling += runs.most_common(1)[0][1] / (draws + 1)
+                        expected += runs[predicted] / (draws + 1)
+                        if len(runs) == 1:
+                            stable += 1
+                            stable_agree += same
+                        if same:
+                            pass
+                        elif got not in outs:
+                            jitter_kinds["the session's outcome is none of the draws'"] += 1
+                        elif len(outs) > 1:
+                            jitter_kinds["jitter-decided, prediction among the draws" if outs[predicted]
+                                         else "jitter-decided, prediction in no draw"] += 1
+                        else:
+                            jitter_kinds["every draw the same, prediction differs (a model error)"] += 1
+                            if len(model_errors) < keep:
+                                model_errors.append(f"{action} on {describe(state)}: physics {got} vs predicted "
+                                                    f"{predicted}")
+                    if got is None:  # the physics left a state we refuse (e.g. off the table)
+                        kinds[f"physics state refused ({out.status.value})"] += 1
+                        if len(examples) < keep:
+                            examples.append(f"{name} {action}: {describe(out.state_after)}")
+                        break
+                    if not same:
+                        kinds[f"physics {out.status.value}, predicted {pred.status.value}"
+                              f"{', fell' if out.fell else ''}"] += 1
+                        if len(examples) < keep:
+                            examples.append(f"{name} {action}: physics {got[0]} h{got[1]}"
+                                            f" vs predicted {pred.relations()} h{pred.tower_height}")
+                    state = out.state_after
+            session += 1
+    finally:
+        if probe is not None:
+            probe.close()
     return {"agree": agree, "total": total, "phys_s": phys_s / total, "sym_s": sym_s / total,
-            "kinds": kinds, "examples": examples}
+            "kinds": kinds, "examples": examples, "stable": stable, "stable_agree": stable_agree,
+            "ceiling": ceiling, "expected": expected, "jitter_kinds": jitter_kinds, "model_errors": model_errors}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -228,6 +306,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--shape-n", type=int, default=None, help="kinematic actions per new shape and seed (300)")
     parser.add_argument("--shape-seeds", type=int, default=None, help="kinematic seeds per new shape (3)")
     parser.add_argument("--shape-arm-n", type=int, default=None, help="arm actions per new shape and seed, 2 seeds (60)")
+    parser.add_argument("--draws", type=int, default=6, help="fresh-jitter re-runs per kinematic action of a new "
+                        "shape, to tell the jitter-stable actions (6)")
     args = parser.parse_args(argv)
     q = args.quick
     n = args.n or (150 if q else 1000)
@@ -237,6 +317,8 @@ def main(argv: list[str] | None = None) -> int:
     arm_seeds = args.arm_seeds or (1 if q else 3)
     if min(n, arm_n, speed_n, seeds, arm_seeds) < 1:
         parser.error("--n, --arm-n, --speed-n, --seeds and --arm-seeds must be positive")
+    if args.draws < 1:
+        parser.error("--draws must be positive (the jitter-stable actions need at least one re-run)")
     gate = Gate("symbolic", args)
     runs = [throughput(speed_n, seed) for seed in range(seeds)]
     # cold and warm side by side: warm reuses the scene analysis for the 10 actions of a step
@@ -276,24 +358,44 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def shape_agreement(gate: Gate, args, quick: bool) -> None:
-    """Per new shape: agreement with kinematic physics (gated, median over seeds) and arm physics."""
+    """Per new shape: agreement with kinematic physics on the jitter-stable actions (gated, median
+    over seeds), beside it the strict agreement, the jitter ceiling and the share of jitter-decided
+    actions (info); agreement with arm physics (info)."""
     n = args.shape_n or (60 if quick else 300)
     seeds = args.shape_seeds or (2 if quick else 3)
     arm_n = args.shape_arm_n or (15 if quick else 60)
+    draws = args.draws
     for shape, shapes in SHAPE_CONFIGS.items():
         cfg = ((f"3 cubes + 2 {shape}", shapes),)
-        for mode, count, floor in (("kinematic", n, SHAPE_FLOOR), ("arm", arm_n, None)):
-            if mode not in args.modes:
-                continue
-            per_seed = [agreement(mode, count, seed, cfg) for seed in range(7, 7 + (seeds if mode == "kinematic" else 2))]
-            gate.figure(f"agreement_{mode}_{shape}", f"agreement with {mode} physics, 3 cubes + 2 {shape.replace('_', ' ')}s "
-                        f"({per_seed[0]['total']} random actions per seed)",
-                        [r["agree"] / r["total"] for r in per_seed], "seeds", floor=floor, fmt=".1%")
+        what = f"3 cubes + 2 {shape.replace('_', ' ')}s"
+        if "kinematic" in args.modes:
+            per_seed = [agreement("kinematic", n, seed, cfg, draws=draws) for seed in range(7, 7 + seeds)]
+            total = per_seed[0]["total"]
+            gate.figure(f"agreement_kinematic_{shape}", f"agreement with kinematic physics on the jitter-stable "
+                        f"actions (the session run and {draws} fresh-jitter re-runs end alike), {what} ({total} random "
+                        "actions per seed)", [r["stable_agree"] / max(1, r["stable"]) for r in per_seed], "seeds",
+                        floor=SHAPE_FLOOR, fmt=".1%")
+            gate.figure(f"agreement_kinematic_all_{shape}", "info: strict agreement, every action (the session run)",
+                        [r["agree"] / r["total"] for r in per_seed], "seeds", fmt=".1%")
+            gate.figure(f"jitter_ceiling_{shape}", f"info: jitter ceiling: the mean share of the {draws + 1} runs "
+                        "of an action that its most frequent outcome takes", [r["ceiling"] / r["total"]
+                                                                             for r in per_seed], "seeds", fmt=".1%")
+            gate.figure(f"jitter_decided_{shape}", "info: share of the actions that are jitter-decided (not stable)",
+                        [1 - r["stable"] / r["total"] for r in per_seed], "seeds", fmt=".1%")
             kinds: Counter = Counter()
             for r in per_seed:
+                kinds.update(r["jitter_kinds"])
+            for kind, count in kinds.most_common():
+                gate.note(f"disagreement: {kind}: {count}")
+        if "arm" in args.modes:
+            per_seed = [agreement("arm", arm_n, seed, cfg) for seed in range(7, 9)]
+            gate.figure(f"agreement_arm_{shape}", f"agreement with arm physics, {what} ({per_seed[0]['total']} "
+                        "random actions per seed)", [r["agree"] / r["total"] for r in per_seed], "seeds", fmt=".1%")
+            kinds = Counter()
+            for r in per_seed:
                 kinds.update(r["kinds"])
-            for kind, count_ in kinds.most_common(3):
-                gate.note(f"disagreement: {kind}: {count_}")
+            for kind, count in kinds.most_common(3):
+                gate.note(f"disagreement: {kind}: {count}")
 
 
 if __name__ == "__main__":
