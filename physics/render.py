@@ -129,6 +129,7 @@ def render_view(p: Any, cid: int, width: int = DEFAULT_W, height: int = DEFAULT_
         from llmscaffold.core.types import UserError
 
         raise UserError(f"unknown view {view!r}; use one of: {', '.join(VIEWS)}")
+    _check_size(width, height)  # before the camera is fitted to a picture of that shape
     pts = object_points(p, cid) if points is None else list(points)
     return render(p, cid, width, height, frame(pts, view, width / height), shadow)
 
