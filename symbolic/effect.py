@@ -48,7 +48,7 @@ from . import _fast
 from .falls import FALL_GAP, STABLE_FRAC, _toppling, settle as _settle
 from .general import gen_of
 from .general_effect import place_general
-from .scene import _CACHE, Analysis, Layout, Pending, read, remember, remember_moved
+from .scene import _CACHE, Analysis, Layout, Pending, analyse_moved, read, remember, remember_moved
 
 __all__ = ["EffectModel", "Prediction", "FALL_GAP", "STABLE_FRAC", "place", "release", "transition"]
 
@@ -66,15 +66,18 @@ _POSITION_CODE = {"top": 0, "next": 1, "front": 2}
 
 
 class Prediction:
-    """What the effect model expects one action to do (read-only; heights and relations are
-    computed on first access)."""
+    """What the effect model expects one action to do (read-only; the predicted state, heights
+    and relations are built on first access)."""
 
-    __slots__ = ("state_after", "moved", "fell", "status", "grasped", "_before", "_after")
+    __slots__ = ("_state", "moved", "fell", "status", "grasped", "_before", "_after", "_lay", "_poses", "_d")
 
-    def __init__(self, state_after: SceneState, moved: tuple[int, ...], fell: bool, status: OutcomeStatus,
-                 grasped: int, before: Analysis, after) -> None:
-        self.state_after = state_after
-        """The predicted settled scene."""
+    def __init__(self, state_after: SceneState | None, moved: tuple[int, ...], fell: bool, status: OutcomeStatus,
+                 grasped: int, before: Analysis, after, lay: Layout | None = None, poses=None,
+                 displacement: float = DEFAULT_DISPLACEMENT) -> None:
+        # state_after None: only `grasped` moved, to its place in `lay` (whose poses are None if it
+        # moved: they are the old `poses` with its own replaced), and `after` is None (analysed on
+        # first use, from `before`) or that analysis; state_after() builds the state then.
+        self._state = state_after
         self.moved = moved
         """Objects that changed place (by more than 1 cm), ascending."""
         self.fell = fell
@@ -85,21 +88,60 @@ class Prediction:
         """The object actually picked up (the top of the source's stack)."""
         self._before = before
         self._after = after
+        self._lay = lay
+        self._poses = poses
+        self._d = displacement
+
+    @property
+    def state_after(self) -> SceneState:
+        """The predicted settled scene."""
+        state = self._state
+        if state is None:
+            state = self._build_state()
+        return state
+
+    def _build_state(self) -> SceneState:
+        # the state of the common case (only `grasped` moved), and its cache entry, as predict
+        # built them before they were made lazy: the same poses, the same analysis
+        lay = self._lay
+        poses = lay.poses
+        if poses is None:
+            g = self.grasped
+            poses = list(self._poses)
+            poses[g] = _fast.pose((lay.x[g], lay.y[g], lay.z[g]))
+            poses = lay.poses = tuple(poses)
+            self._poses = None
+        state = self._state = _fast.state(lay.objects, poses)
+        after = self._after
+        if after is None:
+            self._after = remember_moved(state, lay, self._before, self.grasped, self._d)
+        else:  # analysed already
+            remember(state, lay, after, self._d)
+        return state
+
+    def _analyse(self) -> Analysis:
+        after = self._after
+        if after is None:  # only `grasped` moved, with nothing on it: no cache entry yet
+            after = analyse_moved(self._lay, self._before, self.grasped, self._d, True)
+        else:  # a Pending or a cache entry
+            after = after.get()
+        self._after = after
+        return after
 
     @property
     def analysis(self) -> Analysis:
         """Supports, levels and relations of the predicted state."""
         after = self._after
-        if after.__class__ is not Analysis:  # a Pending or a cache entry
-            after = self._after = after.get()
+        if after.__class__ is not Analysis:
+            after = self._analyse()
         return after
 
     @property
     def tower_height(self) -> int:
         """Height of the tallest tower standing afterwards."""
         after = self._after  # self.analysis, inlined: read for every candidate action
-        if after.__class__ is not Analysis:  # a Pending or a cache entry
-            after = self._after = after.get()
+        if after.__class__ is not Analysis:
+            after = self._analyse()
         return after.height
 
     @property
@@ -116,8 +158,8 @@ class Prediction:
     def noop(self) -> bool:
         """True if the relations afterwards equal the relations before."""
         after = self._after  # self.analysis, inlined: read for every candidate action
-        if after.__class__ is not Analysis:  # a Pending or a cache entry
-            after = self._after = after.get()
+        if after.__class__ is not Analysis:
+            after = self._analyse()
         return after.rels == self._before.rels
 
     @property
@@ -195,6 +237,9 @@ class EffectModel:
         else:
             on_stack = False
         # The common case, without the general path's copies: only g moves, nothing falls.
+        # The state and its analysis are built on first use (most candidates are read for their
+        # height or noop only): the Prediction holds the new layout, whose poses are the old ones
+        # with g's replaced once built.
         x, y, z = lay.x, lay.y, lay.z
         moved = ()
         ddx, ddy, ddz = rx - x[g], ry - y[g], cz - z[g]
@@ -203,17 +248,14 @@ class EffectModel:
             nx[g], ny[g], nz[g] = rx, ry, cz
             if on_stack and _toppling(lay, ana, g, land, nx, ny):
                 return self._settled(lay, ana, g, land, rx, ry, cz)
-            poses = list(poses)
-            poses[g] = _fast.pose((rx, ry, cz))
-            poses = tuple(poses)
             if ddx * ddx + ddy * ddy + ddz * ddz > MOVED_TOL * MOVED_TOL:
                 moved = (g,)
-            x, y, z = tuple(nx), tuple(ny), tuple(nz)
+            new = Layout(tuple(nx), tuple(ny), tuple(nz), lay.h, lay.sph, lay.objects, None, lay.pairs)
         elif on_stack and _toppling(lay, ana, g, land, x, y):
             return self._settled(lay, ana, g, land, rx, ry, cz)
-        after = _fast.state(lay.objects, poses)
-        entry = remember_moved(after, Layout(x, y, z, lay.h, lay.sph, lay.objects, poses, lay.pairs), ana, g, d)
-        return Prediction(after, moved, False, _OK, g, ana, entry)
+        else:
+            new = Layout(x, y, z, lay.h, lay.sph, lay.objects, poses, lay.pairs)
+        return Prediction(None, moved, False, _OK, g, ana, None, new, poses, d)
 
     def _general(self, state: SceneState, lay: Layout, ana: Analysis, action: Action) -> Prediction:
         """predict for a scene with shapes beyond cubes and spheres (symbolic/general_effect.py)."""

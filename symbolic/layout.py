@@ -105,6 +105,10 @@ def _layout_general(objects, poses, hs, sph, pairs) -> Layout:
 # entry lives; ObjectSpec is frozen and a tuple cannot change. None for objects that fail a
 # check (their layout is read the long way, which names the fault). Bounded.
 _SIZES: dict[int, tuple] = {}
+# The same keyed by the ids of the objects themselves: a SceneState built by pydantic (physics'
+# states, a scene read back) holds a new tuple of the same ObjectSpec instances, which the entry
+# holds (so their ids are not reused while it lives). Bounded.
+_SIZES_BY_ITEMS: dict[tuple, tuple] = {}
 
 
 def _sizes(objects) -> "tuple[tuple, tuple, tuple] | None":
@@ -113,6 +117,10 @@ def _sizes(objects) -> "tuple[tuple, tuple, tuple] | None":
         return hit[1]
     if objects.__class__ is not tuple:
         return None
+    key = tuple(map(id, objects))
+    hit = _SIZES_BY_ITEMS.get(key)
+    if hit is not None:  # the entry holds those very objects: equal ids are the same objects
+        return hit[1]
     hs, sph, is_gen = [], [], False
     for obj in objects:
         size = obj.size
@@ -125,6 +133,9 @@ def _sizes(objects) -> "tuple[tuple, tuple, tuple] | None":
     hs = tuple(hs)
     out = (hs, tuple(sph), _pairs(hs), is_gen)
     _SIZES[id(objects)] = (objects, out)
+    if len(_SIZES_BY_ITEMS) >= 256:
+        _SIZES_BY_ITEMS.clear()
+    _SIZES_BY_ITEMS[key] = (objects, out)
     return out
 
 
