@@ -92,7 +92,6 @@ def _shard_task(spec: tuple, bench: tuple, model: str, key: str, items: list[tup
     since it last reported.
     """
     from llmscaffold.backends import ratelimit
-    from llmscaffold.backends.types import Request
     from llmscaffold.core.ray_executor import worker_parts
 
     yield "pid", os.getpid()
@@ -106,16 +105,9 @@ def _shard_task(spec: tuple, bench: tuple, model: str, key: str, items: list[tup
         raise UserError(f"model {model}: a Ray worker builds it as {mine}, the driver as {key}; give the "
                         "model's options on the command line (--api-base) so both agree")
     tasks = [(run.tasks[t], variant, k) for t, variant, k in items]
-    requests = [
-        Request.model_construct(
-            messages=run._messages(task, variant, structured, observation), temperature=cfg.temperature,
-            max_tokens=cfg.max_tokens, sample_index=k,
-            json_schema=run._schema(len(task.shown)) if structured else None,
-        )
-        for task, variant, k in tasks
-    ]
     rows, errors = [], []
-    for (task, variant, k), comp in zip(tasks, client.complete_many(requests, return_errors=True)):
+    for (task, variant, k), comp in zip(tasks, client.complete_many(run._requests(tasks, structured, observation),
+                                                                      return_errors=True)):
         if comp.error:
             errors.append(comp.error)
             rows.append(None)

@@ -319,6 +319,22 @@ class _Run:
             self.imager.close()
             self.imager = None
 
+    def _requests(self, batch: list[tuple[_Task, str, int]], structured: bool, observation: str) -> list[Any]:
+        """The requests of (task, variant, sample) triples, as the local run and a Ray worker send them."""
+        from llmscaffold.backends.types import Request
+
+        cfg = self.config
+        # The config already bounds temperature, max_tokens and samples, and the client checks
+        # the messages: built without re-validation (it copied every prompt per request).
+        return [
+            Request.model_construct(
+                messages=self._messages(task, variant, structured, observation), temperature=cfg.temperature,
+                max_tokens=cfg.max_tokens, sample_index=k,
+                json_schema=self._schema(len(task.shown)) if structured else None,
+            )
+            for task, variant, k in batch
+        ]
+
     def _schema(self, n: int) -> dict[str, Any]:
         from llmscaffold.core.parsing import choice_schema
 
@@ -328,8 +344,6 @@ class _Run:
 
     def model(self, model: str, client: Any, observation: str = "text") -> None:
         """Ask one model everything not yet stored, batch by batch; stop at a failing batch."""
-        from llmscaffold.backends.types import Request
-
         # LLMClient.prefers_structured already falls back to its backend's preference
         cfg, structured = self.config, bool(getattr(client, "prefers_structured", False))
         key = observed_key(model_key(model, client), observation, cfg.image_size)
@@ -342,17 +356,7 @@ class _Run:
         ]
         for start in range(0, len(pending), cfg.chunk):
             batch = pending[start : start + cfg.chunk]
-            # The config already bounds temperature, max_tokens and samples, and the client checks
-            # the messages: built without re-validation (it copied every prompt per request).
-            requests = [
-                Request.model_construct(
-                    messages=self._messages(task, variant, structured, observation), temperature=cfg.temperature,
-                    max_tokens=cfg.max_tokens, sample_index=k,
-                    json_schema=self._schema(len(task.shown)) if structured else None,
-                )
-                for task, variant, k in batch
-            ]
-            completions = client.complete_many(requests, return_errors=True)
+            completions = client.complete_many(self._requests(batch, structured, observation), return_errors=True)
             failed = False
             rows = []
             for (task, variant, k), comp in zip(batch, completions):
