@@ -43,7 +43,7 @@ def shipped() -> dict[str, object]:
 def generation(suites: dict, n: int) -> tuple[float, float, int, int, float]:
     """(items, wall s, items equal to the shipped ones, items compared, CPU s of this process and its
     workers) over every category's first n items, one pool of labelling workers and one stream of
-    jobs for all (the clock runs from before the pool starts to after the last item)."""
+    jobs for all (the clock runs from before the pool starts to the last item made)."""
     import resource
 
     from llmscaffold.evals.gen_labels import default_workers, labelling_pool
@@ -53,21 +53,20 @@ def generation(suites: dict, n: int) -> tuple[float, float, int, int, float]:
         own, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
         return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
 
-    total, same = 0, 0
     workers = default_workers()
     t0, c0 = time.perf_counter(), cpu()
     pool = labelling_pool(workers)
     try:
         ids = generated_ids()
         made = generate_many(list(ids.values()), n, workers=workers, pool=pool)
-        for sid, cat in ids.items():
-            items, _ = made[cat]
-            total += len(items)
-            same += sum(a.hash == b.hash for a, b in zip(items, suites[sid].items[:n]))
+        wall = time.perf_counter() - t0  # generation only: the comparison below is the check's
     finally:
         if pool is not None:
             pool.shutdown()  # the workers' CPU time is counted once they are reaped
-    return total, time.perf_counter() - t0, same, total, cpu() - c0
+    used = cpu() - c0
+    total = sum(len(made[cat][0]) for cat in ids.values())
+    same = sum(a.hash == b.hash for sid, cat in ids.items() for a, b in zip(made[cat][0], suites[sid].items[:n]))
+    return total, wall, same, total, used
 
 
 def full_bench(refs: list[str]) -> tuple[float, int, int, int, int]:
