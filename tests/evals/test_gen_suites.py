@@ -33,6 +33,16 @@ def test_same_version_and_seed_give_the_same_suite_whatever_the_workers(sphere_t
     assert stats["items_per_s"] > 0 and stats["candidates"] == sum(len(i.candidates) for i in items)
 
 
+def test_categories_made_as_one_stream_equal_each_made_alone(sphere_top):
+    # interleaved in two workers, each worker's reused world moving between shapes and scenes
+    made = gen_suites.generate_many(["plank-bridge", "sphere-top"], 6, workers=2)
+    assert to_suite("s", made["sphere-top"][0]).hash == to_suite("s", sphere_top[0]).hash
+    alone, _ = generate("plank-bridge", 6, workers=1)
+    assert to_suite("s", made["plank-bridge"][0]).hash == to_suite("s", alone).hash
+    with pytest.raises(gen_suites.UserError, match="unknown category 'pyramid'"):
+        gen_suites.generate_many(["sphere-top", "pyramid"], 1)
+
+
 def test_items_are_stratified_and_every_candidate_labelled(sphere_top):
     items, _ = sphere_top
     heights = set()
