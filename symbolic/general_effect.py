@@ -14,6 +14,8 @@ semantics it shares with the paper-era fast path).
   support polygon, else that part topples.
 - A long object (a plank) tipping over an edge leans: its far end on the table, the rest on the
   edge, tilted (its orientation changes; nothing else's does).
+- A tilted box leaning on the grasped object drops flat where it was (symbolic/leaning.py),
+  before the grasped object is put down.
 - Fallen objects land on the table beside the column (or just clear of the edge they tipped
   over), in the orientation they had, touching nothing and in no relation.
 """
@@ -22,11 +24,13 @@ from __future__ import annotations
 
 import math
 
-from llmscaffold.core.types import TABLE_TOP_Z, TABLE_X, TABLE_Y
+from llmscaffold.core.types import TABLE_TOP_Z, TABLE_X, TABLE_Y, UserError
 
 from .falls import FALL_GAP, STABLE_FRAC
+from .general import _top_at, analyse_general
 from .layout import Layout
 from .layout import LEVEL_TOL, NEAR_PERP, NEAR_TOL
+from .leaning import drop_flat, leaning_on, table_points
 
 CONTACT_MARGIN = 0.001  # as effect.py
 TOP_TOL = 0.003
@@ -56,7 +60,22 @@ def place_general(lay, ana, source: int, target: int, position: int, displacemen
         return _TOO_WIDE
     ext = gen.ext
     eg = ext[g]
+    drops: list[int] = []
     turns: dict[int, tuple] = {}
+    gx0, gy0, gz0 = x[g], y[g], z[g]
+    if lay.poses is not None and any(s is not None for s in gen.settled):
+        drops = leaning_on(lay, ana, g)
+        if drops:  # what leaned on g drops flat before g is put down
+            lay2, more = drop_flat(lay, g, drops)
+            try:
+                ana = analyse_general(lay2, displacement)
+            except UserError:  # it would drop into something: left as it was
+                drops = []
+            else:
+                lay, gen, x, y, z = lay2, lay2.gen, lay2.x, lay2.y, lay2.z
+                ext = gen.ext
+                eg = ext[g]
+                turns.update(more)
     if lay.poses is not None and not gen.round_bottom[g]:
         # let go, a tilted object (a plank that leaned) settles flat on what it meets
         level = gen.settled[g]
@@ -92,6 +111,11 @@ def place_general(lay, ana, source: int, target: int, position: int, displacemen
             if d >= r - CONTACT_MARGIN:
                 continue
             c = z[j] - ext[j][4] + 2.0 * r * (1.0 - d / r) + eg[4]  # a cone as tall as it is wide
+        elif gen.settled[j] is not None and gen.plane[j] is not None:  # a tilted top (a leaning plank)
+            # g's flat bottom meets the plane at its highest over their footprints' overlap: a corner
+            x0, x1 = max(gcx - gwx, gen.cx[j] - gen.wx[j]), min(gcx + gwx, gen.cx[j] + gen.wx[j])
+            y0, y1 = max(gcy - gwy, gen.cy[j] - gen.wy[j]), min(gcy + gwy, gen.cy[j] + gen.wy[j])
+            c = max(_top_at(j, px, py, x, y, z, gen) for px in (x0, x1) for py in (y0, y1)) + eg[4]
         else:
             c = z[j] + ext[j][5] + eg[4]
         d2 = (x[j] - rx) ** 2 + (y[j] - ry) ** 2
@@ -102,17 +126,17 @@ def place_general(lay, ana, source: int, target: int, position: int, displacemen
             if d2 < off:
                 land, off = j, d2
             cz = max(c, cz)
-    gz = z[g] - REACH_CENTRE_Z
+    gz = gz0 - REACH_CENTRE_Z
     rz = cz + 0.001 - REACH_CENTRE_Z
     reach2 = REACH_RADIUS * REACH_RADIUS
-    if x[g] * x[g] + y[g] * y[g] + gz * gz > reach2 or rx * rx + ry * ry + rz * rz > reach2:
+    if gx0 * gx0 + gy0 * gy0 + gz * gz > reach2 or rx * rx + ry * ry + rz * rz > reach2:
         return _UNREACHABLE
     nx, ny, nz = list(x), list(y), list(z)
     nx[g], ny[g], nz[g] = rx, ry, cz
     falling: list[int] = []
     if land >= 0:
         falling = _settle(lay, ana, g, land, level, rx, ry, nx, ny, nz, displacement, turns)
-    return g, nx, ny, nz, falling, land, turns
+    return g, nx, ny, nz, falling + [k for k in drops if k not in falling], land, turns
 
 
 def _quat_mul(a, b) -> tuple[float, float, float, float]:
@@ -258,20 +282,30 @@ def _topples_below(lay, ana, part, mass: float, mx: float, my: float, k: int, nx
         kx, ky = nx[k] + 0.5 * (ek[1] - ek[0]), ny[k] + 0.5 * (ek[3] - ek[2])
         rects = _rects(lay, k, under, kx, ky)
         margin = (1.0 - STABLE_FRAC) * min(gen.r[j] for j in under)
+        feet = table_points(lay, k) if rects else []
+        if feet and _inside(rects + feet, mx / mass, my / mass, margin):
+            # a leaning box, its low end on the table: the stacks under its high end carry a share
+            below = _shared(lay, ana, k, under, kx, ky, mass / (len(rects) + 1), nx, ny)
+            return part + below if below else falling
         if not rects or not _inside(rects, mx / mass, my / mass, margin):
             falling = list(part)
         elif len(rects) > 1:
             # A bridge (a plank across two stacks): each stack carries a share of the load at its
             # contact patch, not the whole load at the bridge's centre of mass.
-            share = mass / len(rects)
-            below: list[int] = []
-            for j in under:
-                for x0, x1, y0, y1 in _rects(lay, k, [j], kx, ky):
-                    cx, cy = 0.5 * (x0 + x1), 0.5 * (y0 + y1)
-                    below += _topples_below(lay, ana, [], share, share * cx, share * cy, j, nx, ny)
+            below = _shared(lay, ana, k, under, kx, ky, mass / len(rects), nx, ny)
             return part + below if below else falling
         k = support[k]
     return falling
+
+
+def _shared(lay, ana, k: int, under, kx: float, ky: float, share: float, nx, ny) -> list[int]:
+    """What falls of the stacks under k when each carries `share` at its contact patch with k."""
+    below: list[int] = []
+    for j in under:
+        for x0, x1, y0, y1 in _rects(lay, k, [j], kx, ky):
+            cx, cy = 0.5 * (x0 + x1), 0.5 * (y0 + y1)
+            below += _topples_below(lay, ana, [], share, share * cx, share * cy, j, nx, ny)
+    return below
 
 
 def _clash(lay, i: int, px: float, py: float, pz: float, nx, ny, nz) -> bool:

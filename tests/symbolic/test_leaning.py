@@ -1,0 +1,84 @@
+"""Leaning planks (symbolic/leaning.py, general_effect): what leans on the grasped object drops flat,
+a leaning plank with its low end on the table carries a load, and what is let go on one meets its
+tilted top. Each scene is a state the kinematic physics left in bench/symbolic.py's plank sessions
+(3 cubes + 2 planks, seeds 7-9), where every release jitter gave the same outcome; the prediction
+is checked against a real PyBullet run from a rebuild of the state."""
+
+from __future__ import annotations
+
+import pytest
+
+from llmscaffold.core.types import Action, Pose, SceneState, WorldConfig, make_objects
+from llmscaffold.symbolic import EffectModel, SceneGraph
+from llmscaffold.symbolic.geometry import rotation
+
+OBJECTS = make_objects(["cube"] * 3 + ["plank"] * 2)
+CUBE_Q = (1.6e-05, -0.000117, -7.8e-05, 1.0)
+
+# plank 3 leans on plank 4 (the same tilt), plank 4 on cube 0, their low ends on the table
+TWO_LEANING = (((0.7608176, 0.0104643, 0.4249866), CUBE_Q), ((0.8959990, 0.2027544, 0.4249853), CUBE_Q),
+               ((0.8379867, -0.3588255, 0.4249853), CUBE_Q),
+               ((0.7668713, 0.1796221, 0.4711384), (-0.1961315, 1.92e-05, -0.000338, 0.9805775)),
+               ((0.7667773, 0.0265957, 0.4807495), (-0.1961336, 9.04e-05, -3.6e-05, 0.9805772)))
+# plank 3 leans on plank 4 (flat on the table)
+ONE_LEANING = (((0.5772599, 0.4561461, 0.4249849), CUBE_Q), ((0.5797842, -0.3486010, 0.4249849), CUBE_Q),
+               ((0.7618706, -0.0643068, 0.4249849), CUBE_Q),
+               ((0.9173883, -0.0595929, 0.4593438), (-0.1433080, 6.08e-05, -0.000391, 0.9896781)),
+               ((0.9027037, -0.2410386, 0.4249853), (-5.6e-06, 7.94e-05, -0.000167, 1.0)))
+# plank 3 leans on cube 0
+ON_A_CUBE = (((0.7368569, 0.0845191, 0.4249821), CUBE_Q), ((0.8183241, -0.2456453, 0.4249850), CUBE_Q),
+             ((0.5879204, 0.2345848, 0.4249850), CUBE_Q),
+             ((0.7360879, 0.2297652, 0.4501530), (-0.1037544, -0.000122, 0.000379, 0.9946029)),
+             ((0.9241957, -0.4858231, 0.4249840), (2.3e-07, -0.000149, -1.0e-05, 1.0)))
+
+
+def _state(poses) -> SceneState:
+    return SceneState(objects=OBJECTS, poses=tuple(Pose(position=p, orientation=q) for p, q in poses))
+
+
+def _key(state: SceneState):
+    graph = SceneGraph.from_state(state)
+    return graph.relation_triples(), graph.tower_height()
+
+
+@pytest.fixture(scope="module")
+def world():
+    from llmscaffold.physics import World
+
+    with World(WorldConfig(objects=OBJECTS)) as w:
+        yield w
+
+
+def _check(world, poses, action: Action):
+    """The prediction and the physics (two release jitters) agree; returns the prediction."""
+    state = _state(poses)
+    pred = EffectModel().predict(state, action)
+    for seed in (1, 2):
+        world.load(state, seed=0)
+        assert _key(world.execute(action, "kinematic", seed=seed).state_after) == _key(pred.state_after)
+    return pred
+
+
+def _tilt(q) -> float:
+    """|cos| of the angle between the plank's thin (vertical when flat) axis and the vertical."""
+    return abs(rotation(q)[2][2])
+
+
+def test_a_plank_leaning_on_the_grasped_one_drops_flat_and_carries_it(world):
+    # plank 4 (under plank 3) goes next to cube 0: plank 3 falls flat to the table, plank 4 lands on it
+    pred = _check(world, TWO_LEANING, Action(source=4, target=0, position="next"))
+    after = pred.state_after.poses
+    assert _tilt(after[3].orientation) > 0.9999 and 3 in pred.moved and pred.fell
+    assert ("on", 4, 3) in _key(pred.state_after)[0]
+
+
+def test_a_load_on_a_leaning_plank_whose_low_end_is_on_the_table_stays(world):
+    # cube 2 put on plank 3, which leans on plank 4: the table holds its low end, nothing falls
+    pred = _check(world, ONE_LEANING, Action(source=2, target=3, position="top"))
+    assert not pred.fell and _key(pred.state_after) == ((("on", 2, 3), ("on", 3, 4)), 3)
+
+
+def test_what_is_let_go_over_a_leaning_plank_meets_its_tilted_top(world):
+    # plank 4 put next to plank 3 lands on plank 3's top where it is, not at its highest point
+    pred = _check(world, ON_A_CUBE, Action(source=4, target=3, position="next"))
+    assert ("on", 4, 3) in _key(pred.state_after)[0]
