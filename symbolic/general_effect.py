@@ -28,6 +28,7 @@ from llmscaffold.core.types import TABLE_TOP_Z, TABLE_X, TABLE_Y, UserError
 
 from .falls import FALL_GAP, STABLE_FRAC
 from .general import _top_at, analyse_general
+from .geometry import _quat_mul, inside_hull as _inside
 from .layout import Layout
 from .layout import LEVEL_TOL, NEAR_PERP, NEAR_TOL
 from .leaning import drop_flat, leaning_on, table_points
@@ -139,13 +140,6 @@ def place_general(lay, ana, source: int, target: int, position: int, displacemen
     return g, nx, ny, nz, falling + [k for k in drops if k not in falling], land, turns
 
 
-def _quat_mul(a, b) -> tuple[float, float, float, float]:
-    ax, ay, az, aw = a
-    bx, by, bz, bw = b
-    return (aw * bx + ax * bw + ay * bz - az * by, aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw, aw * bw - ax * bx - ay * by - az * bz)
-
-
 def _round_contact(lay, g: int, j: int, rx: float, ry: float, gcx: float, gcy: float):
     """Centre height of g (centre of mass at rx, ry; footprint centre gcx, gcy) on first touching j
     when one of them is a sphere; None if it passes beside it."""
@@ -181,43 +175,6 @@ def _rects(lay, g: int, supports, cx: float, cy: float):
         if x1 > x0 and y1 > y0:
             out.append((x0, x1, y0, y1))
     return out
-
-
-def _inside(rects, px: float, py: float, margin: float) -> bool:
-    """Whether (px, py) lies inside the convex hull of the rectangles, at least margin from its edges."""
-    if len(rects) == 1:
-        x0, x1, y0, y1 = rects[0]
-        return x0 + margin <= px <= x1 - margin and y0 + margin <= py <= y1 - margin
-    pts = sorted({(a, c) for x0, x1, y0, y1 in rects for a in (x0, x1) for c in (y0, y1)})
-    hull = _hull(pts)
-    if len(hull) < 3:
-        return False
-    for k in range(len(hull)):
-        (ax, ay), (bx, by) = hull[k], hull[(k + 1) % len(hull)]
-        ex, ey = bx - ax, by - ay
-        length = math.hypot(ex, ey)
-        # counter-clockwise hull: inside is to the left of every edge
-        if (ex * (py - ay) - ey * (px - ax)) / length < margin:
-            return False
-    return True
-
-
-def _hull(pts):
-    """Convex hull (counter-clockwise) of sorted points: Andrew's monotone chain."""
-    def cross(o, a, b):
-        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
-
-    lower: list = []
-    for p in pts:
-        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 0:
-            lower.pop()
-        lower.append(p)
-    upper: list = []
-    for p in reversed(pts):
-        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 0:
-            upper.pop()
-        upper.append(p)
-    return lower[:-1] + upper[:-1]
 
 
 def _settle(lay, ana, g: int, land: int, level, rx: float, ry: float, nx, ny, nz, displacement: float, turns):

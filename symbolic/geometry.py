@@ -1,4 +1,5 @@
-"""What each shape is: extents in closed form (hot paths) and trimesh tables (mesh, hull, mass, stable poses).
+"""What each shape is: extents in closed form (hot paths) and trimesh tables (mesh, hull, mass, stable poses);
+and whether a point is over a support polygon (the convex hull of contact rectangles).
 
 The pose of an object is its centre of mass; its orientation is the pose's quaternion, the
 identity being the shape's canonical pose (docs/shapes.md). trimesh is imported only when a
@@ -103,6 +104,43 @@ def settled(spec: ObjectSpec, q) -> tuple[float, float, float, float]:
             return q
         target = (0.0, 0.0, 1.0)
     return _quat_mul(_turn(a, target), q)
+
+
+def inside_hull(rects, px: float, py: float, margin: float) -> bool:
+    """Whether (px, py) lies inside the convex hull of the rectangles, at least margin from its edges."""
+    if len(rects) == 1:
+        x0, x1, y0, y1 = rects[0]
+        return x0 + margin <= px <= x1 - margin and y0 + margin <= py <= y1 - margin
+    pts = sorted({(a, c) for x0, x1, y0, y1 in rects for a in (x0, x1) for c in (y0, y1)})
+    hull = _hull(pts)
+    if len(hull) < 3:
+        return False
+    for k in range(len(hull)):
+        (ax, ay), (bx, by) = hull[k], hull[(k + 1) % len(hull)]
+        ex, ey = bx - ax, by - ay
+        length = math.hypot(ex, ey)
+        # counter-clockwise hull: inside is to the left of every edge
+        if (ex * (py - ay) - ey * (px - ax)) / length < margin:
+            return False
+    return True
+
+
+def _hull(pts):
+    """Convex hull (counter-clockwise) of sorted points: Andrew's monotone chain."""
+    def cross(o, a, b):
+        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+    lower: list = []
+    for p in pts:
+        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 0:
+            lower.pop()
+        lower.append(p)
+    upper: list = []
+    for p in reversed(pts):
+        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 0:
+            upper.pop()
+        upper.append(p)
+    return lower[:-1] + upper[:-1]
 
 
 def yaw_free(q) -> tuple[float, float, float, float]:
