@@ -31,7 +31,7 @@ from .general import _top_at, analyse_general
 from .geometry import _quat_mul, inside_hull as _inside
 from .layout import Layout
 from .layout import LEVEL_TOL, NEAR_PERP, NEAR_TOL
-from .leaning import drop_flat, leaning_on, table_points
+from .leaning import drop_flat, leaning_on, pivot_shift, table_points
 
 CONTACT_MARGIN = 0.001  # as effect.py
 TOP_TOL = 0.003
@@ -82,6 +82,9 @@ def place_general(lay, ana, source: int, target: int, position: int, displacemen
         level = gen.settled[g]
         if level is not None:
             turns[g] = level
+            # it lands on its lowest edge and pivots about it, flat
+            dx, dy = pivot_shift(lay.objects[g], lay.poses[g].orientation, level)
+            rx, ry = rx + dx, ry + dy
             gen = gen.turned(g, lay.objects[g], level, x, y)
             lay = Layout(x, y, z, lay.h, lay.sph, lay.objects, lay.poses, lay.pairs, gen)
             ext = gen.ext

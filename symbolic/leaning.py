@@ -116,3 +116,22 @@ def table_points(lay, k: int) -> list[tuple[float, float, float, float]]:
             px, py = x + R[0][0] * sa + R[0][1] * sb + R[0][2] * sc, y + R[1][0] * sa + R[1][1] * sb + R[1][2] * sc
             out.append((px, px, py, py))
     return out
+
+
+def pivot_shift(spec, q, level) -> tuple[float, float]:
+    """How far a tilted cube's centre moves across when, let go at orientation q, it lands on its
+    lowest edge (or corner) and pivots about it until it lies flat at orientation `level`.
+    0 for other shapes: a plank let go tilted does not follow it (in bench/symbolic.py's plank
+    sessions it turned 6 predictions the physics agreed with into disagreements, one the other way)."""
+    if spec.shape != "cube":
+        return 0.0, 0.0
+    R, F = rotation(q), rotation(level)
+    a, b, c = spec.half_extents
+    corners = [tuple(R[r][0] * sa + R[r][1] * sb + R[r][2] * sc for r in range(3))
+               for sa, sb, sc in product((-a, a), (-b, b), (-c, c))]
+    low = min(v[2] for v in corners)
+    edge = [v for v in corners if v[2] < low + TABLE_TOUCH]
+    p = [sum(v[r] for v in edge) / len(edge) for r in range(3)]
+    # the turn T = F R^T; the centre ends at p + T (0 - p)
+    t = [[sum(F[i][k] * R[j][k] for k in range(3)) for j in range(3)] for i in range(2)]
+    return (p[0] - sum(t[0][j] * p[j] for j in range(3)), p[1] - sum(t[1][j] * p[j] for j in range(3)))

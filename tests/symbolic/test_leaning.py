@@ -1,6 +1,6 @@
 """Leaning planks (symbolic/leaning.py, general_effect): what leans on the grasped object drops flat,
 a leaning plank with its low end on the table carries a load, and what is let go on one meets its
-tilted top. Each scene is a state the kinematic physics left in bench/symbolic.py's plank sessions
+tilted top; a cube let go tilted lands on its low edge and pivots flat about it. Each scene is a state the kinematic physics left in bench/symbolic.py's plank sessions
 (3 cubes + 2 planks, seeds 7-9), where every release jitter gave the same outcome; the prediction
 is checked against a real PyBullet run from a rebuild of the state."""
 
@@ -30,6 +30,12 @@ ON_A_CUBE = (((0.7368569, 0.0845191, 0.4249821), CUBE_Q), ((0.8183241, -0.245645
              ((0.5879204, 0.2345848, 0.4249850), CUBE_Q),
              ((0.7360879, 0.2297652, 0.4501530), (-0.1037544, -0.000122, 0.000379, 0.9946029)),
              ((0.9241957, -0.4858231, 0.4249840), (2.3e-07, -0.000149, -1.0e-05, 1.0)))
+
+# cube 0 lies tilted on plank 4, which leans on cube 2
+TILTED_CUBE = (((0.6426461, -0.0663051, 0.5032127), (-0.2296181, 0.000594, 0.001235, 0.9732798)),
+               ((0.7885097, -0.1373046, 0.4249853), CUBE_Q), ((0.6343946, -0.1524211, 0.4249744), CUBE_Q),
+               ((0.6277372, 0.0808791, 0.4567675), (-0.1318085, 0.00022, 0.001377, 0.9912742)),
+               ((0.6352949, -0.1281149, 0.4782530), (-0.2296794, 2.1e-05, 0.001153, 0.9732657)))
 
 
 def _state(poses) -> SceneState:
@@ -82,3 +88,10 @@ def test_what_is_let_go_over_a_leaning_plank_meets_its_tilted_top(world):
     # plank 4 put next to plank 3 lands on plank 3's top where it is, not at its highest point
     pred = _check(world, ON_A_CUBE, Action(source=4, target=3, position="next"))
     assert ("on", 4, 3) in _key(pred.state_after)[0]
+
+
+def test_a_cube_let_go_tilted_pivots_flat_about_its_low_edge_and_off_an_edge(world):
+    # cube 0 (tilted 27 degrees) let go 15 mm off cube 1's centre: flat, its centre 14 mm further out,
+    # over the edge: it falls off (upright it would have stayed)
+    pred = _check(world, TILTED_CUBE, Action(source=0, target=2, position="front"))
+    assert pred.fell and ("on", 0, 1) not in _key(pred.state_after)[0]
