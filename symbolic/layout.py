@@ -122,16 +122,26 @@ def _sizes(objects) -> "tuple[tuple, tuple, tuple] | None":
     if hit is not None:  # the entry holds those very objects: equal ids are the same objects
         return hit[1]
     hs, sph, is_gen = [], [], False
-    for obj in objects:
+    for obj in objects:  # (each attribute read once: a pydantic model's reads are the cost here)
         size = obj.size
-        if not (0 < size < 1e9) or obj.shape not in SHAPES:
+        shape = obj.shape
+        if shape == "cube":
+            sph.append(False)
+        elif shape == "sphere":
+            sph.append(True)
+        elif shape in SHAPES:
+            sph.append(False)
+            is_gen = True
+        else:
             return None
-        hs.append(0.5 * size), sph.append(obj.shape == "sphere")
-        is_gen = is_gen or obj.shape not in PAPER
+        if not 0 < size < 1e9:
+            return None
+        hs.append(0.5 * size)
     if len(_SIZES) >= 256:
         _SIZES.clear()
     hs = tuple(hs)
-    out = (hs, tuple(sph), _pairs(hs), is_gen)
+    pairs = _PAIRS.get(hs)  # the pairs of equal sizes met before (a new tuple: no entry by id)
+    out = (hs, tuple(sph), pairs if pairs is not None else _pairs(hs), is_gen)
     _SIZES[id(objects)] = (objects, out)
     if len(_SIZES_BY_ITEMS) >= 256:
         _SIZES_BY_ITEMS.clear()
@@ -211,7 +221,7 @@ def _row(g: int, b: int, h: tuple) -> tuple:
 
 
 def _pairs(h: tuple) -> tuple:
-    """For half sizes h: (pairs (a, b, far, h_a + h_b) with a < b, rows[g] of _row(g, b) for b != g,
+    """For half sizes h: (pairs (a, b, far, h_a + h_b, _row(a, b)) with a < b, rows[g] of _row(g, b) for b != g,
     rows[g] of (b, h_g + h_b, h_b) for b != g)."""
     hit = _PAIRS_BY_ID.get(id(h))
     if hit is not None and hit[0] is h:
@@ -221,9 +231,10 @@ def _pairs(h: tuple) -> tuple:
         n = len(h)
         if len(_PAIRS) >= 256:
             _PAIRS.clear()
+        rows = tuple(tuple(_row(g, b, h) for b in range(n) if b != g) for g in range(n))
         out = _PAIRS[h] = (
-            tuple((a, b, _FAR * (h[a] + h[b]), h[a] + h[b]) for a in range(n) for b in range(a + 1, n)),
-            tuple(tuple(_row(g, b, h) for b in range(n) if b != g) for g in range(n)),
+            tuple((a, b, _FAR * (h[a] + h[b]), h[a] + h[b], rows[a][b - 1]) for a in range(n) for b in range(a + 1, n)),
+            rows,
             tuple(tuple((b, h[g] + h[b], h[b]) for b in range(n) if b != g) for g in range(n)),
         )
     if len(_PAIRS_BY_ID) >= 256:

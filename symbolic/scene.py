@@ -141,14 +141,14 @@ def analyse(lay: Layout, displacement: float = DEFAULT_DISPLACEMENT, near: bool 
     if lay.gen is not None:
         return analyse_general(lay, displacement, near)
     n = lay.n
-    x, y, z, h = lay.x, lay.y, lay.z, lay.h
+    x, y, z = lay.x, lay.y, lay.z
     support = [-1] * n
     best = [math.inf] * n
     rels: list[tuple[int, int, int]] = []
     lo, hi = displacement * (1.0 - NEAR_TOL), displacement * (1.0 + NEAR_TOL)
-    # The far test of _relate inlined: most pairs are apart in both x and y, and the call
-    # (12 arguments) costs more than the test
-    for a, b, far, e in lay.pairs[0]:
+    # _relate inlined (the pairs carry its constants, the same floats): a call with 12 arguments
+    # costs more than the tests, and most pairs are apart in both x and y
+    for a, b, far, e, k in lay.pairs[0]:
         dx = x[a] - x[b]
         dy = y[a] - y[b]
         if (dx >= far or dx <= -far) and (dy >= far or dy <= -far):
@@ -158,7 +158,30 @@ def analyse(lay: Layout, displacement: float = DEFAULT_DISPLACEMENT, near: bool 
         m = adx if adx > ady else ady
         if m >= e and m >= hi:
             continue  # in line but apart: touching needs both below e, next/front one below hi
-        _relate(a, b, x, y, z, h, support, best, rels, lo, hi, near)
+        _, _, _, gap2, xy_lim, on_lo, on_hi, level_lim, perp = k
+        dz = z[a] - z[b]
+        adz = dz if dz >= 0 else -dz
+        if adx < e and ady < e and adz < e and dx * dx + dy * dy + dz * dz < gap2:
+            _relate(a, b, x, y, z, lay.h, support, best, [], lo, hi, near)  # raises
+        if adx < xy_lim and ady < xy_lim:
+            if on_lo < adz < on_hi:
+                upper, lower = (a, b) if dz > 0 else (b, a)
+                rels.append((ON, upper, lower))  # every support: a bridge is on both
+                d2 = dx * dx + dy * dy
+                if d2 < best[upper] or (d2 == best[upper] and lower < support[upper]):
+                    best[upper], support[upper] = d2, lower
+            continue
+        if near and adz < level_lim:
+            if adx < perp:
+                if lo < dy < hi:
+                    rels.append((NEXT, a, b))
+                elif lo < -dy < hi:
+                    rels.append((NEXT, b, a))
+            if ady < perp:
+                if lo < dx < hi:
+                    rels.append((FRONT, a, b))
+                elif lo < -dx < hi:
+                    rels.append((FRONT, b, a))
     return _finish(support, best, rels, z)
 
 
@@ -261,8 +284,19 @@ def analyse_moved(lay: Layout, old: Analysis, g: int, displacement: float = DEFA
     return Analysis(support, child, level, tuple(rels), best, height)
 
 
+# Per object count: the supports (none), levels (1) and offsets (inf) of a scene with no stack,
+# shared by its analyses (tuples: read-only)
+_FLAT: dict[int, tuple[tuple, tuple, tuple]] = {}
+
+
 def _finish(support, best, rels, z) -> Analysis:
     n = len(support)
+    if max(support, default=-1) < 0:  # nothing rests on anything: every object on the table
+        flat = _FLAT.get(n)
+        if flat is None:
+            flat = _FLAT[n] = ((-1,) * n, (1,) * n, (math.inf,) * n)
+        rels.sort()
+        return Analysis(flat[0], flat[0], flat[1], tuple(rels), flat[2], 1 if n else 0)
     child = [-1] * n
     level = [1] * n
     # Supports are strictly lower, so visiting objects bottom-up fills levels in one pass.
