@@ -187,9 +187,11 @@ def _settle(lay, ana, g: int, land: int, level, rx: float, ry: float, nx, ny, nz
     falling: list[int] = []
     if not flat:  # nothing rests on a sphere, a cone or a lying cylinder
         falling = [g]
-        # a lying cylinder up on something is knocked off it and rolls away (a sphere stays put)
-        falling += [j for j in level if KNOCK_OFF and gen.round_bottom[j] and not lay.sph[j] and ana.support[j] >= 0
-                    and ana.child[j] < 0]
+        # a lying cylinder up on something is knocked off it and rolls away (a sphere stays put);
+        # not by a round object (a lying cylinder rolls off it and leaves it there)
+        if KNOCK_OFF and not gen.round_bottom[g]:
+            falling += [j for j in level if gen.round_bottom[j] and not lay.sph[j] and ana.support[j] >= 0
+                        and ana.child[j] < 0]
     elif gen.round_bottom[g]:  # it rolls off unless its centre is over a flat top
         if not any(abs(rx - gen.cx[j]) <= gen.wx[j] and abs(ry - gen.cy[j]) <= gen.wy[j] for j in flat):
             falling = [g]

@@ -1,0 +1,50 @@
+"""A lying cylinder up on a cube, with another lying cylinder let go on it: that one rolls off
+and leaves it there (general_effect's knock-off is for what is not round). The state are ones the kinematic physics left in
+bench/symbolic.py's lying-cylinder sessions (seed 8), where every release jitter gave the same
+outcome; the prediction is checked against a real PyBullet run from a rebuild of the state."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from llmscaffold.core.types import Action, Pose, SceneState, WorldConfig, make_objects
+from llmscaffold.symbolic import EffectModel, SceneGraph
+
+OBJECTS = make_objects(["cube"] * 3 + ["cylinder"] * 2)
+CUBE_Q = (1.6e-05, -0.000117, -0.000131, 1.0)
+# cylinder 4 lies on cube 2; cylinder 3 lies on the table, turned
+ON_A_CUBE = (((1.2198128, 0.2692938, 0.4249890), (-0.0102799, 0.7070484, 0.0102808, 0.7070156)),
+             ((0.8251197, 0.2659260, 0.4249853), CUBE_Q), ((0.9766633, 0.2717320, 0.4249866), CUBE_Q),
+             ((1.1695495, 0.2648736, 0.4249813), (0.4613010, 0.5358847, -0.5299418, 0.4681780)),
+             ((0.9694107, 0.2685677, 0.4749758), (0.7071533, 0.000389, -6.55e-05, 0.7070602)))
+
+
+def _state(poses) -> SceneState:
+    return SceneState(objects=OBJECTS, poses=tuple(Pose(position=p, orientation=q) for p, q in poses))
+
+
+def _key(state: SceneState):
+    graph = SceneGraph.from_state(state)
+    return graph.relation_triples(), graph.tower_height()
+
+
+@pytest.fixture(scope="module")
+def world():
+    from llmscaffold.physics import World
+
+    with World(WorldConfig(objects=OBJECTS)) as w:
+        yield w
+
+
+def test_a_lying_cylinder_let_go_on_one_up_on_a_cube_rolls_off_and_leaves_it(world):
+    state = _state(ON_A_CUBE)
+    action = Action(source=3, target=4, position="top")
+    pred = EffectModel().predict(state, action)
+    for seed in (1, 2):
+        world.load(state, seed=0)
+        out = world.execute(action, "kinematic", seed=seed)
+        assert math.dist(out.state_after.poses[4].position, state.poses[4].position) < 0.02
+        assert _key(out.state_after) == _key(pred.state_after)
+    assert 4 not in pred.moved and ("on", 4, 2) in _key(pred.state_after)[0] and 3 in pred.moved
