@@ -201,8 +201,8 @@ def _settle(lay, ana, g: int, land: int, level, rx: float, ry: float, nx, ny, nz
         rects = _rects(lay, g, flat, cx, cy)
         margin = (1.0 - STABLE_FRAC) * min(gen.r[j] for j in flat)
         if not rects or not _inside(rects, rx, ry, margin):
-            if len(level) == 1 and (_lean(lay, g, flat[0], rx, ry, nz[g], nx, ny, nz, turns)
-                                    or _slide_off(lay, g, flat[0], rx, ry, nx, ny, nz)):
+            if ((len(level) == 1 and _lean(lay, g, flat[0], rx, ry, nz[g], nx, ny, nz, turns))
+                    or _slide_off(lay, g, land if land in flat else flat[0], rx, ry, nx, ny, nz)):
                 return [g]
             falling = [g]
         else:

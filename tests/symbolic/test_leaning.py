@@ -1,6 +1,7 @@
 """Leaning planks (symbolic/leaning.py, general_effect): what leans on the grasped object drops flat,
 a leaning plank with its low end on the table carries a load, and what is let go on one meets its
-tilted top; a cube let go tilted lands on its low edge and pivots flat about it. Each scene is a state the kinematic physics left in bench/symbolic.py's plank sessions
+tilted top; a cube let go tilted lands on its low edge and pivots flat about it; a plank let go over
+the corners of two cubes tips off next to them. Each scene is a state the kinematic physics left in bench/symbolic.py's plank sessions
 (3 cubes + 2 planks, seeds 7-9), where every release jitter gave the same outcome; the prediction
 is checked against a real PyBullet run from a rebuild of the state."""
 
@@ -36,6 +37,12 @@ TILTED_CUBE = (((0.6426461, -0.0663051, 0.5032127), (-0.2296181, 0.000594, 0.001
                ((0.7885097, -0.1373046, 0.4249853), CUBE_Q), ((0.6343946, -0.1524211, 0.4249744), CUBE_Q),
                ((0.6277372, 0.0808791, 0.4567675), (-0.1318085, 0.00022, 0.001377, 0.9912742)),
                ((0.6352949, -0.1281149, 0.4782530), (-0.2296794, 2.1e-05, 0.001153, 0.9732657)))
+
+# plank 3 leans on cube 2; cubes 0 and 1 side by side, 15 cm apart
+TWO_CORNERS = (((0.8664139, -0.4488228, 0.4249853), CUBE_Q), ((0.8688528, -0.2936194, 0.4249853), CUBE_Q),
+               ((0.6710219, -0.2537430, 0.4249889), CUBE_Q),
+               ((0.6713002, -0.3020328, 0.4678552), (0.1810700, -6.37e-05, 0.000151, 0.9834702)),
+               ((0.5236294, -0.2598683, 0.4249842), (2.4e-07, -0.000144, 4.8e-05, 1.0)))
 
 
 def _state(poses) -> SceneState:
@@ -95,3 +102,10 @@ def test_a_cube_let_go_tilted_pivots_flat_about_its_low_edge_and_off_an_edge(wor
     # over the edge: it falls off (upright it would have stayed)
     pred = _check(world, TILTED_CUBE, Action(source=0, target=2, position="front"))
     assert pred.fell and ("on", 0, 1) not in _key(pred.state_after)[0]
+
+
+def test_a_plank_let_go_over_the_corners_of_two_cubes_tips_off_next_to_them(world):
+    # plank 4 put in front of plank 3 overlaps cubes 0 and 1 by millimetres: it tips off them and
+    # lands just clear, in front of plank 3 (not beside a column, out of every relation)
+    pred = _check(world, TWO_CORNERS, Action(source=4, target=3, position="front"))
+    assert pred.fell and ("front", 4, 3) in _key(pred.state_after)[0]
