@@ -3,17 +3,19 @@ semantics it shares with the paper-era fast path).
 
 - Grasp: the top of the source's stack; too_wide (nothing changes) if the gripper cannot close
   on it (symbolic.geometry.too_wide), as the physics says.
-- Descent: the object keeps its orientation; it stops on the highest top whose footprint box
-  overlaps its own (a sphere meets a box at the nearest point of its face); tops level within
-  TOP_TOL all carry it.
-- Stability: nothing rests on a sphere, a cone or a lying cylinder: what is let go on one falls.
+- Descent: the object keeps its orientation (a tilted box settles flat, a cube pivoting about its
+  low edge: symbolic/leaning.py); it stops on the highest top whose footprint box overlaps its
+  own (a sphere meets a box at the nearest point of its face, a tilted top is met where it is
+  highest over the overlap); tops level within TOP_TOL all carry it.
+- Stability: nothing rests on a sphere, a cone or a lying cylinder: what is let go on one falls
+  (and knocks a lying cylinder that is up on something off it, unless it is round itself).
   A sphere or a lying cylinder rests on a flat top only with its centre over it (else it rolls
   off). Anything else stays when its centre of mass is over the support polygon (the convex hull
   of its contacts with every flat support: a plank across two cubes), STABLE_FRAC inside; and
   the centre of mass of everything above each object of the stack must stay over that object's
-  support polygon, else that part topples.
-- A long object (a plank) tipping over an edge leans: its far end on the table, the rest on the
-  edge, tilted (its orientation changes; nothing else's does).
+  support polygon (a leaning box's corners on the table among its supports), else that part topples.
+- A long object (a plank) tipping over an edge leans: its far end on the table (or on a lower flat
+  top under it), the rest on the edge, tilted (its orientation changes).
 - A tilted box leaning on the grasped object drops flat where it was (symbolic/leaning.py),
   before the grasped object is put down.
 - Fallen objects land on the table beside the column (or just clear of the edge they tipped
@@ -297,8 +299,8 @@ def _on_table(lay, i: int, px: float, py: float) -> bool:
 
 def _lean(lay, g: int, land: int, rx: float, ry: float, cz: float, nx, ny, nz, turns) -> bool:
     """A long object (a plank) let go with its centre of mass beyond land's edge tips over the edge
-    until its far end meets the table, and leans there, on land and the table (its new
-    orientation goes to turns). False if it is too short to reach the table."""
+    until its far end meets the table (or a lower flat top under it), and leans there (its new
+    orientation goes to turns). False if it is too short to reach down."""
     gen = lay.gen
     if lay.poses is None:
         return False
@@ -315,6 +317,12 @@ def _lean(lay, g: int, land: int, rx: float, ry: float, cz: float, nx, ny, nz, t
         edge = gen.cy[land] + sign * gen.wy[land]
         beyond, half = max(0.003, sign * (ry - edge)), gen.wy[g]
     far = beyond + half  # from the edge to g's far end
+    # the far end comes down on the highest flat top under it (below land's), else on the table
+    ex_, ey_ = (edge + sign * far, ry) if along_x else (rx, edge + sign * far)
+    for j in range(lay.n):
+        if j != g and j != land and gen.flat_top[j] and abs(ex_ - gen.cx[j]) < gen.wx[j] \
+                and abs(ey_ - gen.cy[j]) < gen.wy[j] and nz[j] + gen.ext[j][5] < top - 0.01:
+            height = min(height, top - nz[j] - gen.ext[j][5])
     if height <= 0 or far < LEAN_REACH * height:
         return False
     tilt = math.asin(height / far)

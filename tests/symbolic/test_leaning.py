@@ -1,9 +1,11 @@
-"""Leaning planks (symbolic/leaning.py, general_effect): what leans on the grasped object drops flat,
-a leaning plank with its low end on the table carries a load, and what is let go on one meets its
-tilted top; a cube let go tilted lands on its low edge and pivots flat about it; a plank let go over
-the corners of two cubes tips off next to them. Each scene is a state the kinematic physics left in bench/symbolic.py's plank sessions
-(3 cubes + 2 planks, seeds 7-9), where every release jitter gave the same outcome; the prediction
-is checked against a real PyBullet run from a rebuild of the state."""
+"""Planks in bench/symbolic.py's plank sessions (symbolic/leaning.py, general_effect): what leans
+on the grasped object drops flat, a leaning plank with its low end on the table carries a load,
+and what is let go on one meets its tilted top; a cube let go tilted lands on its low edge and
+pivots flat about it; a plank let go over the corners of two cubes tips off next to them; a plank
+tipping over an edge leans down onto the top under its far end. Each scene is a state the
+kinematic physics left in those sessions (3 cubes + 2 planks, seeds 7-9), where every release
+jitter gave the same outcome; the prediction is checked against a real PyBullet run from a
+rebuild of the state."""
 
 from __future__ import annotations
 
@@ -43,6 +45,12 @@ TWO_CORNERS = (((0.8664139, -0.4488228, 0.4249853), CUBE_Q), ((0.8688528, -0.293
                ((0.6710219, -0.2537430, 0.4249889), CUBE_Q),
                ((0.6713002, -0.3020328, 0.4678552), (0.1810700, -6.37e-05, 0.000151, 0.9834702)),
                ((0.5236294, -0.2598683, 0.4249842), (2.4e-07, -0.000144, 4.8e-05, 1.0)))
+
+# cube 0 (on its side) stands on plank 4 at one end; plank 3 flat on the table elsewhere
+CUBE_ON_A_PLANK = (((0.9443035, 0.0696044, 0.4749530), (-0.7071191, 0.000123, -0.000575, 0.7070942)),
+                   ((0.7347235, 0.3973802, 0.4249853), CUBE_Q), ((0.8882452, 0.5474147, 0.4249831), CUBE_Q),
+                   ((0.7416584, 0.5502493, 0.4249843), (2.3e-07, -0.000143, -1.1e-05, 1.0)),
+                   ((0.9498787, 0.0080035, 0.4249717), (-9.5e-07, -0.000444, 0.000172, 1.0)))
 
 
 def _state(poses) -> SceneState:
@@ -109,3 +117,10 @@ def test_a_plank_let_go_over_the_corners_of_two_cubes_tips_off_next_to_them(worl
     # lands just clear, in front of plank 3 (not beside a column, out of every relation)
     pred = _check(world, TWO_CORNERS, Action(source=4, target=3, position="front"))
     assert pred.fell and ("front", 4, 3) in _key(pred.state_after)[0]
+
+
+def test_a_plank_tipping_over_an_edge_leans_down_onto_a_lower_top_under_its_far_end(world):
+    # plank 3 put on plank 4 meets cube 0 first and tips over its edge: its far end comes down on
+    # plank 4 (5 cm under the cube's top, about 18 degrees), not on the table (38)
+    pred = _check(world, CUBE_ON_A_PLANK, Action(source=3, target=4, position="top"))
+    assert 0.94 < _tilt(pred.state_after.poses[3].orientation) < 0.96  # cos 18 degrees: 0.951
