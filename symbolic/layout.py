@@ -9,6 +9,7 @@ from typing import Any
 from llmscaffold.core.types import SHAPES, TABLE_TOP_Z, TABLE_X, TABLE_Y, SceneState, UserError
 
 PAPER = frozenset({"cube", "sphere"})
+ON, NEXT, FRONT = 0, 1, 2  # relation kind codes (symbolic/scene.py)
 
 ON_DZ_TOL = 0.4
 ON_XY_FRAC = 0.9
@@ -213,11 +214,13 @@ _PAIRS_BY_ID: dict[int, tuple] = {}
 
 
 def _row(g: int, b: int, h: tuple) -> tuple:
-    # the same expressions as _relate and effect.release compute, so the same floats
+    # the same expressions as _relate and effect.release compute, so the same floats; last the
+    # relations the pair can be in, built once (an analysis shares them: nothing to allocate)
     e = h[g] + h[b]
     gap = e - PENETRATION_TOL
     return (b, _FAR * e, e, gap * gap, ON_XY_FRAC * e, (1.0 - ON_DZ_TOL) * e, (1.0 + ON_DZ_TOL) * e,
-            LEVEL_TOL * e, NEAR_PERP * e)
+            LEVEL_TOL * e, NEAR_PERP * e,
+            ((ON, g, b), (ON, b, g), (NEXT, g, b), (NEXT, b, g), (FRONT, g, b), (FRONT, b, g)))
 
 
 def _pairs(h: tuple) -> tuple:

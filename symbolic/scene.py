@@ -32,11 +32,9 @@ from llmscaffold.core.types import DEFAULT_DISPLACEMENT, SceneState, UserError
 from . import general as _general
 from .general import analyse_general, analyse_general_moved
 from .layout import (  # noqa: F401 - the tolerances and layout reading, re-exported
-    _FAR, BELOW_TABLE_TOL, LEVEL_TOL, NEAR_PERP, NEAR_TOL, ON_DZ_TOL, ON_XY_FRAC, PENETRATION_TOL, Layout,
-    layout_of,
+    _FAR, BELOW_TABLE_TOL, FRONT, LEVEL_TOL, NEAR_PERP, NEAR_TOL, NEXT, ON, ON_DZ_TOL, ON_XY_FRAC, PENETRATION_TOL,
+    Layout, layout_of,
 )
-
-ON, NEXT, FRONT = 0, 1, 2
 
 
 class Analysis:
@@ -158,15 +156,19 @@ def analyse(lay: Layout, displacement: float = DEFAULT_DISPLACEMENT, near: bool 
         m = adx if adx > ady else ady
         if m >= e and m >= hi:
             continue  # in line but apart: touching needs both below e, next/front one below hi
-        _, _, _, gap2, xy_lim, on_lo, on_hi, level_lim, perp = k
+        _, _, _, gap2, xy_lim, on_lo, on_hi, level_lim, perp, t = k  # t: the pair's relation triples
         dz = z[a] - z[b]
         adz = dz if dz >= 0 else -dz
         if adx < e and ady < e and adz < e and dx * dx + dy * dy + dz * dz < gap2:
             _relate(a, b, x, y, z, lay.h, support, best, [], lo, hi, near)  # raises
         if adx < xy_lim and ady < xy_lim:
             if on_lo < adz < on_hi:
-                upper, lower = (a, b) if dz > 0 else (b, a)
-                rels.append((ON, upper, lower))  # every support: a bridge is on both
+                if dz > 0:
+                    upper, lower = a, b
+                    rels.append(t[0])  # (ON, a, b); every support: a bridge is on both
+                else:
+                    upper, lower = b, a
+                    rels.append(t[1])  # (ON, b, a)
                 d2 = dx * dx + dy * dy
                 if d2 < best[upper] or (d2 == best[upper] and lower < support[upper]):
                     best[upper], support[upper] = d2, lower
@@ -174,14 +176,14 @@ def analyse(lay: Layout, displacement: float = DEFAULT_DISPLACEMENT, near: bool 
         if near and adz < level_lim:
             if adx < perp:
                 if lo < dy < hi:
-                    rels.append((NEXT, a, b))
+                    rels.append(t[2])  # (NEXT, a, b)
                 elif lo < -dy < hi:
-                    rels.append((NEXT, b, a))
+                    rels.append(t[3])  # (NEXT, b, a)
             if ady < perp:
                 if lo < dx < hi:
-                    rels.append((FRONT, a, b))
+                    rels.append(t[4])  # (FRONT, a, b)
                 elif lo < -dx < hi:
-                    rels.append((FRONT, b, a))
+                    rels.append(t[5])  # (FRONT, b, a)
     return _finish(support, best, rels, z)
 
 
@@ -202,7 +204,7 @@ def analyse_moved(lay: Layout, old: Analysis, g: int, displacement: float = DEFA
     lo, hi = displacement * (1.0 - NEAR_TOL), displacement * (1.0 + NEAR_TOL)
     # _relate(g, b) inlined (this loop is the effect model's hot path); the pair order
     # changes nothing: every rule below is symmetric in (g, b) or picks the direction itself
-    for b, far, e, gap2, xy_lim, on_lo, on_hi, level_lim, perp in lay.pairs[1][g]:
+    for b, far, e, gap2, xy_lim, on_lo, on_hi, level_lim, perp, t in lay.pairs[1][g]:  # t: (g, b)'s triples
         dx = xg - x[b]
         dy = yg - y[b]
         if (dx >= far or dx <= -far) and (dy >= far or dy <= -far):
@@ -226,9 +228,9 @@ def analyse_moved(lay: Layout, old: Analysis, g: int, displacement: float = DEFA
                     ob = old.best[b]
                     if d2 < ob or (d2 == ob and g < old.support[b]):
                         return analyse(lay, displacement, near)
-                    mine.append((ON, b, g))  # g is a second support of b (b bridges it)
+                    mine.append(t[1])  # (ON, b, g): g is a second support of b (b bridges it)
                 else:
-                    mine.append((ON, g, b))
+                    mine.append(t[0])  # (ON, g, b)
                     if d2 < bs or (d2 == bs and b < s):
                         s, bs = b, d2
             continue
@@ -237,14 +239,14 @@ def analyse_moved(lay: Layout, old: Analysis, g: int, displacement: float = DEFA
                 mine = []
             if adx < perp:
                 if lo < dy < hi:
-                    mine.append((NEXT, g, b))
+                    mine.append(t[2])  # (NEXT, g, b)
                 elif lo < -dy < hi:
-                    mine.append((NEXT, b, g))
+                    mine.append(t[3])  # (NEXT, b, g)
             if ady < perp:
                 if lo < dx < hi:
-                    mine.append((FRONT, g, b))
+                    mine.append(t[4])  # (FRONT, g, b)
                 elif lo < -dx < hi:
-                    mine.append((FRONT, b, g))
+                    mine.append(t[5])  # (FRONT, b, g)
     # tuples rebuilt only where g's entries changed (slices: no list round trip)
     support = old.support
     if s != old_support:
@@ -365,7 +367,10 @@ def _forget(ref: _Ref) -> None:
 # model's time in the benchmark.) An entry is a single tracked object besides the layout and
 # the analysis, whose tuples of numbers the collector stops tracking. Sessions, affordance labels
 # and searches ask about the same state many times (one per candidate action), so this saves most
-# of the work. Bounded as well, for callers holding very many states.
+# of the work. Bounded as well, for callers holding very many states: at the bound the oldest
+# entry goes for each new one (a dict keeps insertion order), so a full cache frees as much as it
+# takes and never brings on a run of the garbage collector by itself (clearing it all at once
+# did: the collector counts allocations, not what a clear frees after its last run).
 _CACHE: dict[int, _Ref] = {}
 _CACHE_MAX = 1024
 
@@ -387,7 +392,7 @@ def read(state: SceneState, displacement: float = DEFAULT_DISPLACEMENT) -> tuple
 def remember(state: SceneState, lay: Layout, ana: "Analysis | Pending", displacement: float) -> None:
     """Store an analysis (or a pending one) computed elsewhere, e.g. for a predicted state."""
     if len(_CACHE) >= _CACHE_MAX:
-        _CACHE.clear()
+        del _CACHE[next(iter(_CACHE))]  # the oldest
     ref = _Ref(state, _forget)
     ref.key = key = id(state)
     ref.lay, ref.ana, ref.displacement = lay, ana, displacement
@@ -399,7 +404,7 @@ def remember_moved(state: SceneState, lay: Layout, old: Analysis, g: int, displa
     before and after (analysed on first use, as analyse_moved); the entry, whose get() gives
     the analysis."""
     if len(_CACHE) >= _CACHE_MAX:
-        _CACHE.clear()
+        del _CACHE[next(iter(_CACHE))]  # the oldest
     ref = _Ref(state, _forget)
     ref.key = key = id(state)
     ref.lay, ref.ana, ref.displacement, ref.old, ref.g = lay, None, displacement, old, g
