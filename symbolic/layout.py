@@ -104,12 +104,23 @@ def _layout_general(objects, poses, hs, sph, pairs) -> Layout:
 # Half sizes, sphere flags and pair constants per objects tuple (the same tuple is shared by every state of a
 # session or search), keyed by id and holding the tuple, so its id is not reused while the
 # entry lives; ObjectSpec is frozen and a tuple cannot change. None for objects that fail a
-# check (their layout is read the long way, which names the fault). Bounded.
+# check (their layout is read the long way, which names the fault).
 _SIZES: dict[int, tuple] = {}
 # The same keyed by the ids of the objects themselves: a SceneState built by pydantic (physics'
 # states, a scene read back) holds a new tuple of the same ObjectSpec instances, which the entry
-# holds (so their ids are not reused while it lives). Bounded.
+# holds (so their ids are not reused while it lives).
 _SIZES_BY_ITEMS: dict[tuple, tuple] = {}
+# The same by value (shapes and half sizes): objects made alike share one entry.
+_SIZES_BY_VALUE: dict[tuple, tuple] = {}
+_BOUND = 256  # entries per cache (each drops its oldest entry at the bound, see _put)
+
+
+def _put(cache: dict, key, value) -> None:
+    # Bounded, the oldest entry dropped for each new one (a dict keeps insertion order): a full
+    # cache frees what it takes, so it never brings on a garbage collector run by itself.
+    if len(cache) >= _BOUND:
+        del cache[next(iter(cache))]
+    cache[key] = value
 
 
 def _sizes(objects) -> "tuple[tuple, tuple, tuple] | None":
@@ -122,31 +133,23 @@ def _sizes(objects) -> "tuple[tuple, tuple, tuple] | None":
     hit = _SIZES_BY_ITEMS.get(key)
     if hit is not None:  # the entry holds those very objects: equal ids are the same objects
         return hit[1]
-    hs, sph, is_gen = [], [], False
+    hs, shapes = [], []
     for obj in objects:  # (each attribute read once: a pydantic model's reads are the cost here)
         size = obj.size
         shape = obj.shape
-        if shape == "cube":
-            sph.append(False)
-        elif shape == "sphere":
-            sph.append(True)
-        elif shape in SHAPES:
-            sph.append(False)
-            is_gen = True
-        else:
+        if not (0 < size < 1e9) or shape not in SHAPES:
             return None
-        if not 0 < size < 1e9:
-            return None
-        hs.append(0.5 * size)
-    if len(_SIZES) >= 256:
-        _SIZES.clear()
-    hs = tuple(hs)
-    pairs = _PAIRS.get(hs)  # the pairs of equal sizes met before (a new tuple: no entry by id)
-    out = (hs, tuple(sph), pairs if pairs is not None else _pairs(hs), is_gen)
-    _SIZES[id(objects)] = (objects, out)
-    if len(_SIZES_BY_ITEMS) >= 256:
-        _SIZES_BY_ITEMS.clear()
-    _SIZES_BY_ITEMS[key] = (objects, out)
+        hs.append(0.5 * size), shapes.append(shape)
+    value = (tuple(shapes), tuple(hs))
+    out = _SIZES_BY_VALUE.get(value)
+    if out is None:
+        hs = value[1]
+        out = (hs, tuple(shape == "sphere" for shape in shapes), _pairs(hs),
+               any(shape not in PAPER for shape in shapes))
+        _put(_SIZES_BY_VALUE, value, out)
+    entry = (objects, out)
+    _put(_SIZES, id(objects), entry)
+    _put(_SIZES_BY_ITEMS, key, entry)
     return out
 
 
@@ -205,10 +208,10 @@ def _reject(i: int, obj: Any, pose: Any) -> None:
 
 
 # Per tuple of half sizes (the same for every state of one set of objects): the pairs (a, b,
-# far, e) with a < b, and for each g a row of the others with the constants of the pair (see
-# _row). Spares the hot loops the index arithmetic and the products of tolerances and sizes.
-# Keyed by value, and by id for the tuples met (layouts of one set of objects share theirs),
-# which saves hashing the floats; bounded, for callers with very many object sets.
+# far, e, constants) with a < b, and for each g a row of the others with the constants of the
+# pair (see _row). Spares the hot loops the index arithmetic and the products of tolerances and
+# sizes. Keyed by value, and by id for the tuples met (layouts of one set of objects share
+# theirs), which saves hashing the floats; bounded (_put), for callers with very many object sets.
 _PAIRS: dict[tuple, tuple] = {}
 _PAIRS_BY_ID: dict[int, tuple] = {}
 
@@ -232,16 +235,13 @@ def _pairs(h: tuple) -> tuple:
     out = _PAIRS.get(h)
     if out is None:
         n = len(h)
-        if len(_PAIRS) >= 256:
-            _PAIRS.clear()
         rows = tuple(tuple(_row(g, b, h) for b in range(n) if b != g) for g in range(n))
-        out = _PAIRS[h] = (
+        out = (
             tuple((a, b, _FAR * (h[a] + h[b]), h[a] + h[b], rows[a][b - 1]) for a in range(n) for b in range(a + 1, n)),
             rows,
             tuple(tuple((b, h[g] + h[b], h[b]) for b in range(n) if b != g) for g in range(n)),
         )
-    if len(_PAIRS_BY_ID) >= 256:
-        _PAIRS_BY_ID.clear()
-    _PAIRS_BY_ID[id(h)] = (h, out)  # holds h: its id is not reused while the entry lives
+        _put(_PAIRS, h, out)
+    _put(_PAIRS_BY_ID, id(h), (h, out))  # holds h: its id is not reused while the entry lives
     return out
 
