@@ -7,8 +7,8 @@ Run: python bench/symbolic.py [--quick] [--json PATH] [--floor NAME=VALUE] [--se
 Figures, each the median and range over seeds (never the fastest chunk), with its floor:
 - per new shape (cylinder upright and lying, cone, plank, tall box), random sessions of 3 cubes
   + 2 of the shape: the agreement with kinematic physics on the jitter-stable actions (floor 97%,
-  median over seeds). Every action is also executed `--draws` (6) times more from its state
-  put back at rest (World.put_back: as a fresh rebuild), each with its own release jitter (4-8 mm, physics.world.JITTER); it is
+  median over seeds). Every action is also executed `--draws` (6) times more from a fresh
+  rebuild of its state, each with its own release jitter (4-8 mm, physics.world.JITTER); it is
   jitter-stable when the session's run and all the re-runs end in the same outcome (relation
   triples and tower height), and the figure is the share of those whose prediction is that
   outcome (the sessions and actions are those drawn, no other filter). Beside it (info): the
@@ -194,12 +194,11 @@ def describe(state: SceneState) -> str:
 
 
 def jitter_draws(probe, state: SceneState, action: Action, mode: str, seeds) -> Counter:
-    """The outcomes of the action executed from the state once per seed, each with that seed's
-    release jitter, on the reused probe world (one client): World.put_back moves the objects back
-    at rest, step for step as a rebuild (World.load) would, in microseconds."""
+    """The outcomes of the action executed from a fresh rebuild of the state (World.load on the
+    reused probe world: one client) once per seed, each with that seed's release jitter."""
     outs: Counter = Counter()
     for s in seeds:
-        probe.put_back(state)
+        probe.load(state, seed=0)
         outs[outcome_key(probe.execute(action, mode, seed=s).state_after)] += 1
     return outs
 
@@ -207,7 +206,7 @@ def jitter_draws(probe, state: SceneState, action: Action, mode: str, seeds) -> 
 def agreement(mode: str, n: int, seed: int, configs=CONFIGS, draws: int = 0, keep: int = 8) -> dict:
     """Compare physics outcomes with predictions over n random actions (sessions alternate configs).
 
-    draws > 0: each action is also executed `draws` times from its state put back (jitter_draws) with
+    draws > 0: each action is also executed `draws` times from a fresh rebuild of its state with
     its own release jitter (the sessions, actions and their physics are the same as with none).
     An action is jitter-stable when the session's outcome and every draw's are one and the same;
     the result then also counts the stable actions ("stable") and those predicted ("stable_agree"),

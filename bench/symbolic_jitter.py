@@ -5,8 +5,8 @@ Run: python bench/symbolic_jitter.py [--quick] [--json PATH] [--shapes lying_cyl
 
 The sessions, actions and physics runs are bench/symbolic.py's per-shape agreement runs (same
 seeds, same random actions, the world's own jitter; its agreement() with draws). Besides that
-run, every action is also executed `--draws` times more in kinematic physics from the same
-state put back at rest (World.put_back, step for step as a fresh rebuild), each with its own release jitter (World.execute's seed). Printed per
+run, every action is also executed `--draws` times more in kinematic physics from a fresh
+rebuild of the same state, each with its own release jitter (World.execute's seed). Printed per
 shape, medians [min – max] over seeds (info rows, no floors):
 - agreement: as bench/symbolic.py's strict one (the prediction against the session's physics);
 - jitter ceiling: the mean share of an action's runs (the session's and the draws) that its most
