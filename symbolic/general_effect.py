@@ -194,8 +194,9 @@ def _settle(lay, ana, g: int, land: int, level, rx: float, ry: float, nx, ny, nz
         if KNOCK_OFF and not gen.round_bottom[g]:
             falling += [j for j in level if gen.round_bottom[j] and not lay.sph[j] and ana.support[j] >= 0
                         and ana.child[j] < 0]
-    elif gen.round_bottom[g]:  # it rolls off unless its centre is over a flat top
-        if not any(abs(rx - gen.cx[j]) <= gen.wx[j] and abs(ry - gen.cy[j]) <= gen.wy[j] for j in flat):
+    elif gen.round_bottom[g]:  # it rolls off unless its centre is over a flat top (not a tilted one)
+        if not any(abs(rx - gen.cx[j]) <= gen.wx[j] and abs(ry - gen.cy[j]) <= gen.wy[j] for j in flat
+                   if gen.settled[j] is None):
             falling = [g]
     else:
         eg = gen.ext[g]
