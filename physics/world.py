@@ -137,14 +137,16 @@ class World:
     def put_back(self, state: SceneState) -> None:
         """Move every object to the state's pose, at rest, as load(state) would, without rebuilding.
 
-        For a state with this world's objects (in the same order) and no arm loaded; anything else
-        loads. Each body's collision object leaves the world and comes back (a filter reset), which
-        drops its contact caches, so what follows is step for step what follows load(state)
-        (tests/physics/test_put_back.py compares the poses bit for bit). Costs microseconds where a
-        load costs milliseconds. The world's Generator is reseeded as load does.
+        For a state with this world's objects (in the same order), no arm loaded, and every
+        orientation the identity or a shape's unturned rest (_resets_as_created: PyBullet may store
+        another quaternion a bit differently when a body is moved than when it is made); anything
+        else loads. Each body's collision object leaves the world and comes back (a
+        filter reset), which drops its contact caches, so what follows is step for step what
+        follows load(state) (tests/physics/test_physics_put_back.py compares the poses bit for
+        bit). Costs microseconds where a load costs milliseconds. The Generator is reseeded as load does.
         """
-        if (not self._built or self._robot is not None
-                or tuple(self.config.objects) != tuple(state.objects)):
+        if (not self._built or self._robot is not None or tuple(self.config.objects) != tuple(state.objects)
+                or not all(_resets_as_created(pose.orientation) for pose in state.poses)):
             self.load(state)
             return
         if state is not self._put:  # the same state again (each candidate of an item): checked once
@@ -333,6 +335,27 @@ class World:
             self.close()
         except Exception:
             pass
+
+
+@functools.lru_cache(maxsize=1)
+def _exact_orientations() -> frozenset[tuple[float, float, float, float]]:
+    """The identity and every shape's named rests, unturned: the orientations put_back moves to."""
+    from llmscaffold.core.types import REST_POSES, rest_orientation
+
+    return frozenset({(0.0, 0.0, 0.0, 1.0)} | {rest_orientation(shape, rest) for shape, rests in REST_POSES.items()
+                                               for rest in rests})
+
+
+def _resets_as_created(orientation: tuple[float, float, float, float]) -> bool:
+    """Whether a body moved to this orientation goes on bit for bit as one made in it.
+
+    PyBullet turns the quaternion into a matrix and back on one of the two paths, which changes
+    its last bits where the components are not exact in binary, and reading the pose back does
+    not always show it (a rolled cylinder's pose read alike and then moved differently). The
+    identity and the shapes' rests, which generated scenes use, go on alike (the 2,000 shipped
+    items' labels and tests/physics/test_physics_put_back.py); for any other, put_back loads.
+    """
+    return tuple(orientation) in _exact_orientations()
 
 
 @functools.lru_cache(maxsize=4096)

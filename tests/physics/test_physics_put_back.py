@@ -59,3 +59,32 @@ def test_put_back_loads_where_it_cannot_move():
         assert world._robot is None and world.state().poses == other.poses
         world.put_back(other)
         assert world.seed == int(other.state_id, 16)  # the world's Generator reseeded as load does
+
+
+def test_put_back_of_rolled_poses_loads_and_still_matches():
+    # a session's states: a cylinder that rolled has an arbitrary quaternion, which PyBullet can
+    # store a bit differently when moved than when made; put_back then loads
+    import numpy as np
+
+    from llmscaffold.core.types import SceneState, WorldConfig, make_objects
+    from llmscaffold.physics.world import _resets_as_created
+    from llmscaffold.symbolic.geometry import resting_pose
+
+    objects = make_objects(["cube"] * 3 + ["cylinder"] * 2)
+    rng = np.random.default_rng(8)
+    rolled = 0
+    with World(WorldConfig(objects=objects)) as session, World(WorldConfig(objects=objects)) as probe:
+        spawn = session.reset(80_001)
+        state = session.load(SceneState(objects=objects, poses=tuple(
+            resting_pose(o, *p.position[:2], rest="lying") if o.shape == "cylinder" else p
+            for o, p in zip(objects, spawn.poses))))
+        for step in range(12):
+            src = int(rng.integers(5))
+            action = Action(source=src, target=int(rng.choice([i for i in range(5) if i != src])),
+                            position=("top", "next", "front")[int(rng.integers(3))])
+            rolled += not all(_resets_as_created(p.orientation) for p in state.poses)
+            probe.put_back(state)
+            got = probe.execute(action, "kinematic", seed=step).state_after
+            assert got.poses == _fresh(state, action, step).poses, (step, action)
+            state = session.execute(action, "kinematic").state_after
+    assert rolled >= 6  # most of the states put back had moved, rolled objects
