@@ -19,7 +19,8 @@ semantics it shares with the paper-era fast path).
 - A tilted box leaning on the grasped object drops flat where it was (symbolic/leaning.py),
   before the grasped object is put down.
 - Fallen objects land on the table beside the column (or just clear of the edge they tipped
-  over), in the orientation they had, touching nothing and in no relation.
+  over, or of the round thing on the table whose edge they slipped off: general_falls.py), in
+  the orientation they had, touching nothing and in no relation.
 """
 
 from __future__ import annotations
