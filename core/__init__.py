@@ -2,8 +2,9 @@
 
 from llmscaffold.core.types import (  # noqa: F401
     COLORS, POSITIONS, Action, Choice, ObjectSpec, Outcome, OutcomeStatus, Pose, Relation,
-    SceneState, UserError, WorldConfig, make_objects, parse_object_counts,
+    SceneState, UserError, WorldConfig, make_objects,
 )
+from llmscaffold.core.shapes import parse_object_counts  # noqa: F401
 
 # Decision-making surface; these modules import only pydantic/numpy and core.types at load time.
 from llmscaffold.core.parsing import ParseError, parse_choice  # noqa: E402,F401

@@ -6,9 +6,10 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
+from llmscaffold.core.shapes import parse_object_counts
 from llmscaffold.core.types import (
     DEFAULT_DISPLACEMENT, SHAPE_NOUN, SHAPE_PLURAL, ObjectSpec, Position, Record, UserError, WorldConfig, make_objects,
-    parse_object_counts, short_error,
+    short_error,
 )
 
 MAX_SEED = 2**63 - 1

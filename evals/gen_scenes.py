@@ -67,7 +67,7 @@ def build_state(rng: np.random.Generator, objs: tuple[ObjectSpec, ...], stacks: 
     """The objects in the given stacks (each bottom to top) at random spaced bases (or at `at`).
 
     offsets[i] shifts object i (and so everything above it) against the object below it;
-    rests[i] names its resting pose (core.types.REST_POSES, e.g. 'lying'), yaws[i] turns it.
+    rests[i] names its resting pose (core.shapes.REST_POSES, e.g. 'lying'), yaws[i] turns it.
     """
     from llmscaffold.symbolic.geometry import extents, resting_pose
 

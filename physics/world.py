@@ -340,7 +340,7 @@ class World:
 @functools.lru_cache(maxsize=1)
 def _exact_orientations() -> frozenset[tuple[float, float, float, float]]:
     """The identity and every shape's named rests, unturned: the orientations put_back moves to."""
-    from llmscaffold.core.types import REST_POSES, rest_orientation
+    from llmscaffold.core.shapes import REST_POSES, rest_orientation
 
     return frozenset({(0.0, 0.0, 0.0, 1.0)} | {rest_orientation(shape, rest) for shape, rests in REST_POSES.items()
                                                for rest in rests})
