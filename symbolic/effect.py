@@ -48,7 +48,8 @@ from . import _fast
 from .falls import FALL_GAP, STABLE_FRAC, _toppling, settle as _settle
 from .general import gen_of
 from .general_effect import place_general
-from .scene import _CACHE, Analysis, Layout, Pending, analyse_moved, read, remember, remember_moved
+from .cache import _CACHE, Pending, read, remember, remember_moved
+from .scene import Analysis, Layout, analyse_moved
 
 __all__ = ["EffectModel", "Prediction", "FALL_GAP", "STABLE_FRAC", "place", "release", "transition"]
 

@@ -8,7 +8,8 @@ from llmscaffold.core.types import DEFAULT_DISPLACEMENT, TABLE_TOP_Z, Relation, 
 
 from . import _fast
 from .layout import off_table as _off_table
-from .scene import ON_DZ_TOL, Analysis, Layout, read
+from .cache import read
+from .scene import ON_DZ_TOL, Analysis, Layout
 
 if TYPE_CHECKING:  # networkx is imported only when .graph is asked for
     import networkx as nx

@@ -4,6 +4,7 @@ symbolic layer's hot loops use; the tolerances are those described in symbolic/s
 from __future__ import annotations
 
 import math
+from operator import attrgetter
 from typing import Any
 
 from llmscaffold.core.types import SHAPES, TABLE_TOP_Z, TABLE_X, TABLE_Y, SceneState, UserError
@@ -101,17 +102,13 @@ def _layout_general(objects, poses, hs, sph, pairs) -> Layout:
     return Layout(xs, ys, zs, hs, sph, objects, poses, pairs, gen_of(objects, poses, xs, ys, zs))
 
 
-# Half sizes, sphere flags and pair constants per objects tuple (the same tuple is shared by every state of a
-# session or search), keyed by id and holding the tuple, so its id is not reused while the
-# entry lives; ObjectSpec is frozen and a tuple cannot change. None for objects that fail a
-# check (their layout is read the long way, which names the fault).
-_SIZES: dict[int, tuple] = {}
-# The same keyed by the ids of the objects themselves: a SceneState built by pydantic (physics'
-# states, a scene read back) holds a new tuple of the same ObjectSpec instances, which the entry
-# holds (so their ids are not reused while it lives).
-_SIZES_BY_ITEMS: dict[tuple, tuple] = {}
-# The same by value (shapes and half sizes): objects made alike share one entry.
-_SIZES_BY_VALUE: dict[tuple, tuple] = {}
+# Half sizes, sphere flags and pair constants of objects, keyed by the objects' (size, shape) in
+# order: objects made alike share an entry (every state of a session, of physics, read back from
+# JSON), and a key holds numbers and strings only, so it keeps no object alive. ObjectSpec is
+# frozen: its size and shape are those it was validated with. Objects that fail a check get no
+# entry (their layout is read the long way, which names the fault).
+_SIZES: dict[tuple, tuple] = {}
+_size_shape = attrgetter("size", "shape")  # the order layout_of has always read them in
 _BOUND = 256  # entries per cache (each drops its oldest entry at the bound, see _put)
 
 
@@ -123,33 +120,22 @@ def _put(cache: dict, key, value) -> None:
     cache[key] = value
 
 
-def _sizes(objects) -> "tuple[tuple, tuple, tuple] | None":
-    hit = _SIZES.get(id(objects))
-    if hit is not None and hit[0] is objects:
-        return hit[1]
+def _sizes(objects) -> "tuple[tuple, tuple, tuple, bool] | None":
     if objects.__class__ is not tuple:
         return None
-    key = tuple(map(id, objects))
-    hit = _SIZES_BY_ITEMS.get(key)
-    if hit is not None:  # the entry holds those very objects: equal ids are the same objects
-        return hit[1]
-    hs, shapes = [], []
-    for obj in objects:  # (each attribute read once: a pydantic model's reads are the cost here)
-        size = obj.size
-        shape = obj.shape
+    key = tuple(map(_size_shape, objects))
+    out = _SIZES.get(key)
+    if out is not None:
+        return out
+    hs, sph, is_gen = [], [], False
+    for size, shape in key:
         if not (0 < size < 1e9) or shape not in SHAPES:
             return None
-        hs.append(0.5 * size), shapes.append(shape)
-    value = (tuple(shapes), tuple(hs))
-    out = _SIZES_BY_VALUE.get(value)
-    if out is None:
-        hs = value[1]
-        out = (hs, tuple(shape == "sphere" for shape in shapes), _pairs(hs),
-               any(shape not in PAPER for shape in shapes))
-        _put(_SIZES_BY_VALUE, value, out)
-    entry = (objects, out)
-    _put(_SIZES, id(objects), entry)
-    _put(_SIZES_BY_ITEMS, key, entry)
+        hs.append(0.5 * size), sph.append(shape == "sphere")
+        is_gen = is_gen or shape not in PAPER
+    hs = tuple(hs)
+    out = (hs, tuple(sph), _pairs(hs), is_gen)
+    _put(_SIZES, key, out)
     return out
 
 

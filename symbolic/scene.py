@@ -25,7 +25,6 @@ reading from a SceneState live in symbolic/layout.py (re-exported here).
 from __future__ import annotations
 
 import math
-import weakref
 
 from llmscaffold.core.types import DEFAULT_DISPLACEMENT, SceneState, UserError
 
@@ -316,97 +315,5 @@ def _finish(support, best, rels, z) -> Analysis:
 _general._finish = _finish  # general.py shares it (an import there would be circular)
 
 
-class Pending:
-    """An analysis computed on first use: most predicted states are never looked at closely."""
-
-    __slots__ = ("lay", "old", "g", "simple", "displacement", "near", "_ana")
-
-    def __init__(self, lay: Layout, old: Analysis, g: int, simple: bool, displacement: float, near: bool) -> None:
-        self.lay, self.old, self.g, self.simple = lay, old, g, simple
-        self.displacement, self.near = displacement, near
-        self._ana: Analysis | None = None
-
-    def get(self) -> Analysis:
-        """The analysis (computed once)."""
-        if self._ana is None:
-            if self.simple:
-                self._ana = analyse_moved(self.lay, self.old, self.g, self.displacement, self.near)
-            else:
-                self._ana = analyse(self.lay, self.displacement, self.near)
-        return self._ana
-
-
-class _Ref(weakref.ref):
-    """A cache entry: a weak reference to a state, with the state's id, layout and analysis (an
-    Analysis, a Pending, or None with `old` and `g` when only g moved from the analysis `old`:
-    the effect model's common case, which so needs no Pending of its own)."""
-
-    __slots__ = ("key", "lay", "ana", "displacement", "old", "g")
-
-    def get(self) -> Analysis:
-        """The analysis (computed once)."""
-        ana = self.ana
-        if ana is None:
-            ana = self.ana = analyse_moved(self.lay, self.old, self.g, self.displacement, True)
-            self.old = None
-        elif ana.__class__ is Pending:
-            ana = self.ana = ana.get()
-        return ana
-
-
-def _forget(ref: _Ref) -> None:
-    # the state died: drop its entry, unless the slot already holds a newer one
-    if _CACHE.get(ref.key) is ref:
-        _CACHE.pop(ref.key, None)
-
-
-# Analyses of live states, keyed by id(state), each entry a weak reference to its state: an entry
-# goes when its state is freed, so states the caller dropped (most predicted ones) are not kept
-# alive, nor pushed into the collector's old generations. (A strong cache of predicted states
-# made the collector run full collections over the whole heap: about a third of the effect
-# model's time in the benchmark.) An entry is a single tracked object besides the layout and
-# the analysis, whose tuples of numbers the collector stops tracking. Sessions, affordance labels
-# and searches ask about the same state many times (one per candidate action), so this saves most
-# of the work. Bounded as well, for callers holding very many states: at the bound the oldest
-# entry goes for each new one (a dict keeps insertion order), so a full cache frees as much as it
-# takes and never brings on a run of the garbage collector by itself (clearing it all at once
-# did: the collector counts allocations, not what a clear frees after its last run).
-_CACHE: dict[int, _Ref] = {}
-_CACHE_MAX = 1024
-
-
-def read(state: SceneState, displacement: float = DEFAULT_DISPLACEMENT) -> tuple[Layout, Analysis]:
-    """Layout and analysis of a state (validated), cached per state object."""
-    hit = _CACHE.get(id(state))
-    if hit is not None and hit() is state and hit.displacement == displacement:
-        ana = hit.ana
-        if ana.__class__ is not Analysis:
-            ana = hit.get()
-        return hit.lay, ana
-    lay = layout_of(state)
-    ana = analyse(lay, displacement)
-    remember(state, lay, ana, displacement)
-    return lay, ana
-
-
-def remember(state: SceneState, lay: Layout, ana: "Analysis | Pending", displacement: float) -> None:
-    """Store an analysis (or a pending one) computed elsewhere, e.g. for a predicted state."""
-    if len(_CACHE) >= _CACHE_MAX:
-        del _CACHE[next(iter(_CACHE))]  # the oldest
-    ref = _Ref(state, _forget)
-    ref.key = key = id(state)
-    ref.lay, ref.ana, ref.displacement = lay, ana, displacement
-    _CACHE[key] = ref
-
-
-def remember_moved(state: SceneState, lay: Layout, old: Analysis, g: int, displacement: float) -> _Ref:
-    """Store a state in which only object g moved from the analysis `old`, g having nothing on it
-    before and after (analysed on first use, as analyse_moved); the entry, whose get() gives
-    the analysis."""
-    if len(_CACHE) >= _CACHE_MAX:
-        del _CACHE[next(iter(_CACHE))]  # the oldest
-    ref = _Ref(state, _forget)
-    ref.key = key = id(state)
-    ref.lay, ref.ana, ref.displacement, ref.old, ref.g = lay, None, displacement, old, g
-    _CACHE[key] = ref
-    return ref
+# The per-state cache lives in symbolic/cache.py, which imports this module and sets its names
+# here too (_CACHE, read, remember, remember_moved, Pending: the names callers have used).

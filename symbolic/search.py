@@ -30,7 +30,8 @@ from llmscaffold.core.types import (
 )
 
 from .effect import _POSITION_CODE, place, transition
-from .scene import Analysis, Layout, analyse, read
+from .cache import read
+from .scene import Analysis, Layout, analyse
 
 _ABSORBED = None
 

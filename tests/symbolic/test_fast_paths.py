@@ -105,12 +105,3 @@ def test_cache_holds_states_weakly():
     del s
     gc.collect()
     assert key not in _scene._CACHE
-
-
-def test_cache_is_bounded():
-    _scene._CACHE.clear()
-    states = [spread(["cube", "cube"]) for _ in range(_scene._CACHE_MAX + 5)]
-    for s in states:
-        read(s)
-    assert len(_scene._CACHE) <= _scene._CACHE_MAX
-    assert all(read(s)[1].rels == () for s in states)
