@@ -194,11 +194,12 @@ def describe(state: SceneState) -> str:
 
 
 def jitter_draws(probe, state: SceneState, action: Action, mode: str, seeds) -> Counter:
-    """The outcomes of the action executed from a fresh rebuild of the state (World.load on the
-    reused probe world: one client) once per seed, each with that seed's release jitter."""
+    """The outcomes of the action executed from the state as a fresh rebuild holds it (World.put_back
+    on the reused probe world: one client; it loads unless a move is bit for bit the same) once per
+    seed, each with that seed's release jitter."""
     outs: Counter = Counter()
     for s in seeds:
-        probe.load(state, seed=0)
+        probe.put_back(state)
         outs[outcome_key(probe.execute(action, mode, seed=s).state_after)] += 1
     return outs
 
