@@ -64,7 +64,8 @@ REST_POSES: dict[str, dict[str, tuple[tuple[float, float, float], float]]] = {
 }
 
 
-def _quat_mul(a: Sequence[float], b: Sequence[float]) -> tuple[float, float, float, float]:
+def quat_mul(a: Sequence[float], b: Sequence[float]) -> tuple[float, float, float, float]:
+    """The Hamilton product a * b of two quaternions (x, y, z, w): b's rotation, then a's."""
     ax, ay, az, aw = a
     bx, by, bz, bw = b
     return (aw * bx + ax * bw + ay * bz - az * by, aw * by - ax * bz + ay * bw + az * bx,
@@ -85,5 +86,5 @@ def rest_orientation(shape: str, rest: str | None = None, yaw: float = 0.0) -> t
     half = math.radians(deg) / 2
     tilt = (ux * math.sin(half), uy * math.sin(half), uz * math.sin(half), math.cos(half))
     turn = (0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2))
-    q = _quat_mul(turn, tilt)
+    q = quat_mul(turn, tilt)
     return tuple(0.0 if abs(c) < 1e-15 else c for c in q)  # type: ignore[return-value]

@@ -411,7 +411,7 @@ class WorldConfig(_Frozen):
 # The shape vocabulary (parse_object_counts, rest_orientation, ...) lives in core/shapes.py;
 # importing it from here still works (read on first use: shapes.py imports this module).
 _SHAPES_MODULE_NAMES = frozenset({"REST_POSES", "parse_object_counts", "rest_orientation", "shape_of_word",
-                                  "_quat_mul", "_SHAPE_WORDS"})
+                                  "quat_mul", "_SHAPE_WORDS"})
 
 
 def __getattr__(name: str) -> Any:

@@ -14,9 +14,9 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-from llmscaffold.core.types import (
-    DEFAULT_MASS, DEFAULT_SIZE, REST_POSES, TABLE_TOP_Z, ObjectSpec, Pose, UserError, rest_orientation,
-)
+from llmscaffold.core.shapes import REST_POSES, rest_orientation
+from llmscaffold.core.shapes import quat_mul as _quat_mul
+from llmscaffold.core.types import DEFAULT_MASS, DEFAULT_SIZE, TABLE_TOP_Z, ObjectSpec, Pose, UserError
 
 GRIP_MAX_WIDTH = 0.08
 """m: the widest object the gripper closes on (its fingers open 2 x 4.5 cm, less 5 mm room a side)."""
@@ -66,13 +66,6 @@ def inner_radius(spec: ObjectSpec) -> float:
     """Radius of a ball about the centre of mass inside the object, whatever its orientation:
     half the width, but a quarter of it for a cone (its centre of mass is h/4 above its base)."""
     return (0.25 if spec.shape == "cone" else 0.5) * spec.size
-
-
-def _quat_mul(a, b) -> tuple[float, float, float, float]:
-    ax, ay, az, aw = a
-    bx, by, bz, bw = b
-    return (aw * bx + ax * bw + ay * bz - az * by, aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw, aw * bw - ax * bx - ay * by - az * bz)
 
 
 def _turn(a, b) -> tuple[float, float, float, float]:
