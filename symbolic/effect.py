@@ -206,7 +206,8 @@ class EffectModel:
                 ana = hit.get()
         else:
             lay, ana = read(state, d)
-        src, tgt = action.source, action.target
+        fields = action.__dict__  # one attribute read (a pydantic model's are slow) for three fields
+        src, tgt = fields["source"], fields["target"]
         n = lay.n
         if src >= n or tgt >= n:
             action.check(n)
@@ -219,7 +220,7 @@ class EffectModel:
         g = src
         while child[g] >= 0:  # ana.top_of(src), inlined
             g = child[g]
-        released = release(lay, g, tgt, _POSITION_CODE[action.position], d)
+        released = release(lay, g, tgt, _POSITION_CODE[fields["position"]], d)
         if released.__class__ is int:
             status = OutcomeStatus.off_table if released == _OFF_TABLE else OutcomeStatus.unreachable
             return Prediction(state, (), False, status, g, ana, ana)

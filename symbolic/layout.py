@@ -65,13 +65,28 @@ def layout_of(state: SceneState) -> Layout:
     known = _sizes(objects)
     if known is None:
         return _layout_checked(objects, poses)
-    hs, sph, pairs, is_gen = known
+    hs, sph, pairs, is_gen, lows = known
     if is_gen:
         return _layout_general(objects, poses, hs, sph, pairs)
     xs, ys, zs = [], [], []
+    # the objects are valid (checked once per sizes and shapes): only the poses are read here; a
+    # pose that fails a test (or lies on the floor) is read again by _layout_poses, whose tests
+    # and messages are those of _layout_checked
+    for pose, low in zip(poses, lows):
+        x, y, z = pose.position
+        qx, qy, qz, qw = pose.orientation
+        if not -1e9 < x + y + z + qx + qy + qz + qw < 1e9 or z < low:
+            return _layout_poses(objects, poses, hs, sph, pairs)
+        xs.append(x)
+        ys.append(y)
+        zs.append(z)
+    return Layout(tuple(xs), tuple(ys), tuple(zs), hs, sph, objects, poses, pairs)
+
+
+def _layout_poses(objects, poses, hs, sph, pairs) -> Layout:
+    """layout_of's reading of the poses, each test in turn (names the first fault)."""
+    xs, ys, zs = [], [], []
     i = 0
-    # the objects are valid (checked once per objects tuple): only the poses are read here,
-    # with the same tests and messages as _layout_checked
     for pose in poses:
         x, y, z = pose.position
         qx, qy, qz, qw = pose.orientation
@@ -120,7 +135,7 @@ def _put(cache: dict, key, value) -> None:
     cache[key] = value
 
 
-def _sizes(objects) -> "tuple[tuple, tuple, tuple, bool] | None":
+def _sizes(objects) -> "tuple[tuple, tuple, tuple, bool, tuple] | None":
     if objects.__class__ is not tuple:
         return None
     key = tuple(map(_size_shape, objects))
@@ -134,7 +149,8 @@ def _sizes(objects) -> "tuple[tuple, tuple, tuple, bool] | None":
         hs.append(0.5 * size), sph.append(shape == "sphere")
         is_gen = is_gen or shape not in PAPER
     hs = tuple(hs)
-    out = (hs, tuple(sph), _pairs(hs), is_gen)
+    # lows: each object's lowest centre height on the table, as _layout_checked computes it
+    out = (hs, tuple(sph), _pairs(hs), is_gen, tuple(TABLE_TOP_Z + h - BELOW_TABLE_TOL for h in hs))
     _put(_SIZES, key, out)
     return out
 
@@ -207,13 +223,13 @@ def _row(g: int, b: int, h: tuple) -> tuple:
     # relations the pair can be in, built once (an analysis shares them: nothing to allocate)
     e = h[g] + h[b]
     gap = e - PENETRATION_TOL
-    return (b, _FAR * e, e, gap * gap, ON_XY_FRAC * e, (1.0 - ON_DZ_TOL) * e, (1.0 + ON_DZ_TOL) * e,
+    return (b, _FAR * e, -(_FAR * e), e, gap * gap, ON_XY_FRAC * e, (1.0 - ON_DZ_TOL) * e, (1.0 + ON_DZ_TOL) * e,
             LEVEL_TOL * e, NEAR_PERP * e,
             ((ON, g, b), (ON, b, g), (NEXT, g, b), (NEXT, b, g), (FRONT, g, b), (FRONT, b, g)))
 
 
 def _pairs(h: tuple) -> tuple:
-    """For half sizes h: (pairs (a, b, far, h_a + h_b, _row(a, b)) with a < b, rows[g] of _row(g, b) for b != g,
+    """For half sizes h: (pairs (a, b, far, -far, h_a + h_b, _row(a, b)) with a < b, rows[g] of _row(g, b) for b != g,
     rows[g] of (b, h_g + h_b, h_b) for b != g)."""
     hit = _PAIRS_BY_ID.get(id(h))
     if hit is not None and hit[0] is h:
@@ -223,7 +239,8 @@ def _pairs(h: tuple) -> tuple:
         n = len(h)
         rows = tuple(tuple(_row(g, b, h) for b in range(n) if b != g) for g in range(n))
         out = (
-            tuple((a, b, _FAR * (h[a] + h[b]), h[a] + h[b], rows[a][b - 1]) for a in range(n) for b in range(a + 1, n)),
+            tuple((a, b, _FAR * (h[a] + h[b]), -(_FAR * (h[a] + h[b])), h[a] + h[b], rows[a][b - 1])
+                  for a in range(n) for b in range(a + 1, n)),
             rows,
             tuple(tuple((b, h[g] + h[b], h[b]) for b in range(n) if b != g) for g in range(n)),
         )

@@ -145,17 +145,17 @@ def analyse(lay: Layout, displacement: float = DEFAULT_DISPLACEMENT, near: bool 
     lo, hi = displacement * (1.0 - NEAR_TOL), displacement * (1.0 + NEAR_TOL)
     # _relate inlined (the pairs carry its constants, the same floats): a call with 12 arguments
     # costs more than the tests, and most pairs are apart in both x and y
-    for a, b, far, e, k in lay.pairs[0]:
+    for a, b, far, nfar, e, k in lay.pairs[0]:
         dx = x[a] - x[b]
         dy = y[a] - y[b]
-        if (dx >= far or dx <= -far) and (dy >= far or dy <= -far):
+        if (dx >= far or dx <= nfar) and (dy >= far or dy <= nfar):
             continue
         adx = dx if dx >= 0 else -dx
         ady = dy if dy >= 0 else -dy
         m = adx if adx > ady else ady
         if m >= e and m >= hi:
             continue  # in line but apart: touching needs both below e, next/front one below hi
-        _, _, _, gap2, xy_lim, on_lo, on_hi, level_lim, perp, t = k  # t: the pair's relation triples
+        _, _, _, _, gap2, xy_lim, on_lo, on_hi, level_lim, perp, t = k  # t: the pair's relation triples
         dz = z[a] - z[b]
         adz = dz if dz >= 0 else -dz
         if adx < e and ady < e and adz < e and dx * dx + dy * dy + dz * dz < gap2:
@@ -203,10 +203,10 @@ def analyse_moved(lay: Layout, old: Analysis, g: int, displacement: float = DEFA
     lo, hi = displacement * (1.0 - NEAR_TOL), displacement * (1.0 + NEAR_TOL)
     # _relate(g, b) inlined (this loop is the effect model's hot path); the pair order
     # changes nothing: every rule below is symmetric in (g, b) or picks the direction itself
-    for b, far, e, gap2, xy_lim, on_lo, on_hi, level_lim, perp, t in lay.pairs[1][g]:  # t: (g, b)'s triples
+    for b, far, nfar, e, gap2, xy_lim, on_lo, on_hi, level_lim, perp, t in lay.pairs[1][g]:  # t: (g, b)'s triples
         dx = xg - x[b]
         dy = yg - y[b]
-        if (dx >= far or dx <= -far) and (dy >= far or dy <= -far):
+        if (dx >= far or dx <= nfar) and (dy >= far or dy <= nfar):
             continue  # most pairs: apart in both x and y, so in no relation and not touching
         adx = dx if dx >= 0 else -dx
         ady = dy if dy >= 0 else -dy
