@@ -138,9 +138,9 @@ class World:
         """Move every object to the state's pose, at rest, as load(state) would, without rebuilding.
 
         For a state with this world's objects (in the same order), no arm loaded, and every
-        orientation the identity or a shape's unturned rest (_resets_as_created: PyBullet may store
-        another quaternion a bit differently when a body is moved than when it is made); anything
-        else loads. Each body's collision object leaves the world and comes back (a
+        orientation the identity or a shape's rest in quarter turns (_resets_as_created: PyBullet
+        may store another quaternion a bit differently when a body is moved than when it is
+        made); anything else loads. Each body's collision object leaves the world and comes back (a
         filter reset), which drops its contact caches, so what follows is step for step what
         follows load(state) (tests/physics/test_physics_put_back.py compares the poses bit for
         bit). Costs microseconds where a load costs milliseconds. The Generator is reseeded as load does.
@@ -339,11 +339,12 @@ class World:
 
 @functools.lru_cache(maxsize=1)
 def _exact_orientations() -> frozenset[tuple[float, float, float, float]]:
-    """The identity and every shape's named rests, unturned: the orientations put_back moves to."""
+    """The identity and every shape's named rests turned by quarter turns: the orientations put_back moves to."""
     from llmscaffold.core.shapes import REST_POSES, rest_orientation
 
-    return frozenset({(0.0, 0.0, 0.0, 1.0)} | {rest_orientation(shape, rest) for shape, rests in REST_POSES.items()
-                                               for rest in rests})
+    quarter = (0.0, math.pi / 2, math.pi, -math.pi / 2, 3 * math.pi / 2)
+    return frozenset({(0.0, 0.0, 0.0, 1.0)} | {rest_orientation(shape, rest, yaw) for shape, rests in REST_POSES.items()
+                                               for rest in rests for yaw in quarter})
 
 
 def _resets_as_created(orientation: tuple[float, float, float, float]) -> bool:
@@ -352,8 +353,8 @@ def _resets_as_created(orientation: tuple[float, float, float, float]) -> bool:
     PyBullet turns the quaternion into a matrix and back on one of the two paths, which changes
     its last bits where the components are not exact in binary, and reading the pose back does
     not always show it (a rolled cylinder's pose read alike and then moved differently). The
-    identity and the shapes' rests, which generated scenes use, go on alike (the 2,000 shipped
-    items' labels and tests/physics/test_physics_put_back.py); for any other, put_back loads.
+    identity and the shapes' rests in quarter turns, which generated scenes use, go on alike (the
+    2,000 shipped items' labels and tests/physics/test_physics_put_back.py); for others it loads.
     """
     return tuple(orientation) in _exact_orientations()
 

@@ -88,3 +88,27 @@ def test_put_back_of_rolled_poses_loads_and_still_matches():
             assert got.poses == _fresh(state, action, step).poses, (step, action)
             state = session.execute(action, "kinematic").state_after
     assert rolled >= 6  # most of the states put back had moved, rolled objects
+
+
+def test_put_back_of_quarter_turned_rests_moves_bit_for_bit():
+    # the authors' rotated long box (a plank turned 90 degrees) and a lying cylinder turned 90
+    # degrees: put_back moves them (no load) and goes on as a fresh load does
+    import math
+
+    from llmscaffold.core.types import SceneState, make_objects
+    from llmscaffold.physics.world import _resets_as_created
+    from llmscaffold.symbolic.geometry import resting_pose
+
+    objects = make_objects(["cube", "cube", "plank", "cylinder", "sphere"])
+    poses = (resting_pose(objects[0], 0.7, -0.2), resting_pose(objects[1], 0.7, 0.2),
+             resting_pose(objects[2], 0.9, 0.0, rest="flat", yaw=math.pi / 2),
+             resting_pose(objects[3], 0.55, 0.3, rest="lying", yaw=math.pi / 2), resting_pose(objects[4], 0.55, -0.3))
+    state = SceneState(objects=objects, poses=poses)
+    assert all(_resets_as_created(p.orientation) for p in poses) and poses[2].orientation != (0.0, 0.0, 0.0, 1.0)
+    with World.from_state(state) as world:
+        world.load = lambda *a, **k: pytest.fail("put_back loaded")  # moved, not made again
+        for seed, action in enumerate([Action(source=2, target=0, position="top"), Action(source=0, target=3, position="top"),
+                                       Action(source=4, target=2, position="top"), Action(source=3, target=1, position="next")]):
+            world.put_back(state)
+            got = world.execute(action, "kinematic", seed=seed).state_after
+            assert got.poses == _fresh(state, action, seed).poses, action
