@@ -246,13 +246,18 @@ def analyse_moved(lay: Layout, old: Analysis, g: int, displacement: float = DEFA
                     mine.append(t[4])  # (FRONT, g, b)
                 elif lo < -dx < hi:
                     mine.append(t[5])  # (FRONT, b, g)
-    # tuples rebuilt only where g's entries changed (slices: no list round trip)
+    # tuples rebuilt only where g's entries changed (through a list: for a few entries cheaper
+    # than slicing and joining)
     support = old.support
     if s != old_support:
-        support = support[:g] + (s,) + support[g + 1:]
+        edit = list(support)
+        edit[g] = s
+        support = tuple(edit)
     best = old.best
     if bs != best[g]:
-        best = best[:g] + (bs,) + best[g + 1:]
+        edit = list(best)
+        edit[g] = bs
+        best = tuple(edit)
     rels = []
     for r in old.rels:  # a plain loop: a comprehension's own frame costs more for so few
         if r[1] != g and r[2] != g:
@@ -267,18 +272,24 @@ def analyse_moved(lay: Layout, old: Analysis, g: int, displacement: float = DEFA
         for i in range(lay.n):
             if support[i] == old_support and (c < 0 or best[i] < best[c] or (best[i] == best[c] and i < c)):
                 c = i
-        child = child[:old_support] + (c,) + child[old_support + 1:]
+        edit = list(child)
+        edit[old_support] = c
+        child = tuple(edit)
     if s >= 0:  # (ON, g, s) is among g's relations already
         lv = level[s] + 1
         c = child[s]
         if c < 0 or bs < best[c] or (bs == best[c] and g < c):
-            child = child[:s] + (g,) + child[s + 1:]
+            edit = list(child)
+            edit[s] = g
+            child = tuple(edit)
     else:
         lv = 1
     height = old.height
     if level[g] != lv:
         was = level[g]
-        level = level[:g] + (lv,) + level[g + 1:]
+        edit = list(level)
+        edit[g] = lv
+        level = tuple(edit)
         # only g's level changed: the maximum moves only if g rises above it or was it
         height = lv if lv > height else (max(level) if was == height else height)
     rels.sort()
