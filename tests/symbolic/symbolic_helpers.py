@@ -24,3 +24,31 @@ def spread(shapes: list[str]) -> SceneState:
     """Objects apart on the table, in no relation to each other."""
     xy = [(0.55, -0.40), (0.90, -0.10), (0.62, 0.22), (0.95, 0.42), (0.70, -0.05), (0.52, 0.48)]
     return scene(shapes, [(x, y, Z1) for x, y in xy[: len(shapes)]])
+
+
+def posed(objects, poses) -> SceneState:
+    """A state of the objects at ((x, y, z), (qx, qy, qz, qw)) poses, as a session recorded them."""
+    return SceneState(objects=objects, poses=tuple(Pose(position=p, orientation=q) for p, q in poses))
+
+
+def outcome_key(state: SceneState):
+    """What the per-shape agreement compares: the relation triples and the tower height."""
+    from llmscaffold.symbolic import SceneGraph
+
+    graph = SceneGraph.from_state(state)
+    return graph.relation_triples(), graph.tower_height()
+
+
+def world_fixture(objects):
+    """A module-scoped fixture: one kinematic PyBullet world of the objects, shared by a file's tests."""
+    import pytest
+
+    @pytest.fixture(scope="module")
+    def world():
+        from llmscaffold.core.types import WorldConfig
+        from llmscaffold.physics import World
+
+        with World(WorldConfig(objects=objects)) as w:
+            yield w
+
+    return world

@@ -9,11 +9,11 @@ rebuild of the state."""
 
 from __future__ import annotations
 
-import pytest
-
-from llmscaffold.core.types import Action, Pose, SceneState, WorldConfig, make_objects
-from llmscaffold.symbolic import EffectModel, SceneGraph
+from llmscaffold.core.types import Action, SceneState, make_objects
+from llmscaffold.symbolic import EffectModel
 from llmscaffold.symbolic.geometry import rotation
+
+from symbolic_helpers import outcome_key, posed, world_fixture
 
 OBJECTS = make_objects(["cube"] * 3 + ["plank"] * 2)
 CUBE_Q = (1.6e-05, -0.000117, -7.8e-05, 1.0)
@@ -54,20 +54,11 @@ CUBE_ON_A_PLANK = (((0.9443035, 0.0696044, 0.4749530), (-0.7071191, 0.000123, -0
 
 
 def _state(poses) -> SceneState:
-    return SceneState(objects=OBJECTS, poses=tuple(Pose(position=p, orientation=q) for p, q in poses))
+    return posed(OBJECTS, poses)
 
 
-def _key(state: SceneState):
-    graph = SceneGraph.from_state(state)
-    return graph.relation_triples(), graph.tower_height()
-
-
-@pytest.fixture(scope="module")
-def world():
-    from llmscaffold.physics import World
-
-    with World(WorldConfig(objects=OBJECTS)) as w:
-        yield w
+_key = outcome_key
+world = world_fixture(OBJECTS)
 
 
 def _check(world, poses, action: Action):

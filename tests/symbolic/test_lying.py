@@ -8,10 +8,10 @@ from __future__ import annotations
 
 import math
 
-import pytest
+from llmscaffold.core.types import Action, SceneState, make_objects
+from llmscaffold.symbolic import EffectModel
 
-from llmscaffold.core.types import Action, Pose, SceneState, WorldConfig, make_objects
-from llmscaffold.symbolic import EffectModel, SceneGraph
+from symbolic_helpers import outcome_key, posed, world_fixture
 
 OBJECTS = make_objects(["cube"] * 3 + ["cylinder"] * 2)
 CUBE_Q = (1.6e-05, -0.000117, -0.000131, 1.0)
@@ -30,20 +30,11 @@ TILTED_TOP = (((0.7182221, 0.3965720, 0.4723582), (0.000106, -0.3287145, -0.0004
 
 
 def _state(poses) -> SceneState:
-    return SceneState(objects=OBJECTS, poses=tuple(Pose(position=p, orientation=q) for p, q in poses))
+    return posed(OBJECTS, poses)
 
 
-def _key(state: SceneState):
-    graph = SceneGraph.from_state(state)
-    return graph.relation_triples(), graph.tower_height()
-
-
-@pytest.fixture(scope="module")
-def world():
-    from llmscaffold.physics import World
-
-    with World(WorldConfig(objects=OBJECTS)) as w:
-        yield w
+_key = outcome_key
+world = world_fixture(OBJECTS)
 
 
 def test_a_lying_cylinder_let_go_on_one_up_on_a_cube_rolls_off_and_leaves_it(world):

@@ -8,10 +8,10 @@ from __future__ import annotations
 
 import math
 
-import pytest
+from llmscaffold.core.types import Action, make_objects
+from llmscaffold.symbolic import EffectModel
 
-from llmscaffold.core.types import Action, Pose, SceneState, WorldConfig, make_objects
-from llmscaffold.symbolic import EffectModel, SceneGraph
+from symbolic_helpers import outcome_key, posed, world_fixture
 
 OBJECTS = make_objects(["cube"] * 3 + ["cone"] * 2)
 CUBE_Q = (1.6e-05, -0.000117, -0.000104, 1.0)
@@ -22,21 +22,12 @@ CONE_ON_ITS_SIDE = (((0.5169863, 0.6268845, 0.4249853), CUBE_Q), ((0.5123742, 0.
                     ((0.8497422, 0.3535038, 0.4177576), (-0.7591223, -0.3838405, 0.0340023, 0.5246367)))
 
 
-def _key(state: SceneState):
-    graph = SceneGraph.from_state(state)
-    return graph.relation_triples(), graph.tower_height()
-
-
-@pytest.fixture(scope="module")
-def world():
-    from llmscaffold.physics import World
-
-    with World(WorldConfig(objects=OBJECTS)) as w:
-        yield w
+_key = outcome_key
+world = world_fixture(OBJECTS)
 
 
 def test_a_cube_let_go_over_a_lying_cones_edge_slips_down_beside_it(world):
-    state = SceneState(objects=OBJECTS, poses=tuple(Pose(position=p, orientation=q) for p, q in CONE_ON_ITS_SIDE))
+    state = posed(OBJECTS, CONE_ON_ITS_SIDE)
     action = Action(source=0, target=3, position="next")  # next to cone 3: over cone 4's edge
     pred = EffectModel().predict(state, action)
     for seed in (1, 2):
