@@ -126,11 +126,14 @@ def _free(lay: Layout, standing: list[int], i: int, px: float, py: float, nx, ny
         adx, ady = abs(dx), abs(dy)
         if adx < e + FALL_GAP and ady < e + FALL_GAP:
             return False  # touching or under something
-        if abs(dz) < LEVEL_TOL * e:
-            # keep clear of the next/front windows (with a margin) so no relation appears
-            margin = 0.2 * e
-            if adx < NEAR_PERP * e + margin and lo - margin < ady < hi + margin:
-                return False
-            if ady < NEAR_PERP * e + margin and lo - margin < adx < hi + margin:
-                return False
+        if abs(dz) < LEVEL_TOL * e and in_window(adx, ady, e, lo, hi):
+            return False  # keep clear of the next/front windows so no relation appears
     return True
+
+
+def in_window(adx: float, ady: float, e: float, lo: float, hi: float) -> bool:
+    """Whether offsets |dx|, |dy| between two objects at one level (e: their half sizes summed)
+    fall in a next/front window of lo..hi, with a margin of a fifth of e."""
+    margin = 0.2 * e
+    return ((adx < NEAR_PERP * e + margin and lo - margin < ady < hi + margin)
+            or (ady < NEAR_PERP * e + margin and lo - margin < adx < hi + margin))

@@ -9,8 +9,8 @@ import math
 
 from llmscaffold.core.types import TABLE_TOP_Z, TABLE_X, TABLE_Y
 
-from .falls import FALL_GAP
-from .layout import LEVEL_TOL, NEAR_PERP, NEAR_TOL
+from .falls import FALL_GAP, in_window
+from .layout import LEVEL_TOL, NEAR_TOL
 
 CONTACT_MARGIN = 0.001  # as general_effect
 
@@ -116,10 +116,6 @@ def _free(lay, standing, i: int, px: float, py: float, nx, ny, nz, displacement:
         if dx < gen.wx[i] + gen.wx[j] + FALL_GAP and dy < gen.wy[i] + gen.wy[j] + FALL_GAP:
             return False
         e = gen.r[i] + gen.r[j]
-        if abs(TABLE_TOP_Z - (nz[j] - gen.ext[j][4])) < LEVEL_TOL * e:
-            margin = 0.2 * e
-            if dx < NEAR_PERP * e + margin and lo - margin < dy < hi + margin:
-                return False
-            if dy < NEAR_PERP * e + margin and lo - margin < dx < hi + margin:
-                return False
+        if abs(TABLE_TOP_Z - (nz[j] - gen.ext[j][4])) < LEVEL_TOL * e and in_window(dx, dy, e, lo, hi):
+            return False
     return True

@@ -85,18 +85,22 @@ def layout_of(state: SceneState) -> Layout:
 
 def _layout_poses(objects, poses, hs, sph, pairs) -> Layout:
     """layout_of's reading of the poses, each test in turn (names the first fault)."""
+    xs, ys, zs = _read_poses(objects, poses, hs)
+    return Layout(xs, ys, zs, hs, sph, objects, poses, pairs)
+
+
+def _read_poses(objects, poses, hs=None) -> tuple[tuple, tuple, tuple]:
+    """The poses' x, y and z, each pose checked finite (and, given hs, not below the table top)."""
     xs, ys, zs = [], [], []
-    i = 0
-    for pose in poses:
+    for i, pose in enumerate(poses):
         x, y, z = pose.position
         qx, qy, qz, qw = pose.orientation
         if not -1e9 < x + y + z + qx + qy + qz + qw < 1e9:
             _reject(i, objects[i], pose)
-        if z < TABLE_TOP_Z + hs[i] - BELOW_TABLE_TOL:
+        if hs is not None and z < TABLE_TOP_Z + hs[i] - BELOW_TABLE_TOL:
             _below(i, objects[i], x, y, z, hs[i])
         xs.append(x), ys.append(y), zs.append(z)
-        i += 1
-    return Layout(tuple(xs), tuple(ys), tuple(zs), hs, sph, objects, poses, pairs)
+    return tuple(xs), tuple(ys), tuple(zs)
 
 
 def _layout_general(objects, poses, hs, sph, pairs) -> Layout:
@@ -104,16 +108,7 @@ def _layout_general(objects, poses, hs, sph, pairs) -> Layout:
     there, the heights checked by each object's lowest point (general.gen_of)."""
     from .general import gen_of
 
-    xs, ys, zs = [], [], []
-    i = 0
-    for pose in poses:
-        x, y, z = pose.position
-        qx, qy, qz, qw = pose.orientation
-        if not -1e9 < x + y + z + qx + qy + qz + qw < 1e9:
-            _reject(i, objects[i], pose)
-        xs.append(x), ys.append(y), zs.append(z)
-        i += 1
-    xs, ys, zs = tuple(xs), tuple(ys), tuple(zs)
+    xs, ys, zs = _read_poses(objects, poses)
     return Layout(xs, ys, zs, hs, sph, objects, poses, pairs, gen_of(objects, poses, xs, ys, zs))
 
 
