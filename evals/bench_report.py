@@ -192,8 +192,10 @@ def _flat_rows(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
 
 
 def write_report(suite: str, bench_id: str, rows: list[dict[str, Any]], out_dir: str | Path,
-                 plot: bool = True, include_disagreements: bool = False) -> dict[str, Path]:
-    """Write report.md, summary.json, summary.csv, results.csv and plot.png; returns the paths."""
+                 plot: bool = True, include_disagreements: bool = False, sample: str | None = None) -> dict[str, Path]:
+    """Write report.md, summary.json, summary.csv, results.csv and plot.png; returns the paths.
+
+    sample names the items asked when they are a sample of the suite (bench --items)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     summary = summarize(rows, include_disagreements=include_disagreements)
@@ -205,9 +207,12 @@ def write_report(suite: str, bench_id: str, rows: list[dict[str, Any]], out_dir:
     from llmscaffold.evals.observation_report import observation_section  # '' unless pictures were shown
 
     text = markdown(suite, bench_id, summary, chance) + observation_section(rows) + excluded_line(rows, include_disagreements)
+    if sample:
+        head, _, rest = text.partition("\n")
+        text = f"{head}\n\nItems: {sample}.\n{rest}"
     write_text_atomic(paths["report"], text, what="bench --out")
     doc = {"suite": suite, "bench_id": bench_id, "best": top and {"model": top["model"], "variant": top["variant"]},
-           "chance_hit_rate": chance, "summary": summary}
+           "chance_hit_rate": chance, "summary": summary, "sample": sample}
     write_text_atomic(paths["summary_json"], json.dumps(_no_nan(doc), indent=2, allow_nan=False) + "\n",
                       what="bench --out")
     buf = io.StringIO(newline="")

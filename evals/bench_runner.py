@@ -58,6 +58,11 @@ class BenchConfig(BaseModel):
     the same items (a picture's rows are stored under observed_key's model name)."""
     image_size: ImageSize = IMAGE_SIZE
     """Width and height of the pictures (when an observation includes them)."""
+    items: int | None = Field(None, ge=1)
+    """Ask only a stratified sample of this many items (evals.sampling); None: every item. The bench id
+    is the full suite's, so a later full run finds the sample's rows already stored."""
+    sample_seed: int = Field(0, ge=0)
+    """Seed of that sample: the same items for the same seed on every machine."""
 
     @field_validator("observations")
     @classmethod
@@ -96,6 +101,18 @@ class BenchResult(BaseModel):
     physics_executed: int = 0
     """Distinct (state, action) pairs executed in PyBullet."""
     wall_s: float = 0.0
+    sample: str | None = None
+    """With BenchConfig.items: which items were asked ('stratified sample of 40 of 250 items (seed 0)')."""
+
+
+def sampled(suite: Suite, config: BenchConfig) -> Suite:
+    """The suite, or its stratified sample of config.items items (evals.sampling)."""
+    if config.items is None or config.items >= len(suite.items):
+        return suite
+    from llmscaffold.evals.sampling import sample_ids
+
+    keep = set(sample_ids(suite.items, config.items, config.sample_seed, suite.name))
+    return suite.model_copy(update={"items": tuple(i for i in suite.items if i.id in keep)})
 
 
 def bench_id(suite: Suite, config: BenchConfig) -> str:
@@ -273,10 +290,16 @@ def run_bench(
     models = {observed_key(model_key(m, clients[m]), o, config.image_size)
               for m in config.models for o in config.observations}
     variants = set(config.variants)
+    asked = {t.pres.task_id for t in run.tasks} if config.items is not None else None
     result.rows = [
         r for r in store.bench_results(result.bench_id)
         if r["model"] in models and r["variant"] in variants and r["sample_index"] < config.samples
+        and (asked is None or r["item_id"] in asked)
     ]
+    if config.items is not None:
+        from llmscaffold.evals.sampling import describe
+
+        result.sample = describe(len({t.item.id for t in run.tasks}), len(suite.items), config.sample_seed)
     result.physics_executed = run.verifier.executed if run.verifier else 0
     result.wall_s = time.perf_counter() - t0
     return result
@@ -289,7 +312,7 @@ class _Run:
                  progress: Callable[[str, int, int], None] | None) -> None:
         self.config, self.store, self.suite, self.verifier, self.progress = config, store, suite, verifier, progress
         self.result = BenchResult(bench_id=bench_id(suite, config), suite=suite.name, rows=[])
-        self.tasks = build_tasks(suite, config.permutations)
+        self.tasks = build_tasks(sampled(suite, config), config.permutations)
         self.done = store.bench_keys(self.result.bench_id)
         self._rendered: dict[tuple[str, str, bool, str], list[dict[str, Any]]] = {}
         self._schemas: dict[int, dict[str, Any]] = {}

@@ -17,7 +17,8 @@ from pathlib import Path
 from typing import Any, Iterable
 
 from llmscaffold.core.store.outputs import atomic_output, write_text_atomic
-from llmscaffold.evals.bench_report import _fmt, _no_nan, headline_rows, summarize
+from llmscaffold.evals.bench_report import _base_item, _fmt, _no_nan, _value, headline_rows, summarize
+from llmscaffold.evals.stats import min_detectable_difference
 
 COLUMNS = (("hit", "chose best", True), ("affordance_violation", "broke affordance", True),
            ("height_gain", "height gain", False), ("reasoning_agrees", "reasoning agrees", True))
@@ -51,7 +52,33 @@ def table(rows: Iterable[dict[str, Any]], include_disagreements: bool = False) -
                        for (axis, level), rs in sorted(by_level.items())},
         "excluded": {c: len(v) for c, v in excluded.items()},
         "include_disagreements": include_disagreements,
+        "mdd": {c: detectable(rs) for c, rs in by_cat.items()},
     }
+
+
+def detectable(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """A category's minimum detectable difference in chose-best (paired, alpha 0.05, power 0.8).
+
+    Per (model, variant) entry, each item's chose-best (averaged over its presentations and
+    samples); the discordance is the median, over pairs of entries, of the share of their common
+    items on which they differ; 'worst' assumes every item differs.
+    """
+    hits: dict[tuple[str, str], dict[str, list[float]]] = defaultdict(lambda: defaultdict(list))
+    for r in rows:
+        hits[(r["model"], r["variant"])][_base_item(r)].append(_value(r["score"], "hit") or 0.0)
+    per = {e: {i: sum(v) / len(v) for i, v in items.items()} for e, items in hits.items()}
+    n = int(sorted(len(v) for v in per.values())[len(per) // 2]) if per else 0
+    entries = list(per)
+    shares = []
+    for a in range(len(entries)):
+        for b in range(a + 1, len(entries)):
+            common = per[entries[a]].keys() & per[entries[b]].keys()
+            if common:
+                shares.append(sum(abs(per[entries[a]][i] - per[entries[b]][i]) for i in common) / len(common))
+    disc = sorted(shares)[len(shares) // 2] if shares else math.nan
+    return {"items": n, "discordance": disc, "pairs": len(shares),
+            "mdd": min_detectable_difference(n, disc) if shares else math.nan,
+            "worst": min_detectable_difference(n, 1.0)}
 
 
 def _cell(summary: list[dict[str, Any]], model: str, variant: str) -> dict[str, Any] | None:
@@ -79,6 +106,16 @@ def markdown(board: dict[str, Any], title: str = "Leaderboard") -> str:
             for s in summary:
                 lines.append(f"| {level} | {s['model']} | {s['variant']} | {s['items']} | {_fmt(s.get('hit'))} | "
                              f"{_fmt(s.get('affordance_violation'))} |")
+    if board.get("mdd"):
+        lines += ["", "## Which gaps are real", "",
+                  "Minimum detectable difference in chose-best per category (paired test over items, two-sided "
+                  "alpha 0.05, power 0.8; discordance: median share of items on which two entries differ).", "",
+                  "| category | items | discordance | detectable difference | at most (every item differs) |",
+                  "|---|---|---|---|---|"]
+        for cat, d in board["mdd"].items():
+            disc = "-" if math.isnan(d["discordance"]) else f"{100 * d['discordance']:.0f}%"
+            mdd = "-" if math.isnan(d["mdd"]) else f"{100 * d['mdd']:.1f} points"
+            lines.append(f"| {cat} | {d['items']} | {disc} | {mdd} | {100 * d['worst']:.1f} points |")
     excluded = {c: n for c, n in board["excluded"].items() if n}
     lines.append("")
     if excluded and not board["include_disagreements"]:

@@ -148,3 +148,21 @@ def format_p(p: float) -> str:
     if p is None or math.isnan(p):
         return "n/a"
     return "<0.001" if p < 0.001 else f"{p:.3g}"
+
+
+def min_detectable_difference(n: int, discordance: float = 1.0, alpha: float = 0.05, power: float = 0.8) -> float:
+    """Smallest paired difference in a rate that n items detect (two-sided alpha, given power).
+
+    Normal approximation to the paired test of per-item outcomes in {0, 1}: the difference of two
+    entries on item i is d_i in {-1, 0, 1}, whose variance is at most the share of items on which
+    they differ (discordance), so MDD = (z_{1-alpha/2} + z_{power}) * sqrt(discordance / n).
+    discordance 1 is the worst case (every item differs).
+    """
+    from statistics import NormalDist
+
+    if n <= 0:
+        return math.nan
+    if not 0 < alpha < 1 or not 0 < power < 1:
+        raise ValueError(f"alpha and power must be in (0, 1), got {alpha}, {power}")
+    z = NormalDist().inv_cdf(1 - alpha / 2) + NormalDist().inv_cdf(power)
+    return min(1.0, z * math.sqrt(min(max(discordance, 0.0), 1.0) / n))

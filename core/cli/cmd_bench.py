@@ -51,6 +51,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="with --executor ray: an existing cluster (HOST:PORT or auto); default: start a local one")
     p.add_argument("--workers", type=int, default=1,
                    help="with --executor ray: worker actors, each asking --concurrency requests at once")
+    p.add_argument("--items", type=int, metavar="N",
+                   help="ask a stratified sample of N items per suite (over its difficulty cells), the same for "
+                        "the same --seed on every machine; a later full run reuses its answers. With --freeze: "
+                        "at most N states (as --limit)")
+    p.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the --items sample (default 0)")
     p.add_argument("--db", default=None, help="run store file (default: llmscaffold.db)")
     p.add_argument("--out", default=None, metavar="DIR", help="report folder (default: bench-results/<suite>)")
     p.add_argument("--no-plot", action="store_true", help="skip the PNG plot")
@@ -112,7 +117,14 @@ def run(args: argparse.Namespace) -> int:
     from llmscaffold.core.store import DEFAULT_DB
 
     db = args.db or DEFAULT_DB
+    if args.items is not None and args.items < 1:
+        raise UserError(f"--items must be at least 1, got {args.items}")
+    if args.seed < 0:
+        raise UserError(f"--seed must be 0 or more, got {args.seed}")
     if args.freeze:
+        if args.items is not None and args.limit is not None and args.items != args.limit:
+            raise UserError("--items and --limit both give the number of frozen states: give one")
+        args.limit = args.limit if args.limit is not None else args.items
         return _freeze(args, db)
     if not args.suite and not args.probe:
         raise UserError("give a suite (a curated id such as sphere-top-v1, or a JSONL path); see --list")
@@ -144,7 +156,7 @@ def run(args: argparse.Namespace) -> int:
         configs = [BenchConfig(
             suite=ref, models=args.models, variants=args.variants, samples=args.samples,
             temperature=args.temperature, max_tokens=args.max_tokens, notes=args.notes,
-            verify=args.verify, permutations=args.permutations,
+            verify=args.verify, permutations=args.permutations, items=args.items, sample_seed=args.seed,
             # small batches: progress lines and durable results every few answers from slow models
             chunk=max(16, 4 * args.concurrency), **seen,
         ) for ref in dict.fromkeys(refs)]
@@ -278,12 +290,15 @@ def _one_suite(config, store, clients, out: str, db: str, plot: bool, winners: l
         if isinstance(exc, ClusterLost):
             raise UserError(str(exc)) from None
         raise
-    paths = write_report(result.suite, result.bench_id, result.rows, out, plot=plot, include_disagreements=include)
+    paths = write_report(result.suite, result.bench_id, result.rows, out, plot=plot, include_disagreements=include,
+                         sample=result.sample)
     if rows_out is not None:
         rows_out += [{**r, "suite": result.suite} for r in result.rows]
     text = paths["report"].read_text(encoding="utf-8")
     sys.stdout.write(text)
     winners.append((result.suite, next((ln for ln in text.splitlines() if ln.startswith("Best model on")), "")))
+    if result.sample:
+        print(f"\nitems: {result.sample}")
     print(f"\n{result.new} new answers, {len(result.rows) - result.new} already recorded; "
           f"report in {out}/ (bench {result.bench_id}, store {db})\n")
     if result.physics_executed:

@@ -94,3 +94,29 @@ def test_reasoning_agreement_reads_tags_plain_text_and_structured_answers():
     assert reasoning_fields(f"{said}.\nSelected action is : {other}", item.state, cands, other)["reasoning_agrees"] is False
     assert reasoning_fields("Selected action is : 1", item.state, cands, 1) == {"has_reasoning": False, "reasoning_agrees": None}
     assert reasoning_fields(said, item.state, cands, None)["reasoning_agrees"] is None  # no choice: nothing to agree with
+
+
+def test_each_category_names_its_minimum_detectable_difference(rows):
+    board = leaderboard.table(rows)
+    for cat, d in board["mdd"].items():
+        per_model = {s["model"]: s for s in board["categories"][cat]}
+        assert d["items"] == per_model["first"]["items"] and d["pairs"] == 1
+        # worst case (every item differs) at n items: 2.80 / sqrt(n), capped at 100 points
+        assert d["worst"] == pytest.approx(min(1.0, 2.8016 / d["items"] ** 0.5), rel=1e-3)
+        assert 0 <= d["discordance"] <= 1 and d["mdd"] <= d["worst"]
+    md = leaderboard.markdown(board)
+    assert "## Which gaps are real" in md and "| sphere-top | 6 |" in md
+
+
+def test_published_leaderboard_gathers_every_bench_of_a_store(tmp_path):
+    from llmscaffold.evals.leaderboard_publish import main
+
+    assert main(["--db", str(tmp_path / "none.db"), "--out", str(tmp_path / "o")]) == 2
+    clients = {"echo": LLMClient("echo", cache=MemoryCache())}
+    with RunStore(tmp_path / "p.db") as store:
+        for sid in ("gen-sphere-top-v1", "gen-cone-apex-v1"):
+            run_bench(BenchConfig(suite=sid, models=["echo"], items=8), store, clients=clients)
+    assert main(["--db", str(tmp_path / "p.db"), "--out", str(tmp_path / "o")]) == 0
+    board = json.loads((tmp_path / "o" / "leaderboard.json").read_text())
+    assert set(board["categories"]) == {"sphere-top", "cone-apex"}
+    assert all(s["items"] <= 8 for c in board["categories"].values() for s in c)
