@@ -22,11 +22,37 @@ def build_parser() -> argparse.ArgumentParser:
         prog="llmscaffold",
         description="LLM-scaffolded robot exploration and affordance benchmarks.",
     )
+    parser.add_argument("--version", action=_Version, nargs=0,
+                        help="print the version and those of the parts that decide results, then exit")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMANDS:
         module = importlib.import_module(f"llmscaffold.core.cli.cmd_{name}")
         module.add_parser(sub)
     return parser
+
+
+def versions() -> str:
+    """'llmscaffold X' and the versions of pybullet, litellm, llama-cpp-python and the suites' generator."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    def of(name: str) -> str:
+        try:
+            return version(name)
+        except PackageNotFoundError:
+            return "not installed"
+
+    from llmscaffold.evals.gen_suites import GENERATOR_VERSION
+
+    parts = [f"{n} {of(n)}" for n in ("pybullet", "litellm", "llama-cpp-python")]
+    return f"llmscaffold {of('llmscaffold')} ({', '.join(parts)}, suite generator v{GENERATOR_VERSION})"
+
+
+class _Version(argparse.Action):
+    """--version, computed only when asked (it reads installed package metadata)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):  # noqa: ANN001 (argparse's protocol)
+        print(versions())
+        parser.exit(0)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -23,3 +23,14 @@ def test_cli_help_exit_zero():
     r = subprocess.run([sys.executable, "-m", "llmscaffold.core.cli.main", "--help"], capture_output=True, text=True)
     assert r.returncode == 0 and "llmscaffold" in r.stdout
     assert time.perf_counter() - t < 5
+
+
+def test_version_names_the_parts_that_decide_results():
+    from importlib.metadata import version
+
+    r = subprocess.run([sys.executable, "-m", "llmscaffold.core.cli.main", "--version"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    line = r.stdout.strip()
+    assert line.startswith(f"llmscaffold {version('llmscaffold')} (")
+    assert f"pybullet {version('pybullet')}" in line and f"litellm {version('litellm')}" in line
+    assert "llama-cpp-python " in line and "suite generator v1" in line
