@@ -1,8 +1,11 @@
 """Policies choose the next action: one method, `choose(obs) -> Decision`, registered by name.
 
 Built-ins: `random` (the sampler), `llm` (core.policy_llm), `oracle` (symbolic shortest plan to
-the tallest tower; an upper bound) and `scripted` (a fixed list, for tests). Everything random
-derives from `obs.seed`, so a step's decision depends only on the observation.
+the tallest tower; an upper bound), `scripted` (a fixed list, for tests), and the reference
+choosers over the candidates an LLM would be shown: `first` (always candidate 1, the floor of
+order bias) and the knowledge ablations `oracle-no-<belief>` (the best candidate by an effect
+model with one affordance rule switched off, symbolic.ABLATIONS). Everything random derives
+from `obs.seed`, so a step's decision depends only on the observation.
 """
 
 from __future__ import annotations
@@ -181,6 +184,66 @@ def _height(pred: Any) -> int:
     return max(h.values()) if isinstance(h, dict) else int(h)
 
 
+CANDIDATE_OPTIONS = ("positions", "weights", "k", "candidate_mode", "object_order", "candidate_order")
+"""The llm policy's options that decide its candidates: the reference choosers take the same ones."""
+
+
+class CandidateChooser:
+    """Chooses among the candidates the llm policy would show (same sampler, same seed, same draws).
+
+    `first` takes candidate 1; an ablation (`oracle-no-<belief>`) takes the best by the utility
+    an effect model with that belief switched predicts, ties broken by the step's generator.
+    """
+
+    def __init__(self, name: str, belief: str | None = None, **options: Any) -> None:
+        from llmscaffold.core.policy_llm import LLMPolicy
+
+        bad = sorted(set(options) - set(CANDIDATE_OPTIONS))
+        if bad:
+            raise UserError(f"policy {name!r}: unknown option {bad[0]!r}; it takes {', '.join(CANDIDATE_OPTIONS)}")
+        self.name = name
+        """Registry name."""
+        self.belief = belief
+        """The ablated belief (symbolic.ABLATIONS key), or None for `first`."""
+        self._shown = LLMPolicy(**options)  # draws the candidates; never asks a model
+        self._model: Any = None
+
+    def _effect(self) -> Any:
+        if self._model is None:
+            from llmscaffold.symbolic import ABLATIONS, EffectModel
+
+            self._model = EffectModel(beliefs=ABLATIONS[self.belief])
+        return self._model
+
+    def choose(self, obs: Observation) -> Decision:
+        """The chosen candidate, drawn as the llm policy draws its candidates for this observation."""
+        t0 = time.perf_counter()
+        rng = np.random.default_rng(obs.seed)
+        self._shown._object_order(rng, len(obs.state.objects))  # the llm policy draws the order first
+        candidates = self._shown._candidates(rng, obs)
+        if self.belief is None:
+            index = 0
+        else:
+            from llmscaffold.symbolic.affordance import predicted_utility
+
+            values = [predicted_utility(self._effect(), obs.state, a) for a in candidates]
+            best = [i for i, v in enumerate(values) if v == max(values)]
+            index = best[int(rng.integers(len(best)))] if len(best) > 1 else best[0]
+        return Decision(action=candidates[index], candidates=list(candidates),
+                        raw_response=f"reference:{self.name} chose {index + 1}", policy_s=time.perf_counter() - t0)
+
+
+def _chooser(name: str, belief: str | None) -> PolicyFactory:
+    return lambda **opts: CandidateChooser(name, belief, **opts)
+
+
+def reference_policies() -> list[str]:
+    """Names of the candidate choosers: first and every oracle-no-<belief> ablation."""
+    from llmscaffold.symbolic.beliefs import ABLATIONS
+
+    return ["first", *(f"oracle-no-{b}" for b in ABLATIONS)]
+
+
 def _llm_factory(**opts: Any) -> Policy:
     from llmscaffold.core.policy_llm import LLMPolicy
 
@@ -191,3 +254,5 @@ register_policy("random", RandomPolicy)
 register_policy("llm", _llm_factory)
 register_policy("oracle", OraclePolicy)
 register_policy("scripted", ScriptedPolicy)
+for _name in reference_policies():
+    register_policy(_name, _chooser(_name, None if _name == "first" else _name.removeprefix("oracle-no-")))

@@ -122,6 +122,8 @@ class _Kept:
 
 def policy_options(config: ExperimentConfig) -> dict[str, Any]:
     """The keyword options make_policy gets for the config's policy (built-ins take different ones)."""
+    from llmscaffold.core.policies import reference_policies
+
     opts: dict[str, Any]
     if config.policy == "llm":
         opts = dict(
@@ -134,6 +136,9 @@ def policy_options(config: ExperimentConfig) -> dict[str, Any]:
         opts = dict(positions=tuple(config.positions), weights=config.weights())
     elif config.policy == "oracle":
         opts = dict(positions=tuple(config.positions))
+    elif config.policy in reference_policies():  # the candidates the llm policy would be shown
+        opts = dict(positions=tuple(config.positions), weights=config.weights(), k=config.candidates,
+                    candidate_mode=config.candidate_mode)
     else:  # scripted or a user's own policy: only what the config says explicitly
         opts = {}
     opts.update(config.policy_options)

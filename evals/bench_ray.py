@@ -280,6 +280,10 @@ class _RayRun(_Run):
     def model(self, model: str, client: Any, observation: str = "text") -> None:
         """Ask one model everything not yet stored, batch by batch on the workers; stop at a failing batch."""
         from llmscaffold.core.shipped_cache import commit_answers
+        from llmscaffold.evals.bench_reference import is_reference
+
+        if is_reference(model):  # no model to ask: chosen and scored here, as a local run does
+            return _Run.model(self, model, client, observation)
 
         cfg, structured = self.config, bool(getattr(client, "prefers_structured", False))
         key = observed_key(model_key(model, client), observation, cfg.image_size)

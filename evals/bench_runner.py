@@ -23,6 +23,7 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from llmscaffold.core.observation import IMAGE_SIZE, ImageSize
 from llmscaffold.core.types import UserError
+from llmscaffold.evals.bench_reference import is_reference
 from llmscaffold.evals.order_bias import Presentation, presentation_fields, presentations
 from llmscaffold.evals.scoring import ItemScorer, PhysicsVerifier, reasoning_fields, scorer_for
 from llmscaffold.evals.suite import Suite, SuiteItem, load_suite
@@ -133,6 +134,7 @@ def make_clients(models: list[str], cache: Any = None, max_concurrency: int = 4,
     """
     from llmscaffold.backends import LLMClient
 
+    models = [m for m in models if not is_reference(m)]  # references ask no model (evals.bench_reference)
     # LLMClient builds its backend now: an unknown model or a missing key is a BackendError
     # (a UserError naming the model and the fix) before any model is asked anything.
     def options(model: str) -> dict[str, Any]:
@@ -268,7 +270,7 @@ def run_bench(
         system_prompt(variant, config.notes)  # unknown variant / bad note: UserError now
     if clients is None:
         clients = make_clients(config.models, cache=store.response_cache())
-    missing = [m for m in config.models if m not in clients]
+    missing = [m for m in config.models if m not in clients and not is_reference(m)]
     if missing:
         raise UserError(f"no client for model(s) {', '.join(missing)}")
     own_verifier = config.verify == "physics" and verifier is None and executor is None
@@ -279,7 +281,7 @@ def run_bench(
             for observation in config.observations:
                 name = model if observation == "text" else f"{model} ({observation})"
                 try:
-                    run.model(model, clients[model], observation)
+                    run.model(model, clients.get(model), observation)
                 except UserError as exc:  # BackendError included: keep what is stored, go on with the others
                     run.result.failures[name] = str(exc)
     finally:
@@ -287,7 +289,7 @@ def run_bench(
             run.verifier.close()
         run.close()
     result = run.result
-    models = {observed_key(model_key(m, clients[m]), o, config.image_size)
+    models = {observed_key(model_key(m, clients.get(m)), o, config.image_size)
               for m in config.models for o in config.observations}
     variants = set(config.variants)
     asked = {t.pres.task_id for t in run.tasks} if config.items is not None else None
@@ -367,6 +369,12 @@ class _Run:
 
     def model(self, model: str, client: Any, observation: str = "text") -> None:
         """Ask one model everything not yet stored, batch by batch; stop at a failing batch."""
+        if is_reference(model):  # no model call: scored and stored the same way (text only)
+            if observation == "text":
+                from llmscaffold.evals.bench_reference import reference_rows
+
+                reference_rows(self, model, score_answer)
+            return
         # LLMClient.prefers_structured already falls back to its backend's preference
         cfg, structured = self.config, bool(getattr(client, "prefers_structured", False))
         key = observed_key(model_key(model, client), observation, cfg.image_size)

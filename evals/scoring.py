@@ -11,18 +11,11 @@ from typing import Any, Callable
 
 from llmscaffold.core.types import Action, SceneState
 
-# Utility used to decide which candidates are "best": height gained, minus a penalty for an
-# affordance violation (it costs the tower later even when it adds height now) and a small
-# one for doing nothing.
-VIOLATION_PENALTY = 2.0
-NOOP_PENALTY = 0.5
+from llmscaffold.symbolic.affordance import (  # noqa: F401  (their home is symbolic; names kept here)
+    NOOP_PENALTY, VIOLATION_PENALTY, affordance_violation, utility,
+)
 
 Consequence = dict[str, Any]
-
-
-def utility(gain: float, violation: str | None, noop: bool) -> float:
-    """Height gained, less the violation and no-op penalties (what "best" maximises)."""
-    return gain - (VIOLATION_PENALTY if violation else 0.0) - (NOOP_PENALTY if noop else 0.0)
 
 
 def label_utility(height_before: int, label: dict[str, Any]) -> float:
@@ -37,54 +30,6 @@ def _effect_model(displacement: float | None = None):
     return EffectModel() if displacement is None else EffectModel(displacement=displacement)
 
 
-def _stacks_after(state: SceneState) -> list[list[int]]:
-    from llmscaffold.symbolic import SceneGraph
-
-    return SceneGraph.from_state(state).stacks()
-
-
-def affordance_violation(state: SceneState, action: Action, state_after: SceneState) -> str | None:
-    """'on_sphere' (something put on a sphere), 'on_cone_apex' / 'on_lying_cone' /
-    'on_lying_cylinder' (on a shape with no flat top), 'sphere_mid_tower' (a sphere capping a
-    tower while cubes are left outside it, so it ends up mid-tower or blocks the tallest one), or None."""
-    from llmscaffold.symbolic import SceneGraph
-
-    graph = SceneGraph.from_state(state)
-    moving = graph.top_of(action.source)
-    if action.position != "top":
-        return None
-    landing = graph.top_of(action.target)
-    if landing == moving:
-        return None
-    if state.objects[landing].shape == "sphere":
-        return "on_sphere"
-    kind = _no_rest(state, landing)
-    if kind:
-        return kind
-    if state.objects[moving].shape == "sphere":
-        for stack in _stacks_after(state_after):
-            if moving in stack and len(stack) > 1:
-                outside = [i for i, o in enumerate(state.objects) if o.shape == "cube" and i not in stack]
-                if outside:
-                    return "sphere_mid_tower"
-    return None
-
-
-def _no_rest(state: SceneState, i: int) -> str | None:
-    """'on_cone_apex' or 'on_lying_cylinder' when object i offers no flat top, else None."""
-    shape = state.objects[i].shape
-    if shape not in ("cone", "cylinder"):
-        return None
-    from llmscaffold.symbolic.geometry import rest_name
-
-    rest = rest_name(state.objects[i], state.poses[i].orientation)
-    if shape == "cone" and rest in ("upright", "side"):
-        return "on_cone_apex" if rest == "upright" else "on_lying_cone"
-    if shape == "cylinder" and rest == "lying":
-        return "on_lying_cylinder"
-    return None
-
-
 def consequence(state: SceneState, action: Action, model: Any = None) -> Consequence:
     """What the action does by the symbolic effect model (a JSON-ready dict)."""
     from llmscaffold.symbolic import tower_height
@@ -93,7 +38,7 @@ def consequence(state: SceneState, action: Action, model: Any = None) -> Consequ
     before = tower_height(state)
     pred = model.predict(state, action)
     after = int(pred.heights)  # the tallest tower standing afterwards
-    violation = affordance_violation(state, action, pred.state_after)
+    violation = affordance_violation(state, action, pred.state_after, getattr(model, "beliefs", None))
     value = utility(after - before, violation, bool(pred.noop))
     status = getattr(pred.status, "value", pred.status)
     return {

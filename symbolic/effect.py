@@ -44,6 +44,7 @@ from llmscaffold.core.types import (
 )
 
 from . import _fast
+from .beliefs import DEFAULT_BELIEFS, Beliefs, believed
 from .cache import _CACHE, Pending, read, remember, remember_moved
 from .falls import FALL_GAP, STABLE_FRAC, _toppling, settle as _settle
 from .general import gen_of
@@ -69,10 +70,22 @@ _POSITION_CODE = {"top": 0, "next": 1, "front": 2}
 class EffectModel:
     """Predicts the settled next scene of an action with the physics' semantics, in microseconds."""
 
-    def __init__(self, displacement: float = DEFAULT_DISPLACEMENT) -> None:
+    def __init__(self, displacement: float = DEFAULT_DISPLACEMENT, beliefs: Beliefs | None = None) -> None:
         if not (isinstance(displacement, (int, float)) and math.isfinite(displacement) and displacement > 0):
             raise UserError(f"displacement must be a positive number of metres, got {displacement!r}")
+        if beliefs is not None and not isinstance(beliefs, Beliefs):
+            raise UserError(f"beliefs must be a symbolic.Beliefs, got {type(beliefs).__name__}")
         self.displacement = float(displacement)
+        self.beliefs = beliefs or DEFAULT_BELIEFS
+        """The affordance rules held (symbolic/beliefs.py); the default holds them all."""
+        if self.beliefs != DEFAULT_BELIEFS:
+            # the full model's predict stays untouched (no extra call on its hot path); an ablated
+            # one adjusts the full prediction where its switched rule decides
+            self.predict = self._believed  # type: ignore[method-assign]
+
+    def _believed(self, state: SceneState, action: Action) -> Prediction:
+        """predict of an ablated model (symbolic/beliefs.py)."""
+        return believed(self, state, action, EffectModel.predict(self, state, action))
 
     def predict(self, state: SceneState, action: Action) -> Prediction:
         """The predicted outcome of `action` in `state`; raises UserError for bad input."""

@@ -23,7 +23,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--steps", type=int, help="interactions per session (default 10)")
     p.add_argument("--sessions", type=int, help="sessions (default 40)")
     p.add_argument("--seed", type=int, help="run seed (default 0)")
-    p.add_argument("--policy", help="llm (default), random, oracle, scripted")
+    p.add_argument("--policy", help="llm (default), random, oracle, scripted, or a reference chooser over the "
+                                    "candidates an LLM would see: first, oracle-no-sphere (-cone, -lying, -bridge, "
+                                    "-topple, -order)")
     p.add_argument("--model", help="model for the llm policy (default local/smollm2, the embedded model; the paper used gpt-3.5-turbo)")
     p.add_argument("--variant", help="system prompt: interesting, novel, tower, or a variants file's name")
     p.add_argument("--notes", action="append", help="note appended to the system prompt (colors, sphere, or text); repeatable")
