@@ -11,7 +11,8 @@ Gates per category (bench/gate.py; each figure is one value, over the category's
 - <category>.own_drop: oracle minus the category's own ablation, chose-best, >= 20 points;
 - <category>.other_gap: the largest |oracle - ablation| over the independent ablations, <= 5 points;
 - <category>.random_z: |random - its exact expectation| / the expectation's standard error, <= 1.96
-  (the expectation: mean over tasks of best candidates / candidates shown, from the labels).
+  (the expectation: mean over tasks of best candidates / candidates shown, from the labels);
+  beside it (info) the same z under 40 other seeds, to show how often chance alone misses.
 --quick: the first 60 items of each suite.
 """
 
@@ -30,6 +31,7 @@ from gate import Gate  # noqa: E402
 OWN_DROP = 0.20
 OTHER_GAP = 0.05
 Z95 = 1.96
+RESEEDS = 40  # other seeds for random's info figure (how often chance alone misses the interval)
 
 
 def _suite_file(sid: str, limit: int | None, folder: Path) -> str:
@@ -94,8 +96,23 @@ def _print(table: dict) -> None:
         print(f"  {ln['name']:<20} {ln['rate']:>10.1%}  {interval:<15} {ln['gap'] * 100:>+8.1f}  {ln['role']}")
 
 
-def gate_category(gate: Gate, table: dict) -> bool:
-    """The category's figures; whether all its gated ones pass."""
+def reseeded_z(tasks: list, expect: float, se: float, draws: int = RESEEDS) -> list[float]:
+    """random's z against its expectation for `draws` other seeds (draw names random#1.. instead of
+    random): how often a correct random misses its 95% interval by chance alone."""
+    from llmscaffold.evals.bench_reference import draw_rng
+
+    out = []
+    for j in range(1, draws + 1):
+        hits = 0
+        for t in tasks:
+            pick = int(draw_rng(f"random#{j}", t.pres.task_id, 0).integers(len(t.shown))) + 1
+            hits += t.pres.original(pick) in t.scorer.best
+        out.append((hits / len(tasks) - expect) / se)
+    return out
+
+
+def gate_category(gate: Gate, table: dict) -> tuple[bool, bool]:
+    """The category's figures; (it isolates its affordance: own drop and other gaps pass, random passes)."""
     cat, lines = table["category"], {ln["name"]: ln for ln in table["lines"]}
     over = f"category ({table['items']} items)"
     figs = []
@@ -109,12 +126,17 @@ def gate_category(gate: Gate, table: dict) -> bool:
         figs.append(gate.figure(f"{cat}.other_gap", f"{cat}: largest |oracle - ablation| over the independent "
                                 f"ones ({worst['name']})", [abs(worst["gap"])], over, floor=OTHER_GAP, op="<=",
                                 fmt=".1%"))
+    isolates = all(f.passed is not False for f in figs)
     rnd = lines["random"]
     z = abs(rnd["rate"] - table["expect"]) / table["se"] if table["se"] > 0 else 0.0
-    figs.append(gate.figure(f"{cat}.random_z", f"{cat}: |random {rnd['rate']:.1%} - expectation "
+    random_fig = (gate.figure(f"{cat}.random_z", f"{cat}: |random {rnd['rate']:.1%} - expectation "
                             f"{table['expect']:.1%}| / se", [z], f"category ({table['tasks']} tasks)", floor=Z95, op="<=",
                             fmt=".2f"))
-    return all(f.passed is not False for f in figs)
+    if table.get("reseeded"):
+        zs = table["reseeded"]
+        gate.figure(f"{cat}.random_z_reseeded", f"{cat}: random's z under {len(zs)} other seeds (info: "
+                    f"{sum(abs(z) > Z95 for z in zs)} of {len(zs)} beyond {Z95})", zs, "seeds", fmt=".2f")
+    return isolates, random_fig.passed is not False
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -130,7 +152,7 @@ def main(argv: list[str] | None = None) -> int:
     from llmscaffold.evals.suite import load_suite
 
     sids = [s.strip() for s in args.suites.split(",")] if args.suites else list(generated_ids())
-    passing: dict[str, bool] = {}
+    passing: dict[str, tuple[bool, bool]] = {}
     with tempfile.TemporaryDirectory() as tmp:
         with RunStore(Path(tmp) / "reference.db") as store:
             for sid in sids:
@@ -139,13 +161,18 @@ def main(argv: list[str] | None = None) -> int:
                 result = run_bench(config, store)
                 suite = load_suite(ref)
                 category = str(suite.items[0].meta.get("category") or sid)
-                table = category_table(category, result.rows, build_tasks(suite, None))
+                tasks = build_tasks(suite, None)
+                table = category_table(category, result.rows, tasks)
+                table["reseeded"] = reseeded_z(tasks, table["expect"], table["se"], 10 if gate.quick else RESEEDS)
                 _print(table)
                 passing[category] = gate_category(gate, table)
     print()
-    print("categories that isolate their affordance (all gates pass): "
-          + (", ".join(c for c, ok in passing.items() if ok) or "none"))
-    print("categories that do not: " + (", ".join(c for c, ok in passing.items() if not ok) or "none"))
+    def named(which: int, ok: bool) -> str:
+        return ", ".join(c for c, res in passing.items() if res[which] == ok) or "none"
+
+    print(f"categories that isolate their affordance (own drop and other gaps pass): {named(0, True)}")
+    print(f"categories that do not: {named(0, False)}")
+    print(f"random within its interval: {named(1, True)}; outside: {named(1, False)}")
     return gate.finish()
 
 

@@ -3,7 +3,8 @@
 A reference chooses among a task's shown candidates without a model call, and its row is scored
 and stored like a model's (bench_results, same scorer): raw_response says what it chose
 ("reference:oracle chose 3"). Choices are deterministic: random (and an oracle's tie-break) is
-seeded by the name, the task id and the sample index, never a global generator.
+seeded by the name, the task id and the sample index, never a global generator; every oracle
+breaks ties with the same draw (so an ablation's rows differ from oracle's only where its beliefs do).
 
 - random: uniform over the candidates shown; its expected chose-best is the mean over tasks of
   (best candidates shown / candidates shown), computed from the labels (random_expectation);
@@ -36,7 +37,8 @@ def is_reference(name: str) -> bool:
     return name in reference_names()
 
 
-def _rng(name: str, task_id: str, sample_index: int) -> np.random.Generator:
+def draw_rng(name: str, task_id: str, sample_index: int) -> np.random.Generator:
+    """The generator of a reference's draw for one task and sample (seeded by all three)."""
     digest = hashlib.sha256(f"{name}:{task_id}:{sample_index}".encode()).digest()
     return np.random.default_rng(int.from_bytes(digest[:8], "big"))
 
@@ -64,7 +66,9 @@ class Chooser:
     def choose(self, task: Any, sample_index: int) -> tuple[int, str]:
         """(1-based shown number, the row's raw_response) for one task and sample."""
         n = len(task.shown)
-        rng = _rng(self.name, task.pres.task_id, sample_index)
+        # every oracle breaks ties with the same draw, so an ablation differs from the oracle only
+        # where its beliefs do (paired rows)
+        rng = draw_rng("oracle" if self.name.startswith("oracle") else self.name, task.pres.task_id, sample_index)
         if self.name == "first":
             return 1, "reference:first chose 1"
         if self.name == "random":

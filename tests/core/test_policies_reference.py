@@ -64,14 +64,14 @@ def test_no_order_never_builds_on_the_tallest_stack():
 
 
 def test_no_topple_believes_an_offset_stack_stands():
-    # a cube released 4.8 cm off the tower's centre tips off in the full model
-    objs = make_objects(["cube"] * 3)
-    state = SceneState(objects=objs, poses=(Pose(position=(0.6, 0.0, Z)), Pose(position=(0.6, 0.022, Z + 0.05)),
-                                            Pose(position=(0.8, 0.2, Z))))
-    a = Action(source=2, target=1, position="top")
+    # offset-topple's staircase (1.2 then 2.2 cm overhangs): one more cube on top carries it over the edge
+    objs = make_objects(["cube"] * 4)
+    state = SceneState(objects=objs, poses=(Pose(position=(0.6, 0.0, Z)), Pose(position=(0.6, 0.012, Z + 0.05)),
+                                            Pose(position=(0.6, 0.034, Z + 0.1)), Pose(position=(0.8, 0.2, Z))))
+    a = Action(source=3, target=2, position="top")
     full, ablated = EffectModel().predict(state, a), EffectModel(beliefs=ABLATIONS["topple"]).predict(state, a)
-    assert full.fell and full.tower_height == 2
-    assert not ablated.fell and ablated.tower_height == 3
+    assert full.fell and full.tower_height < 4
+    assert not ablated.fell and ablated.tower_height == 4
 
 
 def test_ablated_and_full_models_share_no_predictions():

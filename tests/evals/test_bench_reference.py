@@ -54,7 +54,7 @@ def test_reference_rows_are_deterministic_and_random_meets_its_expectation(tmp_p
     mean, se = random_expectation(tasks)
     assert 0 < mean < 1 and se > 0
     assert abs(sum(hits) / len(hits) - mean) <= 1.96 * se
-    assert 0.9 * len(set(r["choice_index"] for r in stored if r["model"] == "random")) >= 1
+    assert len({r["choice_index"] for r in stored if r["model"] == "random"}) >= 5  # not one fixed pick
 
 
 @pytest.mark.parametrize("sid", sorted(generated_ids()))
