@@ -282,7 +282,7 @@ class _RayRun(_Run):
         from llmscaffold.core.shipped_cache import commit_answers
         from llmscaffold.evals.bench_reference import is_reference
 
-        if is_reference(model):  # no model to ask: chosen and scored here, as a local run does
+        if client is None and is_reference(model):  # no model to ask: chosen and scored here, as a local run does
             return _Run.model(self, model, client, observation)
 
         cfg, structured = self.config, bool(getattr(client, "prefers_structured", False))

@@ -369,7 +369,7 @@ class _Run:
 
     def model(self, model: str, client: Any, observation: str = "text") -> None:
         """Ask one model everything not yet stored, batch by batch; stop at a failing batch."""
-        if is_reference(model):  # no model call: scored and stored the same way (text only)
+        if client is None and is_reference(model):  # no model call: scored and stored the same way (text only)
             if observation == "text":
                 from llmscaffold.evals.bench_reference import reference_rows
 

@@ -7,6 +7,7 @@ import math
 
 import pytest
 
+from llmscaffold.backends import ScriptedBackend, register_backend
 from llmscaffold.core.cli.main import main
 from llmscaffold.core.store import RunStore
 from llmscaffold.evals.bench_reference import TARGETS, Chooser, random_expectation, reference_names
@@ -15,21 +16,28 @@ from llmscaffold.evals.gen_suites import generated_ids
 from llmscaffold.evals.suite import load_suite
 
 
+register_backend("reffake-two", lambda model, **options: ScriptedBackend(["Selected action is : 2"], model=model,
+                                                                        cycle=True))
+
+
 def test_bench_cli_stores_and_reports_reference_rows(capsys):
-    argv = ["bench", "sphere-top-v1,gen-sphere-base-v1", "--models", "random,first,oracle",
+    argv = ["bench", "sphere-top-v1,gen-sphere-base-v1", "--models", "random,first,oracle,reffake-two",
             "--db", "b.db", "--out", "out", "--no-plot"]
     assert main(argv) == 0
     out = capsys.readouterr().out
-    for name in ("random", "first", "oracle"):
+    for name in ("random", "first", "oracle", "reffake-two"):
         assert f"| {name} |" in out
         for report in ("out/sphere-top-v1/report.md", "out/gen-sphere-base-v1/report.md", "out/leaderboard.md"):
             assert f"| {name} |" in open(report).read(), (name, report)
     board = json.loads(open("out/leaderboard.json").read())
-    assert {"random", "first", "oracle"} <= {s["model"] for s in board["overall"]}
+    assert {"random", "first", "oracle", "reffake-two"} <= {s["model"] for s in board["overall"]}
     with RunStore("b.db") as store:
         rows = {(r["suite"], r["item_id"], r["model"]): r for r in store.bench_results()}
-    assert len(rows) == 3 * (24 + 250)
+    assert len(rows) == 4 * (24 + 250)
+    assert all(r["raw_response"] == "Selected action is : 2" for k, r in rows.items() if k[2] == "reffake-two")
     for (_suite, _item, model), r in rows.items():
+        if model == "reffake-two":
+            continue
         assert r["raw_response"].startswith(f"reference:{model} chose {r['choice_index']}")
         assert r["parse_error"] is None and r["score"]["parse_ok"]
     assert main(argv) == 0
