@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import os
 import pickle
+import time
 from collections import deque
 from multiprocessing import connection
 from typing import Any, Callable
@@ -32,9 +33,30 @@ def _portable(exc: BaseException) -> BaseException:
         return RuntimeError(f"{type(exc).__name__}: {exc}")
 
 
-def _worker_main(conn: Any, db_path: str, config_json: str, policy_factory: Any, world_factory: Any,
-                 share: int, limiter: Any) -> None:
+PARENT_POLL_S = 0.5
+"""How often a worker looks whether its driver is still there."""
+
+
+def _orphan_watch(parent: int) -> None:
+    """In a worker: a daemon thread that ends this process once its driver is gone (kill -9 included)."""
+    import threading
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(PARENT_POLL_S)
+        os._exit(0)  # nothing of ours to flush: the driver, the store's one writer, is gone
+
+    threading.Thread(target=watch, name="orphan-watch", daemon=True).start()
+
+
+def _worker_main(conn: Any, inherited: list[Any], parent: int, db_path: str, config_json: str,
+                 policy_factory: Any, world_factory: Any, share: int, limiter: Any) -> None:
     """A worker process: build the parts, then run each session the driver sends until None."""
+    # The fork copied the driver's ends of this worker's pipe and of the older workers' pipes:
+    # held here, they would keep each pipe open after the driver died, and a read wait forever.
+    for end in inherited:
+        end.close()
+    _orphan_watch(parent)  # a worker inside a long model call does not read its pipe
     from llmscaffold.backends import ratelimit
     from llmscaffold.backends.cache import SQLiteCache
     from llmscaffold.core.config import ExperimentConfig
@@ -76,9 +98,10 @@ def _worker_main(conn: Any, db_path: str, config_json: str, policy_factory: Any,
 class _Worker:
     """One worker process, its pipe, and the session it runs (None: idle)."""
 
-    def __init__(self, context: Any, args: tuple) -> None:
+    def __init__(self, context: Any, args: tuple, others: list["_Worker"]) -> None:
         self.conn, child = context.Pipe()
-        self.proc = context.Process(target=_worker_main, args=(child, *args), daemon=True)
+        inherited = [self.conn, *(w.conn for w in others)]
+        self.proc = context.Process(target=_worker_main, args=(child, inherited, os.getpid(), *args), daemon=True)
         self.proc.start()
         child.close()
         self.session: int | None = None
@@ -108,7 +131,8 @@ class Pool:
     def run(self) -> None:
         """Run every queued session; raise the first failure once the running sessions have ended."""
         try:
-            self.workers = [_Worker(self.context, self.args) for _ in range(self.size)]
+            for _ in range(self.size):
+                self.workers.append(_Worker(self.context, self.args, self.workers))
             while self.queue or any(w.session is not None for w in self.workers):
                 for w in self.workers:
                     if w.ready and w.session is None and self.queue:
@@ -173,7 +197,7 @@ class Pool:
                                     f"(last exit code {w.proc.exitcode}); the committed steps are kept"))
             return
         self.queue.appendleft(i)  # again from its last committed step, in a fresh worker
-        self.workers.append(_Worker(self.context, self.args))
+        self.workers.append(_Worker(self.context, self.args, self.workers))
 
     def _retire(self, w: _Worker) -> None:
         if w in self.workers:

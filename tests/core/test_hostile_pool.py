@@ -1,0 +1,100 @@
+"""Hostile faults of the local pool: a driver killed with -9 leaves no worker behind, and resumes the same."""
+
+from __future__ import annotations
+
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from llmscaffold.core.config import ExperimentConfig
+from llmscaffold.core.session import run_experiment
+from llmscaffold.core.store import RunStore
+from record_helpers import strip_timings
+
+ARGS = ["--objects", "4 cubes", "--policy", "random", "--mode", "kinematic", "--sessions", "6", "--steps", "3",
+        "--seed", "5"]
+
+
+def _children(pid: int) -> list[int]:
+    """Process ids whose parent is pid (from /proc)."""
+    out = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                fields = (entry / "stat").read_text().rpartition(")")[2].split()
+            except OSError:
+                continue
+            if int(fields[1]) == pid:
+                out.append(int(entry.name))
+    return out
+
+
+def _alive(pid: int) -> bool:
+    """Whether pid is a live process (a zombie waiting to be reaped is not)."""
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rpartition(")")[2].split()[0]
+    except OSError:
+        return False
+    return state not in ("Z", "X")
+
+
+def _steps(db: Path) -> int:
+    try:
+        conn = sqlite3.connect(f"file:{db}?mode=ro", uri=True, timeout=5)
+        try:
+            return conn.execute("SELECT count(*) FROM steps").fetchone()[0]
+        finally:
+            conn.close()
+    except sqlite3.Error:
+        return 0
+
+
+def _records(db: Path, run_id: str | None = None) -> list:
+    with RunStore(db) as store:
+        run_id = run_id or store.runs()[-1].run_id
+        return [strip_timings(r.model_dump(mode="json")) for r in store.steps(run_id)]
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not Path("/proc").is_dir(), reason="reads /proc")
+def test_kill_9_of_the_driver_ends_its_workers_and_resume_completes_the_same(tmp_path):
+    db = tmp_path / "k.db"
+    cli = [sys.executable, "-m", "llmscaffold.core.cli.main", "run", *ARGS, "--db", str(db), "--no-progress"]
+    driver = subprocess.Popen([*cli, "--workers", "2"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    try:
+        deadline = time.monotonic() + 120
+        while _steps(db) < 2:  # mid-run: workers busy, sessions unfinished
+            assert driver.poll() is None, driver.stderr.read().decode()
+            assert time.monotonic() < deadline, "the run recorded no steps"
+            time.sleep(0.05)
+        workers = _children(driver.pid)
+        assert len(workers) >= 2
+        driver.send_signal(signal.SIGKILL)
+        driver.wait()
+        gone_by = time.monotonic() + 5
+        while any(map(_alive, workers)) and time.monotonic() < gone_by:
+            time.sleep(0.1)
+        left = [w for w in workers if _alive(w)]
+    finally:
+        for w in _children(driver.pid):
+            os.kill(w, signal.SIGKILL)
+        if driver.poll() is None:
+            driver.kill()
+    for w in left:  # none of our own left behind, whatever the outcome
+        os.kill(w, signal.SIGKILL)
+    assert not left, f"worker(s) {left} still running 5 s after the driver was killed"
+    assert _steps(db) < 18, "the run finished before the kill: nothing was tested"
+
+    resumed = subprocess.run([*cli, "--workers", "2", "--resume", "--takeover"], capture_output=True, text=True)
+    assert resumed.returncode == 0, resumed.stderr
+    whole = tmp_path / "whole.db"
+    cfg = ExperimentConfig(objects="4 cubes", policy="random", mode="kinematic", sessions=6, steps=3, seed=5)
+    with RunStore(whole) as store:
+        run_experiment(cfg, store, progress=False)
+    assert _records(db) == _records(whole)
