@@ -19,6 +19,7 @@ from typing import Any, Callable
 
 from llmscaffold.core.executors import SessionJob, StepSink
 from llmscaffold.core.types import UserError
+from llmscaffold.core.workers import WAITING_PER_CPU, cap_workers
 
 RETRIES = 3
 """How often one session is started again after its worker process died."""
@@ -121,7 +122,7 @@ class Pool:
         self.context = multiprocessing.get_context("fork" if "fork" in methods else None)
         self.job, self.sink = job, StepSink(job, on_step)
         self.queue = deque(todo)
-        self.size = min(workers, len(todo))
+        self.size = cap_workers(workers, len(todo), WAITING_PER_CPU)
         self.args = (job.store.path, job.config.model_dump_json(), job.policy_factory, job.world_factory,
                      self.size, limiter)
         self.tries: dict[int, int] = {}

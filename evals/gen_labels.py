@@ -12,7 +12,6 @@ processes (run_chunks), one reused PyBullet client per worker.
 from __future__ import annotations
 
 import hashlib
-import os
 from typing import Any, Sequence
 
 from llmscaffold.core.types import Action, SceneState
@@ -163,11 +162,9 @@ def _guarded(fn: Any, state: SceneState, action: Action, arg: Any) -> dict[str, 
 
 def default_workers() -> int:
     """Worker processes for labelling: the CPUs this process may use, at most 8."""
-    try:
-        n = len(os.sched_getaffinity(0))
-    except AttributeError:  # pragma: no cover - not Linux
-        n = os.cpu_count() or 1
-    return max(1, min(8, n))
+    from llmscaffold.core.workers import usable_cpus
+
+    return max(1, min(8, usable_cpus()))
 
 
 def labelling_pool(workers: int) -> Any:
@@ -192,5 +189,7 @@ def run_chunks(fn: Any, jobs: list[Any], workers: int, chunk: int = 2, pool: Any
         return [r for res in pool.map(fn, chunks) for r in res]
     if workers <= 1 or len(chunks) <= 1:
         return [r for c in chunks for r in fn(c)]
-    with labelling_pool(min(workers, len(chunks))) as own:
+    from llmscaffold.core.workers import cap_workers
+
+    with labelling_pool(cap_workers(workers, len(chunks))) as own:
         return [r for res in own.map(fn, chunks) for r in res]

@@ -96,13 +96,16 @@ def _paint(job: Job) -> Any:
 
 
 def workers_for(n_jobs: int, workers: int | None) -> int:
-    """How many processes render n_jobs pictures: 1 for few, else the asked number (default 2, at most the CPUs)."""
+    """How many processes render n_jobs pictures: 1 for few, else the asked number (default 2), at most
+    one per picture and per CPU (rendering is CPU-bound)."""
+    from llmscaffold.core.workers import cap_workers
+
     if workers is not None:
         if workers < 1:
             from llmscaffold.core.types import UserError
 
             raise UserError(f"--workers must be at least 1, got {workers}")
-        return workers
+        return cap_workers(workers, n_jobs)
     return 1 if n_jobs < POOL_MIN_JOBS else max(1, min(DEFAULT_WORKERS, os.cpu_count() or 1))
 
 

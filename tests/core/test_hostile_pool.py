@@ -98,3 +98,21 @@ def test_kill_9_of_the_driver_ends_its_workers_and_resume_completes_the_same(tmp
     with RunStore(whole) as store:
         run_experiment(cfg, store, progress=False)
     assert _records(db) == _records(whole)
+
+
+def test_every_worker_count_is_capped_at_the_work_and_the_machine(tmp_path, capsys):
+    from llmscaffold.core.cli.main import main
+    from llmscaffold.core.workers import usable_cpus
+    from llmscaffold.evals.replay_frames import workers_for
+
+    # view and replay ask workers_for; a run's pool asks the same helper
+    assert workers_for(5, 1000) <= min(5, usable_cpus())
+    assert workers_for(10_000, 100_000) == usable_cpus()
+    assert main(["run", "--objects", "3 cubes", "--policy", "oracle", "--mode", "symbolic", "--sessions", "1",
+                 "--steps", "2", "--db", "r.db", "--no-progress"]) == 0
+    capsys.readouterr()
+    assert main(["replay", "--db", "r.db", "--out", str(tmp_path / "r.gif"), "--size", "160x120",
+                 "--workers", "1000"]) == 0
+    line = capsys.readouterr().out
+    n = int(line.split(" process(es)")[0].rpartition(", ")[2])
+    assert 1 <= n <= usable_cpus(), line
