@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import contextvars
 import functools
+import math
 import os
+import threading
 import time
 from typing import Any
 
@@ -15,7 +18,11 @@ _HINT = "or use --model local/smollm2"
 # Env names validate_environment lists that have working defaults (ollama on localhost).
 _OPTIONAL_ENV_SUFFIXES = ("_API_BASE", "_BASE_URL", "_HOST")
 # Options that are ours, not LiteLLM's.
-_OWN_OPTIONS = {"structured"}
+_OWN_OPTIONS = {"structured", "timeout"}
+DEFAULT_TIMEOUT_S = 300.0
+"""Seconds one model call may take in all (--timeout), whatever the server sends meanwhile."""
+READ_TIMEOUT_S = 60.0
+"""Seconds one read from the server may wait (shorter when the whole call's deadline is)."""
 
 
 def load_litellm() -> Any:
@@ -35,6 +42,8 @@ class LiteLLMBackend:
         self.model = model
         """The LiteLLM model string."""
         self.prefers_structured = bool(structured)
+        self.deadline_s = check_deadline(options.pop("timeout", DEFAULT_TIMEOUT_S), model)
+        """Seconds one call may take in all; past them it is a transient timeout (retried)."""
         self._options = dict(options)
         try:
             litellm.get_llm_provider(model=model, api_base=options.get("api_base"))
@@ -92,7 +101,7 @@ class LiteLLMBackend:
         """One litellm.completion call (no retries here: the client retries)."""
         litellm = load_litellm()
         kwargs: dict[str, Any] = {k: v for k, v in self._options.items() if k not in _OWN_OPTIONS}
-        kwargs.setdefault("timeout", 60.0)
+        kwargs["timeout"] = min(READ_TIMEOUT_S, self.deadline_s)
         schema = params.get("json_schema")
         if schema is not None:
             kwargs["response_format"] = {
@@ -103,11 +112,15 @@ class LiteLLMBackend:
             kwargs["drop_params"] = True
         start = time.perf_counter()
         try:
-            resp = litellm.completion(
+            resp = call_within(self.deadline_s, lambda: litellm.completion(
                 model=self.model, messages=messages,
                 temperature=params.get("temperature", 0.0), max_tokens=params.get("max_tokens", 256),
                 num_retries=0, max_retries=0, **kwargs,
-            )
+            ))
+        except DeadlinePassed:
+            raise TransientBackendError(
+                f"model {self.model!r} timed out: no whole answer from {self._where()} within "
+                f"{self.deadline_s:g} s (--timeout)", kind="timeout") from None
         except Exception as exc:  # every LiteLLM fault becomes transient or a clear BackendError
             raise self._translate(exc, images=has_images(messages)) from None
         latency = time.perf_counter() - start
@@ -166,6 +179,49 @@ class LiteLLMBackend:
             return BackendError(f"model {self.model!r}: the prompt is longer than its context window; "
                                 "shorten the history or use a larger model", model=self.model)
         return BackendError(f"model {self.model!r} failed: {msg}", model=self.model)
+
+
+class DeadlinePassed(Exception):
+    """A call did not return within its deadline."""
+
+
+def check_deadline(value: Any, model: str) -> float:
+    """value as seconds > 0 (a finite number), else a BackendError in one line."""
+    try:
+        seconds = float(value)
+    except (TypeError, ValueError):
+        seconds = math.nan
+    if isinstance(value, bool) or not (0 < seconds < math.inf):
+        raise BackendError(f"model {model!r}: timeout must be a number of seconds > 0, got {value!r} "
+                           f"(default {DEFAULT_TIMEOUT_S:g})", model=model)
+    return seconds
+
+
+def call_within(seconds: float, fn: Any) -> Any:
+    """fn() in a daemon thread; DeadlinePassed when it has not returned within `seconds`.
+
+    HTTP clients time out each read, so a server that sends a byte now and then keeps a call
+    alive forever; only a clock around the whole call bounds it. The abandoned thread ends at
+    the server's next pause longer than the read timeout, or when it closes the connection.
+    """
+    box: dict[str, Any] = {}
+    done = threading.Event()
+    context = contextvars.copy_context()  # LiteLLM keeps per-call state in context variables
+
+    def target() -> None:
+        try:
+            box["value"] = context.run(fn)
+        except BaseException as exc:  # noqa: BLE001 - raised again in the caller's thread
+            box["error"] = exc
+        finally:
+            done.set()
+
+    threading.Thread(target=target, name="llm-call", daemon=True).start()
+    if not done.wait(seconds):
+        raise DeadlinePassed
+    if "error" in box:
+        raise box["error"]
+    return box["value"]
 
 
 def _cost(litellm: Any, resp: Any) -> float:

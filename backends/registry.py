@@ -34,6 +34,11 @@ def registered() -> list[str]:
         return sorted(_FACTORIES)
 
 
+def through_litellm(model: str) -> bool:
+    """Whether a model name is asked through LiteLLM (a provider or a server), not a backend of its own."""
+    return isinstance(model, str) and _lookup(model.strip()) is _litellm_factory
+
+
 def _lookup(model: str) -> Factory | None:
     with _LOCK:
         if model in _FACTORIES:

@@ -117,6 +117,10 @@ class ActionSampler:
         w = self.weights if self.weights is not None else default_weights(self.positions)
         raw = [float(w.get(p, 0.0)) for p in self.positions]
         total = sum(raw)
+        if total == float("inf"):  # each weight finite, their sum not (top=1e308,next=1e308): their ratio counts
+            top = max(raw)
+            raw = [x / top for x in raw]
+            total = sum(raw)
         return {p: x / total for p, x in zip(self.positions, raw)}
 
     def _cumulative(self) -> list[float]:

@@ -206,7 +206,11 @@ class Pose(_Frozen):
     @classmethod
     def from_list(cls, values: Sequence[float]) -> "Pose":
         """From [x, y, z] or [x, y, z, qx, qy, qz, qw]."""
-        vals = [float(v) for v in _no_bool(list(values))]
+        try:
+            vals = [float(v) for v in _no_bool(list(values))]
+        except OverflowError:  # an integer past float's range (10**400): no place on any table
+            raise UserError(f"a pose value is too large to be a coordinate: {str(values)[:40]}...; "
+                            "give metres and a unit quaternion") from None
         if len(vals) == 3:
             return cls(position=tuple(vals))  # type: ignore[arg-type]
         if len(vals) == 7:

@@ -46,14 +46,15 @@ class _Executed:
 class _BenchParts:
     """A worker process's clients (per model) and _Run (per bench) for one RayBench."""
 
-    def __init__(self, max_concurrency: int, api_base: str | None, share: int, limits: Any, reader: Any) -> None:
+    def __init__(self, max_concurrency: int, api_base: str | None, share: int, limits: Any, reader: Any,
+                 timeout: float | None = None) -> None:
         from llmscaffold.core.ray_executor import RemoteReader, actor_limiter
         from llmscaffold.core.shipped_cache import ShippedCache
 
         os.environ["LLMSCAFFOLD_PROCESS_SHARE"] = str(share)
         self.limiter = actor_limiter(limits)
         self.cache = ShippedCache(RemoteReader(reader))
-        self.options = (max_concurrency, api_base)
+        self.options = (max_concurrency, api_base, timeout)
         self.clients: dict[str, Any] = {}
         self.runs: dict[str, _Run] = {}
         self.reported: dict[str, int] = {}  # bench -> physics executions already reported
@@ -73,7 +74,7 @@ class _BenchParts:
 
         if model not in self.clients:
             self.clients.update(make_clients([model], cache=self.cache, max_concurrency=self.options[0],
-                                             api_base=self.options[1]))
+                                             api_base=self.options[1], timeout=self.options[2]))
         return self.clients[model]
 
     def close(self) -> None:
@@ -133,11 +134,14 @@ class RayBench:
     """Where run_bench asks its questions: --workers Ray tasks at a time (context manager)."""
 
     def __init__(self, address: str | None = None, workers: int = 1, rate_limit: Any = None,
-                 max_concurrency: int = 4, api_base: str | None = None, retries: int = RETRIES) -> None:
+                 max_concurrency: int = 4, api_base: str | None = None, retries: int = RETRIES,
+                 timeout: float | None = None) -> None:
         if workers < 1:
             raise UserError(f"--workers must be at least 1, got {workers}")
         self.address, self.workers, self.rate_limit = address, workers, rate_limit
         self.max_concurrency, self.api_base, self.retries = max_concurrency, api_base, retries
+        self.timeout = timeout
+        """Deadline of one model call in seconds (None: the backend's default)."""
         self.pids: set[int] = set()
         """Process ids of every worker that answered a shard."""
         self.running: dict[int, int] = {}
@@ -194,7 +198,7 @@ class RayBench:
             reader = on_driver_node(ray, ray.remote(num_cpus=0)(SQLiteCache)).remote(path)
             self._readers.append(reader)
             self._specs[path] = ray.put((uuid.uuid4().hex, self.max_concurrency, self.api_base, self.workers,
-                                         self._limits, reader))
+                                         self._limits, reader, self.timeout))
         return self._specs[path]
 
     # -- what run_bench calls ----------------------------------------------------------

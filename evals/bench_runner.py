@@ -127,19 +127,23 @@ def bench_id(suite: Suite, config: BenchConfig) -> str:
 
 
 def make_clients(models: list[str], cache: Any = None, max_concurrency: int = 4,
-                 api_base: str | None = None) -> dict[str, Any]:
+                 api_base: str | None = None, timeout: float | None = None) -> dict[str, Any]:
     """One LLMClient per model; an unknown model fails here, before anything is asked.
 
-    api_base goes to the LiteLLM models only (an OpenAI-compatible server: llama.cpp, vLLM).
+    api_base and timeout (one call's deadline, seconds) go to the LiteLLM models only (a provider
+    or an OpenAI-compatible server: llama.cpp, vLLM).
     """
     from llmscaffold.backends import LLMClient
+    from llmscaffold.backends.registry import through_litellm
 
     models = [m for m in models if not is_reference(m)]  # references ask no model (evals.bench_reference)
     # LLMClient builds its backend now: an unknown model or a missing key is a BackendError
     # (a UserError naming the model and the fix) before any model is asked anything.
     def options(model: str) -> dict[str, Any]:
-        local = model.startswith("local") or model in ("scripted", "echo", "failing")
-        return {"api_base": api_base} if api_base and not local else {}
+        if not through_litellm(model):  # the embedded model, fakes, a user's own backend
+            return {}
+        server = {"api_base": api_base} if api_base else {}
+        return {**server, "timeout": timeout} if timeout is not None else server
 
     return {m: LLMClient(m, cache=cache, max_concurrency=max_concurrency, **options(m)) for m in models}
 

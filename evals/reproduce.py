@@ -53,15 +53,22 @@ def is_embedded(model: str) -> bool:
 
 
 def plan(model: str | None = None, sessions: int | None = None, mode: str | None = None,
-         steps: int | None = None) -> list[PlannedRun]:
-    """The runs: each preset with the llm policy, and random where its provenance compares with random."""
+         steps: int | None = None, client: dict[str, Any] | None = None) -> list[PlannedRun]:
+    """The runs: each preset with the llm policy, and random where its provenance compares with random.
+
+    client: the model's server options (api_base, timeout), for the llm runs.
+    """
     model = model or default_model()
     runs = []
     for name, preset in PRESETS.items():
         policies = ["llm"] + (["random"] if "random" in preset.provenance.compare_with else [])
         for policy in policies:
+            options = None
+            if client and policy == "llm":
+                options = {**preset.config.policy_options, "client_options": {
+                    **preset.config.policy_options.get("client_options", {}), **client}}
             cfg = make_config(preset.config, model=model, sessions=sessions, mode=mode, steps=steps, policy=policy,
-                              name=name if policy == "llm" else f"{name}-{policy}")
+                              name=name if policy == "llm" else f"{name}-{policy}", policy_options=options)
             calls = cfg.sessions * cfg.steps if policy == "llm" else 0
             runs.append(PlannedRun(preset=name, policy=policy, config=cfg, calls=calls,
                                    prompt_tokens=calls * _prompt_tokens(cfg) if calls else 0))
@@ -122,7 +129,24 @@ def plan_lines(runs: list[PlannedRun]) -> list[str]:
     else:
         usd = tokens * cost[0] + calls * COMPLETION_TOKENS * cost[1]
         lines.append(f"cost: about ${usd:.2f} for {model} at LiteLLM's prices (more with re-asks)")
+    problem = missing(runs)
+    if problem:
+        lines.append(f"missing: {problem}; the run would fail")
     return lines
+
+
+def missing(runs: list[PlannedRun]) -> str | None:
+    """Why the planned model cannot be asked (a key not set, an unknown model), or None."""
+    from llmscaffold.backends import LLMClient
+
+    llm = next((r.config for r in runs if r.policy == "llm"), None)
+    if llm is None or is_embedded(llm.model):  # the embedded model needs no key (and loading it is slow)
+        return None
+    try:
+        LLMClient(llm.model, **llm.policy_options.get("client_options", {}))
+    except UserError as exc:  # BackendError: the one line the run would end with
+        return str(exc)
+    return None
 
 
 def preface(model: str) -> tuple[str, list[str]]:

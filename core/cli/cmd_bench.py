@@ -39,8 +39,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="order-bias probe: P permuted presentations per item (default: the suite's own)")
     p.add_argument("--api-base", metavar="URL",
                    help="OpenAI-compatible server for openai/<name> models, e.g. http://127.0.0.1:8080/v1")
-    from llmscaffold.core.cli.cmd_run import add_observation_flags
+    from llmscaffold.core.cli.cmd_run import add_observation_flags, add_timeout_flag
 
+    add_timeout_flag(p)
     add_observation_flags(p, several=True)
     p.add_argument("--concurrency", type=int, default=4, help="parallel requests per model")
     p.add_argument("--rpm", type=int, metavar="N", help="requests per minute per model, across the concurrent requests")
@@ -180,7 +181,7 @@ def run(args: argparse.Namespace) -> int:
     executor = _executor(args, limit)
     with RunStore(db) as store, _one_retry_line_per_model(), executor or contextlib.nullcontext():
         clients = make_clients(configs[0].models if configs else args.models, cache=store.response_cache(),
-                               max_concurrency=args.concurrency, api_base=args.api_base)
+                               max_concurrency=args.concurrency, api_base=args.api_base, timeout=args.timeout)
         for client in clients.values():  # one window per model, shared by its concurrent requests
             client.rate_limiter = local_limiter(limit) if limit and executor is None else None
         for config, suite, out in zip(configs, suites, outs):
@@ -261,7 +262,7 @@ def _executor(args: argparse.Namespace, limit):  # -> evals.bench_ray.RayBench |
     from llmscaffold.evals.bench_ray import RayBench
 
     return RayBench(address=args.address, workers=args.workers, rate_limit=limit,
-                    max_concurrency=args.concurrency, api_base=args.api_base)
+                    max_concurrency=args.concurrency, api_base=args.api_base, timeout=args.timeout)
 
 
 def _one_suite(config, store, clients, out: str, db: str, plot: bool, winners: list, executor=None,

@@ -20,6 +20,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--steps", type=int, help="steps per session (default: the presets' 10)")
     p.add_argument("--mode", choices=("arm", "kinematic", "symbolic"),
                    help="execution fidelity (default: the presets' arm, as the paper)")
+    p.add_argument("--api-base", metavar="URL",
+                   help="OpenAI-compatible server for --model openai/<name> (llama.cpp server, vLLM, LM Studio)")
+    from llmscaffold.core.cli.cmd_run import add_timeout_flag
+
+    add_timeout_flag(p)
     p.add_argument("--db", default="llmscaffold.db", help="run store (default: llmscaffold.db here)")
     p.add_argument("--out", help="output folder of the report (required unless --dry-run)")
     p.add_argument("--dry-run", action="store_true",
@@ -31,6 +36,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Print the plan, or run it and write the report."""
+    from llmscaffold.core.cli.cmd_run import client_flags
     from llmscaffold.core.types import UserError
     from llmscaffold.evals.reproduce import plan, plan_lines, reproduce
 
@@ -42,7 +48,7 @@ def run(args: argparse.Namespace) -> int:
         raise UserError("--model is empty; give a model name such as gpt-3.5-turbo or local/smollm2, or drop it")
     if not args.dry_run and not args.out:
         raise UserError("give --out DIR for the report (or --dry-run to print the plan)")
-    runs = plan(args.model, args.sessions, args.mode, args.steps)
+    runs = plan(args.model, args.sessions, args.mode, args.steps, client_flags(args))
     if args.dry_run:
         for line in plan_lines(runs):
             print(line)

@@ -43,6 +43,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--max-tokens", type=int, help="completion token limit per call")
     p.add_argument("--api-base", metavar="URL",
                    help="OpenAI-compatible server for --model openai/<name> (llama.cpp server, vLLM, LM Studio)")
+    add_timeout_flag(p)
     add_observation_flags(p)
     p.add_argument("--policy-option", action="append", metavar="KEY=VALUE",
                    help="extra policy option (VALUE as JSON, else text), e.g. max_reasks=5; repeatable; "
@@ -54,7 +55,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--resume", action="store_true",
                    help="continue the latest run with this config (skip done sessions, continue partial ones)")
     p.add_argument("--run", dest="run_id", metavar="RUN_ID",
-                   help="resume this run with its stored config (only --api-base may change: the server)")
+                   help="resume this run with its stored config (only --api-base and --timeout may change: the server)")
     p.add_argument("--takeover", action="store_true",
                    help="resume even though another live process holds the run (that process then stops)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -95,6 +96,23 @@ def observation_options(args: argparse.Namespace, several: bool = False) -> dict
     return out
 
 
+def add_timeout_flag(p: argparse.ArgumentParser) -> None:
+    """--timeout SECONDS (run, bench, reproduce): the deadline of one model call, all of it."""
+    p.add_argument("--timeout", type=float, metavar="SECONDS",
+                   help="longest one call to a model's server may take in all (default 300); past it the "
+                        "call counts as a transient failure and is retried")
+
+
+def client_flags(args: argparse.Namespace) -> dict:
+    """The server options given by --api-base and --timeout ({} when neither is)."""
+    out: dict = {}
+    if getattr(args, "api_base", None):
+        out["api_base"] = args.api_base
+    if getattr(args, "timeout", None) is not None:
+        out["timeout"] = args.timeout
+    return out
+
+
 def add_executor_flags(p: argparse.ArgumentParser) -> None:
     """--executor, --address, --rpm, --tpm (run and bench)."""
     p.add_argument("--executor", choices=("local", "ray"), default="local",
@@ -129,7 +147,8 @@ _CONFIG_FLAGS = (
 
 def build_config(args: argparse.Namespace):  # -> ExperimentConfig
     """The config from the preset or --config file (if any) and the flags given."""
-    from llmscaffold.core.config import load_config, make_config, refuse_workers
+    from llmscaffold.backends.registry import through_litellm
+    from llmscaffold.core.config import ExperimentConfig, load_config, make_config, refuse_workers
     from llmscaffold.core.presets import get_preset
     from llmscaffold.core.types import UserError
 
@@ -145,14 +164,20 @@ def build_config(args: argparse.Namespace):  # -> ExperimentConfig
         raise UserError(f"--candidates must be at least 1, got {overrides['candidates']}")
     _check_api_base(args.api_base)
     seen = observation_options(args)
-    if args.policy_option or args.api_base or seen:
+    server = client_flags(args)
+    if args.policy_option or server or seen:
         options = dict(base.policy_options) if base is not None else {}
         options.update(_policy_options(args.policy_option or []))
         options.update(seen)  # kept in the run's config: a resume shows the model the same
-        if args.api_base:
-            options["client_options"] = {**options.get("client_options", {}), "api_base": args.api_base}
+        if server:
+            options["client_options"] = {**options.get("client_options", {}), **server}
         overrides["policy_options"] = options
     policy = overrides["policy"] or (base.policy if base is not None else "llm")
+    model = overrides["model"] or (base or ExperimentConfig()).model
+    if args.timeout is not None and (policy != "llm" or not through_litellm(model)):
+        who = f"the {policy} policy" if policy != "llm" else model
+        raise UserError(f"--timeout is the deadline of a call to a model's server; {who} asks none "
+                        "(it runs in this process): drop --timeout")
     if seen and policy != "llm":
         raise UserError(f"--observation and --image-size apply to the llm policy, not {policy}")
     if base is not None and overrides["policy"] not in (None, base.policy) and overrides["name"] is None:
@@ -185,8 +210,8 @@ def _refuse_changes_on_resume(args: argparse.Namespace) -> None:
     given += ["--config"] if args.config else []
     if args.preset or given:
         what = ", ".join(([args.preset] if args.preset else []) + given)
-        raise UserError(f"--run {args.run_id} resumes a recorded run with its stored config (only --api-base "
-                        f"may change); drop {what}, or start a new run without --run")
+        raise UserError(f"--run {args.run_id} resumes a recorded run with its stored config (only --api-base and "
+                        f"--timeout may change); drop {what}, or start a new run without --run")
     _check_api_base(args.api_base)
     if not Path(args.db).exists():
         raise UserError(f"--db {args.db} does not exist, so it holds no run {args.run_id!r}; "
@@ -194,17 +219,19 @@ def _refuse_changes_on_resume(args: argparse.Namespace) -> None:
 
 
 def _resumed_config(store, args: argparse.Namespace):  # -> ExperimentConfig | None
-    """For --run ID: None (the stored config), or the stored config pointed at another --api-base."""
+    """For --run ID: None (the stored config), or the stored config with another --api-base or --timeout."""
     from llmscaffold.core.config import ExperimentConfig
     from llmscaffold.core.types import UserError
 
-    if args.api_base is None:
+    server = client_flags(args)
+    if not server:
         return None
     stored = store.run(args.run_id).experiment_config()
     if stored.policy != "llm":
-        raise UserError(f"--api-base: run {args.run_id} uses the {stored.policy} policy, which asks no model")
+        flags = " and ".join(f"--{k.replace('_', '-')}" for k in server)
+        raise UserError(f"{flags}: run {args.run_id} uses the {stored.policy} policy, which asks no model")
     options = dict(stored.policy_options)
-    options["client_options"] = {**options.get("client_options", {}), "api_base": args.api_base}
+    options["client_options"] = {**options.get("client_options", {}), **server}
     return ExperimentConfig.model_validate({**stored.model_dump(mode="json"), "policy_options": options})
 
 

@@ -87,16 +87,32 @@ def main(argv: list[str] | None = None) -> int:
         return 130
     except BrokenPipeError:
         return 0
+    except OSError as exc:
+        # a path the checks could not foresee (permissions, a file turned folder meanwhile): one line
+        where = f"{exc.filename}: " if exc.filename else ""
+        _error(args.command, f"{where}{exc.strerror or exc}; check the path and its folder, then try again")
+        return 2
 
 
 def _check_common(args: argparse.Namespace) -> None:
     """Checks of options several commands share, before a command runs."""
+    from llmscaffold.core.cli.paths import check_paths
+
+    check_paths(args)  # a path no file can have: one line, before anything is opened or made
     if getattr(args, "api_base", None) is not None:
         # an empty --api-base (an unset variable in a script) would send the key to the
         # provider's public address: refused here, for every command that takes it
         from llmscaffold.backends.scrub import check_api_base
 
         check_api_base(args.api_base)
+    if getattr(args, "timeout", None) is not None:
+        from llmscaffold.backends.litellm_backend import check_deadline
+        from llmscaffold.core.types import UserError
+
+        try:
+            check_deadline(args.timeout, "any")
+        except UserError:
+            raise UserError(f"--timeout must be a number of seconds > 0, got {args.timeout:g}") from None
 
 
 def _error(command: str, message: str) -> None:

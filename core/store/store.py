@@ -32,8 +32,9 @@ SessionStatus = Literal["running", "done", "failed"]
 # Fields of a config that do not change what a run computes, so they do not change its identity.
 _NOT_IDENTITY = ("workers",)
 _BEAT_EVERY_S = 5.0
-# Policy client options that only say where to reach the model: a run may move to another server.
-_CLIENT_NOT_IDENTITY = ("api_base",)
+# Policy client options that only say where and how long to reach the model: a run may move to
+# another server, or wait longer for it.
+_CLIENT_NOT_IDENTITY = ("api_base", "timeout")
 
 
 def _now() -> str:

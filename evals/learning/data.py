@@ -48,13 +48,17 @@ def read_rows(path: str | Path) -> list[Transition]:
             raise UserError(f"--test {path}: cannot read it as Parquet: {exc}") from None
     elif path.suffix == ".jsonl":
         rows = []
-        with open(path, encoding="utf-8") as fh:
-            for k, line in enumerate(fh, 1):
-                if line.strip():
-                    try:
-                        rows.append(json.loads(line))
-                    except json.JSONDecodeError as exc:
-                        raise UserError(f"--test {path}: line {k} is not JSON: {exc}") from None
+        try:
+            text = path.read_text(encoding="utf-8")
+        except UnicodeDecodeError as exc:
+            raise UserError(f"--test {path} is not a text file (byte {exc.start} is not UTF-8); give an exported "
+                            ".jsonl or .parquet file") from None
+        for k, line in enumerate(text.split("\n"), 1):  # not splitlines: U+2028 may sit in a string
+            if line.strip():
+                try:
+                    rows.append(json.loads(line))
+                except json.JSONDecodeError as exc:
+                    raise UserError(f"--test {path}: line {k} is not JSON: {exc}") from None
     else:
         raise UserError(f"--test {path}: the file name must end in .jsonl or .parquet")
     if not rows:

@@ -1,0 +1,105 @@
+"""Hostile servers reached through LiteLLM: one that trickles a byte at a time, one that answers without end."""
+
+from __future__ import annotations
+
+import json
+import socket
+import threading
+import time
+
+import pytest
+
+from llmscaffold.backends import BackendError, LLMClient
+
+MSG = [{"role": "system", "content": "Choose one."}, {"role": "user", "content": "1 ) Put it"}]
+
+
+class RawServer:
+    """A loopback TCP server whose every connection is handled by `serve(conn)` (a context manager)."""
+
+    def __init__(self, serve) -> None:
+        self.serve, self.connections = serve, 0
+        self.stopped = threading.Event()
+        self.sock = socket.create_server(("127.0.0.1", 0))
+        self.sock.settimeout(0.2)
+        self.url = f"http://127.0.0.1:{self.sock.getsockname()[1]}/v1"
+
+    def __enter__(self) -> "RawServer":
+        threading.Thread(target=self._accept, daemon=True).start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.stopped.set()
+        self.sock.close()
+
+    def _accept(self) -> None:
+        while not self.stopped.is_set():
+            try:
+                conn, _ = self.sock.accept()
+            except OSError:
+                continue
+            self.connections += 1
+            threading.Thread(target=self._one, args=(conn,), daemon=True).start()
+
+    def _one(self, conn: socket.socket) -> None:
+        with conn:
+            conn.settimeout(5)
+            try:
+                conn.recv(65536)  # the request (small: one short chat)
+                self.serve(conn, self.stopped)
+            except OSError:
+                pass
+
+
+def trickle(conn: socket.socket, stopped: threading.Event) -> None:
+    """A status line, then one header byte every 0.2 s: never a whole answer, never silent long."""
+    conn.sendall(b"HTTP/1.1 200 OK\r\n")
+    while not stopped.wait(0.2):
+        conn.sendall(b"X")
+
+
+def _client(url: str, **kw) -> LLMClient:
+    return LLMClient("openai/hostile", api_base=url, api_key="sk-dummy", backoff_s=0.01, **kw)
+
+
+def _within(seconds: float, fn) -> BaseException | None:
+    """Run fn in a thread; fail the test if it is still running after `seconds` (the bug: forever)."""
+    box: dict = {}
+
+    def target() -> None:
+        try:
+            fn()
+        except BaseException as exc:  # noqa: BLE001 - handed to the test
+            box["error"] = exc
+
+    t = threading.Thread(target=target, daemon=True)
+    t.start()
+    t.join(seconds)
+    assert not t.is_alive(), f"the call was still running after {seconds} s"
+    return box.get("error")
+
+
+def test_a_trickling_server_meets_the_total_deadline_and_is_retried_as_transient():
+    with RawServer(trickle) as server:
+        client = _client(server.url, retries=1, timeout=1.5)  # LiteLLM's import is not the call's time
+        t0 = time.perf_counter()
+        error = _within(30, lambda: client.complete(MSG))
+        took = time.perf_counter() - t0
+    assert isinstance(error, BackendError)
+    assert "timed out" in str(error) and "1.5 s" in str(error) and "gave up after 2 tries" in str(error)
+    assert error.completion.attempts == 2  # retried as a transient failure
+    assert 2.5 < took < 15
+    assert server.connections == 2
+
+
+@pytest.mark.parametrize("bad", [0, -1, float("inf"), float("nan"), "soon"])
+def test_a_bad_deadline_is_one_line(bad):
+    with pytest.raises(BackendError, match="timeout must be a number of seconds > 0"):
+        _client("http://127.0.0.1:9/v1", timeout=bad)
+
+
+def test_the_default_deadline_is_minutes_not_forever():
+    from llmscaffold.backends.litellm_backend import DEFAULT_TIMEOUT_S
+
+    backend = _client("http://127.0.0.1:9/v1").backend
+    assert backend.deadline_s == DEFAULT_TIMEOUT_S and 60 <= DEFAULT_TIMEOUT_S <= 600
