@@ -76,6 +76,10 @@ class LocalExecutor:
     def __init__(self, workers: int = 1) -> None:
         self.workers = workers
 
+    def resume_flags(self) -> list[str]:
+        """--workers N when more than one."""
+        return ["--workers", str(self.workers)] if self.workers > 1 else []
+
     def run_sessions(self, job: SessionJob, todo: list[int], on_step: Callable[[int], None]) -> None:
         """Run the sessions here or in worker processes whose records this process commits."""
         from llmscaffold.backends import ratelimit

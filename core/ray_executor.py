@@ -13,7 +13,9 @@ UserError line and the run stays resumable. One RateLimit actor holds every mode
 from __future__ import annotations
 
 import contextlib
+import logging
 import os
+import socket
 from collections import deque
 from typing import Any, Callable
 
@@ -22,6 +24,8 @@ from llmscaffold.core.types import UserError
 
 RETRIES = 3
 """How often one session is started again after its worker died."""
+
+log = logging.getLogger("llmscaffold.executors")
 
 
 def import_ray() -> Any:
@@ -165,18 +169,47 @@ def _session_task(spec: tuple, run_id: str, session_index: int, done_json: list[
 def _check_reachable(address: str | None) -> None:
     # ray.init aborts the whole process (a failed C++ check) when a HOST:PORT it is given does
     # not answer, after about a minute: look first, and say so in one line.
-    import socket
-
     if address is None or address == "auto" or address.startswith("ray://"):
         return
     host, sep, port = address.rpartition(":")
     if not sep or not port.isdigit():
         raise UserError(f"--address {address!r}: give HOST:PORT of the head node (e.g. 10.0.0.5:6379) or auto")
     try:
-        socket.create_connection((host or "127.0.0.1", int(port)), timeout=3).close()
+        conn = socket.create_connection((host or "127.0.0.1", int(port)), timeout=3)
     except OSError as exc:
         raise UserError(f"cannot reach the Ray cluster at {address}: {exc.strerror or exc}; start one with "
                         "`ray start --head` there, or pass --address auto on a node of it") from None
+    with conn:
+        answer = _http2_greeting(conn)
+    if answer is not None:  # something listens there, but not a head node's GCS (gRPC): ray.init would wait on
+        raise UserError(f"--address {address} is not a Ray head node: the program listening there {answer}; "
+                        "give the head's GCS port (`ray start --head` prints it, default 6379)")
+
+
+GREETING_S = 5.0
+"""Seconds a head node's GCS may take to answer the HTTP/2 greeting of its gRPC port."""
+
+
+def _http2_greeting(conn: Any) -> str | None:
+    # A head node's GCS is a gRPC (HTTP/2) server: to a client's preface and empty SETTINGS frame
+    # it answers with a SETTINGS frame (frame type 4). An HTTP/1 server or a silent listener does not.
+    conn.settimeout(GREETING_S)
+    try:
+        conn.sendall(b"PRI * HTTP/2.0\r\n\r\nSM\r\n\r\n" + bytes([0, 0, 0, 4, 0, 0, 0, 0, 0]))
+        head = b""
+        while len(head) < 9:
+            chunk = conn.recv(9 - len(head))
+            if not chunk:
+                return "closed the connection without a word of HTTP/2"
+            head += chunk
+    except socket.timeout:
+        return f"said nothing in {GREETING_S:g} s"
+    except OSError as exc:
+        return f"broke the connection ({exc.strerror or exc})"
+    if head[3] != 4:
+        first = head.split(b"\r\n")[0].decode("ascii", "replace")
+        return f"answered {first!r}, not HTTP/2" if head[:5] == b"HTTP/" else "answered, but not in HTTP/2"
+    return None
 
 
 class ClusterGone(ConnectionError):
@@ -189,8 +222,6 @@ def wait_one(ray: Any, refs: list, idle_check_s: float = 1.0) -> list:
     Left alone, a driver whose head node died waits a minute for it and is then ended by Ray's
     core without a word from us (and without Python's clean-up): look whenever nothing came.
     """
-    import socket
-
     while True:
         ready, _ = ray.wait(refs, num_returns=1, timeout=idle_check_s)
         if ready:
@@ -223,6 +254,11 @@ class RayExecutor:
         self.on_commit: Callable[[int], None] | None = None
         """Called with the number of steps committed so far, after each (tests use it)."""
 
+    def resume_flags(self) -> list[str]:
+        """The flags that resume a run on this cluster with as many workers."""
+        where = ["--address", self.address] if self.address else []
+        return ["--executor", "ray", *where, "--workers", str(self.workers)]
+
     def prepare(self) -> None:
         """Connect to the cluster (or start a local one); UserError if it cannot be reached."""
         ray = import_ray()
@@ -253,8 +289,9 @@ class RayExecutor:
         from llmscaffold.core.store.resume import resume_command
 
         first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+        hint = resume_command(job.run_id, job.store.path, self.resume_flags())
         return UserError(f"lost the Ray cluster at {self.address or 'local'}: {first}; every committed step is "
-                         f"kept: continue with {resume_command(job.run_id, job.store.path)[:-1]} --executor ray`")
+                         f"kept: continue with {hint} once it is back")
 
 
 class _Run:
@@ -323,6 +360,10 @@ class _Run:
                 raise self.sink.failed(i, UserError(f"its Ray worker died {self.tries[i]} times "
                                                     f"({type(exc).__name__}); the committed steps are kept")) from None
             self.ex.retried += 1
+            last = self.sink.store.last_step(self.job.run_id, i)
+            log.warning("ray: the worker running session %d died (%s); it starts again after its %d committed "
+                        "step(s) in another worker (retry %d of %d)", i, type(exc).__name__,
+                        0 if last is None else last.step + 1, self.tries[i], self.ex.retries)
             self.queue.appendleft(i)  # again, from its committed steps, in another worker
             return False
         except ray.exceptions.RayTaskError as exc:

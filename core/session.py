@@ -339,7 +339,8 @@ def _run_todo(job: "SessionJob", todo: list[int], pending_steps: int, progress: 
     except SessionFailed as exc:
         store.set_run_status(run_id, "failed")
         if exc.user_error:
-            raise UserError(f"{exc}; fix it and continue with {resume_command(run_id, store.path)}") from None
+            flags = executor.resume_flags() if hasattr(executor, "resume_flags") else []  # on the same executor
+            raise UserError(f"{exc}; fix it and continue with {resume_command(run_id, store.path, flags)}") from None
         raise
     except KeyboardInterrupt:
         store.set_run_status(run_id, "interrupted")

@@ -16,6 +16,16 @@ import pytest
 
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 
+if "RAY_AUTH_TOKEN_PATH" not in os.environ:
+    # Ray 2.5x starts clusters with token authentication: every node `ray start` makes here, every
+    # driver and the in-process cluster share one token of this test session (not ~/.ray's).
+    import secrets
+
+    _token = os.path.join(tempfile.mkdtemp(prefix="raytok"), "auth_token")
+    with open(_token, "w") as fh:
+        fh.write(secrets.token_hex(32))
+    os.environ["RAY_AUTH_TOKEN_PATH"] = _token
+
 
 def pytest_addoption(parser: pytest.Parser) -> None:
     parser.addoption("--runslow", action="store_true", default=False, help="also run tests marked slow")
@@ -80,30 +90,48 @@ def ray_cluster():
     ray.shutdown()
 
 
+class RayNode:
+    """One `ray start --block` node in a process group of its own, with its own temp dir."""
+
+    def __init__(self, port: int, head: bool = True) -> None:
+        self.port, self.address = port, f"127.0.0.1:{port}"
+        self.temp = tempfile.mkdtemp(prefix="rayh" if head else "rayn")  # short: socket paths fit 107 chars
+        where = ["--head", f"--port={port}", "--include-dashboard=false"] if head else [f"--address={self.address}"]
+        self.proc = subprocess.Popen(
+            [os.path.join(os.path.dirname(sys.executable), "ray"), "start", *where, "--num-cpus=1",
+             "--disable-usage-stats", "--block", f"--temp-dir={self.temp}"],
+            start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+            env=dict(os.environ, OPENAI_API_KEY="sk-loopback-dummy", RAY_USAGE_STATS_ENABLED="0"))
+        if head:
+            deadline = time.monotonic() + 60
+            while True:
+                try:
+                    socket.create_connection(("127.0.0.1", port), timeout=1).close()
+                    break
+                except OSError:
+                    assert self.proc.poll() is None and time.monotonic() < deadline, "the head node did not start"
+                    time.sleep(0.1)
+
+    def stop(self) -> None:
+        """SIGKILL the node and every process it started; remove its temp dir."""
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(self.proc.pid, signal.SIGKILL)
+        self.proc.wait()
+        shutil.rmtree(self.temp, ignore_errors=True)
+
+
+def free_port() -> int:
+    """A loopback TCP port nothing listens on now."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
 @pytest.fixture
 def head_node():
     """A head node of its own (`ray start --head --block` in a new process group), and its address."""
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
-    temp = tempfile.mkdtemp(prefix="rayh")  # short: Ray's socket paths must fit in 107 characters
-    head = subprocess.Popen(
-        [os.path.join(os.path.dirname(sys.executable), "ray"), "start", "--head", f"--port={port}", "--num-cpus=1",
-         "--include-dashboard=false", "--disable-usage-stats", "--block", f"--temp-dir={temp}"],
-        start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-        env=dict(os.environ, OPENAI_API_KEY="sk-loopback-dummy", RAY_USAGE_STATS_ENABLED="0"))
+    node = RayNode(free_port())
     try:
-        _check = time.monotonic() + 60
-        while True:
-            try:
-                socket.create_connection(("127.0.0.1", port), timeout=1).close()
-                break
-            except OSError:
-                assert head.poll() is None and time.monotonic() < _check, "the head node did not start"
-                time.sleep(0.1)
-        yield head, f"127.0.0.1:{port}"
+        yield node.proc, node.address
     finally:
-        with contextlib.suppress(ProcessLookupError):
-            os.killpg(head.pid, signal.SIGKILL)  # the head and every process it started
-        head.wait()
-        shutil.rmtree(temp, ignore_errors=True)
+        node.stop()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import shlex
+from typing import Sequence
 
 from llmscaffold.core.store.errors import RunBusy
 from llmscaffold.core.store.lease import busy_message
@@ -21,6 +22,7 @@ def check_resumable(store: RunStore, run_id: str, sessions: int, takeover: bool 
                 pass
 
 
-def resume_command(run_id: str, db: str) -> str:
-    """The command line that continues a run, quoted for a shell, in backquotes."""
-    return f"`llmscaffold run --resume --run {shlex.quote(run_id)} --db {shlex.quote(db)}`"
+def resume_command(run_id: str, db: str, flags: Sequence[str] = ()) -> str:
+    """The command line that continues a run (with the executor's flags), quoted for a shell, in backquotes."""
+    more = "".join(f" {shlex.quote(str(f))}" for f in flags)
+    return f"`llmscaffold run --resume --run {shlex.quote(run_id)} --db {shlex.quote(db)}{more}`"
