@@ -21,6 +21,19 @@ log = logging.getLogger("llmscaffold.backends")
 
 _ROLES = {"system", "user", "assistant"}
 
+MAX_ANSWER_CHARS = 1_000_000
+"""The longest answer kept, in characters (about 1 MB); a longer one is cut there, finish_reason 'truncated'."""
+
+
+def cap_answer(c: Completion) -> Completion:
+    """c with its text cut at MAX_ANSWER_CHARS and marked truncated (c itself when it fits)."""
+    if len(c.text) <= MAX_ANSWER_CHARS:
+        return c
+    # a server that ignores max_tokens must not fill the memory, the store and every page showing answers
+    log.warning("model %s: its answer of %d characters was cut at %d (recorded as finish_reason 'truncated')",
+                c.model, len(c.text), MAX_ANSWER_CHARS)
+    return c.model_copy(update={"text": c.text[:MAX_ANSWER_CHARS], "finish_reason": "truncated"})
+
 
 def scrub_completion(c: Completion) -> Completion:
     """c with every credential scrubbed from its text, error and retry errors (c itself if none)."""
@@ -265,10 +278,10 @@ class LLMClient:
                     raise TypeError(f"complete() returned {type(out).__name__}, not a Completion")
                 # Scrubbed here, where an answer enters: a key echoed by the model reaches no
                 # record, cache row, export or report.
-                return scrub_completion(out.model_copy(update={
+                return scrub_completion(cap_answer(out.model_copy(update={
                     "latency_s": time.perf_counter() - start, "attempts": attempt, "retry_errors": retried,
                     "sample_index": params["sample_index"], "model": self.model, "cached": False,
-                }))
+                })))
             except TransientBackendError as exc:
                 fault = scrub(str(exc))
                 if limiter is not None and exc.kind == "rate_limit":

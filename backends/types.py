@@ -17,8 +17,6 @@ class Completion(ModelCall):
 
     text: str
     """The answer text ('' when the call failed)."""
-    finish_reason: str | None = None
-    """Why generation stopped: stop, length (hit max_tokens), ... when the backend says."""
 
     def to_model_call(self) -> ModelCall:
         """The store's ModelCall record for this completion (no text, never a key)."""

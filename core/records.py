@@ -34,6 +34,9 @@ class ModelCall(Record):
     """Tries made (1 + retries after transient faults; 0 for a cache hit)."""
     retry_errors: list[str] = Field(default_factory=list)
     """The fault of each try that was retried, oldest first (a success after two HTTP 500s has two)."""
+    finish_reason: str | None = None
+    """Why the answer ended: stop, length (hit max_tokens), truncated (cut at the client's size cap), ...
+    when known."""
 
 
 class Observation(Record):

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-import json
 import socket
+import sqlite3
 import threading
 import time
 
@@ -103,3 +103,34 @@ def test_the_default_deadline_is_minutes_not_forever():
 
     backend = _client("http://127.0.0.1:9/v1").backend
     assert backend.deadline_s == DEFAULT_TIMEOUT_S and 60 <= DEFAULT_TIMEOUT_S <= 600
+
+
+def test_a_huge_answer_is_cut_at_the_cap_and_the_cut_is_recorded(tmp_path):
+    from pathlib import Path
+
+    from llmscaffold.backends import LoopbackServer
+    from llmscaffold.backends.client import MAX_ANSWER_CHARS
+    from llmscaffold.core.cli.main import main
+    from llmscaffold.core.store import RunStore
+
+    huge = "Selected action is : 1 " + "x" * (5 * MAX_ANSWER_CHARS)
+    db = tmp_path / "h.db"
+    with LoopbackServer(reply=huge) as server:
+        argv = ["run", "--objects", "3 cubes", "--mode", "symbolic", "--sessions", "1", "--steps", "2",
+                "--model", "openai/huge", "--api-base", server.url, "--db", str(db), "--no-progress"]
+        assert main(argv) == 0
+    with RunStore(db) as store:
+        (run,) = store.runs()
+        steps = list(store.steps(run.run_id))
+    for s in steps:
+        assert len(s.decision.raw_response) == MAX_ANSWER_CHARS
+        assert s.decision.choice.index == 1
+        assert [c.finish_reason for c in s.decision.calls] == ["truncated"]
+    conn = sqlite3.connect(db)
+    conn.execute("VACUUM")
+    conn.execute("PRAGMA wal_checkpoint(TRUNCATE)")  # the WAL's page copies are not what is kept
+    conn.close()
+    stored = sum(p.stat().st_size for p in Path(db).parent.glob(Path(db).name + "*"))
+    # two answers, each kept twice today (the step record and the response cache), never 5 MB each
+    assert stored < 2 * 2.2 * MAX_ANSWER_CHARS
+    assert MAX_ANSWER_CHARS == 1_000_000
