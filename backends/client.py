@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+import re
 import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -23,6 +24,50 @@ _ROLES = {"system", "user", "assistant"}
 
 MAX_ANSWER_CHARS = 1_000_000
 """The longest answer kept, in characters (about 1 MB); a longer one is cut there, finish_reason 'truncated'."""
+
+
+REPEATS_TO_STOP = 3
+"""After the same failure this many calls in a row, a client asks no more (a storm of identical failures)."""
+IMAGES_HINT = ("the server may not take images (llama.cpp's server, for one, does not): use --observation text, "
+               "or a vision model")
+
+
+class Breaker:
+    """Counts one client's calls failing in a row with the same error; trips after REPEATS_TO_STOP."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._last: str | None = None
+        self._count = 0
+
+    def tripped(self) -> str | None:
+        """The message to fail with when tripped (the repeated error, how often), else None."""
+        with self._lock:
+            if self._count < REPEATS_TO_STOP:
+                return None
+            return f"stopped asking after the same error {self._count} times in a row: {self._last}"
+
+    def failed(self, error: str) -> None:
+        """One call failed (all its retries spent) with this error."""
+        key = _GAVE_UP.sub("", error)
+        with self._lock:
+            self._count = self._count + 1 if key == self._last else 1
+            self._last = key
+
+    def succeeded(self) -> None:
+        """One call succeeded: the streak ends."""
+        with self._lock:
+            self._last, self._count = None, 0
+
+
+_GAVE_UP = re.compile(r" \(gave up after \d+ tries\)")
+
+
+def with_hint(message: str, images: bool) -> str:
+    """message, plus the likely cause when a request with pictures failed on the server's side."""
+    if images and "server error" in message and IMAGES_HINT not in message:
+        return f"{message}; {IMAGES_HINT}"
+    return message
 
 
 def cap_answer(c: Completion) -> Completion:
@@ -109,6 +154,7 @@ class LLMClient:
         self._identity = public_params(public)
         self.rate_limiter = rate_limiter
         """The limit shared with every worker asking this model (None: the one installed, if any)."""
+        self._breaker = Breaker()
         self._sem = threading.BoundedSemaphore(self.max_concurrency)
         self._in_flight = 0
         self._peak = 0
@@ -248,7 +294,23 @@ class LLMClient:
         return self._call(req.messages, params)
 
     def _call(self, messages: list[dict[str, Any]], params: dict[str, Any]) -> Completion:
+        """One call through the breaker: no call once the same failure repeated; the streak counted."""
         start = time.perf_counter()
+        images = has_images(messages)
+        stop = self._breaker.tripped()
+        if stop is not None:  # the server would answer as it did: ask no more, say why in one line
+            raise self._failed(with_hint(stop, images), start, 0, params["sample_index"], [])
+        try:
+            out = self._attempts(messages, params, start)
+        except BackendError as exc:
+            self._breaker.failed(str(exc))
+            message = with_hint(str(exc), images)
+            record = exc.completion.model_copy(update={"error": message}) if exc.completion else None
+            raise BackendError(message, model=exc.model, completion=record) from None
+        self._breaker.succeeded()
+        return out
+
+    def _attempts(self, messages: list[dict[str, Any]], params: dict[str, Any], start: float) -> Completion:
         if has_images(messages) and not self.accepts_images:
             try:
                 self.check_images()
@@ -286,7 +348,8 @@ class LLMClient:
                 fault = scrub(str(exc))
                 if limiter is not None and exc.kind == "rate_limit":
                     limiter.rate_limited(self.model)  # every worker slows down, not only this one
-                if attempt > self.retries:
+                stop = self._breaker.tripped()
+                if attempt > self.retries or stop is not None:  # spent, or others met the same end
                     raise self._failed(f"{fault} (gave up after {attempt} tries)", start, attempt,
                                        params["sample_index"], retried) from None
                 retried.append(fault)

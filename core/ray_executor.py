@@ -226,16 +226,21 @@ def wait_one(ray: Any, refs: list, idle_check_s: float = 1.0) -> list:
         ready, _ = ray.wait(refs, num_returns=1, timeout=idle_check_s)
         if ready:
             return ready
-        try:
-            address = ray.get_runtime_context().gcs_address
-            host, _, port = address.rpartition(":")
-            port_n = int(port)
-        except Exception:  # no GCS address to look at (Ray Client, ray://): Ray's own errors must do
-            continue
-        try:
-            socket.create_connection((host, port_n), timeout=3).close()
-        except OSError as exc:
-            raise ClusterGone(f"its head node at {address} does not answer ({exc.strerror or exc})") from None
+        check_head(ray)
+
+
+def check_head(ray: Any) -> None:
+    """ClusterGone if the cluster's GCS does not take a connection (nothing to look at: no check)."""
+    try:
+        address = ray.get_runtime_context().gcs_address
+        host, _, port = address.rpartition(":")
+        port_n = int(port)
+    except Exception:  # no GCS address to look at (Ray Client, ray://): Ray's own errors must do
+        return
+    try:
+        socket.create_connection((host, port_n), timeout=3).close()
+    except OSError as exc:
+        raise ClusterGone(f"its head node at {address} does not answer ({exc.strerror or exc})") from None
 
 
 class RayExecutor:
@@ -359,6 +364,7 @@ class _Run:
             if self.tries[i] > self.ex.retries:
                 raise self.sink.failed(i, UserError(f"its Ray worker died {self.tries[i]} times "
                                                     f"({type(exc).__name__}); the committed steps are kept")) from None
+            check_head(ray)  # a worker that died with its head is not replaced: the cluster is gone
             self.ex.retried += 1
             last = self.sink.store.last_step(self.job.run_id, i)
             log.warning("ray: the worker running session %d died (%s); it starts again after its %d committed "

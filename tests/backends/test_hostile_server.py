@@ -134,3 +134,18 @@ def test_a_huge_answer_is_cut_at_the_cap_and_the_cut_is_recorded(tmp_path):
     # two answers, each kept twice today (the step record and the response cache), never 5 MB each
     assert stored < 2 * 2.2 * MAX_ANSWER_CHARS
     assert MAX_ANSWER_CHARS == 1_000_000
+
+
+def test_a_run_showing_pictures_to_a_server_that_refuses_them_says_so_in_one_line(tmp_path, capsys):
+    from llmscaffold.backends import LoopbackServer
+    from llmscaffold.core.cli.main import main
+
+    with LoopbackServer(mode="error", fail_status=500) as server:
+        rc = main(["run", "--objects", "3 cubes", "--mode", "symbolic", "--sessions", "2", "--steps", "1",
+                   "--model", "openai/textonly", "--api-base", server.url, "--observation", "text+image",
+                   "--db", str(tmp_path / "i.db"), "--no-progress"])
+        asked = len(server.requests)
+    assert rc == 2
+    errors = [ln for ln in capsys.readouterr().err.splitlines() if ln.startswith("llmscaffold run: error:")]
+    assert len(errors) == 1 and "may not take images" in errors[0] and "--observation text" in errors[0]
+    assert asked == 4  # one call and its retries: the run stops at the first failed session
