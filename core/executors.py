@@ -131,8 +131,10 @@ class StepSink:
         """Write the step's new answers to the response cache, then commit the step."""
         from llmscaffold.core.records import StepRecord
         from llmscaffold.core.shipped_cache import commit_answers
+        from llmscaffold.core.store.db import check_files_writable
 
         if answers:
+            check_files_writable(self.store.path)  # the cache writes the same file through its own connection
             if self._cache is None:
                 self._cache = self.store.response_cache()
             commit_answers(self._cache, answers)

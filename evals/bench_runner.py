@@ -397,7 +397,7 @@ class _Run:
             for (task, variant, k), comp in zip(batch, completions):
                 if comp.error:
                     self.result.failed_calls += 1
-                    self.result.failures[model] = comp.error  # the last: a client that stopped asking says why
+                    self.result.failures.setdefault(model, comp.error)
                     failed = True
                     continue
                 rows.append(self._row(key, task, variant, k, comp, structured,

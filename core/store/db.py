@@ -14,6 +14,48 @@ from llmscaffold.core.types import UserError
 BUSY_TIMEOUT_MS = LOCK_WAIT_S * 1000
 
 
+class StoreConnection(sqlite3.Connection):
+    """A connection that knows its store file (to look at the files before each write)."""
+
+    path = ""
+    """The store file."""
+
+
+def unwritable_file(path: str) -> str | None:
+    """The first of the store's files (-shm, -wal, the store) that exists and cannot be written, or None."""
+    import os
+
+    for suffix in ("-shm", "-wal", ""):
+        name = path + suffix
+        if os.path.exists(name) and not os.access(name, os.W_OK):
+            return name
+    return None
+
+
+def abandon(conn: sqlite3.Connection) -> None:
+    """Never close conn, not even at exit: its close would checkpoint into a -shm gone immutable (SIGBUS).
+
+    What was committed is in the store and its WAL already; the OS releases the file at exit.
+    """
+    import ctypes
+
+    ctypes.pythonapi.Py_IncRef(ctypes.py_object(conn))
+
+
+def check_files_writable(path: str) -> None:
+    """StoreError if a file of the store can no longer be written (chattr +i, a read-only file).
+
+    SQLite maps the -shm file into memory; once its inode is immutable, the kernel answers the next
+    write to a mapped page with SIGBUS, which ends the process before Python can say anything.
+    access() asks without opening the file: closing a descriptor of it would drop SQLite's locks.
+    """
+    name = unwritable_file(path)
+    if name is not None:
+        raise StoreError(f"--db {path}: {name} can no longer be written (made immutable with chattr +i, or "
+                             f"read-only), so nothing more can be recorded; the recorded steps are kept: undo it "
+                             f"(`chattr -i {name}` or chmod u+w) and continue with --resume")
+
+
 def connect(path: str | Path) -> sqlite3.Connection:
     """A connection in autocommit mode (we issue BEGIN/COMMIT ourselves), WAL, foreign keys on."""
     p = Path(path)
@@ -31,8 +73,10 @@ def connect(path: str | Path) -> sqlite3.Connection:
     conn = None
     try:
         conn = sqlite3.connect(
-            str(p), timeout=BUSY_TIMEOUT_MS / 1000, isolation_level=None, check_same_thread=False
+            str(p), timeout=BUSY_TIMEOUT_MS / 1000, isolation_level=None, check_same_thread=False,
+            factory=StoreConnection,
         )
+        conn.path = str(p)
         conn.execute(f"PRAGMA busy_timeout = {BUSY_TIMEOUT_MS}")
         # Before WAL mode, which rewrites the file header: another program's file stays untouched.
         check_is_store(conn, str(p))
@@ -55,6 +99,8 @@ def connect(path: str | Path) -> sqlite3.Connection:
 @contextmanager
 def transaction(conn: sqlite3.Connection, immediate: bool = True) -> Iterator[sqlite3.Connection]:
     """BEGIN (IMMEDIATE, so writers queue on the busy timeout rather than deadlock) ... COMMIT."""
+    if getattr(conn, "path", ""):
+        check_files_writable(conn.path)  # before SQLite touches the mapped -shm: a SIGBUS cannot be caught
     conn.execute("BEGIN IMMEDIATE" if immediate else "BEGIN")
     try:
         yield conn

@@ -18,7 +18,7 @@ from pydantic import BaseModel, ValidationError
 from llmscaffold.core.records import ModelCall, StepRecord
 from llmscaffold.core.store.bench_rows import BenchResults
 from llmscaffold.core.store import lease
-from llmscaffold.core.store.db import connect, transaction
+from llmscaffold.core.store.db import abandon, connect, transaction, unwritable_file
 from llmscaffold.core.store.errors import GuardedCursor, StoreError, guarded, to_store_error
 from llmscaffold.core.store.infos import RunInfo, SessionInfo
 from llmscaffold.core.store.migrations import migrate
@@ -89,6 +89,9 @@ class RunStore(BenchResults):
             self.release_lease(run_id)
         self._open = False
         unregister_store(self.path)
+        if unwritable_file(self.path) is not None:
+            abandon(self._conn)
+            return
         self._conn.close()
 
     def __enter__(self) -> "RunStore":

@@ -37,7 +37,7 @@ def test_a_server_refusing_every_picture_is_asked_a_few_times_not_64_and_the_lin
     err = capsys.readouterr().err
     assert "Traceback" not in err
     errors = [ln for ln in err.strip().splitlines() if ln.startswith("llmscaffold bench: error:")]
-    assert len(errors) == 1 and "the same error" in errors[0] and "may not take images" in errors[0], err
+    assert len(errors) == 1 and "may not take images" in errors[0] and "--observation text" in errors[0], err
     from llmscaffold.backends.client import REPEATS_TO_STOP
 
     # at most the calls in flight when the third one gave up, each with its 4 tries; then no more (was 256)
