@@ -116,3 +116,13 @@ def test_every_worker_count_is_capped_at_the_work_and_the_machine(tmp_path, caps
     line = capsys.readouterr().out
     n = int(line.split(" process(es)")[0].rpartition(", ")[2])
     assert 1 <= n <= usable_cpus(), line
+
+
+def test_the_resume_hint_of_a_failed_pool_run_keeps_its_workers(capsys):
+    from llmscaffold.core.cli.main import main
+
+    assert main(["run", "--objects", "3 cubes", "--mode", "symbolic", "--sessions", "2", "--steps", "1",
+                 "--model", "failing", "--workers", "2", "--db", "f.db", "--no-progress"]) == 2
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    hint = line.split("`")[1]
+    assert hint.startswith("llmscaffold run --resume --run ") and hint.endswith("--db f.db --workers 2")
