@@ -19,9 +19,12 @@ os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 if "RAY_AUTH_TOKEN_PATH" not in os.environ:
     # Ray 2.5x starts clusters with token authentication: every node `ray start` makes here, every
     # driver and the in-process cluster share one token of this test session (not ~/.ray's).
+    import atexit
     import secrets
 
-    _token = os.path.join(tempfile.mkdtemp(prefix="raytok"), "auth_token")
+    _token_dir = tempfile.mkdtemp(prefix="raytok")
+    atexit.register(shutil.rmtree, _token_dir, True)
+    _token = os.path.join(_token_dir, "auth_token")
     with open(_token, "w") as fh:
         fh.write(secrets.token_hex(32))
     os.environ["RAY_AUTH_TOKEN_PATH"] = _token
