@@ -13,7 +13,7 @@ from typing import Any, Iterable, NamedTuple, Protocol, Sequence, runtime_checka
 
 from llmscaffold.backends.images import by_hash
 from llmscaffold.backends.scrub import scrub
-from llmscaffold.backends.types import BackendError, Completion
+from llmscaffold.backends.types import BackendError, Completion, ScoreOptions, Scores
 
 # Option names that are transport or credentials, not part of what is asked: they never
 # enter a cache key or a stored row (the SQLite file is shared and exported).
@@ -104,6 +104,33 @@ def cache_entries(model: str, requests: Iterable[tuple[list[dict[str, Any]], dic
         out.append(CacheEntry(_key_from_parts(model, text, public, sample_index), model, messages, public,
                               int(sample_index)))
     return out
+
+
+SCORE_METHOD = "score"
+"""The method a score answer's key names: a generate answer's key has no method, so the two never collide."""
+
+
+def score_params(identity: dict[str, Any], options: ScoreOptions) -> dict[str, Any]:
+    """The key params of a score request: the backend identity, the method, n and the answer prefix.
+
+    No temperature or sample index: a distribution does not depend on them (sampling from it is the
+    caller's), so one cached distribution serves every temperature.
+    """
+    return {**identity, "method": SCORE_METHOD, "n": options.n, "prefix": options.prefix}
+
+
+def scores_as_completion(s: Scores) -> Completion:
+    """A score answer as the cache keeps it: the probabilities as the text's JSON."""
+    return Completion(text=_dumps({"probs": s.probs}), model=s.model, prompt_tokens=s.prompt_tokens,
+                      completion_tokens=s.completion_tokens, cost_usd=s.cost_usd, latency_s=s.latency_s,
+                      error=s.error)
+
+
+def completion_as_scores(c: Completion) -> Scores:
+    """A cached score answer back as Scores (marked as the completion is: cached, no latency)."""
+    probs = json.loads(c.text)["probs"]
+    return Scores(probs=[float(p) for p in probs],
+                  **c.model_dump(include=set(Scores.model_fields) - {"probs"}))
 
 
 @runtime_checkable

@@ -12,11 +12,13 @@ from typing import Any, Iterable, Mapping
 from pydantic import ValidationError
 
 from llmscaffold.backends import ratelimit
-from llmscaffold.backends.cache import ResponseCache, as_hit, cache_entries, public_params
+from llmscaffold.backends.cache import (ResponseCache, as_hit, cache_entries, completion_as_scores, public_params,
+                                        score_params, scores_as_completion)
 from llmscaffold.backends.images import TEXT_ONLY_HINT, by_hash, has_images, part_problem
 from llmscaffold.backends.registry import get_backend
 from llmscaffold.backends.scrub import check_api_base, redact_url, register_secret, reveal_url, scrub
-from llmscaffold.backends.types import Backend, BackendError, Completion, Request, TransientBackendError
+from llmscaffold.backends.types import (Backend, BackendError, Completion, Request, ScoreOptions, Scores,
+                                        TransientBackendError)
 
 log = logging.getLogger("llmscaffold.backends")
 
@@ -189,6 +191,63 @@ class LLMClient:
                                              "max_tokens": max_tokens, "sample_index": sample_index,
                                              "json_schema": json_schema}))
 
+    def check_score(self) -> None:
+        """Raise BackendError (one line naming the model) if its backend cannot score candidates."""
+        if not callable(getattr(self.backend, "score", None)):
+            raise BackendError(f"model {self.model!r} cannot score candidates (its backend has no score "
+                               "method): use --choice generate or a model that scores (local/..., or a "
+                               "LiteLLM model whose provider returns logprobs)", model=self.model)
+        problem = getattr(self.backend, "score_problem", None)
+        why = problem() if callable(problem) else None
+        if why:
+            raise BackendError(f"model {self.model!r} cannot score candidates: {why}; use --choice generate",
+                               model=self.model)
+
+    def score(self, messages: list[dict[str, Any]], n: int, prefix: str) -> Scores:
+        """P(candidate 1..n) after messages and the answer prefix (cached); raises BackendError."""
+        return self.score_many([(messages, n, prefix)])[0]
+
+    def score_many(self, requests: Iterable[tuple[list[dict[str, Any]], int, str]],
+                   return_errors: bool = False) -> list[Scores]:
+        """Many score calls (messages, n, prefix) concurrently, in order, cached as complete_many is."""
+        self.check_score()
+        reqs = [(_check_messages(self.model, m, copy=False), ScoreOptions(n=n, prefix=prefix))
+                for m, n, prefix in requests]
+        entries = cache_entries(self.model, [(m, score_params(self._identity, o), 0) for m, o in reqs])
+        cache = self.cache
+        hits = (cache.get_many(entries) if hasattr(cache, "get_many") else
+                [cache.get(e.model, m, e.params, 0) for e, (m, _) in zip(entries, reqs)]) if cache else [None] * len(reqs)
+        results: list[Scores | None] = [completion_as_scores(h) if h is not None else None for h in hits]
+        errors: list[BackendError | None] = [None] * len(reqs)
+
+        def run(i: int) -> None:
+            messages, options = reqs[i]
+            try:
+                results[i] = self._call(messages, {"max_tokens": 4, "sample_index": 0}, options)
+            except BackendError as exc:
+                errors[i] = exc
+                results[i] = Scores(model=self.model, error=scrub(str(exc)), probs=[0.0] * options.n)
+
+        todo = [i for i, r in enumerate(results) if r is None]
+        if min(self.max_concurrency, len(todo)) <= 1:
+            for i in todo:
+                run(i)
+        else:
+            with ThreadPoolExecutor(max_workers=min(self.max_concurrency, len(todo)), thread_name_prefix="llm") as pool:
+                list(pool.map(run, todo))
+        if cache is not None:
+            done = [(entries[i], scores_as_completion(results[i])) for i in todo if errors[i] is None]
+            if hasattr(cache, "put_many"):
+                cache.put_many(done)
+            else:
+                for (e, c), i in zip(done, [i for i in todo if errors[i] is None]):
+                    cache.put(e.model, reqs[i][0], e.params, 0, c)
+        if not return_errors:
+            for exc in errors:
+                if exc is not None:
+                    raise exc
+        return [r for r in results if r is not None]
+
     def complete_many(self, requests: Iterable[Request | Mapping[str, Any]],
                       return_errors: bool = False) -> list[Completion]:
         """Many completions concurrently (up to max_concurrency), in the order given.
@@ -293,15 +352,17 @@ class LLMClient:
         params["sample_index"] = req.sample_index
         return self._call(req.messages, params)
 
-    def _call(self, messages: list[dict[str, Any]], params: dict[str, Any]) -> Completion:
-        """One call through the breaker: no call once the same failure repeated; the streak counted."""
+    def _call(self, messages: list[dict[str, Any]], params: dict[str, Any],
+              score: ScoreOptions | None = None) -> Any:
+        """One call (complete, or score when options are given) through the breaker: no call once the
+        same failure repeated; the streak counted."""
         start = time.perf_counter()
         images = has_images(messages)
         stop = self._breaker.tripped()
         if stop is not None:  # the server would answer as it did: ask no more, say why in one line
             raise self._failed(with_hint(stop, images), start, 0, params["sample_index"], [])
         try:
-            out = self._attempts(messages, params, start)
+            out = self._attempts(messages, params, start, score)
         except BackendError as exc:
             self._breaker.failed(str(exc))
             message = with_hint(str(exc), images)
@@ -310,7 +371,8 @@ class LLMClient:
         self._breaker.succeeded()
         return out
 
-    def _attempts(self, messages: list[dict[str, Any]], params: dict[str, Any], start: float) -> Completion:
+    def _attempts(self, messages: list[dict[str, Any]], params: dict[str, Any], start: float,
+                  score: ScoreOptions | None = None) -> Any:
         if has_images(messages) and not self.accepts_images:
             try:
                 self.check_images()
@@ -330,14 +392,19 @@ class LLMClient:
                     self._enter()
                     out = None
                     try:
-                        out = self.backend.complete(messages, params)
+                        out = (self.backend.complete(messages, params) if score is None else
+                               self.backend.score(messages, score))  # type: ignore[attr-defined]
                     finally:
                         self._leave()
                         if limiter is not None:  # answered or failed: it reached the provider
                             used = out.prompt_tokens + out.completion_tokens if isinstance(out, Completion) else 0
                             limiter.settle(self.model, ticket, used)
-                if not isinstance(out, Completion):
-                    raise TypeError(f"complete() returned {type(out).__name__}, not a Completion")
+                want = Completion if score is None else Scores
+                if not isinstance(out, want):
+                    raise TypeError(f"the backend returned {type(out).__name__}, not {want.__name__}")
+                if score is not None:
+                    return out.model_copy(update={"latency_s": time.perf_counter() - start, "attempts": attempt,
+                                                  "retry_errors": retried, "model": self.model, "cached": False})
                 # Scrubbed here, where an answer enters: a key echoed by the model reaches no
                 # record, cache row, export or report.
                 return scrub_completion(cap_answer(out.model_copy(update={

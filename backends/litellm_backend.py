@@ -12,7 +12,7 @@ from typing import Any
 
 from llmscaffold.backends.images import TEXT_ONLY_HINT, has_images
 from llmscaffold.backends.scrub import redact_url, scrub
-from llmscaffold.backends.types import BackendError, Completion, TransientBackendError
+from llmscaffold.backends.types import BackendError, Completion, ScoreOptions, Scores, TransientBackendError
 
 _HINT = "or use --model local/smollm2"
 # Env names validate_environment lists that have working defaults (ollama on localhost).
@@ -140,6 +140,46 @@ class LiteLLMBackend:
             cost_usd=_cost(litellm, resp), latency_s=latency,
             finish_reason=getattr(choice, "finish_reason", None),
         )
+
+    def score_problem(self) -> str | None:
+        """Why this model cannot score, known before asking (LiteLLM's table of provider params), else None."""
+        litellm = load_litellm()
+        try:
+            _, provider, _, _ = litellm.get_llm_provider(model=self.model, api_base=self._options.get("api_base"))
+            supported = litellm.get_supported_openai_params(model=self.model, custom_llm_provider=provider)
+        except Exception:  # a model LiteLLM knows nothing about: its answer will tell
+            return None
+        if supported is not None and "logprobs" not in supported:
+            return f"its provider ({provider}) returns no logprobs, by LiteLLM's table"
+        return None
+
+    def score(self, messages: list[dict[str, Any]], options: ScoreOptions) -> Scores:
+        """P(candidate 1..n) from logprobs after the answer prefix (backends.litellm_score: an approximation)."""
+        from llmscaffold.backends.litellm_score import TOP_LOGPROBS, numbers_from_logprobs
+
+        if "mock_response" in self._options:  # LiteLLM's mock returns no logprobs: refuse as a provider would
+            raise BackendError(f"model {self.model!r} returned no logprobs (a mock_response has none): "
+                               "score mode needs them; use --choice generate", model=self.model)
+        litellm = load_litellm()
+        kwargs: dict[str, Any] = {k: v for k, v in self._options.items() if k not in _OWN_OPTIONS}
+        kwargs.setdefault("timeout", 60.0)
+        asked = [*messages, {"role": "assistant", "content": options.prefix}]
+        try:
+            resp = litellm.completion(model=self.model, messages=asked, temperature=0.0, max_tokens=3,
+                                      logprobs=True, top_logprobs=TOP_LOGPROBS, num_retries=0, max_retries=0, **kwargs)
+        except Exception as exc:
+            raise self._translate(exc, images=has_images(messages)) from None
+        try:
+            content = resp.choices[0].logprobs.content  # type: ignore[union-attr]
+        except (AttributeError, IndexError, TypeError):
+            content = None
+        if not content:
+            raise BackendError(f"model {self.model!r} returned no logprobs: its provider cannot score "
+                               "candidates; use --choice generate", model=self.model)
+        usage = getattr(resp, "usage", None)
+        return Scores(probs=numbers_from_logprobs(list(content), options.n), model=self.model,
+                      prompt_tokens=int(getattr(usage, "prompt_tokens", 0) or 0),
+                      completion_tokens=int(getattr(usage, "completion_tokens", 0) or 0), cost_usd=_cost(litellm, resp))
 
     def _where(self) -> str:
         # The server as messages name it: never with the password of its user-info.

@@ -50,13 +50,20 @@ def _formatter(llm: Any) -> Any:
     return fmt
 
 
-def prompt_tokens(llm: Any, messages: list[dict[str, Any]]) -> list[int]:
-    """The tokens of the chat prompt for messages, generation prompt included."""
+def prompt_text(llm: Any, messages: list[dict[str, Any]]) -> tuple[str, bool]:
+    """(the chat prompt for messages with the assistant turn opened, whether a BOS must be added)."""
     result = _formatter(llm)(messages=messages)
-    return llm.tokenize(result.prompt.encode("utf-8"), add_bos=not result.added_special, special=True)
+    return result.prompt, not result.added_special
 
 
-def _evaluate_prompt(llm: Any, tokens: list[int], reuse: bool) -> None:
+def prompt_tokens(llm: Any, messages: list[dict[str, Any]], answer_start: str = "") -> list[int]:
+    """The tokens of the chat prompt for messages, generation prompt included (then answer_start)."""
+    text, add_bos = prompt_text(llm, messages)
+    return llm.tokenize((text + answer_start).encode("utf-8"), add_bos=add_bos, special=True)
+
+
+def evaluate_prompt(llm: Any, tokens: list[int], reuse: bool) -> None:
+    """Evaluate tokens into llm's KV cache (its logits then follow the last one), reusing a shared prefix."""
     # keep the KV cache of the longest prefix this prompt shares with what was evaluated last
     keep = 0
     if reuse and llm.n_tokens > 0:
@@ -138,7 +145,7 @@ def generate(llm: Any, messages: list[dict[str, Any]], max_tokens: int, temperat
     out: list[int] = []
     finish = "length"
     try:
-        _evaluate_prompt(llm, tokens, reuse_prefix)
+        evaluate_prompt(llm, tokens, reuse_prefix)
         n_vocab = llm.n_vocab()
         while len(out) < max_tokens and llm.n_tokens < llm.n_ctx():
             logits = np.ctypeslib.as_array(llama_cpp.llama_get_logits_ith(llm._ctx.ctx, -1), shape=(n_vocab,))

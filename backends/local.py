@@ -14,7 +14,7 @@ from typing import Any
 
 from llmscaffold.backends.grammar import UnsupportedSchema, schema_to_gbnf, string_bound
 from llmscaffold.backends.llama_decode import can_decode, generate
-from llmscaffold.backends.types import BackendError, Completion
+from llmscaffold.backends.types import BackendError, Completion, ScoreOptions, Scores
 
 SMOLLM2_FILE = "SmolLM2-135M-Instruct.Q4_1.gguf"
 _INSTALL = ("pip install 'llmscaffold[local]' (on CPUs with AMX build llama-cpp-python with "
@@ -282,6 +282,24 @@ class LocalLlamaBackend:
             text=text, model=self.model, prompt_tokens=usage[0], completion_tokens=usage[1],
             cost_usd=0.0, latency_s=time.perf_counter() - start, finish_reason=finish,
         )
+
+    def score(self, messages: list[dict[str, Any]], options: ScoreOptions) -> Scores:
+        """P(each candidate number 1..n) after the chat prompt and options.prefix (backends.llama_score)."""
+        from llmscaffold.backends.llama_score import score_numbers
+
+        llm, lock = _load(self.model, self.path, self.n_ctx, self.n_threads)
+        self._check_length(llm, messages)
+        if not can_decode(llm):
+            raise BackendError(f"model {self.model!r}: its GGUF has no chat template, which score mode needs "
+                               "to open the answer; use --choice generate", model=self.model)
+        start = time.perf_counter()
+        try:
+            with lock:
+                out = score_numbers(llm, messages, options.n, options.prefix, self.prefix_cache)
+        except ValueError as exc:
+            raise BackendError(f"model {self.model!r}: {exc}; shorten the prompt or raise n_ctx", model=self.model) from None
+        return Scores(probs=out.probs, model=self.model, prompt_tokens=out.prompt_tokens,
+                      completion_tokens=out.branch_tokens, latency_s=time.perf_counter() - start)
 
     def _chat_completion(self, llm: Any, messages: list[dict[str, Any]], max_tokens: int, temperature: float,
                          seed: int, grammar: str | None) -> tuple[str, tuple[int, int], str | None]:

@@ -4,7 +4,9 @@ It answers `POST /v1/chat/completions` (and `/chat/completions`) with canned rep
 configurable artificial latency, and can be told to fail: answer HTTP 500 for the first N
 requests, answer garbage, or hang past the client's timeout. Image parts (base64 PNG data URIs)
 are decoded and checked as a vision server would: each request's images (hash, width, height)
-are kept in `images`, and one that is not a valid PNG is answered 400. Only loopback traffic: it binds
+are kept in `images`, and one that is not a valid PNG is answered 400. Given `logprobs` (OpenAI's
+`choices[0].logprobs.content`: one entry per position, see `positions`), a request that asks for
+logprobs gets them, as a provider that returns them would. Only loopback traffic: it binds
 127.0.0.1 on a free port. Reach it through LiteLLM as `openai/<any name>` with
 `api_base=server.url` and any api_key.
 """
@@ -22,6 +24,19 @@ from llmscaffold.backends.images import PNGInfo, received_images, text_of
 
 Mode = Literal["ok", "garbage", "error", "hang"]
 Reply = str | Callable[[list[dict[str, Any]]], str]
+Logprobs = list[dict[str, Any]] | Callable[[list[dict[str, Any]]], list[dict[str, Any]]]
+
+
+def positions(*tops: dict[str, float]) -> list[dict[str, Any]]:
+    """OpenAI logprobs content from one {token: probability} dict per position (the likeliest is the token)."""
+    import math
+
+    out = []
+    for top in tops:
+        ranked = sorted(top.items(), key=lambda kv: -kv[1])
+        out.append({"token": ranked[0][0], "logprob": math.log(ranked[0][1]), "bytes": None,
+                    "top_logprobs": [{"token": t, "logprob": math.log(p), "bytes": None} for t, p in ranked]})
+    return out
 
 
 class LoopbackServer:
@@ -34,6 +49,7 @@ class LoopbackServer:
         mode: Mode = "ok",
         fail_first: int = 0,
         fail_status: int = 500,
+        logprobs: Logprobs | None = None,
     ) -> None:
         self.reply = reply
         """The answer text, or a function of the request's messages returning it."""
@@ -46,6 +62,8 @@ class LoopbackServer:
         """Answer fail_status to this many requests first, then behave as mode says."""
         self.fail_status = fail_status
         """HTTP status of injected failures (500 server error, 429 rate limit, ...)."""
+        self.logprobs = logprobs
+        """Logprobs content for requests that ask for them (or a function of the messages); None: never sent."""
         self.requests: list[dict[str, Any]] = []
         """Bodies of the requests received, in arrival order."""
         self.arrivals: list[float] = []
@@ -163,16 +181,16 @@ class LoopbackServer:
         messages = body.get("messages") or []
         text = self.reply(messages) if callable(self.reply) else self.reply
         prompt_words = sum(len(text_of(m.get("content", "")).split()) for m in messages)
+        choice: dict[str, Any] = {"index": 0, "message": {"role": "assistant", "content": text}, "finish_reason": "stop"}
+        if body.get("logprobs") and self.logprobs is not None:
+            content = self.logprobs(messages) if callable(self.logprobs) else self.logprobs
+            choice["logprobs"] = {"content": content}
         _send(handler, 200, {
             "id": f"chatcmpl-loopback-{index}",
             "object": "chat.completion",
             "created": int(time.time()),
             "model": str(body.get("model", "loopback")),
-            "choices": [{
-                "index": 0,
-                "message": {"role": "assistant", "content": text},
-                "finish_reason": "stop",
-            }],
+            "choices": [choice],
             "usage": {
                 "prompt_tokens": prompt_words,
                 "completion_tokens": len(text.split()),
@@ -202,9 +220,9 @@ class LoopbackProcess:
     not compete with the client for the GIL, as with a real server. Text replies only."""
 
     def __init__(self, reply: str = "Selected action is : 1", latency_s: float = 0.0, mode: Mode = "ok",
-                 fail_first: int = 0, fail_status: int = 500) -> None:
+                 fail_first: int = 0, fail_status: int = 500, logprobs: list[dict[str, Any]] | None = None) -> None:
         self.options = {"reply": reply, "latency_s": latency_s, "mode": mode,
-                        "fail_first": fail_first, "fail_status": fail_status}
+                        "fail_first": fail_first, "fail_status": fail_status, "logprobs": logprobs}
         """What the child's LoopbackServer is built with."""
         self.port = 0
         """The port bound (after start)."""

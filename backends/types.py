@@ -1,4 +1,5 @@
-"""The backend contract: Completion, the one-method Backend protocol, requests and errors."""
+"""The backend contract: Completion, the one-method Backend protocol (and the optional score method),
+requests and errors."""
 
 from __future__ import annotations
 
@@ -39,6 +40,48 @@ class Backend(Protocol):
 
         Raise TransientBackendError for faults worth retrying (rate limit, timeout, server
         error, connection refused) and BackendError for ones that are not.
+        """
+        ...
+
+
+class ScoreOptions(BaseModel):
+    """What a score call asks: the probability of each candidate number 1..n after an answer prefix."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    n: int = Field(ge=1, le=999)
+    """Candidates numbered 1..n."""
+    prefix: str
+    """The start of the assistant's answer, right before the number (see core.prompts.answer_prefix)."""
+
+
+class Scores(ModelCall):
+    """A score answer: P(number i) for i in 1..n after the prompt and prefix, with its accounting."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    probs: list[float] = Field(default_factory=list)
+    """Unnormalised P(candidate i), i = 1..n, in order; their sum (mass) is at most 1."""
+
+    @property
+    def mass(self) -> float:
+        """The probability the model gives to any candidate number at all (sum of probs)."""
+        return float(sum(self.probs))
+
+    def normalised(self) -> list[float]:
+        """probs divided by their mass (uniform if the mass is 0): the distribution over candidates."""
+        m = self.mass
+        return [p / m for p in self.probs] if m > 0 else [1.0 / len(self.probs)] * len(self.probs)
+
+
+@runtime_checkable
+class ScoringBackend(Protocol):
+    """A backend that can also score: its optional second method (LLMClient.score refuses others)."""
+
+    def score(self, messages: list[dict[str, Any]], options: ScoreOptions) -> Scores:
+        """P(i) for each candidate number 1..n as the start of the answer after options.prefix.
+
+        Raise BackendError (one line) where this model cannot give probabilities.
         """
         ...
 

@@ -256,3 +256,4 @@ register_policy("oracle", OraclePolicy)
 register_policy("scripted", ScriptedPolicy)
 for _name in reference_policies():
     register_policy(_name, _chooser(_name, None if _name == "first" else _name.removeprefix("oracle-no-")))
+register_policy("saycan", lambda **opts: __import__("importlib").import_module("llmscaffold.core.policy_saycan").SayCanPolicy(**opts))

@@ -11,6 +11,10 @@ different set of actions instead (core.parsing.parse_answer): fresh candidates a
 `max_new_sets` times per step, and each request is recorded (Decision.new_sets). A request
 beyond that is recorded too (granted False): a JSON answer's number is then taken, a free-text
 request counts as an unusable answer (a re-ask).
+
+With `choice="score"` the model is asked no answer: the probability of each candidate number after
+the prompt and an answer prefix (core.choice_score) is read from the backend's score method, and the
+argmax (or a seeded draw at temperature > 0) is taken; the Decision keeps the distribution.
 """
 
 from __future__ import annotations
@@ -22,11 +26,12 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from llmscaffold.core import prompts
+from llmscaffold.core import choice_score
 from llmscaffold.core.candidates import ActionSampler, CandidateMode, make_candidates, order_candidates
 from llmscaffold.core.observation import IMAGE_SIZE, ImageSize
 from llmscaffold.core.parsing import NewSet, ParseError, choice_schema, parse_answer
 from llmscaffold.core.records import Decision, ModelCall, NewSetRequest, Observation, ParseFailure
-from llmscaffold.core.types import Action, Position, UserError, short_error
+from llmscaffold.core.types import Action, Choice, Position, UserError, short_error
 
 
 class LLMPolicyConfig(BaseModel):
@@ -83,6 +88,8 @@ class LLMPolicyConfig(BaseModel):
     candidates, no state description) or text+image (the paper's prompt plus the picture)."""
     image_size: ImageSize = IMAGE_SIZE
     """Width and height of the picture (pixels, 16..4096) when the observation includes it."""
+    choice: choice_score.ChoiceMode = "generate"
+    """generate: sample and parse an answer (the paper); score: choose from the candidate numbers' probabilities."""
 
 
 def _config_error(exc: ValidationError) -> UserError:
@@ -123,6 +130,8 @@ class LLMPolicy:
             from llmscaffold.backends import LLMClient
 
             self._client = LLMClient(self.config.model, cache=self._cache, **self.config.client_options)
+            if self.config.choice == "score":  # a model that cannot score: one line, before any step
+                self._client.check_score()
         if self.config.observation != "text" and not self._images_checked:
             check = getattr(self._client, "check_images", None)
             if callable(check):
@@ -178,6 +187,8 @@ class LLMPolicy:
         relations = _relations(obs.state)
         order = self._object_order(rng, len(objects))
         candidates = self._candidates(rng, obs)
+        if cfg.choice == "score":
+            return self._scored(obs, rng, candidates, order, relations, structured, t0)
         image = self._image(obs)  # of the state the prompt describes, before any model is asked
         seen = {"observation": cfg.observation, "image": image.ref() if image is not None else None}
         calls: list[ModelCall] = []
@@ -241,6 +252,33 @@ class LLMPolicy:
                         parse_error=failures[-1].parse_error, attempts=attempt, calls=calls,
                         policy_s=time.perf_counter() - t0, failures=failures, fallback=fallback, new_sets=asked,
                         **seen)
+
+    def weigh(self, obs: Observation, candidates: list[Action]) -> list[float] | None:
+        """Per-candidate weights multiplied into the model's distribution (None: none; SayCan's hook)."""
+        return None
+
+    def _scored(self, obs: Observation, rng: np.random.Generator, candidates: list[Action], order: list[int] | None,
+                relations: list[Any], structured: bool, t0: float) -> Decision:
+        """The choice read from the model's probabilities of the candidate numbers (score mode)."""
+        cfg = self.config
+        image = self._image(obs)
+        msgs = prompts.messages(obs.state, obs.history, candidates, cfg.variant, cfg.notes, object_order=order,
+                                relations=relations, variants=self.variants, structured=structured,
+                                observation=cfg.observation, image=image.png if image is not None else None)
+        prefix = choice_score.answer_prefix(structured)
+        scores = self.client.score(msgs, len(candidates), prefix)
+        _raise_if_failed(scores)
+        weights = self.weigh(obs, candidates)
+        dist = choice_score.normalised(scores.probs)
+        if weights is not None:
+            dist = choice_score.normalised([p * w for p, w in zip(dist, weights)])
+        chosen = choice_score.pick(dist, cfg.temperature, rng)
+        record = choice_score.distribution(scores.probs, chosen, prefix, cfg.temperature > 0, weights)
+        call = ModelCall(**scores.model_dump(include=set(ModelCall.model_fields)))
+        return Decision(action=candidates[chosen - 1], candidates=list(candidates), messages=by_hash(msgs),
+                        raw_response=f"{prefix}{chosen}", choice=Choice(index=chosen), calls=[call],
+                        policy_s=time.perf_counter() - t0, scores=record, observation=cfg.observation,
+                        image=image.ref() if image is not None else None)
 
     def _fresh_order(self, rng: np.random.Generator, n: int, order: list[int] | None) -> list[int] | None:
         return self._object_order(rng, n) if self.config.object_order == "shuffled" else order

@@ -315,7 +315,7 @@ class _Run:
         made = _Remote.get()
         self.limits = made["limits"].remote(job.rate_limit) if job.rate_limit else None
         self.reader = None
-        if job.config.policy == "llm":  # reads the response cache where the store is
+        if job.config.policy in ("llm", "saycan"):  # reads the response cache where the store is
             self.reader = on_driver_node(ray, made["cache"]).remote(job.store.path)
         self.size = min(ex.workers, len(todo))
         self.spec = ray.put((uuid.uuid4().hex, job.config.model_dump_json(), job.policy_factory,

@@ -99,6 +99,29 @@ class ImageRef(Record):
     """Height in pixels."""
 
 
+class ChoiceDistribution(Record):
+    """A choice read from the model's probabilities of the candidate numbers (score mode, SayCan)."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    probs: list[float]
+    """P(number i) for i = 1..n as the model gives it (unnormalised; sums to mass)."""
+    dist: list[float]
+    """probs normalised to sum to 1: the distribution the choice is read from."""
+    mass: float
+    """The probability the model gives to any candidate number (sum of probs, <= 1)."""
+    entropy: float
+    """Entropy of dist, in nats."""
+    chosen: int
+    """The chosen 1-based candidate (argmax, or a seeded draw at temperature > 0)."""
+    sampled: bool = False
+    """True if chosen was drawn (temperature > 0) rather than the argmax."""
+    prefix: str = ""
+    """The answer prefix the numbers were scored after."""
+    feasibility: list[float] | None = None
+    """SayCan only: P_feasible of each candidate (1, or the floor), multiplied into dist to choose."""
+
+
 class Decision(Record):
     """What a policy chose, and everything needed to audit the choice."""
 
@@ -132,6 +155,8 @@ class Decision(Record):
     """What the model was shown: the scene described in text (the paper), its picture, or both."""
     image: ImageRef | None = None
     """The picture of state_before sent with the prompt (messages name it by 'sha256:<hex>'), if any."""
+    scores: ChoiceDistribution | None = None
+    """The candidate distribution the action was chosen from (score mode and SayCan), else None."""
 
 
 class StepRecord(Record):

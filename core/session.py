@@ -120,12 +120,16 @@ class _Kept:
         pass
 
 
+MODEL_POLICIES = ("llm", "saycan")
+"""The built-in policies that ask a model (they take the llm policy's options and the response cache)."""
+
+
 def policy_options(config: ExperimentConfig) -> dict[str, Any]:
     """The keyword options make_policy gets for the config's policy (built-ins take different ones)."""
     from llmscaffold.core.policies import reference_policies
 
     opts: dict[str, Any]
-    if config.policy == "llm":
+    if config.policy in MODEL_POLICIES:
         opts = dict(
             model=config.model, variant=config.variant, notes=list(config.notes),
             positions=tuple(config.positions), weights=config.weights(), k=config.candidates,
@@ -150,10 +154,10 @@ def default_policy(config: ExperimentConfig, store: RunStore | None = None) -> A
     from llmscaffold.core.policies import make_policy
 
     opts = policy_options(config)
-    if config.policy == "llm" and store is not None and "cache" not in opts:
+    if config.policy in MODEL_POLICIES and store is not None and "cache" not in opts:
         opts["cache"] = store.response_cache()
     policy = make_policy(config.policy, **opts)
-    if config.policy == "llm":
+    if config.policy in MODEL_POLICIES:
         # build the client now: an unknown model or a missing API key fails before anything is recorded
         getattr(policy, "client", None)
     return policy

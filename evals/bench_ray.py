@@ -332,7 +332,7 @@ class _RayRun(_Run):
         """Positions of the batch in up to --workers shards; requests with one cache key share a shard."""
         groups: dict[tuple[str, int], list[int]] = {}
         for j, (t, variant, k) in enumerate(batch):
-            text = json.dumps(self._messages(self.tasks[t], variant, structured, observation), sort_keys=True)
+            text = json.dumps(self.messages(self.tasks[t], variant, structured, observation), sort_keys=True)
             groups.setdefault((text, k), []).append(j)
         n = min(self.bench.workers, len(groups))
         shards: list[list[int]] = [[] for _ in range(n)]

@@ -206,7 +206,10 @@ def write_report(suite: str, bench_id: str, rows: list[dict[str, Any]], out_dir:
     # each file whole or not at all, never onto a store (core.store.outputs)
     from llmscaffold.evals.observation_report import observation_section  # '' unless pictures were shown
 
-    text = markdown(suite, bench_id, summary, chance) + observation_section(rows) + excluded_line(rows, include_disagreements)
+    from llmscaffold.evals.distribution import distribution_section  # '' unless a row holds a distribution
+
+    text = (markdown(suite, bench_id, summary, chance) + observation_section(rows)
+            + distribution_section(rows, include_disagreements) + excluded_line(rows, include_disagreements))
     if sample:
         head, _, rest = text.partition("\n")
         text = f"{head}\n\nItems: {sample}.\n{rest}"

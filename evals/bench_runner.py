@@ -7,7 +7,8 @@ temperature, token limit, notes, verification, permutations), not the model list
 a model to a finished bench only runs that model. The stored model is the client's identity
 (see model_key): the same name behind another server (--api-base) is another row. So is an
 observation with the scene's picture (observed_key): text and image answers to the same items
-are rows of one bench, compared side by side (evals.observation_report).
+are rows of one bench, compared side by side (evals.observation_report). So are score mode's rows
+('KEY [score]'), SayCan's ('saycan/KEY') and feasibility alone ('feasible'): evals.bench_score.
 """
 
 from __future__ import annotations
@@ -64,8 +65,13 @@ class BenchConfig(BaseModel):
     is the full suite's, so a later full run finds the sample's rows already stored."""
     sample_seed: int = Field(0, ge=0)
     """Seed of that sample: the same items for the same seed on every machine."""
+    choices: list[Literal["generate", "score"]] = Field(default_factory=lambda: ["generate"], min_length=1)
+    """How each model is asked: generate (sample and parse an answer, the paper) and/or score (its
+    candidate distribution; rows under 'KEY [score]'). saycan/<model> and feasible always score."""
+    saycan_floor: float = Field(0.01, ge=0.0, le=1.0)
+    """P_feasible of a candidate the effect model finds infeasible (saycan/<model> rows)."""
 
-    @field_validator("observations")
+    @field_validator("observations", "choices")
     @classmethod
     def _distinct(cls, v: list[str]) -> list[str]:
         if len(set(v)) != len(v):
@@ -145,7 +151,11 @@ def make_clients(models: list[str], cache: Any = None, max_concurrency: int = 4,
         server = {"api_base": api_base} if api_base else {}
         return {**server, "timeout": timeout} if timeout is not None else server
 
-    return {m: LLMClient(m, cache=cache, max_concurrency=max_concurrency, **options(m)) for m in models}
+    from llmscaffold.evals.bench_score import asked_model
+
+    # saycan/<m> asks m; feasible asks no model (None)
+    return {m: LLMClient(asked_model(m), cache=cache, max_concurrency=max_concurrency, **options(asked_model(m)))
+            if asked_model(m) else None for m in models}
 
 
 def model_key(model: str, client: Any) -> str:
@@ -173,6 +183,14 @@ def observed_key(key: str, observation: str, size: tuple[int, int]) -> str:
     """The stored model name of an observation: the model key for text (as before pictures), else
     'KEY (text+image 512x384)', so that text and picture answers are rows of the same bench."""
     return key if observation == "text" else f"{key} ({observation} {size[0]}x{size[1]})"
+
+
+def stored_key(model: str, client: Any, kind: str, observation: str, size: tuple[int, int]) -> str:
+    """The model name a row is stored under: observed_key of the model key, marked by the row kind
+    (generate: unmarked; score, saycan/<model>, feasible: evals.bench_score.kind_key)."""
+    from llmscaffold.evals.bench_score import asked_model, kind_key
+
+    return observed_key(kind_key(model_key(asked_model(model) or model, client), kind), observation, size)
 
 
 _OBSERVED = re.compile(r"^(?P<model>.+) \((?P<obs>image|text\+image) (?P<size>\d+x\d+)\)$")
@@ -272,6 +290,9 @@ def run_bench(
 
     for variant in config.variants:
         system_prompt(variant, config.notes)  # unknown variant / bad note: UserError now
+    from llmscaffold.evals.bench_score import asks, check_scored, run_scored
+
+    check_scored(config, executor)
     if clients is None:
         clients = make_clients(config.models, cache=store.response_cache())
     missing = [m for m in config.models if m not in clients and not is_reference(m)]
@@ -283,18 +304,24 @@ def run_bench(
     try:
         for model in config.models:
             for observation in config.observations:
-                name = model if observation == "text" else f"{model} ({observation})"
-                try:
-                    run.model(model, clients.get(model), observation)
-                except UserError as exc:  # BackendError included: keep what is stored, go on with the others
-                    run.result.failures[name] = str(exc)
+                for kind in asks(model, config.choices, clients.get(model)):
+                    name = model if observation == "text" else f"{model} ({observation})"
+                    name += " [score]" if kind == "score" else ""
+                    try:
+                        if kind == "generate":
+                            run.model(model, clients.get(model), observation)
+                        else:
+                            key = stored_key(model, clients.get(model), kind, observation, config.image_size)
+                            run_scored(run, model, clients.get(model), key, observation, kind, score_answer)
+                    except UserError as exc:  # BackendError included: keep what is stored, go on with the others
+                        run.result.failures[name] = str(exc)
     finally:
         if own_verifier and run.verifier is not None:
             run.verifier.close()
         run.close()
     result = run.result
-    models = {observed_key(model_key(m, clients.get(m)), o, config.image_size)
-              for m in config.models for o in config.observations}
+    models = {stored_key(m, clients.get(m), kind, o, config.image_size) for m in config.models
+              for o in config.observations for kind in asks(m, config.choices, clients.get(m))}
     variants = set(config.variants)
     asked = {t.pres.task_id for t in run.tasks} if config.items is not None else None
     result.rows = [
@@ -327,7 +354,8 @@ class _Run:
         self.image_sha: dict[str, str] = {}
         """sha256 of each item state's picture (by state id), recorded with its rows."""
 
-    def _messages(self, task: _Task, variant: str, structured: bool, observation: str = "text") -> list[dict[str, Any]]:
+    def messages(self, task: _Task, variant: str, structured: bool, observation: str = "text") -> list[dict[str, Any]]:
+        """The prompt of one task, rendered once per (task, variant, format, observation)."""
         key = (task.pres.task_id, variant, structured, observation)
         if key not in self._rendered:
             image = None
@@ -357,7 +385,7 @@ class _Run:
         # the messages: built without re-validation (it copied every prompt per request).
         return [
             Request.model_construct(
-                messages=self._messages(task, variant, structured, observation), temperature=cfg.temperature,
+                messages=self.messages(task, variant, structured, observation), temperature=cfg.temperature,
                 max_tokens=cfg.max_tokens, sample_index=k,
                 json_schema=self._schema(len(task.shown)) if structured else None,
             )

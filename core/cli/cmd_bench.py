@@ -43,6 +43,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
     add_timeout_flag(p)
     add_observation_flags(p, several=True)
+    p.add_argument("--choice", type=_csv, default=["generate"], metavar="generate,score",
+                   help="generate: sample and parse answers (default, the paper); score: read each model's "
+                        "probabilities of the candidate numbers (rows 'MODEL [score]'); both: side by side. "
+                        "--models also takes saycan/<model> (score x symbolic feasibility) and feasible")
+    p.add_argument("--saycan-floor", type=float, default=0.01, metavar="P",
+                   help="P_feasible of a candidate the effect model finds infeasible, for saycan/<model> (default 0.01)")
     p.add_argument("--concurrency", type=int, default=4, help="parallel requests per model")
     p.add_argument("--rpm", type=int, metavar="N", help="requests per minute per model, across the concurrent requests")
     p.add_argument("--tpm", type=int, metavar="N", help="tokens per minute per model, across the concurrent requests")
@@ -159,7 +165,7 @@ def run(args: argparse.Namespace) -> int:
             temperature=args.temperature, max_tokens=args.max_tokens, notes=args.notes,
             verify=args.verify, permutations=args.permutations, items=args.items, sample_seed=args.seed,
             # small batches: progress lines and durable results every few answers from slow models
-            chunk=max(16, 4 * args.concurrency), **seen,
+            chunk=max(16, 4 * args.concurrency), choices=args.choice, saycan_floor=args.saycan_floor, **seen,
         ) for ref in dict.fromkeys(refs)]
     except ValidationError as exc:
         raise UserError(f"bad bench option: {short_error(exc)}") from None
@@ -182,7 +188,7 @@ def run(args: argparse.Namespace) -> int:
     with RunStore(db) as store, _one_retry_line_per_model(), executor or contextlib.nullcontext():
         clients = make_clients(configs[0].models if configs else args.models, cache=store.response_cache(),
                                max_concurrency=args.concurrency, api_base=args.api_base, timeout=args.timeout)
-        for client in clients.values():  # one window per model, shared by its concurrent requests
+        for client in filter(None, clients.values()):  # one window per model, shared by its requests
             client.rate_limiter = local_limiter(limit) if limit and executor is None else None
         for config, suite, out in zip(configs, suites, outs):
             failed |= _one_suite(config, store, clients, out, db, not args.no_plot, winners, executor,

@@ -23,9 +23,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--steps", type=int, help="interactions per session (default 10)")
     p.add_argument("--sessions", type=int, help="sessions (default 40)")
     p.add_argument("--seed", type=int, help="run seed (default 0)")
-    p.add_argument("--policy", help="llm (default), random, oracle, scripted, or a reference chooser over the "
-                                    "candidates an LLM would see: first, oracle-no-sphere (-cone, -lying, -bridge, "
-                                    "-topple, -order)")
+    p.add_argument("--policy", help="llm (default), saycan (model score x symbolic feasibility), random, oracle, "
+                                    "scripted, or a reference chooser over the candidates an LLM would see: first, "
+                                    "oracle-no-sphere (-cone, -lying, -bridge, -topple, -order)")
     p.add_argument("--model", help="model for the llm policy (default local/smollm2, the embedded model; the paper used gpt-3.5-turbo)")
     p.add_argument("--variant", help="system prompt: interesting, novel, tower, or a variants file's name")
     p.add_argument("--notes", action="append", help="note appended to the system prompt (colors, sphere, or text); repeatable")
@@ -40,6 +40,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--candidate-mode", choices=("paper", "unique", "no_noop", "all"),
                    help="paper: k with replacement (default); unique; no_noop; all")
     p.add_argument("--temperature", type=float, help="sampling temperature (default 0)")
+    p.add_argument("--choice", choices=("generate", "score"),
+                   help="generate: sample and parse an answer (default, the paper); score: choose from the "
+                        "model's probabilities of the candidate numbers (embedded or logprob models)")
     p.add_argument("--max-tokens", type=int, help="completion token limit per call")
     p.add_argument("--api-base", metavar="URL",
                    help="OpenAI-compatible server for --model openai/<name> (llama.cpp server, vLLM, LM Studio)")
@@ -165,6 +168,8 @@ def build_config(args: argparse.Namespace):  # -> ExperimentConfig
     _check_api_base(args.api_base)
     seen = observation_options(args)
     server = client_flags(args)
+    if getattr(args, "choice", None):
+        seen = {**seen, "choice": args.choice}
     if args.policy_option or server or seen:
         options = dict(base.policy_options) if base is not None else {}
         options.update(_policy_options(args.policy_option or []))
@@ -174,12 +179,13 @@ def build_config(args: argparse.Namespace):  # -> ExperimentConfig
         overrides["policy_options"] = options
     policy = overrides["policy"] or (base.policy if base is not None else "llm")
     model = overrides["model"] or (base or ExperimentConfig()).model
-    if args.timeout is not None and (policy != "llm" or not through_litellm(model)):
-        who = f"the {policy} policy" if policy != "llm" else model
+    if args.timeout is not None and (policy not in ("llm", "saycan") or not through_litellm(model)):
+        who = f"the {policy} policy" if policy not in ("llm", "saycan") else model
         raise UserError(f"--timeout is the deadline of a call to a model's server; {who} asks none "
                         "(it runs in this process): drop --timeout")
-    if seen and policy != "llm":
-        raise UserError(f"--observation and --image-size apply to the llm policy, not {policy}")
+    if seen and policy not in ("llm", "saycan"):
+        flags = "--choice" if set(seen) == {"choice"} else "--observation, --image-size and --choice"
+        raise UserError(f"{flags} apply to the llm and saycan policies, not {policy}")
     if base is not None and overrides["policy"] not in (None, base.policy) and overrides["name"] is None:
         # 'exp2 --policy random' is the paper's baseline for exp2: name it so
         overrides["name"] = f"{base.name}-{overrides['policy']}"
@@ -206,7 +212,7 @@ def _refuse_changes_on_resume(args: argparse.Namespace) -> None:
 
     given = [f"--{f.replace('_', '-')}" for f in _CONFIG_FLAGS if getattr(args, f, None) is not None]
     given += ["--policy-option"] if args.policy_option else []
-    given += [f for f in ("--observation", "--image-size") if getattr(args, f[2:].replace("-", "_"), None)]
+    given += [f for f in ("--observation", "--image-size", "--choice") if getattr(args, f[2:].replace("-", "_"), None)]
     given += ["--config"] if args.config else []
     if args.preset or given:
         what = ", ".join(([args.preset] if args.preset else []) + given)
@@ -227,7 +233,7 @@ def _resumed_config(store, args: argparse.Namespace):  # -> ExperimentConfig | N
     if not server:
         return None
     stored = store.run(args.run_id).experiment_config()
-    if stored.policy != "llm":
+    if stored.policy not in ("llm", "saycan"):
         flags = " and ".join(f"--{k.replace('_', '-')}" for k in server)
         raise UserError(f"{flags}: run {args.run_id} uses the {stored.policy} policy, which asks no model")
     options = dict(stored.policy_options)
