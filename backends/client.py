@@ -215,8 +215,12 @@ class LLMClient:
                 for m, n, prefix in requests]
         entries = cache_entries(self.model, [(m, score_params(self._identity, o), 0) for m, o in reqs])
         cache = self.cache
-        hits = (cache.get_many(entries) if hasattr(cache, "get_many") else
-                [cache.get(e.model, m, e.params, 0) for e, (m, _) in zip(entries, reqs)]) if cache else [None] * len(reqs)
+        if cache is None:
+            hits: list[Completion | None] = [None] * len(reqs)
+        elif hasattr(cache, "get_many"):
+            hits = cache.get_many(entries)
+        else:
+            hits = [cache.get(e.model, m, e.params, 0) for e, (m, _) in zip(entries, reqs)]
         results: list[Scores | None] = [completion_as_scores(h) if h is not None else None for h in hits]
         errors: list[BackendError | None] = [None] * len(reqs)
 
@@ -235,13 +239,12 @@ class LLMClient:
         else:
             with ThreadPoolExecutor(max_workers=min(self.max_concurrency, len(todo)), thread_name_prefix="llm") as pool:
                 list(pool.map(run, todo))
-        if cache is not None:
-            done = [(entries[i], scores_as_completion(results[i])) for i in todo if errors[i] is None]
-            if hasattr(cache, "put_many"):
-                cache.put_many(done)
-            else:
-                for (e, c), i in zip(done, [i for i in todo if errors[i] is None]):
-                    cache.put(e.model, reqs[i][0], e.params, 0, c)
+        answered = [i for i in todo if errors[i] is None]
+        if cache is not None and hasattr(cache, "put_many"):
+            cache.put_many([(entries[i], scores_as_completion(results[i])) for i in answered])
+        elif cache is not None:
+            for i in answered:
+                cache.put(self.model, reqs[i][0], entries[i].params, 0, scores_as_completion(results[i]))
         if not return_errors:
             for exc in errors:
                 if exc is not None:
