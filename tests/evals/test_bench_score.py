@@ -26,13 +26,14 @@ def _rows(db: str) -> list[dict]:
 def test_bench_score_saycan_and_feasible_rows_beside_generate(tmp_path):
     db, out = str(tmp_path / "b.db"), str(tmp_path / "out")
     with LoopbackServer(reply="Selected action is : 2", logprobs=_content) as server:
-        argv = ["bench", "sphere-top-v1", "--models", "openai/loop,saycan/openai/loop,feasible", "--choice",
+        argv = ["bench", "sphere-top-v1", "--models", "openai/loop,saycan/openai/loop,feasible,first", "--choice",
                 "generate,score", "--api-base", server.url, "--db", db, "--out", out, "--no-plot"]
         assert main(argv) == 0
         asked = len(server.requests)
         rows = _rows(db)
         key = f"openai/loop@{server.url}"
-        assert {r["model"] for r in rows} == {key, f"{key} [score]", f"saycan/{key}", "feasible"}
+        # a reference chooser gets its one row, not a score row
+        assert {r["model"] for r in rows} == {key, f"{key} [score]", f"saycan/{key}", "feasible", "first"}
         n = len([r for r in rows if r["model"] == key])
         # one generate and one score call per item; saycan reuses the score answers from the cache
         assert asked == 2 * n and sum(bool(r.get("logprobs")) for r in server.requests) == n
