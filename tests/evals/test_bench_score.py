@@ -100,3 +100,34 @@ def test_bench_score_embedded_model_cached_rerun(tmp_path):
     summary = json.loads(Path(out, "summary.json").read_text())
     assert {s["model"] for s in summary["summary"]} >= {"local/smollm2 [score]", "saycan/local/smollm2"}
     assert "## Choice distributions" in Path(out, "report.md").read_text()
+
+
+def test_order_shift_separates_a_position_follower_from_feasibility(tmp_path):
+    """A 'model' that always favours the first numbers shown moves its mass when the order rotates;
+    feasibility reads content, so its distribution over the item's own candidates stays put."""
+    from llmscaffold.evals.distribution import summarize
+
+    db, out = str(tmp_path / "b.db"), str(tmp_path / "out")
+    with LoopbackServer(reply="1", logprobs=_content) as server:
+        argv = ["bench", "gen-order-bias-permutations-v1", "--items", "3", "--models", "openai/loop,feasible",
+                "--choice", "score", "--api-base", server.url, "--db", db, "--out", out, "--no-plot"]
+        assert main(argv) == 0
+        key = f"openai/loop@{server.url} [score]"
+    rows = _rows(db)
+    by = {s["model"]: s for s in summarize(rows, include_disagreements=True)}
+    assert by[key]["order_shift"][0] > 0.3 and by["feasible"]["order_shift"][0] == pytest.approx(0.0)
+    assert by[key]["n"] == 18  # 3 items x 6 presentations
+    assert "order shift" in Path(out, "report.md").read_text()
+
+
+def test_scored_rows_refuse_ray_workers():
+    from llmscaffold.core.types import UserError
+    from llmscaffold.evals.bench_runner import BenchConfig
+    from llmscaffold.evals.bench_score import check_scored
+
+    check_scored(BenchConfig(suite="sphere-top-v1", models=["m"]), executor=object())  # generate: fine
+    for models, choices in ((["m"], ["score"]), (["saycan/m"], ["generate"]), (["feasible"], ["generate"])):
+        with pytest.raises(UserError, match="--executor local"):
+            check_scored(BenchConfig(suite="sphere-top-v1", models=models, choices=choices), executor=object())
+    with pytest.raises(UserError, match="saycan/local/smollm2"):
+        check_scored(BenchConfig(suite="sphere-top-v1", models=["saycan/"]), executor=None)
