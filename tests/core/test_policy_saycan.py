@@ -9,7 +9,7 @@ import pytest
 
 from llmscaffold.backends import LLMClient, LoopbackServer
 from llmscaffold.backends.loopback import positions
-from llmscaffold.backends.types import Completion, Scores
+from llmscaffold.backends.types import Scores
 from llmscaffold.core.cli.main import main
 from llmscaffold.core.policies import make_policy
 from llmscaffold.core.policy_saycan import is_feasible
