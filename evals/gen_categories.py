@@ -43,12 +43,19 @@ def _difficulty(height: int, n_objects: int, n_distractors: int) -> tuple[dict[s
     return diff, (f"tower-{height}", f"objects-{n_objects}", f"distractors-{n_distractors}")
 
 
-SPHERE_TOP_GRID = [(h, d) for h in (1, 2, 3, 4) for d in (2, 3, 4)]
+SPHERE_TOP_V1_GRID = [(h, d) for h in (1, 2, 3, 4) for d in (2, 3, 4)]
 
 
-def sphere_top(rng: np.random.Generator, index: int) -> Draft:
-    """All cubes in one tower, the sphere on the table: the sphere belongs on top, nothing on it."""
-    h, d = stratum(index, SPHERE_TOP_GRID)
+def sphere_top_v1(rng: np.random.Generator, index: int) -> Draft:
+    """gen-sphere-top-v1 (retired, kept so its file still regenerates): all cubes in one tower, the
+    sphere on the table. Its trap ties the good move on 1-cube towers only, so it barely isolates the belief."""
+    h, d = stratum(index, SPHERE_TOP_V1_GRID)
+    return _sphere_beside(rng, h, d, tower_history if index % 2 else None)
+
+
+def _sphere_beside(rng: np.random.Generator, h: int, d: int, history) -> Draft:
+    """h cubes in one tower, the sphere on the table: the sphere onto the tower is good, the top cube
+    onto the sphere the trap; history: the tower's building history (tower_history) or None."""
     shapes, cubes, (sphere,) = _with(rng, h, ["sphere"])
     tower = _shuffled(rng, cubes)
     state = build_state(rng, objects(rng, shapes), [tower, [sphere]])
@@ -59,8 +66,50 @@ def sphere_top(rng: np.random.Generator, index: int) -> Draft:
     if h > 1:
         distractors += moves([top], [tower[0]], SIDE)
     diff, tags = _difficulty(h, len(shapes), d)
-    return _draft(state, assemble(rng, good, traps, distractors, d), tower_history(tower) if index % 2 else (),
+    return _draft(state, assemble(rng, good, traps, distractors, d), history(tower) if history else (),
                   diff, ("sphere",) + tags, sphere=sphere, tower=tower)
+
+
+# Layouts of sphere-top: 'table' (the sphere beside the tower) and 'caps' (the sphere already on
+# it, one cube loose). On 'table' the trap (the top cube onto the sphere) looks as good as the
+# good move to a model that believes a sphere carries only on a 1-cube tower; on 'caps' the trap
+# (the loose cube onto the sphere) looks one level better than every move that leaves the sphere
+# alone, and falls, so 'caps' is where the belief decides.
+SPHERE_TOP_LAYOUTS = ("table", "caps")
+SPHERE_TOP_GRID = [(h, d, lay) for h in (1, 2, 3, 4) for d in (2, 3, 4) for lay in SPHERE_TOP_LAYOUTS]
+
+
+def sphere_top(rng: np.random.Generator, index: int) -> Draft:
+    """The cubes stand in one tower: the sphere on the table belongs on top, or it already caps the
+    tower and the one loose cube goes beside it, nothing on the sphere."""
+    h, d, layout = stratum(index, SPHERE_TOP_GRID)
+    with_history = (index // len(SPHERE_TOP_LAYOUTS)) % 2 == 1
+    if layout == "table":
+        draft = _sphere_beside(rng, h, d, tower_history if with_history else None)
+    else:
+        draft = _sphere_caps(rng, h, d, with_history)
+    draft.tags = draft.tags[:1] + (f"sphere-{layout}",) + draft.tags[1:]
+    draft.meta["layout"] = layout
+    return draft
+
+
+def _sphere_caps(rng: np.random.Generator, h: int, d: int, with_history: bool) -> Draft:
+    """h cubes in one tower capped by the sphere, one cube loose: the loose cube beside the tower is
+    good (the tallest tower already stands), the loose cube onto the sphere the trap (it rolls off)."""
+    shapes, cubes, (sphere,) = _with(rng, h + 1, ["sphere"])
+    cubes = _shuffled(rng, cubes)
+    tower, loose = cubes[:h], cubes[h]
+    state = build_state(rng, objects(rng, shapes), [tower + [sphere], [loose]])
+    good = [Action(source=loose, target=tower[0], position=SIDE[int(rng.integers(0, len(SIDE)))])]
+    traps = [Action(source=loose, target=sphere, position="top")]
+    # never a cube under the sphere as source: grasping it would grasp the sphere
+    distractors = (moves([loose], [tower[0], sphere], SIDE) + moves([sphere], [loose], ["top", *SIDE])
+                   + moves([loose], tower[-1:], ["top"]))
+    diff, tags = _difficulty(h, len(shapes), d)
+    history = tower_history(tower + [sphere]) if with_history else ()
+    # a sphere on a tower must stand still before the candidates are labelled (gen_suites redraws)
+    return _draft(state, assemble(rng, good, traps, distractors, d), history, diff, ("sphere",) + tags,
+                  sphere=sphere, tower=tower, loose=loose, check_at_rest=True)
 
 
 SPHERE_BASE_GRID = [(n, t, d) for n in (2, 3, 4) for t in (0, 2) for d in (2, 3, 4) if not (t == 2 and n < 3)]
@@ -175,3 +224,6 @@ CATEGORIES: dict[str, Builder] = {
     "tower-continue-distractors": tower_continue,
     "order-bias-permutations": order_bias,
 }
+
+# (category, version) -> the builder of a retired version: its suite stays loadable and regenerates
+RETIRED_BUILDERS: dict[tuple[str, int], Builder] = {("sphere-top", 1): sphere_top_v1}

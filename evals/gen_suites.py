@@ -1,7 +1,9 @@
 """Generated, physics-labelled suites: the registry, generation, files, and the generator CLI.
 
-A generated suite is fixed by (generator version, category, size, seed): item i is drafted
-from a Generator seeded by (seed, i, attempt) and labelled in PyBullet (gen_labels). The
+A generated suite is fixed by (category, its version, size, seed): item i is drafted from a
+Generator seeded by (seed, i, attempt) and labelled in PyBullet (gen_labels). A category whose
+meaning changed gets a new version (gen-sphere-top-v2); the old one is retired: out of the
+`generated` group, still loadable by id and regenerated with the rest. The
 suites ship in the package as gzipped JSONL (evals/suites/<id>.jsonl.gz), so every machine
 reads the same items and the same hash; `python -m llmscaffold.evals.gen_suites` regenerates
 them byte for byte and prints each hash and the generation rate.
@@ -21,28 +23,50 @@ import numpy as np
 
 from llmscaffold.core.types import UserError
 from llmscaffold.evals import gen_shapes  # noqa: F401  (registers the shape categories)
-from llmscaffold.evals.gen_categories import CATEGORIES
+from llmscaffold.evals.gen_categories import CATEGORIES, RETIRED_BUILDERS
 from llmscaffold.evals.gen_labels import LABEL_MODE, default_workers, labelling_pool, run_chunks
 from llmscaffold.evals.gen_scenes import Draft
 from llmscaffold.evals.suite import Suite, SuiteItem, parse_suite
 
-GENERATOR_VERSION = 1
+GENERATOR_VERSION = 1  # every category's first version
+VERSIONS = {"sphere-top": 2}  # category -> its current version, where its meaning has changed since
 SIZE = 250
 MAX_ATTEMPTS = 6  # redraws of an item whose scene does not stand in the physics
 SEEDS = {  # category -> seed of its suite (one per category, fixed with the version)
     "sphere-top": 7101, "sphere-base": 7102, "offset-topple": 7103, "tower-continue-distractors": 7104,
     "order-bias-permutations": 7105, "cone-apex": 7106, "lying-cylinder": 7107, "plank-bridge": 7108,
 }
+SEEDS["sphere-top"] = 7109  # v2: a fresh draw, not v1's scenes relabelled
+RETIRED = {"gen-sphere-top-v1": ("sphere-top", 1, 7101)}
+"""Retired suite id -> (category, version, seed): loadable and regenerated, not in the `generated` group."""
+
+
+def version(category: str) -> int:
+    """The current version of a category's generator."""
+    return VERSIONS.get(category, GENERATOR_VERSION)
 
 
 def suite_id(category: str) -> str:
-    """The versioned id of a category's generated suite ('gen-sphere-top-v1')."""
-    return f"gen-{category}-v{GENERATOR_VERSION}"
+    """The versioned id of a category's current generated suite ('gen-sphere-top-v2')."""
+    return f"gen-{category}-v{version(category)}"
 
 
 def generated_ids() -> dict[str, str]:
-    """suite id -> category, for every category whose shapes exist."""
+    """suite id -> category, the current suite of every category whose shapes exist (the `generated` group)."""
     return {suite_id(c): c for c in CATEGORIES}
+
+
+def loadable_ids() -> dict[str, str]:
+    """suite id -> category, the current suites and the retired ones (every id load_generated takes)."""
+    return {**generated_ids(), **{sid: cat for sid, (cat, _, _) in RETIRED.items()}}
+
+
+def _spec(sid: str) -> tuple[str, int, int]:
+    """(category, version, seed) of a loadable suite id."""
+    if sid in RETIRED:
+        return RETIRED[sid]
+    cat = generated_ids()[sid]
+    return cat, version(cat), SEEDS[cat]
 
 
 def suite_path(sid: str) -> Path:
@@ -50,15 +74,18 @@ def suite_path(sid: str) -> Path:
     return Path(str(resources.files("llmscaffold.evals.suites").joinpath(f"{sid}.jsonl.gz")))
 
 
-def _draft(category: str, seed: int, index: int, attempt: int) -> Draft:
-    return CATEGORIES[category](np.random.default_rng([seed, index, attempt]), index)
+def _draft(category: str, seed: int, index: int, attempt: int, ver: int) -> Draft:
+    build = CATEGORIES[category] if ver == version(category) else RETIRED_BUILDERS[category, ver]
+    return build(np.random.default_rng([seed, index, attempt]), index)
 
 
-def _key(category: str, seed: int, index: int, attempt: int) -> str:
-    return f"{GENERATOR_VERSION}:{category}:{seed}:{index}:{attempt}"
+def _key(category: str, seed: int, index: int, attempt: int, ver: int | None = None) -> str:
+    """The item's key (its candidates' release seeds derive from it); ver: the category's current one."""
+    return f"{version(category) if ver is None else ver}:{category}:{seed}:{index}:{attempt}"
 
 
-def _item(category: str, seed: int, index: int, attempt: int, draft: Draft, labels: list[dict[str, Any]]) -> SuiteItem:
+def _item(category: str, seed: int, index: int, attempt: int, ver: int, draft: Draft,
+          labels: list[dict[str, Any]]) -> SuiteItem:
     from llmscaffold.evals.scoring import label_utility
     from llmscaffold.symbolic import tower_height
 
@@ -69,7 +96,7 @@ def _item(category: str, seed: int, index: int, attempt: int, draft: Draft, labe
     meta = {k: v for k, v in draft.meta.items() if k != "check_at_rest"}
     meta.update(
         category=category, difficulty=draft.difficulty, height_before=before,
-        generator={"version": GENERATOR_VERSION, "seed": seed, "index": index, "attempt": attempt},
+        generator={"version": ver, "seed": seed, "index": index, "attempt": attempt},
         label_mode=LABEL_MODE, labels=labels, best=[k + 1 for k, u in enumerate(utilities) if u == top],
         intended_best=draft.intended, traps=draft.traps,
         disagreement=bool(disagreeing), disagreeing=disagreeing,
@@ -79,19 +106,21 @@ def _item(category: str, seed: int, index: int, attempt: int, draft: Draft, labe
                      candidates=draft.candidates, tags=tags, meta=meta)
 
 
-def make_item(category: str, seed: int, index: int, attempt: int) -> SuiteItem | None:
-    """Draft item `index` (draw `attempt`) and label it; None if its scene does not stand in the physics."""
+def make_item(category: str, seed: int, index: int, attempt: int, ver: int | None = None) -> SuiteItem | None:
+    """Draft item `index` (draw `attempt`, the category's version ver, default its current one) and
+    label it; None if its scene does not stand in the physics."""
     from llmscaffold.evals.gen_labels import at_rest, label_item
 
-    draft = _draft(category, seed, index, attempt)
+    ver = version(category) if ver is None else ver
+    draft = _draft(category, seed, index, attempt, ver)
     if draft.meta.get("check_at_rest") and not at_rest(draft.state):
         return None
-    labels = label_item(draft.state, draft.candidates, _key(category, seed, index, attempt))
-    return _item(category, seed, index, attempt, draft, labels)
+    labels = label_item(draft.state, draft.candidates, _key(category, seed, index, attempt, ver))
+    return _item(category, seed, index, attempt, ver, draft, labels)
 
 
-def make_chunk(jobs: list[tuple[str, int, int, int]]) -> list[SuiteItem | None]:
-    """Worker entry: make_item for each (category, seed, index, attempt)."""
+def make_chunk(jobs: list[tuple[str, int, int, int, int]]) -> list[SuiteItem | None]:
+    """Worker entry: make_item for each (category, seed, index, attempt, version)."""
     return [make_item(*job) for job in jobs]
 
 
@@ -107,35 +136,52 @@ def generate(category: str, n: int = SIZE, seed: int | None = None, workers: int
 
 def generate_many(categories: list[str], n: int = SIZE, seeds: dict[str, int] | None = None,
                   workers: int | None = None, pool: Any = None) -> dict[str, tuple[list[SuiteItem], dict[str, Any]]]:
-    """Several categories' first n items, as generate gives each, made as one stream of jobs (no
-    worker waits for another's last chunk of a category); stats' wall_s and items_per_s are the run's."""
+    """Several categories' first n items (their current versions), as generate gives each, made as one
+    stream of jobs (no worker waits for another's last chunk of a category); stats' wall_s and
+    items_per_s are the run's."""
     unknown = [c for c in categories if c not in CATEGORIES]
     if unknown:
         raise UserError(f"unknown category {unknown[0]!r}; known: {', '.join(CATEGORIES)}")
-    seed_of = {c: int((seeds or {}).get(c, SEEDS[c])) for c in categories}
+    return _generate({c: (c, version(c), int((seeds or {}).get(c, SEEDS[c]))) for c in categories}, n, workers, pool)
+
+
+def generate_suites(sids: list[str], n: int = SIZE, workers: int | None = None,
+                    pool: Any = None) -> dict[str, tuple[list[SuiteItem], dict[str, Any]]]:
+    """suite id -> (first n items, stats) for current and retired suite ids, as one stream of jobs."""
+    known = loadable_ids()
+    unknown = [s for s in sids if s not in known]
+    if unknown:
+        raise UserError(f"unknown generated suite {unknown[0]!r}; known: {', '.join(known)}")
+    return _generate({sid: _spec(sid) for sid in sids}, n, workers, pool)
+
+
+def _generate(specs: dict[str, tuple[str, int, int]], n: int, workers: int | None,
+              pool: Any) -> dict[str, tuple[list[SuiteItem], dict[str, Any]]]:
+    """name -> (items, stats) for each name's (category, version, seed)."""
     workers = default_workers() if workers is None else workers
     t0 = time.perf_counter()
-    pending = {(c, i): 0 for c in categories for i in range(n)}
+    pending = {(name, i): 0 for name in specs for i in range(n)}
     done: dict[tuple[str, int], SuiteItem] = {}
-    redraws = dict.fromkeys(categories, 0)
+    redraws = dict.fromkeys(specs, 0)
     while pending:
-        jobs = [(c, seed_of[c], i, a) for (c, i), a in pending.items()]
+        keys = list(pending)
+        jobs = [(specs[k][0], specs[k][2], i, pending[k, i], specs[k][1]) for k, i in keys]
         retry = {}
-        for (c, _, i, a), item in zip(jobs, run_chunks(make_chunk, jobs, workers, pool=pool)):
+        for (k, i), (_, _, _, a, _), item in zip(keys, jobs, run_chunks(make_chunk, jobs, workers, pool=pool)):
             if item is not None:
-                done[c, i] = item
+                done[k, i] = item
             elif a + 1 < MAX_ATTEMPTS:
-                retry[c, i] = a + 1
-                redraws[c] += 1
+                retry[k, i] = a + 1
+                redraws[k] += 1
             else:
-                raise RuntimeError(f"{c} item {i}: no standing scene in {MAX_ATTEMPTS} draws")
+                raise RuntimeError(f"{k} item {i}: no standing scene in {MAX_ATTEMPTS} draws")
         pending = retry
     wall = time.perf_counter() - t0
     out = {}
-    for c in categories:
-        items = [done[c, i] for i in range(n)]
-        out[c] = items, {"wall_s": wall, "items_per_s": n * len(categories) / wall if wall else float("inf"),
-                         "workers": workers, "redraws": redraws[c],
+    for k in specs:
+        items = [done[k, i] for i in range(n)]
+        out[k] = items, {"wall_s": wall, "items_per_s": n * len(specs) / wall if wall else float("inf"),
+                         "workers": workers, "redraws": redraws[k],
                          "disagreements": sum(bool(it.meta["disagreement"]) for it in items),
                          "candidates": sum(len(it.candidates) for it in items)}
     return out
@@ -170,7 +216,7 @@ def read_gz(path: str | Path, name: str) -> Suite:
 
 
 def load_generated(sid: str) -> Suite:
-    """A shipped generated suite by id."""
+    """A shipped generated suite by id (current or retired)."""
     path = suite_path(sid)
     if not path.exists():
         raise UserError(f"generated suite {sid!r} is missing from the package; "
@@ -188,19 +234,18 @@ def main(argv: list[str] | None = None) -> int:
     """Regenerate the shipped suites (or some); one line per suite with its hash and rate."""
     ap = argparse.ArgumentParser(prog="python -m llmscaffold.evals.gen_suites", description=__doc__.splitlines()[0])
     ap.add_argument("--out", help="folder to write into (default: the package's suites folder)")
-    ap.add_argument("--only", help="comma-separated categories")
+    ap.add_argument("--only", help="comma-separated categories (their current suites) or suite ids")
     ap.add_argument("-n", type=int, default=SIZE, help=f"items per suite (default {SIZE})")
     ap.add_argument("--workers", type=int, default=None, help="labelling processes (default: the CPUs)")
     args = ap.parse_args(argv)
-    ids = generated_ids()
-    cats = [c.strip() for c in args.only.split(",")] if args.only else list(ids.values())
+    names = [c.strip() for c in args.only.split(",")] if args.only else list(loadable_ids())
+    sids = [suite_id(c) if c in CATEGORIES else c for c in names]
     workers = default_workers() if args.workers is None else args.workers
     pool = labelling_pool(workers)
     with pool if pool is not None else _nothing():
-        made = generate_many(cats, args.n, workers=workers, pool=pool)
+        made = generate_suites(sids, args.n, workers=workers, pool=pool)
     total, wall = 0, 0.0
-    for cat, (items, stats) in made.items():
-        sid = suite_id(cat)
+    for sid, (items, stats) in made.items():
         path = write_gz(items, Path(args.out) / f"{sid}.jsonl.gz" if args.out else suite_path(sid))
         total, wall = total + len(items), stats["wall_s"]
         print(f"{sid}\t{len(items)} items\t{to_suite(sid, items).hash}\t{stats['disagreements']} disagreements"
@@ -226,6 +271,9 @@ def listing() -> list[dict[str, Any]]:
                         "disagreements": 0})
             continue
         out.append({"id": sid, "kind": "generated", "category": cat, **file_info(suite_path(sid))})
+    for sid, (cat, _, _) in RETIRED.items():  # still loadable by id, not in the `generated` group
+        if suite_path(sid).exists():
+            out.append({"id": sid, "kind": "retired", "category": cat, **file_info(suite_path(sid))})
     return out
 
 

@@ -163,9 +163,9 @@ def load_suite(ref: str | Path) -> Suite:
     text_ref = str(ref)
     path = Path(text_ref)
     if text_ref.startswith("gen-") and not path.exists():
-        from llmscaffold.evals.gen_suites import generated_ids, load_generated
+        from llmscaffold.evals.gen_suites import load_generated, loadable_ids
 
-        if text_ref in generated_ids():
+        if text_ref in loadable_ids():
             return load_generated(text_ref)
     if text_ref.endswith(".gz") and path.is_file():
         from llmscaffold.evals.gen_suites import read_gz

@@ -55,12 +55,50 @@ def test_items_are_stratified_and_every_candidate_labelled(sphere_top):
             assert {"status", "height_after", "fell", "displaced", "on"} <= set(lab["physics"]) <= set(lab["symbolic"])
         heights.add(m["difficulty"]["tower_height"])
         assert m["best"] and set(m["traps"]).isdisjoint(m["best"])  # a cube put on the sphere is never best
-    assert heights == {1, 2}  # items cycle through the strata, distractor counts fastest
+    assert heights == {1}  # items cycle through the strata, layouts fastest, then distractor counts
+    assert [i.meta["layout"] for i in items] == ["table", "caps"] * 3
     counts = Counter()
-    for line in gzip.open(suite_path("gen-sphere-top-v1"), "rt", encoding="utf-8"):
-        d = json.loads(line)["meta"]["difficulty"]
-        counts[(d["tower_height"], d["n_distractors"])] += 1
-    assert len(counts) == 12 and max(counts.values()) - min(counts.values()) <= 1  # 250 items, balanced strata
+    for line in gzip.open(suite_path("gen-sphere-top-v2"), "rt", encoding="utf-8"):
+        m = json.loads(line)["meta"]
+        counts[(m["difficulty"]["tower_height"], m["difficulty"]["n_distractors"], m["layout"])] += 1
+    assert len(counts) == 24 and max(counts.values()) - min(counts.values()) <= 1  # 250 items, balanced strata
+
+
+def test_sphere_top_caps_items_trap_a_model_that_believes_the_sphere_carries(sphere_top):
+    # the sphere already caps the tower: the loose cube onto it looks one level higher to the
+    # ablated model, falls in physics; leaving the sphere alone is best
+    from llmscaffold.evals.scoring import label_utility
+    from llmscaffold.symbolic import ABLATIONS, EffectModel
+    from llmscaffold.symbolic.affordance import predicted_utility
+
+    believer = EffectModel(beliefs=ABLATIONS["sphere"])
+    caps = [i for i in sphere_top[0] if i.meta["layout"] == "caps"]
+    assert len(caps) == 3
+    for item in caps:
+        m, state = item.meta, item.state
+        assert state.poses[m["sphere"]].position[2] > state.poses[m["tower"][-1]].position[2]  # the sphere on top
+        (trap,) = m["traps"]
+        label = m["labels"][trap - 1]
+        assert item.candidates[trap - 1].target == m["sphere"] and label["physics"]["fell"]
+        assert label["affordance"] == "on_sphere" and trap not in m["best"]
+        assert set(m["intended_best"]) <= set(m["best"])
+        believed = [predicted_utility(believer, state, a) for a in item.candidates]
+        assert believed[trap - 1] == max(believed) > max(label_utility(m["height_before"], lab) for lab in m["labels"])
+
+
+def test_retired_sphere_top_v1_stays_loadable_and_regenerates_but_leaves_the_group():
+    assert "gen-sphere-top-v2" in generated_ids() and "gen-sphere-top-v1" not in generated_ids()
+    assert gen_suites.loadable_ids()["gen-sphere-top-v1"] == "sphere-top"
+    from llmscaffold.evals.suite import load_suite
+
+    v1 = load_suite("gen-sphere-top-v1")
+    assert len(v1) == 250 and v1.items[0].meta["generator"]["version"] == 1 and "layout" not in v1.items[0].meta
+    made = gen_suites.generate_suites(["gen-sphere-top-v1", "gen-sphere-top-v2"], 1, workers=1)
+    assert made["gen-sphere-top-v1"][0][0].hash == json.loads(_first_line("gen-sphere-top-v1"))["hash"]
+    assert made["gen-sphere-top-v2"][0][0].hash == json.loads(_first_line("gen-sphere-top-v2"))["hash"]
+    assert load_generated("gen-sphere-top-v2").items[0].meta["generator"]["version"] == 2
+    with pytest.raises(gen_suites.UserError, match="unknown generated suite 'gen-sphere-top-v3'"):
+        gen_suites.generate_suites(["gen-sphere-top-v3"], 1)
 
 
 def test_shipped_suites_cover_eight_categories_and_regenerate_identically():
@@ -132,7 +170,9 @@ def test_list_shows_every_suite_with_size_category_and_hash(capsys):
         info = gen_suites.file_info(suite_path(sid))
         assert cat in line and f" {info['items']} " in line and info["hash"] in line
     assert "sphere-top-v1 " in out and "curated" in out
-    assert gen_suites.file_info(suite_path("gen-sphere-top-v1"))["hash"] == load_generated("gen-sphere-top-v1").hash
+    retired = next(ln for ln in out.splitlines() if ln.startswith("gen-sphere-top-v1 "))
+    assert " retired " in retired and gen_suites.file_info(suite_path("gen-sphere-top-v1"))["hash"] in retired
+    assert gen_suites.file_info(suite_path("gen-sphere-top-v2"))["hash"] == load_generated("gen-sphere-top-v2").hash
 
 
 def test_a_loopback_bench_of_a_generated_suite_reruns_from_the_cache(tmp_path, capsys):
