@@ -114,7 +114,7 @@ def test_published_leaderboard_gathers_every_bench_of_a_store(tmp_path):
     assert main(["--db", str(tmp_path / "none.db"), "--out", str(tmp_path / "o")]) == 2
     clients = {"echo": LLMClient("echo", cache=MemoryCache())}
     with RunStore(tmp_path / "p.db") as store:
-        for sid in ("gen-sphere-top-v1", "gen-cone-apex-v1"):
+        for sid in ("gen-sphere-top-v2", "gen-cone-apex-v1"):
             run_bench(BenchConfig(suite=sid, models=["echo"], items=8), store, clients=clients)
     assert main(["--db", str(tmp_path / "p.db"), "--out", str(tmp_path / "o")]) == 0
     board = json.loads((tmp_path / "o" / "leaderboard.json").read_text())
