@@ -107,9 +107,10 @@ def _sphere_caps(rng: np.random.Generator, h: int, d: int, with_history: bool) -
                    + moves([loose], tower[-1:], ["top"]))
     diff, tags = _difficulty(h, len(shapes), d)
     history = tower_history(tower + [sphere]) if with_history else ()
-    # a sphere on a tower must stand still before the candidates are labelled (gen_suites redraws)
+    # no at-rest check (it cost a fifth of the generation): a sphere centred on a cube stands, which
+    # tests/evals/test_gen_suites.py checks; a scene that did not would show in every label as a disagreement
     return _draft(state, assemble(rng, good, traps, distractors, d), history, diff, ("sphere",) + tags,
-                  sphere=sphere, tower=tower, loose=loose, check_at_rest=True)
+                  sphere=sphere, tower=tower, loose=loose)
 
 
 SPHERE_BASE_GRID = [(n, t, d) for n in (2, 3, 4) for t in (0, 2) for d in (2, 3, 4) if not (t == 2 and n < 3)]

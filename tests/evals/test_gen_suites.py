@@ -67,6 +67,7 @@ def test_items_are_stratified_and_every_candidate_labelled(sphere_top):
 def test_sphere_top_caps_items_trap_a_model_that_believes_the_sphere_carries(sphere_top):
     # the sphere already caps the tower: the loose cube onto it looks one level higher to the
     # ablated model, falls in physics; leaving the sphere alone is best
+    from llmscaffold.evals.gen_labels import at_rest
     from llmscaffold.evals.scoring import label_utility
     from llmscaffold.symbolic import ABLATIONS, EffectModel
     from llmscaffold.symbolic.affordance import predicted_utility
@@ -77,6 +78,7 @@ def test_sphere_top_caps_items_trap_a_model_that_believes_the_sphere_carries(sph
     for item in caps:
         m, state = item.meta, item.state
         assert state.poses[m["sphere"]].position[2] > state.poses[m["tower"][-1]].position[2]  # the sphere on top
+        assert at_rest(state)  # the capped tower stands in PyBullet before any candidate
         (trap,) = m["traps"]
         label = m["labels"][trap - 1]
         assert item.candidates[trap - 1].target == m["sphere"] and label["physics"]["fell"]
