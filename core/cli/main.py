@@ -41,10 +41,11 @@ def versions() -> str:
         except PackageNotFoundError:
             return "not installed"
 
-    from llmscaffold.evals.gen_suites import GENERATOR_VERSION
+    from llmscaffold.evals.gen_suites import GENERATOR_VERSION, VERSIONS
 
     parts = [f"{n} {of(n)}" for n in ("pybullet", "litellm", "llama-cpp-python")]
-    return f"llmscaffold {of('llmscaffold')} ({', '.join(parts)}, suite generator v{GENERATOR_VERSION})"
+    bumped = "".join(f", {c} v{v}" for c, v in sorted(VERSIONS.items()))
+    return f"llmscaffold {of('llmscaffold')} ({', '.join(parts)}; suite generators v{GENERATOR_VERSION}{bumped})"
 
 
 class _Version(argparse.Action):

@@ -33,4 +33,4 @@ def test_version_names_the_parts_that_decide_results():
     line = r.stdout.strip()
     assert line.startswith(f"llmscaffold {version('llmscaffold')} (")
     assert f"pybullet {version('pybullet')}" in line and f"litellm {version('litellm')}" in line
-    assert "llama-cpp-python " in line and "suite generator v1" in line
+    assert "llama-cpp-python " in line and "suite generators v1, sphere-top v2" in line
