@@ -48,9 +48,10 @@ _CHOOSE = re.compile(
 _ACTION = re.compile(r"\b(?:action|option)\s*(?:number\s*|no\.\s*|#\s*)?" + _NUM,
                      re.IGNORECASE | re.MULTILINE)
 _BARE = re.compile(r"^\s*[\(\[<#]?\s*(-?\d+)\s*[\)\]>.]?\s*$")
-# "3 or 4", "3/4", "3 and 4": two actions named where one is asked for
-_ALTERNATIVE = re.compile(r"[ \t]*(?:,[ \t]*)?(?:\bor\b|\band\b|/|&)[ \t]*(?:(?:action|option)[ \t]*)?#?[ \t]*"
-                          r"(\d+)(?![\d.,]\d)", re.IGNORECASE)
+# "3 or 4", "3/4", "3, 4", "3 then 4", "3-4", "3 4": two actions named where one is asked for. Any
+# separator (or none but blanks) on the same line counts: the selection is what follows the phrase.
+_ALTERNATIVE = re.compile(r"[ \t]*(?:[,;|/&+\-\u2013\u2212][ \t]*)?(?:(?:or|and|then|to)\b[ \t]*)?"
+                          r"(?:(?:action|option)[ \t]*)?#?[ \t]*(\d+)(?![\d.,]\d)", re.IGNORECASE)
 _MINUS = ("-", "\u2212", "\u2013")
 _REASONING = re.compile(r"<reasoning>(.*?)(?:</reasoning>|$)", re.IGNORECASE | re.DOTALL)
 _FENCE = re.compile(r"```[a-zA-Z]*")
