@@ -2,9 +2,12 @@
 
 A credential is the value (8 characters or more) of an environment variable whose name has
 a credential word (OPENAI_API_KEY, HF_TOKEN, AWS_SECRET_ACCESS_KEY, AZURE_AD_TOKEN, DB_PASSWORD),
-the password of a URL in any variable, or a secret registered here (the password of an
---api-base URL, an api_key option). Answers, errors and cache rows pass through scrub() where
-they enter the system (backends.client, backends.cache), so nothing downstream sees them.
+the password or a query-parameter value of a URL in any variable, or a secret registered here
+(the password and query values of an --api-base URL, an api_key option). A URL is stored and
+shown with its password and every query value masked (http://127.0.0.1:8080/v1?key=***), and
+its NAME=VALUE query pairs are masked in any text whatever the value's length. Answers, errors
+and cache rows pass through scrub() where they enter the system (backends.client,
+backends.cache), so nothing downstream sees them.
 """
 
 from __future__ import annotations
@@ -33,6 +36,7 @@ _URL_SUFFIXES = ("_BASE", "_URL", "_URI", "_HOST", "_ENDPOINT", "_PROXY")
 
 _LOCK = threading.Lock()
 _REGISTERED: set[str] = set()
+_PAIRS: dict[str, str] = {}  # "key=SECRET" -> "key=***": a short query value is still masked in its URL
 _REAL_URLS: dict[str, str] = {}
 _ENV_MEMO: tuple[int, tuple[tuple[str, str], ...], tuple[str, ...]] | None = None
 
@@ -57,6 +61,17 @@ def url_password(value: str) -> str | None:
     return password or user or None
 
 
+def query_values(value: str) -> list[tuple[str, str]]:
+    """The (name, value) pairs of a URL's query string that have a value, or [] for anything else."""
+    if "://" not in value or "?" not in value:
+        return []
+    try:
+        query = urlsplit(value.strip()).query
+    except ValueError:
+        return []
+    return [(n, v) for n, _, v in (p.partition("=") for p in query.split("&")) if v and v != MASK]
+
+
 def _env_secrets() -> tuple[str, ...]:
     global _ENV_MEMO
     env = os.environ
@@ -73,6 +88,7 @@ def _env_secrets() -> tuple[str, ...]:
         pw = url_password(value)
         if pw is not None and len(pw) >= MIN_SECRET:
             found.append(pw)
+        found += [v for _, v in query_values(value) if len(v) >= MIN_SECRET]
         if secret or pw is not None or is_credential_name(name) or name.upper().endswith(_URL_SUFFIXES):
             watched.append((name, value))
     out = tuple(sorted(set(found), key=len, reverse=True))
@@ -104,6 +120,12 @@ def scrub(text: Any) -> Any:
     for secret in secrets():
         if secret in text:
             text = text.replace(secret, MASK)
+    if _PAIRS and "=" in text:
+        with _LOCK:
+            pairs = sorted(_PAIRS.items(), key=lambda kv: len(kv[0]), reverse=True)
+        for real, masked in pairs:
+            if real in text:
+                text = text.replace(real, masked)
     return text
 
 
@@ -136,29 +158,44 @@ def check_api_base(url: Any, where: str = "--api-base") -> str:
 
 
 def redact_url(url: str, remember: bool = True) -> str:
-    """url with its user-info password (or lone user token) replaced by ***.
+    """url with its user-info password (or lone user token) and every query-parameter value replaced by ***.
 
     remember: keep the real URL in this process's memory (never on disk), so that reveal_url
-    gives it back to the client that calls the server, and scrub its password everywhere.
+    gives it back to the client that calls the server, and scrub its secrets everywhere.
     """
-    secret = url_password(url) if isinstance(url, str) else None
-    if secret is None or secret == MASK:  # none, or redacted already (a stored config read back)
+    if not isinstance(url, str):
+        return url
+    secret = url_password(url)
+    pairs = query_values(url)
+    if (secret is None or secret == MASK) and not pairs:  # none, or redacted already (a stored config read back)
         return url
     parts = urlsplit(url.strip())
-    host = parts.netloc.rpartition("@")[2]
-    user = parts.username if parts.password else None
-    netloc = f"{user}:{MASK}@{host}" if user else f"{MASK}@{host}"
-    redacted = urlunsplit(parts._replace(netloc=netloc))
+    if secret is not None and secret != MASK:
+        host = parts.netloc.rpartition("@")[2]
+        user = parts.username if parts.password else None
+        parts = parts._replace(netloc=f"{user}:{MASK}@{host}" if user else f"{MASK}@{host}")
+    if pairs:
+        query = "&".join(f"{n}={MASK}" if v else p for p in parts.query.split("&")
+                         for n, _, v in [p.partition("=")])
+        parts = parts._replace(query=query)
+    redacted = urlunsplit(parts)
     if remember:
-        register_secret(secret)
+        register_secret(secret if secret != MASK else None)
         with _LOCK:
+            if secret is not None and secret != MASK:  # a short password, masked where its URL is written
+                pw = urlsplit(url.strip()).password
+                _PAIRS[f":{pw}@" if pw else f"//{secret}@"] = f":{MASK}@" if pw else f"//{MASK}@"
+            for name, value in pairs:
+                _PAIRS[f"{name}={value}"] = f"{name}={MASK}"
+                if len(value) >= MIN_SECRET:
+                    _REGISTERED.add(value)
             _REAL_URLS[redacted] = url.strip()
     return redacted
 
 
 def reveal_url(url: str) -> str:
     """The real URL behind a redacted one (from this process's memory); BackendError if unknown."""
-    if not isinstance(url, str) or f"{MASK}@" not in url:
+    if not isinstance(url, str) or (f"{MASK}@" not in url and f"={MASK}" not in url):
         return url
     with _LOCK:
         real = _REAL_URLS.get(url)
