@@ -6,7 +6,7 @@ import logging
 import re
 import threading
 import time
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
 from typing import Any, Iterable, Mapping
 
 from pydantic import ValidationError
@@ -151,9 +151,13 @@ class LLMClient:
         """First retry delay; doubles each retry."""
         self.max_backoff_s = float(max_backoff_s)
         """Cap on one retry delay."""
-        # What identifies the answering model beyond its name (api_base, a GGUF path, a mock
-        # answer) belongs in the cache key; credentials and transport settings never do.
-        self._identity = public_params(public)
+        self.address: str | None = public.get("api_base")
+        """Where the model is asked (--api-base, credentials masked): recorded with the run, never keyed."""
+        # What identifies the answering model beyond its name (a GGUF path, a mock answer) belongs
+        # in the cache key; credentials, transport settings and the server's address never do: the
+        # same model asked the same thing at localhost or 127.0.0.1, or on a new port, is one answer.
+        # Entries cached with an address in their key (before) are no longer hit, never misread.
+        self._identity = public_params({k: v for k, v in public.items() if k != "api_base"})
         self.rate_limiter = rate_limiter
         """The limit shared with every worker asking this model (None: the one installed, if any)."""
         self._breaker = Breaker()
@@ -258,7 +262,8 @@ class LLMClient:
         A failed request raises its BackendError once all have finished, unless return_errors,
         in which case it comes back as a Completion with error set and text ''. With a cache that
         has get_many/put_many, the batch is looked up in one query, only the misses are asked (a
-        key repeated in the batch once) and their answers are written in one transaction.
+        key repeated in the batch once) and each answer is written the moment it arrives (those
+        arriving together in one transaction): a killed process pays again only for the calls in flight.
         """
         reqs = [self._checked(r) if isinstance(r, Request) else self._request(r) for r in requests]
         if not reqs:
@@ -294,15 +299,24 @@ class LLMClient:
                 results[i] = exc.completion or Completion(text="", model=self.model, error=scrub(str(exc)),
                                                           sample_index=reqs[i].sample_index)
 
+        def keep(done: list[int]) -> None:
+            if batched:  # written by this thread only, so one connection commits and none waits on another
+                cache.put_many([(entries[i], results[i]) for i in done if errors[i] is None])
+
         workers = min(self.max_concurrency, len(todo))
         if workers <= 1:
             for i in todo:
                 run(i)
+                keep([i])
         else:
             with ThreadPoolExecutor(max_workers=workers, thread_name_prefix="llm") as pool:
-                list(pool.map(run, todo))
+                pending = {pool.submit(run, i): i for i in todo}
+                while pending:
+                    done, _ = wait(pending, return_when=FIRST_COMPLETED)
+                    keep(sorted(i for i in (pending.pop(f) for f in done) if results[i] is not None))
+                    for f in done:
+                        f.result()  # a bug in run() (not a BackendError) is raised as pool.map raised it
         if batched:
-            cache.put_many([(entries[i], results[i]) for i in todo if errors[i] is None])
             for i, j in repeats:
                 errors[i] = errors[j]
                 results[i] = as_hit(results[j]) if errors[j] is None else results[j]

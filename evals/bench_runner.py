@@ -17,7 +17,6 @@ import hashlib
 import json
 import re
 import time
-from urllib.parse import urlsplit, urlunsplit
 from typing import Any, Callable, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator
@@ -107,6 +106,8 @@ class BenchResult(BaseModel):
     """Calls that returned an error (not stored; a re-run retries them)."""
     physics_executed: int = 0
     """Distinct (state, action) pairs executed in PyBullet."""
+    expected: int = 0
+    """Answers the bench asks for (presentations x variants x samples x models x observations)."""
     wall_s: float = 0.0
     sample: str | None = None
     """With BenchConfig.items: which items were asked ('stratified sample of 40 of 250 items (seed 0)')."""
@@ -159,20 +160,16 @@ def make_clients(models: list[str], cache: Any = None, max_concurrency: int = 4,
 
 
 def model_key(model: str, client: Any) -> str:
-    """The model as stored and reported: its name, plus the options that choose who answers.
+    """The model as stored and reported: its name, plus the options that choose what answers.
 
-    'openai/m' alone; 'openai/m@http://host:8080/v1' behind --api-base; other identifying
-    options (a GGUF path, a mock answer) add '#' and a short hash of their canonical JSON.
+    'openai/m', whichever server (--api-base) it is asked at: the same model asked the same thing
+    is the same row, as it is the same cache entry. Other identifying options (a GGUF path, a
+    mock answer) add '#' and a short hash of their canonical JSON.
     """
-    # LLMClient._identity is what its response cache keys on (credentials and transport
-    # settings already removed); backends has no public accessor for it.
-    ident = dict(getattr(client, "_identity", None) or {})
+    # LLMClient._identity is what its response cache keys on (credentials, transport settings
+    # and the address already removed); backends has no public accessor for it.
+    ident = {k: v for k, v in (getattr(client, "_identity", None) or {}).items() if k != "api_base"}
     key = model
-    base = ident.pop("api_base", None)
-    if base:
-        parts = urlsplit(str(base))
-        host = parts.netloc.rpartition("@")[2]  # user:password@ never goes into a stored row
-        key += "@" + urlunsplit(parts._replace(netloc=host))
     if ident:
         blob = json.dumps(ident, sort_keys=True, separators=(",", ":"), default=str).encode()
         key += "#" + hashlib.sha256(blob).hexdigest()[:8]
@@ -333,6 +330,8 @@ def run_bench(
         from llmscaffold.evals.sampling import describe
 
         result.sample = describe(len({t.item.id for t in run.tasks}), len(suite.items), config.sample_seed)
+    result.expected = (len(run.tasks) * len(config.variants) * config.samples * len(config.models)
+                       * len(config.observations))
     result.physics_executed = run.verifier.executed if run.verifier else 0
     result.wall_s = time.perf_counter() - t0
     return result

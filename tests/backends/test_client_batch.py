@@ -126,14 +126,42 @@ def test_concurrency_limit_holds_for_the_misses(tmp_path):
     assert slow.peak == 3 == client.peak_concurrency
 
 
-def test_one_cache_transaction_per_batch(tmp_path):
+def test_one_lookup_per_batch_and_each_answer_stored_before_the_next_is_asked(tmp_path):
+    import sqlite3
+
     cache = SQLiteCache(tmp_path / "c.db")
-    client = LLMClient("m", cache=cache, backend=_numbered(), max_concurrency=1)
+    seen: list[int] = []
+
+    def reply(messages, params):  # what another process would find in the file at this moment
+        with sqlite3.connect(tmp_path / "c.db") as conn:
+            seen.append(conn.execute("SELECT COUNT(*) FROM llm_responses").fetchone()[0])
+        return "x"
+
+    client = LLMClient("m", cache=cache, backend=ScriptedBackend([reply], cycle=True), max_concurrency=1)
     log: list[str] = []
     cache._conn().set_trace_callback(log.append)
     client.complete_many(_requests(20, k=3))
-    assert sum(s.startswith("COMMIT") for s in log) == 1
-    assert sum(s.startswith("SELECT") for s in log) == 1
+    assert seen == list(range(60))  # a kill -9 at any call loses that call only
+    assert sum(s.startswith("SELECT") for s in log) == 1 and sum(s.startswith("COMMIT") for s in log) == 60
+
+
+def test_concurrent_answers_are_stored_as_they_arrive(tmp_path):
+    import sqlite3
+
+    cache = SQLiteCache(tmp_path / "c.db")
+    lock, seen = threading.Lock(), []
+
+    def reply(messages, params):
+        i = int(messages[-1]["content"][1:])
+        time.sleep(0.05 * (i % 4))  # four at a time, finishing in turn
+        with lock, sqlite3.connect(tmp_path / "c.db") as conn:
+            seen.append(conn.execute("SELECT COUNT(*) FROM llm_responses").fetchone()[0])
+        return "x"
+
+    client = LLMClient("m", cache=cache, backend=ScriptedBackend([reply], cycle=True), max_concurrency=4)
+    client.complete_many(_requests(16))
+    assert len(cache) == 16
+    assert max(seen) >= 16 - 4 - 4  # by the last answers, all but those in flight were in the file
 
 
 def test_bad_requests_are_still_clear():

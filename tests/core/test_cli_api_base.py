@@ -34,27 +34,45 @@ def test_bench_against_a_loopback_server(tmp_path):
     assert (tmp_path / "out" / "report.md").exists()
 
 
-def test_bench_keeps_the_results_of_each_server_apart(tmp_path, capsys):
-    # Two servers answer for the same model name; one's answers must never stand for the other's.
+def test_the_same_model_at_another_address_is_answered_from_the_store(tmp_path, capsys):
+    # The address is not part of what was asked: localhost for 127.0.0.1, or the same model on a new
+    # port, asks nothing again; another model name (other weights) is asked afresh.
     with LoopbackServer(reply="Selected action is : 1") as a, LoopbackServer(reply="Selected action is : 2") as b:
-        def bench(server, out):
-            rc = main(["bench", "sphere-top-v1", "--models", "openai/same", "--api-base", server.url,
+        def bench(model, url, out):
+            rc = main(["bench", "sphere-top-v1", "--models", model, "--api-base", url,
                        "--db", "b.db", "--out", str(tmp_path / out), "--no-plot"])
             assert rc == 0
             return capsys.readouterr().out
 
-        assert "24 new answers, 0 already recorded" in bench(a, "a")
-        assert "24 new answers, 0 already recorded" in bench(b, "b")  # not A's 24, reused
+        assert "24 new answers, 0 already recorded" in bench("openai/same", a.url, "a")
+        assert "0 new answers, 24 already recorded" in bench("openai/same", a.url.replace("127.0.0.1", "localhost"), "l")
+        assert "0 new answers, 24 already recorded" in bench("openai/same", b.url, "b")
+        assert len(a.requests) == 24 and len(b.requests) == 0
+        assert "24 new answers, 0 already recorded" in bench("openai/other", b.url, "o")
         assert len(b.requests) == 24
-        again = bench(b, "b2")  # a plain re-run resumes: nothing asked, nothing recomputed
-        assert "0 new answers, 24 already recorded" in again and len(b.requests) == 24
-        assert f"openai/same@{b.url}" in again and a.url not in again
         choices = {}
-        for out, server in (("a", a), ("b", b)):
+        for out in ("a", "l", "b", "o"):
             rows = list(csv.DictReader((tmp_path / out / "results.csv").read_text(encoding="utf-8").splitlines()))
-            assert len(rows) == 24 and {r["model"] for r in rows} == {f"openai/same@{server.url}"}
+            assert len(rows) == 24 and not any("127.0.0.1" in r["model"] or "localhost" in r["model"] for r in rows)
             choices[out] = {r["choice_index"] for r in rows}
-        assert choices == {"a": {"1"}, "b": {"2"}}
-        keys = {f"openai/same@{a.url}", f"openai/same@{b.url}"}  # url: only while the servers run
+        assert choices == {"a": {"1"}, "l": {"1"}, "b": {"1"}, "o": {"2"}}
     with RunStore("b.db") as store:
-        assert {r["model"] for r in store.bench_results()} == keys
+        assert {r["model"] for r in store.bench_results()} == {"openai/same", "openai/other"}
+
+
+def test_a_run_at_another_address_of_the_same_server_is_answered_by_the_cache(capsys):
+    with LoopbackServer(reply="Selected action is : 2") as server:
+        def run(url):
+            assert main(["run", "exp1", "--mode", "symbolic", "--sessions", "1", "--steps", "2", "--model",
+                         "openai/loopback", "--api-base", url, "--db", "a.db", "--no-progress", "--json"]) == 0
+            return json.loads(capsys.readouterr().out)
+
+        url, other = server.url, server.url.replace("127.0.0.1", "localhost")
+        first = run(url)
+        asked = len(server.requests)
+        second = run(other)
+        assert second["run_id"] != first["run_id"] and len(server.requests) == asked  # every call a cache hit
+        assert second["cached_calls"] == second["model_calls"] > 0
+    with RunStore("a.db") as store:  # the address each run was asked at is kept with the run
+        bases = [store.run(r["run_id"]).config["policy_options"]["client_options"]["api_base"] for r in (first, second)]
+        assert bases == [url, other]

@@ -154,29 +154,32 @@ def test_answers_naming_the_action_are_read():
     assert {r["choice_index"] for r in res.rows} == {2}
 
 
-def test_model_key_names_the_server_and_never_a_credential():
+def test_model_key_names_neither_the_server_nor_a_credential():
     def client(**options):
         return LLMClient("m", backend=ScriptedBackend(["x"], model="m"), **options)
 
     assert model_key("m", client()) == "m"
     assert model_key("m", client(api_key="sk-1", timeout=3)) == "m"  # credentials, transport: not identity
-    assert model_key("m", client(api_base="http://u:pw@h:1/v1", api_key="sk-1")) == "m@http://h:1/v1"
-    assert model_key("m", client(api_base="http://h:1/v1")) != model_key("m", client(api_base="http://h:2/v1"))
+    assert model_key("m", client(api_base="http://u:pw@h:1/v1?key=SECRET", api_key="sk-1")) == "m"
+    # where the model is asked is not what is asked: localhost or 127.0.0.1, another port, one row
+    assert model_key("m", client(api_base="http://localhost:1/v1")) == model_key("m", client(api_base="http://127.0.0.1:2/v1"))
     a, b = model_key("m", client(gguf="a.gguf")), model_key("m", client(gguf="b.gguf"))
     assert a.startswith("m#") and b.startswith("m#") and a != b
     assert model_key("m", client(gguf="a.gguf")) == a  # deterministic: a re-run resumes
 
 
-def test_same_name_other_options_are_other_rows_and_a_rerun_resumes():
+def test_the_same_model_at_another_address_resumes_the_same_rows():
     cfg = BenchConfig(suite="sphere-top-v1", models=["m"])
-    cache = MemoryCache()  # shared: only the identity tells the two apart
+    cache = MemoryCache()
     ob, tb = (ScriptedBackend([f"Selected action is : {n}"], model="m", cycle=True) for n in (1, 2))
-    one = LLMClient("m", cache=cache, backend=ob, api_base="http://h:1/v1")
-    two = LLMClient("m", cache=cache, backend=tb, api_base="http://h:2/v1")
+    one = LLMClient("m", cache=cache, backend=ob, api_base="http://127.0.0.1:1/v1")
+    two = LLMClient("m", cache=cache, backend=tb, api_base="http://localhost:2/v1")
     with RunStore("b.db") as store:
         first = run_bench(cfg, store, clients={"m": one})
         second = run_bench(cfg, store, clients={"m": two})
-        assert first.new == second.new == 24 and len(tb.calls) == 24
-        assert {r["choice_index"] for r in second.rows} == {2} and {r["model"] for r in second.rows} == {"m@http://h:2/v1"}
-        again = run_bench(cfg, store, clients={"m": two})
-        assert again.new == 0 and len(again.rows) == 24 and len(tb.calls) == 24
+        assert first.new == 24 and second.new == 0 and len(tb.calls) == 0  # nothing asked twice
+        assert {r["choice_index"] for r in second.rows} == {1} and {r["model"] for r in second.rows} == {"m"}
+    fresh = LLMClient("m", cache=cache, backend=tb, api_base="http://localhost:2/v1")
+    with RunStore("c.db") as store:  # a new store, the same cache: every answer a hit
+        third = run_bench(cfg, store, clients={"m": fresh})
+        assert third.new == 24 and len(tb.calls) == 0 and all(r["score"]["cached"] for r in third.rows)
