@@ -191,11 +191,22 @@ def _flat_rows(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return out
 
 
+def incomplete_line(answered: int, expected: int | None) -> str:
+    """The first line of a partial report: how many answers are missing, and that a re-run resumes; or ""."""
+    if not expected or answered >= expected:
+        return ""
+    return (f"INCOMPLETE: {expected - answered} of {expected} answers are missing (a model failed); run the "
+            "same command again to resume: only the missing answers are asked")
+
+
 def write_report(suite: str, bench_id: str, rows: list[dict[str, Any]], out_dir: str | Path,
-                 plot: bool = True, include_disagreements: bool = False, sample: str | None = None) -> dict[str, Path]:
+                 plot: bool = True, include_disagreements: bool = False, sample: str | None = None,
+                 expected: int | None = None) -> dict[str, Path]:
     """Write report.md, summary.json, summary.csv, results.csv and plot.png; returns the paths.
 
-    sample names the items asked when they are a sample of the suite (bench --items)."""
+    sample names the items asked when they are a sample of the suite (bench --items); expected: the
+    answers the bench asks for; with fewer rows, every file says first that it is partial.
+    """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     summary = summarize(rows, include_disagreements=include_disagreements)
@@ -208,24 +219,29 @@ def write_report(suite: str, bench_id: str, rows: list[dict[str, Any]], out_dir:
 
     from llmscaffold.evals.distribution import distribution_section  # '' unless a row holds a distribution
 
+    partial = incomplete_line(len(rows), expected)
     text = (markdown(suite, bench_id, summary, chance) + observation_section(rows)
             + distribution_section(rows, include_disagreements) + excluded_line(rows, include_disagreements))
     if sample:
         head, _, rest = text.partition("\n")
         text = f"{head}\n\nItems: {sample}.\n{rest}"
-    write_text_atomic(paths["report"], text, what="bench --out")
+    write_text_atomic(paths["report"], (f"{partial}\n\n" if partial else "") + text, what="bench --out")
     doc = {"suite": suite, "bench_id": bench_id, "best": top and {"model": top["model"], "variant": top["variant"]},
            "chance_hit_rate": chance, "summary": summary, "sample": sample}
+    if expected:  # the files alone tell a partial bench from a finished one
+        doc = {"incomplete": partial or None, "complete": not partial, "answers": len(rows),
+               "expected": expected, **doc}
     write_text_atomic(paths["summary_json"], json.dumps(_no_nan(doc), indent=2, allow_nan=False) + "\n",
                       what="bench --out")
     buf = io.StringIO(newline="")
     w = csv.writer(buf)
-    w.writerow(["model", "variant", "n", "items"] + [f"{m}{x}" for m in METRICS for x in ("", "_lo", "_hi")])
+    w.writerow(["model", "variant", "n", "items"] + [f"{m}{x}" for m in METRICS for x in ("", "_lo", "_hi")]
+               + (["incomplete"] if partial else []))
     for s in summary:
         w.writerow([s["model"], s["variant"], s["n"], s["items"]]
-                   + [v for m in METRICS for v in (s.get(m) or ["", "", ""])])
+                   + [v for m in METRICS for v in (s.get(m) or ["", "", ""])] + ([partial] if partial else []))
     _write_csv(paths["summary_csv"], buf)
-    flat = _flat_rows(rows)
+    flat = [{**r, "incomplete": partial} for r in _flat_rows(rows)] if partial else _flat_rows(rows)
     buf = io.StringIO(newline="")
     w = csv.DictWriter(buf, fieldnames=list(flat[0]) if flat else ["item_id"])
     w.writeheader()

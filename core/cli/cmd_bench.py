@@ -190,6 +190,8 @@ def run(args: argparse.Namespace) -> int:
                                max_concurrency=args.concurrency, api_base=args.api_base, timeout=args.timeout)
         for client in filter(None, clients.values()):  # one window per model, shared by its requests
             client.rate_limiter = local_limiter(limit) if limit and executor is None else None
+            if any(o != "text" for c in configs for o in c.observations) and hasattr(client, "check_images"):
+                client.check_images()  # a text-only model: refused before any report or answer is written
         for config, suite, out in zip(configs, suites, outs):
             failed |= _one_suite(config, store, clients, out, db, not args.no_plot, winners, executor,
                                  include=args.include_disagreements, rows_out=all_rows)
@@ -297,8 +299,10 @@ def _one_suite(config, store, clients, out: str, db: str, plot: bool, winners: l
         if isinstance(exc, ClusterLost):
             raise UserError(str(exc)) from None
         raise
+    if result.rows:  # "store X" is printed only when X still holds them
+        store.check_bench_on_disk(result.bench_id)
     paths = write_report(result.suite, result.bench_id, result.rows, out, plot=plot, include_disagreements=include,
-                         sample=result.sample)
+                         sample=result.sample, expected=result.expected)
     if rows_out is not None:
         rows_out += [{**r, "suite": result.suite} for r in result.rows]
     text = paths["report"].read_text(encoding="utf-8")
