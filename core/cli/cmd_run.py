@@ -307,6 +307,7 @@ def run(args: argparse.Namespace) -> int:
             executor=executor, rate_limit=limit,
         )
         summary = run_summary(store, run_id)
+        store.check_run_on_disk(run_id)  # "recorded in X" only when X still holds it
     if args.json:
         json.dump(summary, sys.stdout, indent=2)
         sys.stdout.write("\n")

@@ -66,9 +66,12 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     from llmscaffold.core.types import UserError
 
+    code = 2
+    new_store = _new_store(args)
     try:
         _check_common(args)
-        return int(args.func(args) or 0)
+        code = int(args.func(args) or 0)
+        return code
     except UserError as exc:
         _error(args.command, str(exc))
         return 2
@@ -79,20 +82,37 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     except sqlite3.DatabaseError as exc:
         # the store's own methods say this better; this catches a fault outside them (e.g. the
-        # response cache reading the same damaged file), never as a traceback
-        _error(args.command, f"the store cannot be read or written ({exc}); if it is damaged, restore a copy "
-                             "or run `sqlite3 FILE .recover`; if it is locked, wait for the other program")
+        # response cache writing the same file), never as a traceback, never "damaged" for a full disk
+        from llmscaffold.core.store.errors import describe
+
+        _error(args.command, describe(exc, getattr(args, "db", None) or "the store"))
         return 2
     except KeyboardInterrupt:
         print(f"llmscaffold {args.command}: interrupted; recorded steps are kept (use --resume)", file=sys.stderr)
         return 130
     except BrokenPipeError:
+        code = 0
         return 0
     except OSError as exc:
         # a path the checks could not foresee (permissions, a file turned folder meanwhile): one line
         where = f"{exc.filename}: " if exc.filename else ""
         _error(args.command, f"{where}{exc.strerror or exc}; check the path and its folder, then try again")
         return 2
+    finally:
+        if code != 0 and new_store is not None:  # a refused command leaves no empty store behind
+            from llmscaffold.core.store.presence import remove_if_unused
+
+            remove_if_unused(new_store)
+
+
+def _new_store(args: argparse.Namespace) -> str | None:
+    """The command's --db path when no file is there yet (so the command would create it), else None."""
+    if not hasattr(args, "db"):
+        return None
+    from llmscaffold.core.store.store import DEFAULT_DB
+
+    path = args.db or DEFAULT_DB
+    return None if os.path.lexists(path) else path
 
 
 def _check_common(args: argparse.Namespace) -> None:

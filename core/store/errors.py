@@ -31,12 +31,27 @@ class LeaseLost(StoreError):
     """This process's lease on a run was taken over by another process."""
 
 
+# SQLite's primary result codes (the low byte of an extended code) for faults that are no damage.
+_SQLITE_READONLY, _SQLITE_FULL = 8, 13
+_AGAIN = "run the same command again (`run` with --resume continues its run; `bench` resumes by itself)"
+
+
+def _code(exc: BaseException) -> int | None:
+    code = getattr(exc, "sqlite_errorcode", None)
+    return code & 0xFF if isinstance(code, int) else None
+
+
 def describe(exc: BaseException, path: str) -> str:
     """One line saying what went wrong with the store at path and what to do."""
     text = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-    if isinstance(exc, OSError) and exc.errno == errno.ENOSPC or "database or disk is full" in text:
-        return (f"the disk holding {path} is full ({text}); free some space and run the command again "
-                "(every committed record is kept)")
+    if (isinstance(exc, OSError) and exc.errno in (errno.ENOSPC, errno.EDQUOT) or _code(exc) == _SQLITE_FULL
+            or "database or disk is full" in text):
+        return (f"no space left for {path} ({text}): the store is not damaged and every committed record is "
+                f"kept; free some space (or raise the quota), then {_AGAIN}")
+    if (isinstance(exc, OSError) and exc.errno in (errno.EROFS, errno.EACCES, errno.EPERM)
+            or _code(exc) == _SQLITE_READONLY or "readonly database" in text or "read-only" in text):
+        return (f"{path} is read-only here ({text}): the store is not damaged and every committed record is "
+                f"kept; make the file and its folder writable (permissions, a read-only mount), then {_AGAIN}")
     if isinstance(exc, sqlite3.OperationalError) and ("locked" in text or "busy" in text):
         return (f"{path} is locked by another program (waited {LOCK_WAIT_S} s: {text}); close the program "
                 "holding it (an open `sqlite3` shell, a viewer) and run the command again")

@@ -23,6 +23,7 @@ from llmscaffold.core.store.errors import GuardedCursor, StoreError, guarded, to
 from llmscaffold.core.store.infos import RunInfo, SessionInfo
 from llmscaffold.core.store.migrations import migrate
 from llmscaffold.core.store.outputs import register_store, unregister_store
+from llmscaffold.core.store.presence import check_on_disk, file_id
 from llmscaffold.core.store.provenance import git_revision, package_versions
 from llmscaffold.core.types import UserError, short_error
 
@@ -68,6 +69,7 @@ class RunStore(BenchResults):
     def __init__(self, path: str | Path = DEFAULT_DB) -> None:
         self.path = str(path)
         self._conn = connect(self.path)
+        self._file = file_id(self.path)  # what a deleted or replaced store file is told apart by
         self._lock = threading.RLock()
         self._leases: dict[str, str] = {}  # run_id -> token of the leases this store took (and releases)
         self._tokens: dict[str, str] = {}  # the tokens it writes under (workers never write: the driver does)
@@ -230,6 +232,17 @@ class RunStore(BenchResults):
         problems = [r[0] for r in self._conn.execute("PRAGMA quick_check")]
         if problems != ["ok"]:
             raise to_store_error(sqlite3.DatabaseError(f"integrity check: {problems[0]}"), self.path)
+
+    def check_run_on_disk(self, run_id: str) -> None:
+        """StoreError (one line) unless the file at self.path is the one opened and holds the run's records."""
+        has_steps = self._conn.execute("SELECT 1 FROM steps WHERE run_id = ? LIMIT 1", (run_id,)).fetchone()
+        table = "steps" if has_steps else "runs"
+        check_on_disk(self.path, self._file, table, "run_id = ?", (run_id,), f"the records of run {run_id}")
+
+    def check_bench_on_disk(self, bench_id: str) -> None:
+        """StoreError (one line) unless the file at self.path is the one opened and holds the bench's rows."""
+        check_on_disk(self.path, self._file, "bench_results", "bench_id = ?", (bench_id,),
+                      f"the answers of bench {bench_id}")
 
     @contextlib.contextmanager
     @guarded

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+from pathlib import Path
 
 import pytest
 
@@ -105,8 +106,7 @@ def test_text_only_models_and_bad_flags_are_one_line_and_exit_2(capsys):
         assert main(["run", *flags, "--steps", "1", "--sessions", "1", "--db", "refused.db", "--no-progress"]) == 2
         err = capsys.readouterr().err.strip()
         assert why in err and len(err.splitlines()) == 1, err
-    with RunStore("refused.db") as store:
-        assert store.runs() == []  # refused before anything was recorded
+    assert not any(Path(".").glob("refused.db*"))  # refused before anything was created
 
 
 def test_scene_image_hash_is_the_sha256_of_its_png(state):
