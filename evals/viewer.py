@@ -118,10 +118,20 @@ def build_viewer(store: Any, run_ids: Sequence[str], out: Path, snapshots: bool 
     return page
 
 
+# What could end the script element or start markup in it ("</script>", "<!--<script>" makes
+# the HTML parser swallow the rest of the page), and the line ends old JS engines refuse in strings.
+_INERT = str.maketrans({"<": "\\u003c", ">": "\\u003e", "&": "\\u0026", "\u2028": "\\u2028", "\u2029": "\\u2029"})
+
+
+def inert_json(data: Any) -> str:
+    """data as JSON that is inert inside a <script> element whatever its strings hold (same value parsed)."""
+    # Outside strings JSON has none of these characters, so escaping them everywhere is exact.
+    return json.dumps(data).translate(_INERT)
+
+
 def render_page(data: dict[str, Any]) -> str:
     """The page: the data as JSON in the page, drawn by the page's own script."""
-    # "</" inside a script element would end it: escaped, the JSON still parses the same
-    blob = json.dumps(data).replace("</", "<\\/")
+    blob = inert_json(data)
     from llmscaffold.evals.viewer_page import PAGE
 
     return PAGE.replace("/*DATA*/null", blob, 1)
