@@ -310,6 +310,8 @@ def test_resume_keeps_the_recorded_options_but_may_move_to_another_server(capsys
         rc, _, err = _cli(capsys, *full)
         assert rc == 2 and match in _one_line(err), (argv, err)
     assert _dump("o.db") == before and not Path("elsewhere.db").exists()
+    with sqlite3.connect("o.db") as con:  # the lost step's answer would come from the cache (no address in its key)
+        con.execute("DELETE FROM llm_responses")
     with LoopbackServer(reply="Selected action is : 2") as second:  # the first server is gone
         rc, _, err = _cli(capsys, "run", "--run", run_id, "--db", "o.db", "--api-base", second.url,
                           "--no-progress")

@@ -60,12 +60,12 @@ def test_text_and_picture_bench_through_loopback_reruns_from_the_cache(small_sui
         assert len(server.requests) == 8  # 4 items x (text, text+image); echo answers in-process
         sent = [imgs for imgs in server.images if imgs]
         assert len(sent) == 4 and all((i[0].width, i[0].height) == (512, 384) for i in sent)
-        assert "## Text against picture" in report and "| openai/vlm@" in report
+        assert "## Text against picture" in report and "| openai/vlm |" in report  # the address is no part of the model key
         assert "| text+image 512x384 |" in report and "hit gain vs text" in report
         with RunStore("v.db") as store:
             rows = store.bench_results()
         assert {split_key(r["model"])[1] for r in rows} == {"text", "text+image 512x384"}
-        shown = {r["item_id"]: r["score"]["image_sha256"] for r in rows if r["model"].startswith("openai/vlm@")
+        shown = {r["item_id"]: r["score"]["image_sha256"] for r in rows if r["model"].startswith("openai/vlm")
                  and split_key(r["model"])[1] != "text"}
         assert {i[0].sha256 for i in sent} == set(shown.values()) and len(shown) == 4  # one picture per item
         assert not any("image_sha256" in r["score"] for r in rows if split_key(r["model"])[1] == "text")
