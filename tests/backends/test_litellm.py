@@ -135,7 +135,7 @@ def test_loopback_key_stays_out_of_the_store(tmp_path):
         client.complete(MSG)
         client.cache.close()
     blob = b"".join(p.read_bytes() for p in tmp_path.iterdir())
-    assert b"stored answer" in blob and url.encode() in blob
+    assert b"stored answer" in blob and url.encode() not in blob  # the address is not part of what was asked
     assert secret.encode() not in blob
 
 
