@@ -330,8 +330,9 @@ def run_bench(
         from llmscaffold.evals.sampling import describe
 
         result.sample = describe(len({t.item.id for t in run.tasks}), len(suite.items), config.sample_seed)
-    result.expected = (len(run.tasks) * len(config.variants) * config.samples * len(config.models)
-                       * len(config.observations))
+    # a reference answers the text observation only (it reads no picture)
+    shown = sum(("text" in config.observations) if is_reference(m) else len(config.observations) for m in config.models)
+    result.expected = len(run.tasks) * len(config.variants) * config.samples * shown
     result.physics_executed = run.verifier.executed if run.verifier else 0
     result.wall_s = time.perf_counter() - t0
     return result

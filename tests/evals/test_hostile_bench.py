@@ -111,3 +111,12 @@ def test_a_bench_whose_server_fails_midway_says_first_it_is_partial_and_resumes(
     summary = json.loads(Path("out/summary.json").read_text())
     assert summary["complete"] is True and summary["incomplete"] is None
     assert "INCOMPLETE" not in Path("out/report.md").read_text() + Path("out/results.csv").read_text()
+
+
+def test_a_finished_bench_with_a_reference_and_pictures_is_not_called_partial(capsys):
+    # a reference answers the text observation only: its missing picture rows are none missing
+    assert main(["bench", "sphere-top-v1", "--models", "echo,random", "--observation", "text,text+image",
+                 "--db", "b.db", "--out", "out", "--no-plot"]) == 0
+    assert "INCOMPLETE" not in capsys.readouterr().out
+    summary = json.loads(Path("out/summary.json").read_text())
+    assert summary["complete"] is True and summary["answers"] == summary["expected"] == 24 * 3
