@@ -5,7 +5,7 @@ a credential word (OPENAI_API_KEY, HF_TOKEN, AWS_SECRET_ACCESS_KEY, AZURE_AD_TOK
 the password or a query-parameter value of a URL in any variable, or a secret registered here
 (the password and query values of an --api-base URL, an api_key option). A URL is stored and
 shown with its password and every query value masked (http://127.0.0.1:8080/v1?key=***), and
-its NAME=VALUE query pairs are masked in any text whatever the value's length. Answers, errors
+its ?NAME=VALUE / &NAME=VALUE pairs are masked in any text whatever the value's length. Answers, errors
 and cache rows pass through scrub() where they enter the system (backends.client,
 backends.cache), so nothing downstream sees them.
 """
@@ -36,7 +36,7 @@ _URL_SUFFIXES = ("_BASE", "_URL", "_URI", "_HOST", "_ENDPOINT", "_PROXY")
 
 _LOCK = threading.Lock()
 _REGISTERED: set[str] = set()
-_PAIRS: dict[str, str] = {}  # "key=SECRET" -> "key=***": a short query value is still masked in its URL
+_PAIRS: dict[str, str] = {}  # "?key=SECRET" -> "?key=***": a short query value is still masked in its URL
 _REAL_URLS: dict[str, str] = {}
 _ENV_MEMO: tuple[int, tuple[tuple[str, str], ...], tuple[str, ...]] | None = None
 
@@ -182,11 +182,15 @@ def redact_url(url: str, remember: bool = True) -> str:
     if remember:
         register_secret(secret if secret != MASK else None)
         with _LOCK:
-            if secret is not None and secret != MASK:  # a short password, masked where its URL is written
-                pw = urlsplit(url.strip()).password
-                _PAIRS[f":{pw}@" if pw else f"//{secret}@"] = f":{MASK}@" if pw else f"//{MASK}@"
+            # As written in a URL only ("//user:pw@", "?name=value", "&name=value"): a short value
+            # is masked where its URL is quoted, and ordinary text holding "c=x" is left alone.
+            if secret is not None and secret != MASK:
+                real = urlsplit(url.strip())
+                who = f"{real.username}:" if real.password else ""
+                _PAIRS[f"//{who}{secret}@"] = f"//{who}{MASK}@"
             for name, value in pairs:
-                _PAIRS[f"{name}={value}"] = f"{name}={MASK}"
+                for sep in "?&":
+                    _PAIRS[f"{sep}{name}={value}"] = f"{sep}{name}={MASK}"
                 if len(value) >= MIN_SECRET:
                     _REGISTERED.add(value)
             _REAL_URLS[redacted] = url.strip()

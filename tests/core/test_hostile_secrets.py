@@ -72,3 +72,9 @@ def test_redact_url_masks_every_query_value_and_password(url, shown):
         assert reveal_url(shown) == url
     if "SECRET" in url:  # once seen, the pair is masked in any text (an error naming the request's URL)
         assert SECRET not in scrub(f"POST {url.replace('/v1', '/v1/chat/completions')} failed")
+
+
+def test_a_short_query_value_is_masked_in_its_url_only():
+    redact_url("http://h:3/v1?c=x&v=1")
+    assert scrub("src=x onerror, v=1, c=x") == "src=x onerror, v=1, c=x"  # ordinary text is left alone
+    assert scrub("GET http://h:3/v1/chat?c=x&v=1") == "GET http://h:3/v1/chat?c=***&v=***"
