@@ -151,12 +151,11 @@ class LLMClient:
         """First retry delay; doubles each retry."""
         self.max_backoff_s = float(max_backoff_s)
         """Cap on one retry delay."""
-        self.address: str | None = public.get("api_base")
-        """Where the model is asked (--api-base, credentials masked): recorded with the run, never keyed."""
         # What identifies the answering model beyond its name (a GGUF path, a mock answer) belongs
         # in the cache key; credentials, transport settings and the server's address never do: the
-        # same model asked the same thing at localhost or 127.0.0.1, or on a new port, is one answer.
-        # Entries cached with an address in their key (before) are no longer hit, never misread.
+        # same model asked the same thing at localhost or 127.0.0.1, or on a new port, is one answer
+        # (a run's config keeps the address it was asked at). Entries cached with an address in their
+        # key (before) are no longer hit, never misread.
         self._identity = public_params({k: v for k, v in public.items() if k != "api_base"})
         self.rate_limiter = rate_limiter
         """The limit shared with every worker asking this model (None: the one installed, if any)."""
