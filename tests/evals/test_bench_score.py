@@ -31,7 +31,7 @@ def test_bench_score_saycan_and_feasible_rows_beside_generate(tmp_path):
         assert main(argv) == 0
         asked = len(server.requests)
         rows = _rows(db)
-        key = f"openai/loop@{server.url}"
+        key = "openai/loop"  # the server's address is no part of a model key
         # a reference chooser gets its one row, not a score row
         assert {r["model"] for r in rows} == {key, f"{key} [score]", f"saycan/{key}", "feasible", "first"}
         n = len([r for r in rows if r["model"] == key])
@@ -112,7 +112,7 @@ def test_order_shift_separates_a_position_follower_from_feasibility(tmp_path):
         argv = ["bench", "gen-order-bias-permutations-v1", "--items", "3", "--models", "openai/loop,feasible",
                 "--choice", "score", "--api-base", server.url, "--db", db, "--out", out, "--no-plot"]
         assert main(argv) == 0
-        key = f"openai/loop@{server.url} [score]"
+        key = "openai/loop [score]"
     rows = _rows(db)
     by = {s["model"]: s for s in summarize(rows, include_disagreements=True)}
     assert by[key]["order_shift"][0] > 0.3 and by["feasible"]["order_shift"][0] == pytest.approx(0.0)
