@@ -7,7 +7,7 @@ import re
 import threading
 import time
 from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
-from typing import Any, Iterable, Mapping
+from typing import Any, Callable, Iterable, Mapping
 
 from pydantic import ValidationError
 
@@ -235,19 +235,15 @@ class LLMClient:
                 errors[i] = exc
                 results[i] = Scores(model=self.model, error=scrub(str(exc)), probs=[0.0] * options.n)
 
-        todo = [i for i, r in enumerate(results) if r is None]
-        if min(self.max_concurrency, len(todo)) <= 1:
-            for i in todo:
-                run(i)
-        else:
-            with ThreadPoolExecutor(max_workers=min(self.max_concurrency, len(todo)), thread_name_prefix="llm") as pool:
-                list(pool.map(run, todo))
-        answered = [i for i in todo if errors[i] is None]
-        if cache is not None and hasattr(cache, "put_many"):
-            cache.put_many([(entries[i], scores_as_completion(results[i])) for i in answered])
-        elif cache is not None:
-            for i in answered:
-                cache.put(self.model, reqs[i][0], entries[i].params, 0, scores_as_completion(results[i]))
+        def keep(done: list[int]) -> None:
+            answered = [i for i in done if errors[i] is None and results[i] is not None]
+            if cache is not None and hasattr(cache, "put_many"):
+                cache.put_many([(entries[i], scores_as_completion(results[i])) for i in answered])
+            elif cache is not None:
+                for i in answered:
+                    cache.put(self.model, reqs[i][0], entries[i].params, 0, scores_as_completion(results[i]))
+
+        self._fan_out([i for i, r in enumerate(results) if r is None], run, keep)
         if not return_errors:
             for exc in errors:
                 if exc is not None:
@@ -299,22 +295,10 @@ class LLMClient:
                                                           sample_index=reqs[i].sample_index)
 
         def keep(done: list[int]) -> None:
-            if batched:  # written by this thread only, so one connection commits and none waits on another
-                cache.put_many([(entries[i], results[i]) for i in done if errors[i] is None])
+            if batched:
+                cache.put_many([(entries[i], results[i]) for i in done if errors[i] is None and results[i] is not None])
 
-        workers = min(self.max_concurrency, len(todo))
-        if workers <= 1:
-            for i in todo:
-                run(i)
-                keep([i])
-        else:
-            with ThreadPoolExecutor(max_workers=workers, thread_name_prefix="llm") as pool:
-                pending = {pool.submit(run, i): i for i in todo}
-                while pending:
-                    done, _ = wait(pending, return_when=FIRST_COMPLETED)
-                    keep(sorted(i for i in (pending.pop(f) for f in done) if results[i] is not None))
-                    for f in done:
-                        f.result()  # a bug in run() (not a BackendError) is raised as pool.map raised it
+        self._fan_out(todo, run, keep)
         if batched:
             for i, j in repeats:
                 errors[i] = errors[j]
@@ -324,6 +308,26 @@ class LLMClient:
                 if exc is not None:
                     raise exc
         return [r for r in results if r is not None]
+
+    def _fan_out(self, todo: list[int], run: Callable[[int], None], keep: Callable[[list[int]], None]) -> None:
+        """run(i) for each i, up to max_concurrency at once; keep(done) the moment answers arrive.
+
+        keep runs in this thread only (one connection commits, none waits on another), for those
+        answered since its last call: a killed process repays only the calls in flight.
+        """
+        workers = min(self.max_concurrency, len(todo))
+        if workers <= 1:
+            for i in todo:
+                run(i)
+                keep([i])
+            return
+        with ThreadPoolExecutor(max_workers=workers, thread_name_prefix="llm") as pool:
+            pending = {pool.submit(run, i): i for i in todo}
+            while pending:
+                done, _ = wait(pending, return_when=FIRST_COMPLETED)
+                keep(sorted(pending.pop(f) for f in done))
+                for f in done:
+                    f.result()  # a bug in run() (not a BackendError) is raised as pool.map raised it
 
     def _checked(self, req: Request) -> Request:
         # A Request is already validated; only its messages' shape is the client's to check.

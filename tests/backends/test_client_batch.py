@@ -172,3 +172,23 @@ def test_bad_requests_are_still_clear():
         client.complete_many([bad])
     with pytest.raises(BackendError, match="bad request"):
         client.complete_many([{"messages": _msgs(0), "temprature": 0.5}])
+
+
+def test_score_answers_are_stored_as_they_arrive(tmp_path):
+    import sqlite3
+
+    from llmscaffold.backends import LoopbackServer
+    from llmscaffold.backends.loopback import positions
+    from llmscaffold.core.choice_score import FREE_TEXT_PREFIX
+
+    seen: list[int] = []
+
+    def logprobs(messages):  # what another process would find in the file as each request arrives
+        with sqlite3.connect(tmp_path / "c.db") as conn:
+            seen.append(conn.execute("SELECT COUNT(*) FROM llm_responses").fetchone()[0])
+        return positions({"1": 0.6, "2": 0.4})
+
+    with LoopbackServer(reply="1", logprobs=logprobs) as server:
+        client = LLMClient("openai/loop", cache=SQLiteCache(tmp_path / "c.db"), api_base=server.url, max_concurrency=1)
+        client.score_many([(_msgs(i), 2, FREE_TEXT_PREFIX) for i in range(5)])
+    assert seen == [0, 1, 2, 3, 4]  # a kill at any request repays that one only
