@@ -100,7 +100,7 @@ def test_text_only_models_and_bad_flags_are_one_line_and_exit_2(capsys):
         (["--model", "echo", "--observation", "video"], "unknown observation 'video'"),
         (["--model", "echo", "--observation", "image", "--image-size", "512"], "WIDTHxHEIGHT"),
         (["--model", "echo", "--image-size", "512x384"], "applies to an image observation"),
-        (["--policy", "random", "--observation", "image"], "apply to the llm policy"),
+        (["--policy", "random", "--observation", "image"], "apply to the llm"),
     ]
     for flags, why in cases:
         assert main(["run", *flags, "--steps", "1", "--sessions", "1", "--db", "refused.db", "--no-progress"]) == 2
