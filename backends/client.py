@@ -22,6 +22,9 @@ from llmscaffold.backends.types import (Backend, BackendError, Completion, Reque
 
 log = logging.getLogger("llmscaffold.backends")
 
+KEEP_EVERY_S = 0.02
+"""Answers arriving within this long of the last cache commit share the next one (commits cost ~0.1 ms)."""
+
 _ROLES = {"system", "user", "assistant"}
 
 MAX_ANSWER_CHARS = 1_000_000
@@ -310,24 +313,40 @@ class LLMClient:
         return [r for r in results if r is not None]
 
     def _fan_out(self, todo: list[int], run: Callable[[int], None], keep: Callable[[list[int]], None]) -> None:
-        """run(i) for each i, up to max_concurrency at once; keep(done) the moment answers arrive.
+        """run(i) for each i, up to max_concurrency at once; keep(done) as answers arrive.
 
-        keep runs in this thread only (one connection commits, none waits on another), for those
-        answered since its last call: a killed process repays only the calls in flight.
+        keep runs in this thread only (one connection commits, none waits on another). An answer is
+        kept at once unless the last keep was under KEEP_EVERY_S ago (answers faster than a commit:
+        a fake, a local server), then with the next: a killed process repays the calls in flight.
         """
         workers = min(self.max_concurrency, len(todo))
-        if workers <= 1:
-            for i in todo:
-                run(i)
-                keep([i])
-            return
-        with ThreadPoolExecutor(max_workers=workers, thread_name_prefix="llm") as pool:
-            pending = {pool.submit(run, i): i for i in todo}
-            while pending:
-                done, _ = wait(pending, return_when=FIRST_COMPLETED)
-                keep(sorted(pending.pop(f) for f in done))
-                for f in done:
-                    f.result()  # a bug in run() (not a BackendError) is raised as pool.map raised it
+        held: list[int] = []
+        last = time.monotonic() - KEEP_EVERY_S
+
+        def arrived(done: list[int], flush: bool = False) -> None:
+            nonlocal last
+            held.extend(done)
+            if held and (flush or time.monotonic() - last >= KEEP_EVERY_S):
+                keep(sorted(held))
+                held.clear()
+                last = time.monotonic()
+
+        try:
+            if workers <= 1:
+                for i in todo:
+                    run(i)
+                    arrived([i])
+                return
+            with ThreadPoolExecutor(max_workers=workers, thread_name_prefix="llm") as pool:
+                pending = {pool.submit(run, i): i for i in todo}
+                while pending:
+                    wait_s = max(0.0, last + KEEP_EVERY_S - time.monotonic()) if held else None
+                    done, _ = wait(pending, timeout=wait_s, return_when=FIRST_COMPLETED)
+                    arrived([pending.pop(f) for f in done], flush=not done)  # a timeout: what is held is due
+                    for f in done:
+                        f.result()  # a bug in run() (not a BackendError) is raised as pool.map raised it
+        finally:
+            arrived([], flush=True)  # the rest, whatever ended the loop
 
     def _checked(self, req: Request) -> Request:
         # A Request is already validated; only its messages' shape is the client's to check.

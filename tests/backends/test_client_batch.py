@@ -16,6 +16,7 @@ from llmscaffold.backends import (
     SQLiteCache,
     TransientBackendError,
 )
+from llmscaffold.backends.client import KEEP_EVERY_S
 from llmscaffold.backends.fakes import RowOnlyCache
 
 
@@ -135,14 +136,24 @@ def test_one_lookup_per_batch_and_each_answer_stored_before_the_next_is_asked(tm
     def reply(messages, params):  # what another process would find in the file at this moment
         with sqlite3.connect(tmp_path / "c.db") as conn:
             seen.append(conn.execute("SELECT COUNT(*) FROM llm_responses").fetchone()[0])
+        time.sleep(KEEP_EVERY_S * 1.5)  # a model slower than a commit (any paid one)
         return "x"
 
     client = LLMClient("m", cache=cache, backend=ScriptedBackend([reply], cycle=True), max_concurrency=1)
     log: list[str] = []
     cache._conn().set_trace_callback(log.append)
-    client.complete_many(_requests(20, k=3))
-    assert seen == list(range(60))  # a kill -9 at any call loses that call only
-    assert sum(s.startswith("SELECT") for s in log) == 1 and sum(s.startswith("COMMIT") for s in log) == 60
+    client.complete_many(_requests(10, k=2))
+    assert seen == list(range(20))  # a kill -9 at any call loses that call only
+    assert sum(s.startswith("SELECT") for s in log) == 1 and sum(s.startswith("COMMIT") for s in log) == 20
+
+
+def test_instant_answers_share_commits(tmp_path):
+    cache = SQLiteCache(tmp_path / "c.db")
+    client = LLMClient("m", cache=cache, backend=_numbered(), max_concurrency=1)
+    log: list[str] = []
+    cache._conn().set_trace_callback(log.append)
+    client.complete_many(_requests(100, k=3))
+    assert len(cache) == 300 and sum(s.startswith("COMMIT") for s in log) < 100  # commits would cost more
 
 
 def test_concurrent_answers_are_stored_as_they_arrive(tmp_path):
@@ -188,7 +199,7 @@ def test_score_answers_are_stored_as_they_arrive(tmp_path):
             seen.append(conn.execute("SELECT COUNT(*) FROM llm_responses").fetchone()[0])
         return positions({"1": 0.6, "2": 0.4})
 
-    with LoopbackServer(reply="1", logprobs=logprobs) as server:
+    with LoopbackServer(reply="1", logprobs=logprobs, latency_s=KEEP_EVERY_S * 1.5) as server:
         client = LLMClient("openai/loop", cache=SQLiteCache(tmp_path / "c.db"), api_base=server.url, max_concurrency=1)
         client.score_many([(_msgs(i), 2, FREE_TEXT_PREFIX) for i in range(5)])
     assert seen == [0, 1, 2, 3, 4]  # a kill at any request repays that one only

@@ -71,6 +71,7 @@ def test_kill_9_mid_batch_keeps_every_answer_received_and_the_rerun_asks_only_th
         while len(server.requests) < 12:
             assert proc.poll() is None and time.monotonic() < deadline, proc.stderr.read() if proc.poll() else "slow"
             time.sleep(0.01)
+        time.sleep(0.25)  # halfway through the 12th call: the 8 before it answered a quarter second ago
         proc.kill()  # SIGKILL: no handler runs, nothing is flushed on the way out
         proc.wait()
         asked = len(server.requests)
