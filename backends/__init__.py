@@ -5,8 +5,8 @@
     answers = client.complete_many([{"messages": m} for m in batch])      # concurrent, in order
 
 Model names: any LiteLLM model string (gpt-3.5-turbo, anthropic/<name>, ollama_chat/<name>,
-openai/<name> with api_base=...), local/smollm2 or local/path:/file.gguf (in-process llama.cpp),
-and the fakes scripted, echo, failing. Add your own with register_backend(name_or_prefix, factory).
+openai/<name> with api_base=...), local/smollm2, local/gemma3-270m or local/path:/file.gguf (in-process
+llama.cpp), and the fakes scripted, echo, failing. Add your own with register_backend(name_or_prefix, factory).
 """
 
 from llmscaffold.backends.cache import MemoryCache, ResponseCache, SQLiteCache, cache_key, public_params

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import contextvars
 import functools
+import json
+import logging
 import math
 import os
 import threading
@@ -23,6 +25,9 @@ DEFAULT_TIMEOUT_S = 300.0
 """Seconds one model call may take in all (--timeout), whatever the server sends meanwhile."""
 READ_TIMEOUT_S = 60.0
 """Seconds one read from the server may wait (shorter when the whole call's deadline is)."""
+# (model, api_base) of the servers that refused response_format json_schema in this process.
+_JSON_OBJECT_ONLY: set[tuple[str, str]] = set()
+log = logging.getLogger(__name__)
 
 
 def load_litellm() -> Any:
@@ -103,20 +108,10 @@ class LiteLLMBackend:
         kwargs: dict[str, Any] = {k: v for k, v in self._options.items() if k not in _OWN_OPTIONS}
         kwargs["timeout"] = min(READ_TIMEOUT_S, self.deadline_s)
         schema = params.get("json_schema")
-        if schema is not None:
-            kwargs["response_format"] = {
-                "type": "json_schema",
-                "json_schema": {"name": "answer", "schema": schema},
-            }
-            # Providers without structured output get plain text; the caller parses either.
-            kwargs["drop_params"] = True
         start = time.perf_counter()
         try:
-            resp = call_within(self.deadline_s, lambda: litellm.completion(
-                model=self.model, messages=messages,
-                temperature=params.get("temperature", 0.0), max_tokens=params.get("max_tokens", 256),
-                num_retries=0, max_retries=0, **kwargs,
-            ))
+            resp, response_format = call_within(
+                self.deadline_s, lambda: self._send_structured(litellm, messages, params, kwargs, schema))
         except DeadlinePassed:
             raise TransientBackendError(
                 f"model {self.model!r} timed out: no whole answer from {self._where()} within "
@@ -138,7 +133,7 @@ class LiteLLMBackend:
             prompt_tokens=int(getattr(usage, "prompt_tokens", 0) or 0),
             completion_tokens=int(getattr(usage, "completion_tokens", 0) or 0),
             cost_usd=_cost(litellm, resp), latency_s=latency,
-            finish_reason=getattr(choice, "finish_reason", None),
+            finish_reason=getattr(choice, "finish_reason", None), response_format=response_format,
         )
 
     def score_problem(self) -> str | None:
@@ -180,6 +175,41 @@ class LiteLLMBackend:
         return Scores(probs=numbers_from_logprobs(list(content), options.n), model=self.model,
                       prompt_tokens=int(getattr(usage, "prompt_tokens", 0) or 0),
                       completion_tokens=int(getattr(usage, "completion_tokens", 0) or 0), cost_usd=_cost(litellm, resp))
+
+    def _send(self, litellm: Any, messages: list[dict[str, Any]], params: dict[str, Any],
+              kwargs: dict[str, Any]) -> Any:
+        """One litellm.completion call with these messages and options."""
+        return litellm.completion(
+            model=self.model, messages=messages,
+            temperature=params.get("temperature", 0.0), max_tokens=params.get("max_tokens", 256),
+            num_retries=0, max_retries=0, **kwargs,
+        )
+
+    def _send_structured(self, litellm: Any, messages: list[dict[str, Any]], params: dict[str, Any],
+                         kwargs: dict[str, Any], schema: dict[str, Any] | None) -> tuple[Any, str | None]:
+        """The response and the response_format type it was asked with (None: free text).
+
+        A schema is sent as json_schema; a server that refuses that type (llama.cpp's own
+        server takes only text and json_object) is asked again at once with json_object and the
+        schema in the prompt, and from then on only so.
+        """
+        if schema is None:
+            return self._send(litellm, messages, params, kwargs), None
+        # Providers without structured output get plain text; the caller parses either.
+        kwargs = {**kwargs, "drop_params": True}
+        server = (self.model, str(self._options.get("api_base")))
+        if server not in _JSON_OBJECT_ONLY:
+            try:
+                return self._send(litellm, messages, params, {**kwargs, "response_format": json_schema_format(schema)}), \
+                    "json_schema"
+            except Exception as exc:
+                if not refuses_json_schema(exc):
+                    raise
+                log.warning("model %s: the server refused response_format json_schema; asking with json_object "
+                            "and the schema in the prompt", self.model)
+                _JSON_OBJECT_ONLY.add(server)
+        return self._send(litellm, schema_in_prompt(messages, schema), params,
+                          {**kwargs, "response_format": json_object_format(schema)}), "json_object"
 
     def _where(self) -> str:
         # The server as messages name it: never with the password of its user-info.
@@ -291,3 +321,38 @@ def _scrub(text: str, options: dict[str, Any]) -> str:
         if isinstance(value, str) and len(value) >= 6 and "key" in name.lower():
             text = text.replace(value, "***")
     return scrub(text)  # and every credential of the environment
+
+
+def json_schema_format(schema: dict[str, Any]) -> dict[str, Any]:
+    """response_format asking for JSON that follows schema (OpenAI's structured outputs)."""
+    return {"type": "json_schema", "json_schema": {"name": "answer", "schema": schema}}
+
+
+def json_object_format(schema: dict[str, Any]) -> dict[str, Any]:
+    """response_format asking for a JSON object; llama-cpp-python's server also constrains it to schema."""
+    return {"type": "json_object", "schema": schema}
+
+
+def schema_in_prompt(messages: list[dict[str, Any]], schema: dict[str, Any]) -> list[dict[str, Any]]:
+    """messages with the schema stated at the end of the system message (a new one if there is none)."""
+    rule = ("Answer with one JSON object and nothing else. It must follow this JSON schema: "
+            + json.dumps(schema, sort_keys=True))
+    out = [dict(m) for m in messages]
+    if out and out[0].get("role") == "system" and isinstance(out[0].get("content"), str):
+        out[0]["content"] = f"{out[0]['content']}\n\n{rule}"
+    else:
+        out.insert(0, {"role": "system", "content": rule})
+    return out
+
+
+def refuses_json_schema(exc: Exception) -> bool:
+    """True if a failed call reads as the server refusing response_format of type json_schema.
+
+    llama.cpp's server answers HTTP 500 naming the allowed types (text, json_object); others
+    answer 400 or 422. A fault that does not name response_format or its types is not a refusal.
+    """
+    status = getattr(exc, "status_code", None)
+    if status is not None and status not in (400, 415, 422, 500, 501):
+        return False
+    text = str(exc).lower()
+    return "json_schema" in text or "json_object" in text or "response_format" in text

@@ -27,9 +27,25 @@ class Generated:
     finish_reason: str
 
 
+def use_chat_template(llm: Any, template: str) -> None:
+    """Prompt llm with this Jinja chat template (for a GGUF that carries none, e.g. a base model)."""
+    llm._llmscaffold_template = template
+    llm._llmscaffold_formatter = None
+
+
+def chat_template(llm: Any) -> str | None:
+    """The chat template prompts for llm are built with: the one given to it, else its GGUF's, else None."""
+    given = getattr(llm, "_llmscaffold_template", None)
+    if given is not None:
+        return given
+    if llm.chat_format == "chat_template.default":
+        return llm.metadata.get("tokenizer.chat_template")
+    return None
+
+
 def can_decode(llm: Any) -> bool:
-    """True if this model's prompts can be built here (its GGUF carries a chat template)."""
-    return llm.chat_format == "chat_template.default" and "tokenizer.chat_template" in llm.metadata
+    """True if this model's prompts can be built here (a chat template given or carried by its GGUF)."""
+    return chat_template(llm) is not None
 
 
 def _formatter(llm: Any) -> Any:
@@ -41,7 +57,7 @@ def _formatter(llm: Any) -> Any:
         # the one create_chat_completion would send
         eos, bos = llm.token_eos(), llm.token_bos()
         fmt = llama_chat_format.Jinja2ChatFormatter(
-            template=llm.metadata["tokenizer.chat_template"],
+            template=chat_template(llm),
             eos_token=llm._model.token_get_text(eos) if eos != -1 else "",
             bos_token=llm._model.token_get_text(bos) if bos != -1 else "",
             stop_token_ids=[eos],

@@ -37,6 +37,10 @@ class ModelCall(Record):
     finish_reason: str | None = None
     """Why the answer ended: stop, length (hit max_tokens), truncated (cut at the client's size cap), ...
     when known."""
+    response_format: str | None = None
+    """The response_format type sent for structured output: json_schema, or json_object where the
+    server refused json_schema (the schema then went in the prompt); None for free text, the
+    embedded model (its grammar) and cache hits."""
 
 
 class Observation(Record):

@@ -27,7 +27,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("suite", nargs="?",
                    help="curated suite id (see --list), a path to a JSONL suite, several of them "
                         "comma-separated, or 'all' for every curated suite")
-    p.add_argument("--models", type=_csv, help="comma-separated model names, e.g. gpt-4o-mini,local/smollm2")
+    p.add_argument("--models", type=_csv,
+                   help="comma-separated model names, e.g. gpt-4o-mini,local/smollm2,local/gemma3-270m")
     p.add_argument("--variants", type=_csv, default=["interesting"], help="prompt variants (default: interesting)")
     p.add_argument("--samples", type=int, default=1, metavar="K", help="samples per item (use with --temperature > 0)")
     p.add_argument("--temperature", type=float, default=0.0, metavar="T")

@@ -17,6 +17,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Print the preset table (or its JSON)."""
+    from llmscaffold.backends.local_models import KNOWN_MODELS, names
     from llmscaffold.core.presets import preset_table
 
     rows = preset_table()
@@ -41,4 +42,6 @@ def run(args: argparse.Namespace) -> int:
             print(f"       compare with: {', '.join(prov['compare_with'])}")
     print("\nrun one with `llmscaffold run exp1` (flags override, e.g. --policy random --mode symbolic;\n"
           "--policy-option max_reasks=N; a --config file with object_order \"fixed\" keeps the given order)")
+    print("embedded models for --model, offline with the 'local' extra: "
+          + "; ".join(f"{m} ({KNOWN_MODELS[m].note})" for m in names()))
     return 0

@@ -15,7 +15,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                     "beside this run's into --out.",
     )
     p.add_argument("--model", help="model of the llm policy (default: gpt-3.5-turbo, the paper's, when "
-                                   "OPENAI_API_KEY is set; else local/smollm2, the embedded model)")
+                                   "OPENAI_API_KEY is set; else local/smollm2, the embedded model; "
+                                   "local/gemma3-270m is the second embedded one)")
     p.add_argument("--sessions", type=int, help="sessions per run (default: the presets' 40)")
     p.add_argument("--steps", type=int, help="steps per session (default: the presets' 10)")
     p.add_argument("--mode", choices=("arm", "kinematic", "symbolic"),

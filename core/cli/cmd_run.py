@@ -26,7 +26,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--policy", help="llm (default), saycan (model score x symbolic feasibility), random, oracle, "
                                     "scripted, or a reference chooser over the candidates an LLM would see: first, "
                                     "oracle-no-sphere (-cone, -lying, -bridge, -topple, -order)")
-    p.add_argument("--model", help="model for the llm policy (default local/smollm2, the embedded model; the paper used gpt-3.5-turbo)")
+    p.add_argument("--model", help="model for the llm policy (default local/smollm2, the embedded model; "
+                                   "local/gemma3-270m is the second embedded one; the paper used gpt-3.5-turbo)")
     p.add_argument("--variant", help="system prompt: interesting, novel, tower, or a variants file's name")
     p.add_argument("--notes", action="append", help="note appended to the system prompt (colors, sphere, or text); repeatable")
     p.add_argument("--mode", choices=("arm", "kinematic", "symbolic"),
