@@ -43,19 +43,21 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
             item.add_marker(skip)
 
 
-def _local_model_problem() -> str | None:
-    """Why the embedded model cannot run here, or None when it can."""
+def _local_model_problem(model: str | None = None) -> str | None:
+    """Why the embedded model (SmolLM2 unless named) cannot run here, or None when it can."""
     from llmscaffold.evals.demo import local_model_problem
 
-    return local_model_problem()
+    return local_model_problem() if model is None else local_model_problem(model)
 
 
 def pytest_runtest_setup(item: pytest.Item) -> None:
-    # Tests marked local_model need llama-cpp-python and SmolLM2. Where the install should have
-    # them (CI, or LLMSCAFFOLD_REQUIRE_MODEL=1), missing them is a failure, never a quiet skip.
-    if "local_model" not in item.keywords:
+    # Tests marked local_model need llama-cpp-python and SmolLM2, or the model the marker names
+    # (@pytest.mark.local_model("local/gemma3-270m")). Where the install should have them (CI, or
+    # LLMSCAFFOLD_REQUIRE_MODEL=1), missing them is a failure, never a quiet skip.
+    marker = item.get_closest_marker("local_model")
+    if marker is None:
         return
-    problem = _local_model_problem()
+    problem = _local_model_problem(*marker.args[:1])
     if problem is None:
         return
     if os.environ.get("LLMSCAFFOLD_REQUIRE_MODEL") == "1" or os.environ.get("CI") == "true":
