@@ -302,6 +302,7 @@ def run(args: argparse.Namespace) -> int:
             config = _resumed_config(store, args)
         elif args.resume:
             check_variants_unchanged(store, config)
+            _refuse_resume_of_nothing(store, config)
         run_id = run_experiment(
             config, store, workers=args.workers, resume=args.resume or args.run_id is not None,
             progress=not args.no_progress, run_id=args.run_id, takeover=args.takeover,
@@ -315,6 +316,21 @@ def run(args: argparse.Namespace) -> int:
     else:
         _print_text(summary, args.db)
     return 0
+
+
+def _refuse_resume_of_nothing(store, config) -> None:
+    """--resume with no run of this config to continue while another run is unfinished: one line naming
+    that run (the flags differ from the run's, so a new run would start silently beside it)."""
+    from llmscaffold.core.types import UserError
+
+    if store.latest_run(config) is not None:
+        return
+    unfinished = [r for r in store.runs() if r.status != "done"]
+    if unfinished:
+        r = unfinished[-1]
+        raise UserError(f"--resume found no run with these settings in the store, but run {r.run_id} ({r.name}, "
+                        f"{r.status}) is unfinished: continue it with `llmscaffold run --run {r.run_id} --db "
+                        f"{store.path}`, or drop --resume to start a new run")
 
 
 def _print_text(s: dict, db: str) -> None:

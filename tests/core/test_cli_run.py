@@ -250,3 +250,19 @@ def test_a_normal_run_stores_no_key(capsys, tmp_path, monkeypatch):
     files = list(tmp_path.glob("n.db*"))
     assert files and all(SECRET.encode() not in f.read_bytes() for f in files)
     assert b"Selected action is : 1" in b"".join(f.read_bytes() for f in files)  # the search does see the rows
+
+
+def test_resume_with_other_flags_names_the_unfinished_run_instead_of_starting_anew(capsys):
+    s = _json(capsys, ["run", "exp1", *FAST, "--sessions", "2", "--steps", "3", "--json"])
+    with RunStore("llmscaffold.db") as store:
+        store.set_run_status(s["run_id"], "interrupted")
+    assert main(["run", "exp1", *FAST, "--sessions", "2", "--steps", "4", "--resume"]) == 2
+    err = capsys.readouterr().err
+    assert f"run {s['run_id']} (exp1-random, interrupted) is unfinished" in err and f"--run {s['run_id']}" in err
+    with RunStore("llmscaffold.db") as store:
+        assert [r.run_id for r in store.runs()] == [s["run_id"]]  # nothing new was started
+    # the same flags resume it; with nothing unfinished, --resume starts a run as before
+    again = _json(capsys, ["run", "exp1", *FAST, "--sessions", "2", "--steps", "3", "--resume", "--json"])
+    assert again["run_id"] == s["run_id"] and again["status"] == "done"
+    other = _json(capsys, ["run", "exp1", *FAST, "--sessions", "1", "--steps", "2", "--resume", "--json"])
+    assert other["run_id"] != s["run_id"]
