@@ -40,15 +40,9 @@ class DemoResult(BaseModel):
 
 def local_model_problem(model: str = DEMO_MODEL) -> str | None:
     """None if the embedded model can run here, else why not (one line)."""
-    from llmscaffold.backends.local import llama_available, resolve_model_path
+    from llmscaffold.backends.local import model_problem
 
-    if not llama_available():
-        return "llama-cpp-python is not installed"
-    try:
-        resolve_model_path(model)
-    except UserError as exc:
-        return str(exc)
-    return None
+    return model_problem(model)
 
 
 def run_demo(
