@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import re
 import time
 from typing import Any, Callable, Literal
 
@@ -24,6 +23,7 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator
 from llmscaffold.core.observation import IMAGE_SIZE, ImageSize
 from llmscaffold.core.types import UserError
 from llmscaffold.evals.bench_reference import is_reference
+from llmscaffold.evals.bench_keys import model_key, observed_key, split_observed, stored_key  # noqa: F401 (re-exported)
 from llmscaffold.evals.order_bias import Presentation, presentation_fields, presentations
 from llmscaffold.evals.scoring import ItemScorer, PhysicsVerifier, reasoning_fields, scorer_for
 from llmscaffold.evals.suite import Suite, SuiteItem, load_suite
@@ -157,46 +157,6 @@ def make_clients(models: list[str], cache: Any = None, max_concurrency: int = 4,
     # saycan/<m> asks m; feasible asks no model (None)
     return {m: LLMClient(asked_model(m), cache=cache, max_concurrency=max_concurrency, **options(asked_model(m)))
             if asked_model(m) else None for m in models}
-
-
-def model_key(model: str, client: Any) -> str:
-    """The model as stored and reported: its name, plus the options that choose what answers.
-
-    'openai/m', whichever server (--api-base) it is asked at: the same model asked the same thing
-    is the same row, as it is the same cache entry. Other identifying options (a GGUF path, a
-    mock answer) add '#' and a short hash of their canonical JSON.
-    """
-    # LLMClient._identity is what its response cache keys on (credentials, transport settings
-    # and the address already removed); backends has no public accessor for it.
-    ident = {k: v for k, v in (getattr(client, "_identity", None) or {}).items() if k != "api_base"}
-    key = model
-    if ident:
-        blob = json.dumps(ident, sort_keys=True, separators=(",", ":"), default=str).encode()
-        key += "#" + hashlib.sha256(blob).hexdigest()[:8]
-    return key
-
-
-def observed_key(key: str, observation: str, size: tuple[int, int]) -> str:
-    """The stored model name of an observation: the model key for text (as before pictures), else
-    'KEY (text+image 512x384)', so that text and picture answers are rows of the same bench."""
-    return key if observation == "text" else f"{key} ({observation} {size[0]}x{size[1]})"
-
-
-def stored_key(model: str, client: Any, kind: str, observation: str, size: tuple[int, int]) -> str:
-    """The model name a row is stored under: observed_key of the model key, marked by the row kind
-    (generate: unmarked; score, saycan/<model>, feasible: evals.bench_score.kind_key)."""
-    from llmscaffold.evals.bench_score import asked_model, kind_key
-
-    return observed_key(kind_key(model_key(asked_model(model) or model, client), kind), observation, size)
-
-
-_OBSERVED = re.compile(r"^(?P<model>.+) \((?P<obs>image|text\+image) (?P<size>\d+x\d+)\)$")
-
-
-def split_observed(key: str) -> tuple[str, str]:
-    """observed_key undone: ('KEY', 'text+image 512x384') or (key, 'text')."""
-    m = _OBSERVED.match(key)
-    return (m["model"], f"{m['obs']} {m['size']}") if m else (key, "text")
 
 
 class _Task:

@@ -20,7 +20,7 @@ COLUMNS = (("hit", "hit"), ("affordance_violation", "violation"), ("parse_ok", "
 
 def split_key(model: str) -> tuple[str, str]:
     """(model, observation) of a stored model name: ('gpt-4o', 'text+image 512x384') or (name, 'text')."""
-    from llmscaffold.evals.bench_runner import split_observed
+    from llmscaffold.evals.bench_keys import split_observed
 
     return split_observed(model)
 
