@@ -60,14 +60,15 @@ def detectable(rows: list[dict[str, Any]]) -> dict[str, Any]:
     """A category's minimum detectable difference in chose-best (paired, alpha 0.05, power 0.8).
 
     Per (model, variant) entry, each item's chose-best (averaged over its presentations and
-    samples); the discordance is the median, over pairs of entries, of the share of their common
-    items on which they differ; 'worst' assumes every item differs.
+    samples); n is the fewest items any entry answered (entries asked a sample bound it); the
+    discordance is the median, over pairs of entries, of the share of their common items on which
+    they differ; 'worst' assumes every item differs.
     """
     hits: dict[tuple[str, str], dict[str, list[float]]] = defaultdict(lambda: defaultdict(list))
     for r in rows:
         hits[(r["model"], r["variant"])][_base_item(r)].append(_value(r["score"], "hit") or 0.0)
     per = {e: {i: sum(v) / len(v) for i, v in items.items()} for e, items in hits.items()}
-    n = int(sorted(len(v) for v in per.values())[len(per) // 2]) if per else 0
+    n = min((len(v) for v in per.values()), default=0)  # a gap is judged on the items both entries answered
     entries = list(per)
     shares = []
     for a in range(len(entries)):
@@ -109,8 +110,9 @@ def markdown(board: dict[str, Any], title: str = "Leaderboard") -> str:
     if board.get("mdd"):
         lines += ["", "## Which gaps are real", "",
                   "Minimum detectable difference in chose-best per category (paired test over items, two-sided "
-                  "alpha 0.05, power 0.8; discordance: median share of items on which two entries differ).", "",
-                  "| category | items | discordance | detectable difference | at most (every item differs) |",
+                  "alpha 0.05, power 0.8, at the fewest items any entry answered; discordance: median share of "
+                  "items on which two entries differ).", "",
+                  "| category | items (fewest of any entry) | discordance | detectable difference | at most (every item differs) |",
                   "|---|---|---|---|---|"]
         for cat, d in board["mdd"].items():
             disc = "-" if math.isnan(d["discordance"]) else f"{100 * d['discordance']:.0f}%"
