@@ -1,9 +1,10 @@
-"""Helpers shared by the executor tests: records without timings, and a loopback reply that kills a worker."""
+"""Helpers shared by the executor tests: records without timings, steps counted from outside, a reply that kills a worker."""
 
 from __future__ import annotations
 
 import os
 import signal
+import sqlite3
 import threading
 import time
 from typing import Any, Callable
@@ -41,3 +42,15 @@ class KillingReplies:
             self.killed = [min(self.workers.running.values())]
             os.kill(self.killed[0], signal.SIGKILL)
         return self.answer(messages)
+
+
+def committed_steps(db: Any) -> int:
+    """Steps committed in a store, read by a read-only connection of its own (0 while it cannot be read)."""
+    try:
+        conn = sqlite3.connect(f"file:{db}?mode=ro", uri=True, timeout=5)
+        try:
+            return conn.execute("SELECT count(*) FROM steps").fetchone()[0]
+        finally:
+            conn.close()
+    except sqlite3.Error:
+        return 0

@@ -10,22 +10,10 @@ import pytest
 from llmscaffold.backends import BackendError, LLMClient, MemoryCache, get_backend
 from llmscaffold.backends.local import resolve_model_path
 from llmscaffold.backends.local_models import GEMMA_TEMPLATE, KNOWN_MODELS, known_model, names
+from chat_helpers import MSG, SCHEMA
 
 GEMMA = "local/gemma3-270m"
 needs_gemma = pytest.mark.local_model(GEMMA)
-
-SCHEMA = {
-    "type": "object",
-    "properties": {"reasoning": {"type": "string"}, "selected_action": {"type": "integer", "minimum": 1, "maximum": 3}},
-    "required": ["reasoning", "selected_action"],
-}
-MSG = [
-    {"role": "system", "content": "Which manipulation alternative yields an interesting outcome? Choose one and explain."},
-    {"role": "user", "content": "There is a red cube and a green cube in the current scene.\nPossible actions:\n"
-                                "1 ) Put the red cube on top of the green cube\n"
-                                "2 ) Put the green cube next to the red cube\n"
-                                "3 ) Put the green cube on top of the red cube"},
-]
 
 
 def render(messages):

@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import shutil
-import sqlite3
 import subprocess
 import sys
 import time
 
 import pytest
+
+from record_helpers import committed_steps
 
 CLI = [sys.executable, "-m", "llmscaffold.core.cli.main", "run", "--objects", "4 cubes", "--policy", "random",
        "--mode", "kinematic", "--sessions", "6", "--steps", "3", "--seed", "4", "--no-progress"]
@@ -19,16 +20,6 @@ def _chattr(flag: str, *paths) -> bool:
         return False
     return subprocess.run(["chattr", flag, *map(str, paths)], capture_output=True).returncode == 0
 
-
-def _steps(db) -> int:
-    try:
-        conn = sqlite3.connect(f"file:{db}?mode=ro", uri=True, timeout=5)
-        try:
-            return conn.execute("SELECT count(*) FROM steps").fetchone()[0]
-        finally:
-            conn.close()
-    except sqlite3.Error:
-        return 0
 
 
 @pytest.mark.slow
@@ -43,7 +34,7 @@ def test_a_store_made_immutable_mid_run_is_one_line_not_sigbus(tmp_path):
     run = subprocess.Popen([*CLI, "--db", str(db)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     try:
         deadline = time.monotonic() + 120
-        while _steps(db) < 3:
+        while committed_steps(db) < 3:
             assert run.poll() is None and time.monotonic() < deadline, run.stderr.read()
             time.sleep(0.05)
         assert _chattr("+i", *files)
@@ -57,4 +48,4 @@ def test_a_store_made_immutable_mid_run_is_one_line_not_sigbus(tmp_path):
     assert "immutable" in line and "chattr -i" in line and "--resume" in line
     resumed = subprocess.run([*CLI, "--db", str(db), "--resume", "--takeover"], capture_output=True, text=True)
     assert resumed.returncode == 0, resumed.stderr
-    assert _steps(db) == 18
+    assert committed_steps(db) == 18

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import os
 import signal
-import sqlite3
 import subprocess
 import sys
 import time
@@ -15,7 +14,7 @@ import pytest
 from llmscaffold.core.config import ExperimentConfig
 from llmscaffold.core.session import run_experiment
 from llmscaffold.core.store import RunStore
-from record_helpers import strip_timings
+from record_helpers import committed_steps, strip_timings
 
 ARGS = ["--objects", "4 cubes", "--policy", "random", "--mode", "kinematic", "--sessions", "6", "--steps", "3",
         "--seed", "5"]
@@ -44,16 +43,6 @@ def _alive(pid: int) -> bool:
     return state not in ("Z", "X")
 
 
-def _steps(db: Path) -> int:
-    try:
-        conn = sqlite3.connect(f"file:{db}?mode=ro", uri=True, timeout=5)
-        try:
-            return conn.execute("SELECT count(*) FROM steps").fetchone()[0]
-        finally:
-            conn.close()
-    except sqlite3.Error:
-        return 0
-
 
 def _records(db: Path, run_id: str | None = None) -> list:
     with RunStore(db) as store:
@@ -69,7 +58,7 @@ def test_kill_9_of_the_driver_ends_its_workers_and_resume_completes_the_same(tmp
     driver = subprocess.Popen([*cli, "--workers", "2"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     try:
         deadline = time.monotonic() + 120
-        while _steps(db) < 2:  # mid-run: workers busy, sessions unfinished
+        while committed_steps(db) < 2:  # mid-run: workers busy, sessions unfinished
             assert driver.poll() is None, driver.stderr.read().decode()
             assert time.monotonic() < deadline, "the run recorded no steps"
             time.sleep(0.05)
@@ -89,7 +78,7 @@ def test_kill_9_of_the_driver_ends_its_workers_and_resume_completes_the_same(tmp
     for w in left:  # none of our own left behind, whatever the outcome
         os.kill(w, signal.SIGKILL)
     assert not left, f"worker(s) {left} still running 5 s after the driver was killed"
-    assert _steps(db) < 18, "the run finished before the kill: nothing was tested"
+    assert committed_steps(db) < 18, "the run finished before the kill: nothing was tested"
 
     resumed = subprocess.run([*cli, "--workers", "2", "--resume", "--takeover"], capture_output=True, text=True)
     assert resumed.returncode == 0, resumed.stderr

@@ -7,7 +7,6 @@ import os
 import shlex
 import signal
 import socket
-import sqlite3
 import subprocess
 import sys
 import time
@@ -16,6 +15,7 @@ from pathlib import Path
 import pytest
 
 from llmscaffold.backends import LoopbackServer
+from record_helpers import committed_steps
 
 pytest.importorskip("ray")
 
@@ -49,20 +49,10 @@ def test_a_silent_listener_at_the_address_is_one_line(tmp_path):
     assert took < 30
 
 
-def _steps(db) -> int:
-    try:
-        conn = sqlite3.connect(f"file:{db}?mode=ro", uri=True, timeout=5)
-        try:
-            return conn.execute("SELECT count(*) FROM steps").fetchone()[0]
-        finally:
-            conn.close()
-    except sqlite3.Error:
-        return 0
-
 
 def _until(proc, db, n: int) -> None:
     deadline = time.monotonic() + 180
-    while _steps(db) < n:
+    while committed_steps(db) < n:
         assert proc.poll() is None, proc.communicate()[1]
         assert time.monotonic() < deadline, f"fewer than {n} steps after 180 s"
         time.sleep(0.05)
@@ -107,7 +97,7 @@ def test_a_two_node_cluster_loses_a_worker_and_its_head_and_the_printed_hint_res
             assert time.monotonic() < deadline, "no Ray worker runs a session"
             time.sleep(0.05)
         os.kill(busy[0], signal.SIGKILL)  # a worker dies mid-session: replaced, with one line
-        _until(run, db, _steps(db) + 3)
+        _until(run, db, committed_steps(db) + 3)
         head.stop()  # the head goes: the run stops, resumable
         _, err = run.communicate(timeout=120)
         assert run.returncode == 2
@@ -116,7 +106,7 @@ def test_a_two_node_cluster_loses_a_worker_and_its_head_and_the_printed_hint_res
         (lost,) = [ln for ln in lines if "lost the Ray cluster" in ln]
         hint = lost.split("`")[1]
         assert f"--executor ray --address {head.address} --workers 2" in hint
-        assert 3 <= _steps(db) < 24
+        assert 3 <= committed_steps(db) < 24
         second.stop()
         nodes = [head := RayNode(port)]  # the cluster is back at its address
         argv = shlex.split(hint)
