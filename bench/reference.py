@@ -10,9 +10,13 @@ the category targets; needs: another belief its good or trap candidates need; -:
 Gates per category (bench/gate.py; each figure is one value, over the category's items):
 - <category>.own_drop: oracle minus the category's own ablation, chose-best, >= 20 points;
 - <category>.other_gap: the largest |oracle - ablation| over the independent ablations, <= 5 points;
-- <category>.random_z: |random - its exact expectation| / the expectation's standard error, <= 1.96
-  (the expectation: mean over tasks of best candidates / candidates shown, from the labels);
-  beside it (info) the same z under 40 other seeds, to show how often chance alone misses.
+- <category>.random_z: random against its exact expectation (the mean over tasks of best candidates /
+  candidates shown, from the labels): |mean chose-best over RANDOM_DRAWS independent draws of the real
+  chooser per task (bench samples 0..19) - expectation| / its standard error, <= the family-wise bound
+  (two-sided alpha 0.05 over all categories gated, Bonferroni: 2.73 for 8). One draw per category
+  against 1.96 would fail somewhere ~1 time in 3 with a correct random (1 - 0.95^8); 20 draws make the
+  check sensitive to a bias of ~1 point instead of ~5;
+- <category>.random_z_draw0 (info): the published row's single draw (sample 0) against 1.96.
 --quick: the first 60 items of each suite.
 """
 
@@ -31,7 +35,15 @@ from gate import Gate  # noqa: E402
 OWN_DROP = 0.20
 OTHER_GAP = 0.05
 Z95 = 1.96
-RESEEDS = 40  # other seeds for random's info figure (how often chance alone misses the interval)
+RANDOM_DRAWS = 20  # independent draws of random per task for its gate (bench samples 0..19)
+FAMILY_ALPHA = 0.05  # two-sided, over every category gated at once
+
+
+def family_z(categories: int, alpha: float = FAMILY_ALPHA) -> float:
+    """The two-sided Bonferroni bound on |z| for `categories` tests at family-wise alpha."""
+    from statistics import NormalDist
+
+    return NormalDist().inv_cdf(1 - alpha / (2 * max(categories, 1)))
 
 
 def _suite_file(sid: str, limit: int | None, folder: Path) -> str:
@@ -96,22 +108,19 @@ def _print(table: dict) -> None:
         print(f"  {ln['name']:<20} {ln['rate']:>10.1%}  {interval:<15} {ln['gap'] * 100:>+8.1f}  {ln['role']}")
 
 
-def reseeded_z(tasks: list, expect: float, se: float, draws: int = RESEEDS) -> list[float]:
-    """random's z against its expectation for `draws` other seeds (draw names random#1.. instead of
-    random): how often a correct random misses its 95% interval by chance alone."""
-    from llmscaffold.evals.bench_reference import draw_rng
+def random_draws_z(rows: list[dict], tasks: list, draws: int) -> tuple[float, float]:
+    """(pooled chose-best, z) of random's rows over `draws` samples per task against its exact expectation."""
+    from llmscaffold.evals.bench_reference import random_expectation
 
-    out = []
-    for j in range(1, draws + 1):
-        hits = 0
-        for t in tasks:
-            pick = int(draw_rng(f"random#{j}", t.pres.task_id, 0).integers(len(t.shown))) + 1
-            hits += t.pres.original(pick) in t.scorer.best
-        out.append((hits / len(tasks) - expect) / se)
-    return out
+    hits = [1.0 if r["score"].get("hit") else 0.0 for r in rows if r["model"] == "random"]
+    if len(hits) != draws * len(tasks):
+        raise SystemExit(f"random has {len(hits)} rows, expected {draws} draws x {len(tasks)} tasks")
+    expect, se = random_expectation(tasks)
+    rate = sum(hits) / len(hits)
+    return rate, ((rate - expect) / (se / draws ** 0.5) if se > 0 else 0.0)
 
 
-def gate_category(gate: Gate, table: dict) -> tuple[bool, bool]:
+def gate_category(gate: Gate, table: dict, bound: float) -> tuple[bool, bool]:
     """The category's figures; (it isolates its affordance: own drop and other gaps pass, random passes)."""
     cat, lines = table["category"], {ln["name"]: ln for ln in table["lines"]}
     over = f"category ({table['items']} items)"
@@ -128,14 +137,15 @@ def gate_category(gate: Gate, table: dict) -> tuple[bool, bool]:
                                 fmt=".1%"))
     isolates = all(f.passed is not False for f in figs)
     rnd = lines["random"]
-    z = abs(rnd["rate"] - table["expect"]) / table["se"] if table["se"] > 0 else 0.0
-    random_fig = (gate.figure(f"{cat}.random_z", f"{cat}: |random {rnd['rate']:.1%} - expectation "
-                            f"{table['expect']:.1%}| / se", [z], f"category ({table['tasks']} tasks)", floor=Z95, op="<=",
-                            fmt=".2f"))
-    if table.get("reseeded"):
-        zs = table["reseeded"]
-        gate.figure(f"{cat}.random_z_reseeded", f"{cat}: random's z under {len(zs)} other seeds (info: "
-                    f"{sum(abs(z) > Z95 for z in zs)} of {len(zs)} beyond {Z95})", zs, "seeds", fmt=".2f")
+    z0 = abs(rnd["rate"] - table["expect"]) / table["se"] if table["se"] > 0 else 0.0
+    gate.figure(f"{cat}.random_z_draw0", f"{cat}: info: the published draw, |random {rnd['rate']:.1%} - "
+                f"expectation {table['expect']:.1%}| / se ({'within' if z0 <= Z95 else 'beyond'} {Z95})", [z0],
+                f"category ({table['tasks']} tasks)", fmt=".2f")
+    pooled, z = table["random_draws"]
+    random_fig = gate.figure(f"{cat}.random_z", f"{cat}: |random over {RANDOM_DRAWS} draws per task {pooled:.2%} - "
+                             f"expectation {table['expect']:.2%}| / se", [abs(z)],
+                             f"category ({table['tasks']} tasks x {RANDOM_DRAWS})", floor=round(bound, 2), op="<=",
+                             fmt=".2f")
     return isolates, random_fig.passed is not False
 
 
@@ -163,9 +173,10 @@ def main(argv: list[str] | None = None) -> int:
                 category = str(suite.items[0].meta.get("category") or sid)
                 tasks = build_tasks(suite, None)
                 table = category_table(category, result.rows, tasks)
-                table["reseeded"] = reseeded_z(tasks, table["expect"], table["se"], 10 if gate.quick else RESEEDS)
+                draws = run_bench(BenchConfig(suite=ref, models=["random"], samples=RANDOM_DRAWS), store)
+                table["random_draws"] = random_draws_z(draws.rows, tasks, RANDOM_DRAWS)
                 _print(table)
-                passing[category] = gate_category(gate, table)
+                passing[category] = gate_category(gate, table, family_z(len(sids)))
     print()
     def named(which: int, ok: bool) -> str:
         return ", ".join(c for c, res in passing.items() if res[which] == ok) or "none"
