@@ -147,7 +147,6 @@ def render_session(steps: Sequence[StepRecord], out: Path, world_config: Any = N
     the same whatever the count.
     """
     from llmscaffold.evals.snapshots import state_points
-    from llmscaffold.physics.render import ARM_POINTS
 
     out = Path(out)
     if out.suffix.lower() not in FORMATS:
@@ -157,7 +156,7 @@ def render_session(steps: Sequence[StepRecord], out: Path, world_config: Any = N
     t0 = time.perf_counter()
     # One camera for the whole session, so nothing jumps between frames
     side_points = state_points([steps[0].state_before, *(s.state_after for s in steps)])
-    points = side_points + list(ARM_POINTS)
+    points = side_points  # the main view adds the arm itself
     jobs, plan, n_motion = _plan(steps, world_config, motion)
     n_workers = workers_for(len(jobs), workers)
     pictures = paint_all(jobs, world_config, size, points, side_points, n_workers, progress)

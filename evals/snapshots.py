@@ -11,13 +11,16 @@ SNAP_W, SNAP_H = 800, 600
 
 
 def state_points(states: Iterable[SceneState]) -> list[tuple[float, float, float]]:
-    """Corners of every object's cube of size in the states: what a camera framing them must fit."""
+    """Corners of every object's bounding box in the states: what a camera framing them must fit."""
+    from llmscaffold.physics.render import box_corners
+    from llmscaffold.physics.scene import bounds
+
     out: list[tuple[float, float, float]] = []
     for state in states:
         for o, pose in zip(state.objects, state.poses):
-            h = o.size / 2
+            b = bounds(o, pose.orientation)
             x, y, z = pose.position
-            out += [(x - h, y - h, z - h), (x + h, y + h, z + h)]
+            out += box_corners((x - b[0], y - b[2], z - b[4]), (x + b[1], y + b[3], z + b[5]))
     return out
 
 

@@ -19,14 +19,19 @@ LIGHT_DIRECTION = (0.6, -0.4, 1.0)
 # Ambient high and diffuse low keep every face close to the colour the prompt names
 # (faces between 0.8 and 1.0 times the RGBA in physics.scene), with shadows still legible.
 AMBIENT, DIFFUSE, SPECULAR = 0.7, 0.35, 0.05
-# The main view looks from the front-right at the objects, the arm behind them; the side view
-# looks along +y, nearly level and with a narrow lens, so heights read as heights.
-MAIN_YAW, MAIN_PITCH, MAIN_FOV = 70.0, -32.0, 40.0
+# The main view looks from the front-right, down at the table, the arm behind the objects; the
+# side view looks along +y, nearly level and with a narrow lens, so heights read as heights.
+MAIN_YAW, MAIN_PITCH, MAIN_FOV = 65.0, -42.0, 45.0
 SIDE_YAW, SIDE_PITCH, SIDE_FOV = 0.0, -2.0, 6.0
-# What the main view always includes besides the objects: the arm's home tool point and a
-# point on its upper arm, so the robot is in the picture.
-ARM_POINTS = ((0.6, 0.0, 0.85), (0.45, 0.0, 0.85))
-MARGIN = 0.08  # metres around what is framed
+# The arm at home, as the main view always shows it whole: its link origins from the base up to
+# the tool point (tests/physics/test_render.py checks them against the loaded robot), each with
+# room for the link's radius around it.
+ARM_POINTS = ((0.0, 0.0, 0.4), (0.0, 0.0, 0.527), (-0.087, 0.025, 1.133), (0.444, -0.126, 0.982),
+              (0.489, 0.032, 0.982), (0.6, 0.0, 0.982), (0.6, 0.0, 0.89), (0.6, 0.0, 0.8))
+ARM_RADIUS = 0.09  # metres: the thickest link's radius (8 cm) and a little
+RAISE = 0.15
+MARGIN = 0.06  # metres around what is framed
+EMPTY = (0.75, 0.0, 0.42)  # what a scene without objects is framed on: the middle of the spawn area
 
 
 @dataclass(frozen=True)
@@ -67,32 +72,47 @@ def _axes(yaw: float, pitch: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]
 
 def frame(points: Iterable[Sequence[float]], view: View = "main", aspect: float = 4 / 3,
           margin: float = MARGIN) -> Camera:
-    """The camera of the view that fits every point (with a margin) into the picture."""
-    pts = np.asarray([tuple(p)[:3] for p in points], dtype=float)
-    if view == "main":
-        pts = np.vstack([pts, ARM_POINTS]) if len(pts) else np.asarray(ARM_POINTS)
-        yaw, pitch, fov = MAIN_YAW, MAIN_PITCH, MAIN_FOV
-    else:
-        yaw, pitch, fov = SIDE_YAW, SIDE_PITCH, SIDE_FOV
+    """The camera of the view that fits every point (with a margin), the points in the middle.
+
+    The main view fits the whole arm at home too: the points sit in the middle across the picture,
+    and the arm above them decides how far up it reaches (centring the points up and down as well
+    would leave the picture's lower half empty table).
+    """
+    pts = np.asarray([tuple(p)[:3] for p in points], dtype=float).reshape(-1, 3)
     if not len(pts):
-        pts = np.asarray([(0.75, 0.0, 0.42)])
+        pts = np.asarray([EMPTY])
+    if view == "main":
+        yaw, pitch, fov, arm = MAIN_YAW, MAIN_PITCH, MAIN_FOV, np.asarray(ARM_POINTS)
+    else:
+        yaw, pitch, fov, arm = SIDE_YAW, SIDE_PITCH, SIDE_FOV, np.empty((0, 3))
     fwd, right, up = _axes(yaw, pitch)
     tan_v = math.tan(math.radians(fov) / 2)
     tan_h = tan_v * aspect
-    # Every point grown by the margin along the picture's axes, so what is framed has room.
-    pts = np.vstack([pts + sx * margin * right + sy * margin * up for sx in (-1, 1) for sy in (-1, 1)])
-    target = (pts.min(axis=0) + pts.max(axis=0)) / 2
-    for _ in range(3):  # fit the distance, then centre the points' projection, and again
-        rel = pts - target
-        depth = rel @ fwd
-        dist = float(max(np.max(np.abs(rel @ right) / tan_h - depth), np.max(np.abs(rel @ up) / tan_v - depth)))
-        z = dist + rel @ fwd
-        z = np.maximum(z, 1e-3)  # a point at the eye on a first guess must not divide by zero
-        u, v = (rel @ right) / z, (rel @ up) / z  # normalised picture coordinates
-        target = target + right * (u.max() + u.min()) / 2 * dist + up * (v.max() + v.min()) / 2 * dist
-    rel = pts - target
-    dist = float(max(np.max(np.abs(rel @ right) / tan_h - rel @ fwd), np.max(np.abs(rel @ up) / tan_v - rel @ fwd)))
-    return Camera(tuple(float(v) for v in target), max(dist, 0.3), yaw, pitch, fov)
+    # Every point grown along the picture's axes, so what is framed has room around it.
+    grow = [sx * right + sy * up for sx in (-1, 1) for sy in (-1, 1)]
+    objs = np.vstack([pts + margin * g for g in grow])
+    every = np.vstack([objs, *(arm + ARM_RADIUS * g for g in grow)])
+    target = (objs.min(axis=0) + objs.max(axis=0)) / 2
+
+    def fit(target: np.ndarray) -> float:
+        rel = every - target
+        return float(max(np.max(np.abs(rel @ right) / tan_h - rel @ fwd), np.max(np.abs(rel @ up) / tan_v - rel @ fwd)))
+
+    for _ in range(6):  # fit the distance, then move the target to centre what is centred, and again
+        dist = fit(target)
+
+        def centre(q: np.ndarray, axis: np.ndarray) -> float:
+            rel = q - target
+            c = (rel @ axis) / np.maximum(dist + rel @ fwd, 1e-3)  # a point at the eye must not divide by zero
+            return float(c.max() + c.min()) / 2 * dist
+
+        target = target + right * centre(objs, right) + up * ((1 - RAISE) * centre(every, up) + RAISE * centre(objs, up))
+    return Camera(tuple(float(v) for v in target), max(fit(target), 0.3), yaw, pitch, fov)
+
+
+def box_corners(lo: Sequence[float], hi: Sequence[float]) -> list[tuple[float, float, float]]:
+    """The eight corners of the axis-aligned box from lo to hi (two corners alone miss what projects widest)."""
+    return [(x, y, z) for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
 
 
 def object_points(p: Any, cid: int) -> list[tuple[float, float, float]]:
@@ -102,17 +122,21 @@ def object_points(p: Any, cid: int) -> list[tuple[float, float, float]]:
         body = p.getBodyUniqueId(i, physicsClientId=cid)
         if p.getNumJoints(body, physicsClientId=cid) or p.getDynamicsInfo(body, -1, physicsClientId=cid)[0] <= 0:
             continue
-        lo, hi = p.getAABB(body, -1, physicsClientId=cid)
-        out += [tuple(lo), tuple(hi)]
+        out += box_corners(*p.getAABB(body, -1, physicsClientId=cid))
     return out
+
+
+def matrices(p: Any, cid: int, camera: Camera, aspect: float) -> tuple[Any, Any]:
+    """PyBullet's view and projection matrices of the camera (column-major 4x4, as getCameraImage takes them)."""
+    view = p.computeViewMatrixFromYawPitchRoll(camera.target, camera.distance, camera.yaw,
+                                               camera.pitch, 0.0, 2, physicsClientId=cid)
+    return view, p.computeProjectionMatrixFOV(camera.fov, aspect, 0.05, 20.0, physicsClientId=cid)
 
 
 def render(p: Any, cid: int, width: int, height: int, camera: Camera, shadow: bool = True) -> np.ndarray:
     """The client's scene seen by the camera, as an (h, w, 3) uint8 array."""
     _check_size(width, height)
-    view = p.computeViewMatrixFromYawPitchRoll(camera.target, camera.distance, camera.yaw,
-                                               camera.pitch, 0.0, 2, physicsClientId=cid)
-    proj = p.computeProjectionMatrixFOV(camera.fov, width / height, 0.05, 20.0, physicsClientId=cid)
+    view, proj = matrices(p, cid, camera, width / height)
     _, _, rgba, _, _ = p.getCameraImage(
         width, height, view, proj, renderer=p.ER_TINY_RENDERER, shadow=int(shadow),
         lightDirection=LIGHT_DIRECTION, lightColor=(1.0, 1.0, 1.0), lightDistance=4.0,

@@ -44,6 +44,7 @@ RGBA: dict[str, tuple[float, float, float, float]] = {
     "gray": (0.5, 0.5, 0.5, 1), "white": (0.95, 0.95, 0.95, 1), "cyan": (0.1, 0.85, 0.9, 1),
     "magenta": (0.9, 0.1, 0.8, 1), "navy": (0.05, 0.05, 0.4, 1),
 }
+FLOOR_RGBA = (1.0, 1.0, 1.0, 0.0)  # not drawn: a plain white background (a drawn plane shows shadow-map rings)
 
 # Spawned objects must not stand in a next/front relation by accident: reject pairs that are
 # nearly aligned on one axis and within this distance on the other (relations use ~15 cm).
@@ -68,7 +69,9 @@ def configure(p: Any, cid: int, n_objects: int = 5) -> None:
 def build_static(p: Any, cid: int) -> int:
     """Floor, table and the robot's pedestal; returns the table's body id."""
     floor = p.createCollisionShape(p.GEOM_PLANE, physicsClientId=cid)
-    p.createMultiBody(0, floor, -1, (0, 0, 0), physicsClientId=cid)
+    floor = p.createMultiBody(0, floor, -1, (0, 0, 0), physicsClientId=cid)
+    # The renderer draws a bare plane as a checkerboard, which outshouts the objects in every picture.
+    p.changeVisualShape(floor, -1, textureUniqueId=-1, rgbaColor=FLOOR_RGBA, physicsClientId=cid)
     half = ((TABLE_X[1] - TABLE_X[0]) / 2, (TABLE_Y[1] - TABLE_Y[0]) / 2, TABLE_TOP_Z / 2)
     centre = ((TABLE_X[0] + TABLE_X[1]) / 2, (TABLE_Y[0] + TABLE_Y[1]) / 2, TABLE_TOP_Z / 2)
     col = p.createCollisionShape(p.GEOM_BOX, halfExtents=half, physicsClientId=cid)
