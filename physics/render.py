@@ -19,9 +19,11 @@ LIGHT_DIRECTION = (0.6, -0.4, 1.0)
 # Ambient high and diffuse low keep every face close to the colour the prompt names
 # (faces between 0.8 and 1.0 times the RGBA in physics.scene), with shadows still legible.
 AMBIENT, DIFFUSE, SPECULAR = 0.7, 0.35, 0.05
-# The main view looks from the front-right, down at the table, the arm behind the objects; the
-# side view looks along +y, nearly level and with a narrow lens, so heights read as heights.
-MAIN_YAW, MAIN_PITCH, MAIN_FOV = 65.0, -42.0, 45.0
+# The main view looks from the front-right, low over the table, the arm standing behind the objects
+# (a low camera fits the arm's height in less of the picture, and the wide lens makes the near
+# objects larger beside the far arm); the side view looks along +y, nearly level and with a narrow
+# lens, so heights read as heights.
+MAIN_YAW, MAIN_PITCH, MAIN_FOV = 75.0, -22.0, 50.0
 SIDE_YAW, SIDE_PITCH, SIDE_FOV = 0.0, -2.0, 6.0
 # The arm at home, as the main view always shows it whole: its link origins from the base up to
 # the tool point (tests/physics/test_render.py checks them against the loaded robot), each with
@@ -29,7 +31,6 @@ SIDE_YAW, SIDE_PITCH, SIDE_FOV = 0.0, -2.0, 6.0
 ARM_POINTS = ((0.0, 0.0, 0.4), (0.0, 0.0, 0.527), (-0.087, 0.025, 1.133), (0.444, -0.126, 0.982),
               (0.489, 0.032, 0.982), (0.6, 0.0, 0.982), (0.6, 0.0, 0.89), (0.6, 0.0, 0.8))
 ARM_RADIUS = 0.09  # metres: the thickest link's radius (8 cm) and a little
-RAISE = 0.15
 MARGIN = 0.06  # metres around what is framed
 EMPTY = (0.75, 0.0, 0.42)  # what a scene without objects is framed on: the middle of the spawn area
 
@@ -106,7 +107,7 @@ def frame(points: Iterable[Sequence[float]], view: View = "main", aspect: float 
             c = (rel @ axis) / np.maximum(dist + rel @ fwd, 1e-3)  # a point at the eye must not divide by zero
             return float(c.max() + c.min()) / 2 * dist
 
-        target = target + right * centre(objs, right) + up * ((1 - RAISE) * centre(every, up) + RAISE * centre(objs, up))
+        target = target + right * centre(objs, right) + up * centre(every, up)
     return Camera(tuple(float(v) for v in target), max(fit(target), 0.3), yaw, pitch, fov)
 
 

@@ -1,4 +1,5 @@
-"""Snapshots: size, framing (objects large, arm in view), true colours, the side view shows heights."""
+"""Snapshots: size, framing (objects in the middle, the whole arm, the table edge, a plain background), true
+colours, the side view shows heights."""
 
 from __future__ import annotations
 
@@ -37,12 +38,60 @@ def _share(img: np.ndarray, rgba: tuple[float, ...], tol: float = 40.0) -> float
     return float(near.mean())
 
 
-def test_main_view_is_800x600_with_objects_large_and_true_coloured(renderer):
+def test_main_view_is_800x600_with_objects_true_coloured(renderer):
     img = renderer.frame("main")
     assert img.shape == (600, 800, 3)
     for color in ("red", "green", "blue", "purple"):
-        # unframed (the old 1 m camera) a 5 cm cube took ~0.1% of the picture; framed, twice or more
-        assert _share(img, RGBA[color]) > 0.002, color
+        # a 5 cm object's lit faces, the red cube half hidden under the green one: 0.13-0.4% of the
+        # picture with the whole arm in it (0.2-0.4% when the arm's upper links were cut off)
+        assert _share(img, RGBA[color]) > 0.001, color
+
+
+def _segmented(renderer) -> tuple[object, np.ndarray, np.ndarray, object]:
+    """The world, the main view's body per pixel (-1: nothing), its RGB and its camera."""
+    from llmscaffold.physics.render import frame, matrices, object_points
+
+    w = renderer.world(_state())
+    p, cid = w._p, w._cid
+    cam = frame(object_points(p, cid), "main", 800 / 600)
+    view, proj = matrices(p, cid, cam, 800 / 600)
+    _, _, rgba, _, seg = p.getCameraImage(800, 600, view, proj, renderer=p.ER_TINY_RENDERER,
+                                          flags=p.ER_SEGMENTATION_MASK_OBJECT_AND_LINKINDEX, physicsClientId=cid)
+    seg = np.asarray(seg).reshape(600, 800)
+    body = np.where(seg >= 0, seg & ((1 << 24) - 1), -1)  # the low 24 bits are the body, the rest the link
+    return w, body, np.asarray(rgba, dtype=np.uint8).reshape(600, 800, 4)[:, :, :3], (view, proj)
+
+
+def test_main_view_frames_objects_in_the_middle_and_the_whole_arm(renderer):
+    w, body, rgb, (view, proj) = _segmented(renderer)
+    ys, xs = np.nonzero(np.isin(body, w._bodies))
+    box = (xs.max() - xs.min() + 1) * (ys.max() - ys.min() + 1) / body.size
+    assert box >= 0.08, box  # the objects' box: 12% of the picture (the whole arm takes its height)
+    assert abs((xs.max() + xs.min()) / 2 - 400) <= 40  # in the middle across
+    robot = w.show_arm().body
+    ys, xs = np.nonzero(body == robot)
+    assert len(xs) > 0.01 * body.size
+    # the whole arm: none of it touches the picture's edge
+    assert xs.min() > 0 and ys.min() > 0 and xs.max() < 799 and ys.max() < 599
+    p, cid = w._p, w._cid
+    m = np.asarray(proj).reshape(4, 4).T @ np.asarray(view).reshape(4, 4).T
+    for link in range(p.getNumJoints(robot, physicsClientId=cid)):
+        q = m @ np.array([*p.getLinkState(robot, link, physicsClientId=cid)[4], 1.0])
+        assert np.all(np.abs(q[:2] / q[3]) < 0.95), link  # every link's origin inside the picture
+    table = np.nonzero((body == w._table).any(axis=1))[0]
+    assert table.min() > 100  # the table's far edge is in the picture, background above it
+    background = rgb[body < 0]
+    assert len(background) > 0.2 * body.size and (background == background[0]).all()  # plain: no checkerboard
+
+
+def test_arm_points_are_the_arm_at_home(renderer):
+    from llmscaffold.physics.render import ARM_POINTS
+
+    w = renderer.world(_state())
+    p, cid, robot = w._p, w._cid, w.show_arm().body
+    links = [p.getLinkState(robot, j, physicsClientId=cid)[4] for j in range(p.getNumJoints(robot, physicsClientId=cid))]
+    for link in links:  # each link's origin within 5 cm of a framed point (the fingers beside the hand)
+        assert min(np.linalg.norm(np.subtract(link, a)) for a in ARM_POINTS) < 0.05, link
 
 
 def test_main_view_shows_the_arm(renderer):
