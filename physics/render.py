@@ -101,14 +101,15 @@ def frame(points: Iterable[Sequence[float]], view: View = "main", aspect: float 
 
     for _ in range(6):  # fit the distance, then move the target to centre what is centred, and again
         dist = fit(target)
-
-        def centre(q: np.ndarray, axis: np.ndarray) -> float:
-            rel = q - target
-            c = (rel @ axis) / np.maximum(dist + rel @ fwd, 1e-3)  # a point at the eye must not divide by zero
-            return float(c.max() + c.min()) / 2 * dist
-
-        target = target + right * centre(objs, right) + up * centre(every, up)
+        target = (target + right * _off_centre(objs - target, right, fwd, dist)
+                  + up * _off_centre(every - target, up, fwd, dist))
     return Camera(tuple(float(v) for v in target), max(fit(target), 0.3), yaw, pitch, fov)
+
+
+def _off_centre(rel: np.ndarray, axis: np.ndarray, fwd: np.ndarray, dist: float) -> float:
+    """How far (metres at the target) the middle of the points' projection lies from the picture's middle along axis."""
+    c = (rel @ axis) / np.maximum(dist + rel @ fwd, 1e-3)  # a point at the eye must not divide by zero
+    return float(c.max() + c.min()) / 2 * dist
 
 
 def box_corners(lo: Sequence[float], hi: Sequence[float]) -> list[tuple[float, float, float]]:
