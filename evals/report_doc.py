@@ -108,6 +108,7 @@ th,td{border:1px solid #ccc;padding:.25em .6em;text-align:left;vertical-align:to
 th{background:#f3f3f3}
 figure{margin:.8em 0 1.4em}
 figcaption{font-size:.85em;color:#555}
+figure img{border:1px solid #ddd}
 .gallery{display:flex;flex-wrap:wrap;gap:.6em}
 .gallery figure{margin:0}
 code{background:#f5f5f5;padding:0 .2em}

@@ -7,7 +7,7 @@ body{font:14px system-ui,sans-serif;margin:0;display:flex;height:100vh;color:#22
 nav{width:260px;overflow:auto;border-right:1px solid #ccc;padding:8px;background:#f6f6f6}
 nav a{display:block;color:#135;text-decoration:none;padding:1px 4px}nav a.on{background:#cde}
 main{flex:1;overflow:auto;padding:12px}
-.pics{display:flex;gap:8px}.pics figure{margin:0}.pics img{width:480px;height:360px;background:#ddd}
+.pics{display:flex;gap:8px}.pics figure{margin:0}.pics img{width:480px;height:360px;background:#ddd;border:1px solid #ccc}
 pre{white-space:pre-wrap;background:#f3f3f3;padding:6px;max-height:240px;overflow:auto}
 table{border-collapse:collapse}td,th{border:1px solid #ccc;padding:2px 6px}tr.chosen{background:#ffe9a8}
 .key{color:#777}#benchview{display:none}td.hit{background:#d8f0d0}td.miss{background:#f6dcdc}
