@@ -17,7 +17,7 @@ from llmscaffold.evals import plots
 from llmscaffold.evals.faithful import Faithfulness, check_faithful, initial_states, sampler_for
 from llmscaffold.evals.metrics import RunMetrics, compute_metrics
 from llmscaffold.evals.reference import PAPER
-from llmscaffold.evals.report_doc import Document, Gallery, Heading, Image, Para, to_html, to_markdown
+from llmscaffold.evals.report_doc import Document, Gallery, Heading, Image, Para, tables, to_html, to_markdown
 from llmscaffold.evals.report_sections import (
     LoadedRun, faithfulness_table, heights_table, new_set_table, reach_table, reference_table,
     significance_table, sphere_order_table, summary_table,
@@ -84,6 +84,8 @@ class ReportResult(BaseModel):
     """Things left out, and why."""
     replays: list[Path] = Field(default_factory=list)
     """Replay GIFs written (one per run, its tallest-tower session)."""
+    tables: list[dict[str, Any]] = Field(default_factory=list)
+    """The report's tables as the Markdown shows them (report_doc.tables), for --json."""
 
 
 Progress = Callable[[str, int, int], None]
@@ -352,4 +354,4 @@ def _write(store: Any, runs: list[LoadedRun], notes: list[str], db_path: Path, o
     write_text_atomic(md, to_markdown(doc))  # whole files or none, never onto the store
     write_text_atomic(page, to_html(doc, out))
     return ReportResult(markdown=md, html=page, figures=figures, runs=[r.run_id for r in runs],
-                        faithfulness=faith, notes=list(dict.fromkeys(notes)), replays=replays)
+                        faithfulness=faith, notes=list(dict.fromkeys(notes)), replays=replays, tables=tables(doc))

@@ -100,6 +100,18 @@ def to_markdown(doc: Document) -> str:
     return "\n".join(out).rstrip() + "\n"
 
 
+def tables(doc: Document) -> list[dict]:
+    """The document's tables as data: its section heading, caption, headers and rows of cells as the Markdown shows them."""
+    out, section = [], ""
+    for b in doc.blocks:
+        if isinstance(b, Heading):
+            section = b.text
+        elif isinstance(b, Table):
+            out.append({"section": section, "caption": b.caption, "headers": [str(h) for h in b.headers],
+                        "rows": [[str(c) for c in row] for row in b.rows]})
+    return out
+
+
 _CSS = """
 body{font-family:system-ui,-apple-system,Segoe UI,sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;
 color:#222;line-height:1.45}

@@ -7,6 +7,8 @@ import contextlib
 import sys
 from typing import Iterator
 
+from llmscaffold.core.cli.flags import Console, add_examples, add_shared, progress_on
+
 
 def _csv(text: str) -> list[str]:
     return [p.strip() for p in text.split(",") if p.strip()]
@@ -21,7 +23,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
             "Ask every model, per prompt variant, to choose among the candidates of each frozen "
             "state, and score each choice by its consequence (tower height gained, stability, "
             "affordance violations, no-ops, format compliance). Answers are cached and stored, "
-            "so a re-run resumes and costs nothing. With --freeze, write a suite from recorded runs."
+            "so a re-run resumes and costs nothing. Writes report.md, summary.json/.csv, results.csv and plot.png "
+            "into the folder --out (default: bench-results/<suite>; several suites: one folder each under it, "
+            "with the leaderboard). --seed draws the --items sample. --json prints every suite's summary (the "
+            "figures of report.md) and the leaderboard. With --freeze, write a suite from recorded runs."
         ),
     )
     p.add_argument("suite", nargs="?",
@@ -63,9 +68,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="ask a stratified sample of N items per suite (over its difficulty cells), the same for "
                         "the same --seed on every machine; a later full run reuses its answers. With --freeze: "
                         "at most N states (as --limit)")
-    p.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the --items sample (default 0)")
-    p.add_argument("--db", default=None, help="run store file (default: llmscaffold.db)")
-    p.add_argument("--out", default=None, metavar="DIR", help="report folder (default: bench-results/<suite>)")
+    add_shared(p, "seed", "db", "out", "json", "no_progress", "quiet")
     p.add_argument("--no-plot", action="store_true", help="skip the PNG plot")
     p.add_argument("--list", action="store_true",
                    help="list the suites (curated and generated: size, category, hash) and exit")
@@ -81,13 +84,19 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     g.add_argument("--step", type=lambda t: [int(x) for x in _csv(t)], help="step number(s), e.g. 3 or 3,4")
     g.add_argument("--condition", help="e.g. 'policy=llm,height>=2,sphere'")
     g.add_argument("--limit", type=int, help="at most this many states")
+    add_examples(p, "llmscaffold bench sphere-top-v1 --models local/smollm2,gpt-4o-mini --variants interesting,tower",
+                 "llmscaffold bench gen-cone-apex-v1 --models echo --items 20 --seed 1",
+                 "llmscaffold bench generated --models random,oracle --items 40 --json --quiet > bench.json")
     p.set_defaults(func=run)
 
 
-def _list() -> int:
+def _list(console: Console) -> int:
     from llmscaffold.evals.gen_suites import listing
 
     rows = listing()
+    console.emit({"suites": rows})
+    if console.json:
+        return 0
     width = max(len(r["id"]) for r in rows)
     print(f"{'suite':<{width}}  {'kind':<9}  {'category':<26}  {'items':>5}  hash              disagreements")
     for r in rows:
@@ -112,7 +121,9 @@ def _freeze(args: argparse.Namespace, db: str) -> int:
     with RunStore(db) as store:
         path, n = freeze(store, args.freeze, run_id=args.run_id, experiment=args.experiment,
                          step=args.step, condition=args.condition, limit=args.limit)
-    print(f"wrote {n} states to {path}")
+    console = Console(args)
+    console.result(f"wrote {n} states to {path}")
+    console.emit({"freeze": path, "states": n})
     return 0
 
 
@@ -120,8 +131,9 @@ def run(args: argparse.Namespace) -> int:
     """Run the bench (or list / freeze), write the report, print the table."""
     from llmscaffold.core.types import UserError
 
+    console = Console(args)
     if args.list:
-        return _list()
+        return _list(console)
     from llmscaffold.core.store import DEFAULT_DB
 
     db = args.db or DEFAULT_DB
@@ -146,7 +158,7 @@ def run(args: argparse.Namespace) -> int:
     if args.concurrency < 1:
         raise UserError(f"--concurrency must be at least 1, got {args.concurrency}")
     if args.samples > 1 and args.temperature == 0:
-        print("note: --samples > 1 at temperature 0 asks the same question K times", file=sys.stderr)
+        console.warn("note: --samples > 1 at temperature 0 asks the same question K times")
     from pydantic import ValidationError
 
     from llmscaffold.core.cli.cmd_run import observation_options
@@ -181,6 +193,7 @@ def run(args: argparse.Namespace) -> int:
     failed = False
     winners: list[tuple[str, str]] = []
     all_rows: list[dict] = []
+    docs: list[dict] = []
     from llmscaffold.backends.ratelimit import local_limiter
     from llmscaffold.core.cli.cmd_run import rate_limit
 
@@ -195,14 +208,19 @@ def run(args: argparse.Namespace) -> int:
                 client.check_images()  # a text-only model: refused before any report or answer is written
         for config, suite, out in zip(configs, suites, outs):
             failed |= _one_suite(config, store, clients, out, db, not args.no_plot, winners, executor,
-                                 include=args.include_disagreements, rows_out=all_rows)
+                                 include=args.include_disagreements, rows_out=all_rows, console=console,
+                                 bars_on=progress_on(args), docs=docs)
         if args.probe:
             from llmscaffold.core.cli.bench_probes import run_probes
 
-            run_probes(args.probe, store, clients, all_rows, args.out or "bench-results")
+            with console.human():
+                run_probes(args.probe, store, clients, all_rows, args.out or "bench-results")
+    board = None
     if len(configs) > 1:
-        _write_index(args.out or "bench-results", winners)
-        _write_leaderboard(args.out or "bench-results", all_rows, args.include_disagreements, not args.no_plot)
+        _write_index(args.out or "bench-results", winners, console)
+        board = _write_leaderboard(args.out or "bench-results", all_rows, args.include_disagreements,
+                                   not args.no_plot, console)
+    console.emit({"store": db, "suites": docs, "leaderboard": board})
     return 2 if failed else 0  # as `run` does when a model fails: fix it, re-run, nothing is asked twice
 
 
@@ -275,7 +293,8 @@ def _executor(args: argparse.Namespace, limit):  # -> evals.bench_ray.RayBench |
 
 
 def _one_suite(config, store, clients, out: str, db: str, plot: bool, winners: list, executor=None,
-               include: bool = False, rows_out: list | None = None) -> bool:
+               include: bool = False, rows_out: list | None = None, console: Console | None = None,
+               bars_on: bool = True, docs: list | None = None) -> bool:
     """Run one suite, write its report, print it; True if some model failed."""
     from llmscaffold.core.types import UserError
     from llmscaffold.evals.bench_report import write_report
@@ -287,7 +306,7 @@ def _one_suite(config, store, clients, out: str, db: str, plot: bool, winners: l
 
     def progress(model: str, done: int, total: int) -> None:
         """A bar per model on a terminal; nothing in logs or captured output."""
-        b = bars.get(model) or bars.setdefault(model, bar(total, f"bench {model}", unit="answer"))
+        b = bars.get(model) or bars.setdefault(model, bar(total, f"bench {model}", unit="answer", enabled=bars_on))
         b.update_to(done)
         if done >= total:
             b.close()
@@ -307,29 +326,40 @@ def _one_suite(config, store, clients, out: str, db: str, plot: bool, winners: l
     if rows_out is not None:
         rows_out += [{**r, "suite": result.suite} for r in result.rows]
     text = paths["report"].read_text(encoding="utf-8")
-    sys.stdout.write(text)
+    console = console or Console(argparse.Namespace())
+    console.result(text)
     winners.append((result.suite, next((ln for ln in text.splitlines() if ln.startswith("Best model on")), "")))
     if result.sample:
-        print(f"\nitems: {result.sample}")
-    print(f"\n{result.new} new answers, {len(result.rows) - result.new} already recorded; "
-          f"report in {out}/ (bench {result.bench_id}, store {db})\n")
+        console.note(f"\nitems: {result.sample}")
+    console.note(f"\n{result.new} new answers, {len(result.rows) - result.new} already recorded; "
+                 f"report in {out}/ (bench {result.bench_id}, store {db})\n")
     if result.physics_executed:
-        print(f"physics: {result.physics_executed} distinct actions re-executed (kinematic)")
+        console.note(f"physics: {result.physics_executed} distinct actions re-executed (kinematic)")
+    if docs is not None:
+        import json
+
+        docs.append({**json.loads(paths["summary_json"].read_text(encoding="utf-8")), "out": out,
+                     "report": paths["report"], "new_answers": result.new,
+                     "recorded_answers": len(result.rows) - result.new,
+                     "physics_executed": result.physics_executed, "failures": dict(result.failures)})
     for model, why in result.failures.items():
         print(f"llmscaffold bench: error: {model}: {why} (finished answers are kept; re-run to retry)",
               file=sys.stderr)
     return bool(result.failures)
 
 
-def _write_leaderboard(out: str, rows: list, include: bool, plots: bool) -> None:
-    """leaderboard.md/.html/.json and its plot (PNG, SVG) over every suite benched."""
+def _write_leaderboard(out: str, rows: list, include: bool, plots: bool, console: Console) -> dict:
+    """leaderboard.md/.html/.json and its plot (PNG, SVG) over every suite benched; leaderboard.json's content."""
+    import json
+
     from llmscaffold.evals.leaderboard import write
 
     paths = write(rows, out, include_disagreements=include, plots=plots)
-    print(f"leaderboard: {', '.join(str(p) for p in paths.values())}")
+    console.note(f"leaderboard: {', '.join(str(p) for p in paths.values())}")
+    return json.loads(paths["json"].read_text(encoding="utf-8"))
 
 
-def _write_index(out: str, winners: list[tuple[str, str]]) -> None:
+def _write_index(out: str, winners: list[tuple[str, str]], console: Console) -> None:
     """best.md: the best model of every suite, one line each."""
     from pathlib import Path
 
@@ -339,5 +369,5 @@ def _write_index(out: str, winners: list[tuple[str, str]]) -> None:
     path = Path(out) / "best.md"
     path.parent.mkdir(parents=True, exist_ok=True)
     write_text_atomic(path, "\n".join(lines) + "\n", what="--out")
-    print("\n".join(lines))
-    print(f"(also in {path})")
+    console.result("\n".join(lines))
+    console.note(f"(also in {path})")

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from llmscaffold.core.cli.flags import add_examples, add_shared
+
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     """Register the `describe` command."""
@@ -11,11 +13,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "describe", help="print the prompt a model sees for a state (or its relations as JSON)",
         description="Print the user prompt for a state: the objects sentence, one line per relation "
                     "and numbered candidate actions. STATE.json: {\"objects\": [{\"shape\": \"cube\", "
-                    "\"color\": \"red\", \"size\": 0.05}, ...], \"poses\": [[x, y, z, qx, qy, qz, qw], ...]}.",
+                    "\"color\": \"red\", \"size\": 0.05}, ...], \"poses\": [[x, y, z, qx, qy, qz, qw], ...]}. --seed draws the candidates.",
     )
     p.add_argument("state", metavar="STATE.json", help="the state file (minimal form); - reads stdin")
-    p.add_argument("--json", action="store_true",
-                   help="print objects, relations, stacks and tower height as JSON instead")
+    add_shared(p, "json")
     p.add_argument("--variant", default=None,
                    help="also print this system prompt first (interesting, novel, tower, or a variant file)")
     p.add_argument("--variants-file", default=None, help="file of user-defined variants")
@@ -26,9 +27,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--candidate-mode", default="paper", help="paper, unique, no_noop or all (default paper)")
     p.add_argument("--positions", default="top,next", help="positions for candidates (default top,next)")
     p.add_argument("--position-weights", default=None, help="e.g. top=2,next=1 (default: that for top,next)")
-    p.add_argument("--seed", type=int, default=0, help="seed for drawing candidates (default 0)")
+    add_shared(p, "seed")
     p.add_argument("--object-order", default=None,
                    help="order of objects in the scene sentence, as indices, e.g. 2,0,1,3,4")
+    add_examples(p, "llmscaffold describe STATE.json",
+                 "llmscaffold describe STATE.json --variant interesting --candidates 5 --seed 3",
+                 "llmscaffold describe - --json < STATE.json")
     p.set_defaults(func=run)
 
 

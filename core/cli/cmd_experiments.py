@@ -6,12 +6,15 @@ import argparse
 import json
 import sys
 
+from llmscaffold.core.cli.flags import add_examples, add_shared
+
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     """Register the `experiments` command."""
     p = sub.add_parser("experiments", help="list the paper's experiment presets with their provenance",
                        description="List the presets `llmscaffold run PRESET` accepts.")
-    p.add_argument("--json", action="store_true", help="print the presets as JSON")
+    add_shared(p, "json")
+    add_examples(p, "llmscaffold experiments", "llmscaffold experiments --json")
     p.set_defaults(func=run)
 
 

@@ -6,17 +6,22 @@ import argparse
 import json
 import sys
 
+from llmscaffold.core.cli.flags import Console, add_examples, add_shared
+
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     """Register the `export` command."""
     p = sub.add_parser(
         "export", help="export a run as (state, action, effect, next state) rows (.jsonl or .parquet)",
-        description="Write one row per executed step, for effect-prediction learning.",
+        description="Write one row per executed step, for effect-prediction learning, to the file --out "
+                    "(.jsonl or .parquet). --json prints {run_id, rows, out, status}.",
     )
-    p.add_argument("--db", default="llmscaffold.db", help="run store file (default: llmscaffold.db here)")
+    add_shared(p, "db")
     p.add_argument("--run", dest="run_id", metavar="RUN_ID", help="run to export (default: the latest run)")
-    p.add_argument("--out", required=True, help="output file ending in .jsonl or .parquet")
-    p.add_argument("--json", action="store_true", help="print {run_id, rows, out, status} as JSON")
+    add_shared(p, "out", "json", "quiet", out={"required": True, "metavar": "FILE"})
+    add_examples(p, "llmscaffold export --out data.jsonl",
+                 "llmscaffold export --run RUN_ID --out data.parquet",
+                 "llmscaffold export --db runs.db --out data.jsonl --json")
     p.set_defaults(func=run)
 
 
@@ -35,13 +40,14 @@ def run(args: argparse.Namespace) -> int:
         run_id = run_or_latest(store, args.run_id, args.db)
         done = export(store, run_id, args.out)
     note = _partial_note(run_id, done.status, done.writer, args.db)
+    console = Console(args)
     if note:
-        print(f"llmscaffold export: note: {note}", file=sys.stderr)
+        console.warn(f"llmscaffold export: note: {note}")
     if args.json:
         json.dump({"run_id": run_id, "rows": done.rows, "out": args.out, "status": done.status}, sys.stdout)
         sys.stdout.write("\n")
     else:
-        print(f"wrote {done.rows} rows of run {run_id} ({done.status}) to {args.out}")
+        console.result(f"wrote {done.rows} rows of run {run_id} ({done.status}) to {args.out}")
     return 0
 
 

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from llmscaffold.core.cli.flags import Console, add_examples, add_shared, progress_on
+
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     """Register the `learn` command."""
@@ -12,9 +14,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         description="Train a gradient-boosted effect model (scikit-learn, extra 'learn') on the first N transitions "
                     "of each run, N equal across runs, over several seeds; test all on one held-out set stratified "
                     "over tower heights and affordance categories, beside the symbolic model's score (the ceiling). "
-                    "Writes learn.md, learn.html, results.json, testset.jsonl and figures/ under --out.",
+                    "Writes learn.md, learn.html, results.json, testset.jsonl and figures/ into the folder --out (default: "
+                    "learn). --json prints the report's figures (results.json) and its tables.",
     )
-    p.add_argument("--db", default="llmscaffold.db", help="run store (default: llmscaffold.db)")
+    add_shared(p, "db")
     p.add_argument("--runs", default=None,
                    help="comma-separated run ids of one world (default: every run of the latest run's world)")
     p.add_argument("--sizes", default=None, help="training sizes N, e.g. 50,100,200 (default: 50,100,200,400 up to "
@@ -28,7 +31,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="labels of the generated test set (default: symbolic if every run is, else kinematic)")
     p.add_argument("--per-cell", type=int, default=30,
                    help="test items per (tower height, affordance category) cell (default: 30)")
-    p.add_argument("--out", default="learn", help="output folder (default: learn)")
+    add_shared(p, "out", "json", "no_progress", "quiet", out={"default": "learn"})
+    add_examples(p, "llmscaffold learn --db llmscaffold.db --out learn/",
+                 "llmscaffold learn --runs RUN1,RUN2 --sizes 50,100,200 --seeds 3 --out learn/",
+                 "llmscaffold learn --test learn/testset.jsonl --json --quiet > learn.json")
     p.set_defaults(func=run)
 
 
@@ -66,13 +72,14 @@ def run(args: argparse.Namespace) -> int:
 
     out = check_output_dir(args.out, [*OUTPUTS, *FIGURES], inputs=[args.test] if args.test else (), stores=[args.db])
     from llmscaffold.evals.learning.protocol import SUMMARY_HEAD, Options, run_protocol, summary_rows
-    from llmscaffold.evals.learning.report import write
+    from llmscaffold.evals.learning.report import FIGURE, document, results_json, write
+    from llmscaffold.evals.report_doc import tables
 
     opts = Options(run_ids=run_ids, sizes=sizes, seeds=args.seeds, test=args.test, test_seed=args.test_seed,
                    test_mode=args.test_mode, per_cell=args.per_cell)
     from llmscaffold.core.progress import bar, counter
 
-    with RunStore(args.db) as store, bar(None, "learn", unit="fit") as b:
+    with RunStore(args.db) as store, bar(None, "learn", unit="fit", enabled=progress_on(args)) as b:
         def tick(done: int, total: int) -> None:
             b.total = total
             b.update_to(done)
@@ -80,17 +87,19 @@ def run(args: argparse.Namespace) -> int:
         result = run_protocol(store, opts, tick if counter(b) else None)
     written = write(result, out)
     c = result.ceiling
-    print(f"test set: {len(result.test.transitions)} rows ({result.test.source}); symbolic ceiling: whole effect "
-          f"{c['all']:.3f}, status {c['status']:.3f}")
-    _print_table(SUMMARY_HEAD, summary_rows(result))
+    console = Console(args)
+    console.result(f"test set: {len(result.test.transitions)} rows ({result.test.source}); symbolic ceiling: whole "
+                   f"effect {c['all']:.3f}, status {c['status']:.3f}\n" + _table(SUMMARY_HEAD, summary_rows(result)))
     for note in result.notes:
-        print(f"note: {note}")
-    print(f"report: {written.html}")
-    print(f"markdown: {written.markdown}")
+        console.note(f"note: {note}")
+    console.result(f"report: {written.html}\nmarkdown: {written.markdown}")
+    console.emit({"store": args.db, "report": written.html, "markdown": written.markdown,
+                  "results": written.results, "figure": written.figure, "notes": result.notes,
+                  **results_json(result), "tables": tables(document(result, FIGURE))})
     return 0
 
 
-def _print_table(head: list[str], rows: list[list[str]]) -> None:
+def _table(head: list[str], rows: list[list[str]]) -> str:
     widths = [max(len(r[i]) for r in [head, *rows]) for i in range(len(head))]
-    for r in [head, ["-" * w for w in widths], *rows]:
-        print("  ".join(c.ljust(w) for c, w in zip(r, widths)).rstrip())
+    return "\n".join("  ".join(c.ljust(w) for c, w in zip(r, widths)).rstrip()
+                     for r in [head, ["-" * w for w in widths], *rows])

@@ -4,23 +4,30 @@ from __future__ import annotations
 
 import argparse
 
+from llmscaffold.core.cli.flags import Console, add_examples, add_shared, progress_on
+
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     """Register the `replay` command."""
     p = sub.add_parser(
         "replay", help="render a recorded session as a GIF or MP4 (before/after each step, the arm's motion)",
         description="Rebuild each step's recorded scenes and render them, captioned with the action and the "
-                    "tower height; in arm mode the arm's motion is re-enacted from each step's recorded start.",
+                    "tower height; in arm mode the arm's motion is re-enacted from each step's recorded start. Writes the "
+                    "file --out (.gif, or .mp4 with imageio-ffmpeg).",
     )
-    p.add_argument("--db", default="llmscaffold.db", help="run store file (default: llmscaffold.db here)")
+    add_shared(p, "db")
     p.add_argument("--run", dest="run_id", metavar="RUN_ID", help="run to replay (default: the latest run)")
     p.add_argument("--session", type=int, default=None, metavar="N",
                    help="0-based session index (default: the session with the tallest tower)")
-    p.add_argument("--out", required=True, help="output file ending in .gif or .mp4 (MP4 needs imageio-ffmpeg)")
+    add_shared(p, "out", out={"required": True, "metavar": "FILE"})
     p.add_argument("--size", default="640x480", metavar="WxH", help="frame size (default 640x480)")
     p.add_argument("--no-motion", action="store_true", help="before and after frames only, also in arm mode")
     p.add_argument("--workers", type=int, default=None, metavar="N",
                    help="processes rendering the frames (default: 2 for a long session, 1 for a short one)")
+    add_shared(p, "no_progress", "quiet")
+    add_examples(p, "llmscaffold replay --out session.gif",
+                 "llmscaffold replay --db llmscaffold.db --run RUN_ID --session 3 --out s3.gif",
+                 "llmscaffold replay --session 0 --no-motion --size 320x240 --out s0.mp4")
     p.set_defaults(func=run)
 
 
@@ -58,11 +65,11 @@ def run(args: argparse.Namespace) -> int:
         session = args.session if args.session is not None else tallest_session(store, run_id)
         if session is None:
             raise UserError(f"run {run_id} has no recorded steps to replay")
-        with bar(None, "replay", unit="picture") as b:
+        with bar(None, "replay", unit="picture", enabled=progress_on(args)) as b:
             done = replay(store, run_id, session, Path(args.out), size, not args.no_motion, _progress(b),
                           args.workers)
     motion = f", arm motion in {done.motion_steps}" if done.motion_steps else ""
-    print(f"wrote {done.out}: run {run_id}, session {session}, {done.steps} steps{motion}, "
+    Console(args).result(f"wrote {done.out}: run {run_id}, session {session}, {done.steps} steps{motion}, "
           f"{done.frames} frames ({done.pictures} pictures, {done.workers} process(es)) in {done.seconds:.1f} s")
     return 0
 

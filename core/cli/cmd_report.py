@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from llmscaffold.core.cli.flags import Console, add_examples, add_shared, progress_on
+
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     """Register the `report` command."""
@@ -11,10 +13,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "report", help="write figures and a report (Markdown + HTML) of recorded runs",
         description="Read runs from the store and write the paper's figures (PNG and SVG), report.md and a "
                     "self-contained report.html with tables, significance tests, scene snapshots and, for each run, a "
-                    "replay (GIF) of the session with the tallest tower.",
+                    "replay (GIF) of the session with the tallest tower, into the folder --out (default: report). "
+                    "--seed draws the bootstrap resamples. --json prints the report's tables, figures and notes.",
     )
-    p.add_argument("--db", default="llmscaffold.db", help="run store (default: llmscaffold.db)")
-    p.add_argument("--out", default="report", help="output folder (default: report)")
+    add_shared(p, "db", "out", out={"default": "report"})
     p.add_argument("--runs", default=None, help="comma-separated run ids (default: every run with steps)")
     p.add_argument("--no-snapshots", action="store_true",
                    help="no physics rendering at all: neither scene snapshots nor replays")
@@ -25,7 +27,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--exact-steps", type=int, default=None,
                    help="compare reach of the tallest tower by this step (at most the run's last) with the exact "
                         "value (default: 10)")
-    p.add_argument("--seed", type=int, default=0, help="bootstrap seed (default: 0)")
+    add_shared(p, "seed", "json", "no_progress", "quiet")
+    add_examples(p, "llmscaffold report --db llmscaffold.db --out report/",
+                 "llmscaffold report --runs RUN1,RUN2 --no-snapshots --out report/",
+                 "llmscaffold report --json --quiet > report.json")
     p.set_defaults(func=run)
 
 
@@ -45,21 +50,27 @@ def run(args: argparse.Namespace) -> int:
                          exact_steps=10 if args.exact_steps is None else args.exact_steps, seed=args.seed)
     from llmscaffold.core.progress import bar, counter
 
-    with bar(None, "report", unit="part") as b:
+    with bar(None, "report", unit="part", enabled=progress_on(args)) as b:
         def tick(stage: str, done: int, total: int) -> None:
             b.set_description_str(f"report: {stage}")
             b.total = total
             b.update_to(done)
 
         result = build_report(args.db, args.out, opts, tick if counter(b) else None)
-    print(f"report: {result.html}")
-    print(f"markdown: {result.markdown}")
-    print(f"figures: {len(result.figures)} in {result.markdown.parent / 'figures'}")
+    console = Console(args)
+    console.result(f"report: {result.html}\nmarkdown: {result.markdown}")
+    console.note(f"figures: {len(result.figures)} in {result.markdown.parent / 'figures'}")
     if result.replays:
-        print(f"replays: {len(result.replays)} in {result.markdown.parent / 'replays'}")
+        console.note(f"replays: {len(result.replays)} in {result.markdown.parent / 'replays'}")
     for note in result.notes:
-        print(f"note: {note}")
+        console.note(f"note: {note}")
+    console.emit(report_json(result, args.db))
     return 0
+
+
+def report_json(result, db: str) -> dict:  # result: evals.report.ReportResult
+    """The --json document of a report: where it is, its runs, figures, notes and tables (report and reproduce)."""
+    return {"store": db, **result.model_dump(mode="json")}
 
 
 def _check_store_and_outputs(args: argparse.Namespace, run_ids: list[str] | None) -> None:

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from llmscaffold.core.cli.flags import Console, add_examples, add_shared, progress_on
+
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     """Register the `reproduce` command."""
@@ -12,7 +14,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         description="Run each preset of `llmscaffold experiments` with the LLM policy, and with the random "
                     "baseline where the paper compares with it, recording every step in --db (re-running "
                     "continues where it stopped), then write the report with the paper's reported outcomes "
-                    "beside this run's into --out.",
+                    "beside this run's into the folder --out (required unless --dry-run). --json prints the report's "
+                    "tables, figures and notes (with --dry-run: the plan).",
     )
     p.add_argument("--model", help="model of the llm policy (default: gpt-3.5-turbo, the paper's, when "
                                    "OPENAI_API_KEY is set; else local/smollm2, the embedded model; "
@@ -26,12 +29,14 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     from llmscaffold.core.cli.cmd_run import add_timeout_flag
 
     add_timeout_flag(p)
-    p.add_argument("--db", default="llmscaffold.db", help="run store (default: llmscaffold.db here)")
-    p.add_argument("--out", help="output folder of the report (required unless --dry-run)")
+    add_shared(p, "db", "out")
     p.add_argument("--dry-run", action="store_true",
                    help="print the plan (runs, model calls, cost where LiteLLM knows the price) and run nothing")
     p.add_argument("--no-snapshots", action="store_true", help="no scene snapshots in the report")
-    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    add_shared(p, "json", "no_progress", "quiet")
+    add_examples(p, "llmscaffold reproduce --out repro/",
+                 "llmscaffold reproduce --dry-run --model gpt-3.5-turbo",
+                 "llmscaffold reproduce --out repro/ --sessions 5 --mode symbolic --json --quiet > repro.json")
     p.set_defaults(func=run)
 
 
@@ -50,16 +55,18 @@ def run(args: argparse.Namespace) -> int:
     if not args.dry_run and not args.out:
         raise UserError("give --out DIR for the report (or --dry-run to print the plan)")
     runs = plan(args.model, args.sessions, args.mode, args.steps, client_flags(args))
+    console = Console(args)
     if args.dry_run:
-        for line in plan_lines(runs):
-            print(line)
+        console.result("\n".join(plan_lines(runs)))
+        console.emit({"plan": [r.model_dump(mode="json") for r in runs], "lines": plan_lines(runs)})
         return 0
     _check_outputs(args)
-    result = reproduce(runs, args.db, args.out, progress=not args.no_progress,
-                       say=lambda msg: print(f"reproduce: {msg}", flush=True), snapshots=not args.no_snapshots)
-    print(f"report: {result.html}")
-    print(f"markdown: {result.markdown}")
-    print(f"store: {args.db} ({len(result.runs)} runs)")
+    result = reproduce(runs, args.db, args.out, progress=progress_on(args),
+                       say=lambda msg: console.note(f"reproduce: {msg}"), snapshots=not args.no_snapshots)
+    console.result(f"report: {result.html}\nmarkdown: {result.markdown}\nstore: {args.db} ({len(result.runs)} runs)")
+    from llmscaffold.core.cli.cmd_report import report_json
+
+    console.emit(report_json(result, args.db))
     return 0
 
 

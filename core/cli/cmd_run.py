@@ -6,13 +6,17 @@ import argparse
 import json
 import sys
 
+from llmscaffold.core.cli.flags import add_examples, add_shared, progress_on
+
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     """Register the `run` command."""
     p = sub.add_parser(
         "run", help="run exploration sessions (paper presets exp1..exp6b or ad-hoc flags)",
         description="Run exploration sessions and record every step in the run store. "
-        "Flags override the preset's values. See `llmscaffold experiments` for the presets.",
+        "Flags override the preset's values. See `llmscaffold experiments` for the presets. --seed draws "
+        "each session's scene, object order and candidates (default: the preset's or the config's, else 0). "
+        "--json prints the run's summary.",
     )
     p.add_argument("preset", nargs="?", help="a paper experiment: exp1..exp5, exp6a, exp6b")
     p.add_argument("--config", metavar="FILE", help="an ExperimentConfig as .json or .toml (flags override it)")
@@ -22,7 +26,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--position-weights", help="sampling weights, a weight > 0 for every position, e.g. top=2,next=1")
     p.add_argument("--steps", type=int, help="interactions per session (default 10)")
     p.add_argument("--sessions", type=int, help="sessions (default 40)")
-    p.add_argument("--seed", type=int, help="run seed (default 0)")
+    add_shared(p, "seed", seed={"default": None})
     p.add_argument("--policy", help="llm (default), saycan (model score x symbolic feasibility), random, oracle, "
                                     "scripted, or a reference chooser over the candidates an LLM would see: first, "
                                     "oracle-no-sphere (-cone, -lying, -bridge, -topple, -order)")
@@ -53,7 +57,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="extra policy option (VALUE as JSON, else text), e.g. max_reasks=5; repeatable; "
                    "no credentials (they would be stored): use the provider's environment variable")
     p.add_argument("--name", help="label for an ad-hoc run (default: the preset's name or 'adhoc')")
-    p.add_argument("--db", default="llmscaffold.db", help="run store file (default: llmscaffold.db here)")
+    add_shared(p, "db")
     p.add_argument("--workers", type=int, default=1, help="worker processes (results do not depend on it)")
     add_executor_flags(p)
     p.add_argument("--resume", action="store_true",
@@ -62,8 +66,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="resume this run with its stored config (only --api-base and --timeout may change: the server)")
     p.add_argument("--takeover", action="store_true",
                    help="resume even though another live process holds the run (that process then stops)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.add_argument("--json", action="store_true", help="print a machine-readable summary")
+    add_shared(p, "json", "no_progress", "quiet")
+    add_examples(p, "llmscaffold run exp3 --policy random",
+                 "llmscaffold run exp3 --model local/smollm2 --workers 2",
+                 "llmscaffold run --resume --run RUN_ID --json --quiet")
     p.set_defaults(func=run)
 
 
@@ -305,7 +311,7 @@ def run(args: argparse.Namespace) -> int:
             _refuse_resume_of_nothing(store, config)
         run_id = run_experiment(
             config, store, workers=args.workers, resume=args.resume or args.run_id is not None,
-            progress=not args.no_progress, run_id=args.run_id, takeover=args.takeover,
+            progress=progress_on(args), run_id=args.run_id, takeover=args.takeover,
             executor=executor, rate_limit=limit,
         )
         summary = run_summary(store, run_id)

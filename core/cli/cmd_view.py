@@ -4,24 +4,31 @@ from __future__ import annotations
 
 import argparse
 
+from llmscaffold.core.cli.flags import Console, add_examples, add_shared, progress_on
+
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     """Register the `view` command."""
     p = sub.add_parser(
         "view", help="write an offline HTML viewer of recorded runs and bench results (snapshots, prompts, answers)",
-        description="Write DIR/index.html (no CDN) with snapshots beside it in DIR/img; arrow keys or j/k step. "
+        description="Write DIR/index.html (no CDN) into the folder --out, with snapshots beside it in DIR/img; "
+                    "arrow keys or j/k step. "
                     "The store's bench results are shown too: items by model, each choice with its physics label.",
     )
-    p.add_argument("--db", default="llmscaffold.db", help="run store file (default: llmscaffold.db here)")
+    add_shared(p, "db")
     p.add_argument("--run", dest="run_ids", action="append", metavar="RUN_ID",
                    help="run to show (repeatable; default: every run)")
-    p.add_argument("--out", required=True, help="output folder")
+    add_shared(p, "out", out={"required": True})
     p.add_argument("--no-snapshots", action="store_true", help="text only (no physics rendering)")
     p.add_argument("--max-snapshots", type=int, default=None, metavar="N",
                    help="render the snapshots of each run's first N steps only (default: every step; a 40-session "
                         "run takes about a minute on 2 cores)")
     p.add_argument("--workers", type=int, default=None, metavar="N",
                    help="processes rendering the snapshots (default: 2 when there are many)")
+    add_shared(p, "no_progress", "quiet")
+    add_examples(p, "llmscaffold view --out view/",
+                 "llmscaffold view --db llmscaffold.db --run RUN_ID --max-snapshots 20 --out view/",
+                 "llmscaffold view --no-snapshots --out view/")
     p.set_defaults(func=run)
 
 
@@ -48,7 +55,7 @@ def run(args: argparse.Namespace) -> int:
         for r in run_ids:
             if r not in known:
                 raise UserError(f"run {r} is not in {args.db}; its runs: {', '.join(known) or 'none'}")
-        with bar(None, "view", unit="item") as b:
+        with bar(None, "view", unit="item", enabled=progress_on(args)) as b:
             def tick(done: int, total: int) -> None:
                 b.total = total
                 b.update_to(done)
@@ -57,5 +64,5 @@ def run(args: argparse.Namespace) -> int:
                                 progress=tick if counter(b) else None, max_snapshots=args.max_snapshots,
                                 workers=args.workers)
         n_bench = len({r["bench_id"] for r in store.bench_results()})
-    print(f"wrote {page} ({len(run_ids)} runs, {n_bench} benches)")
+    Console(args).result(f"wrote {page} ({len(run_ids)} runs, {n_bench} benches)")
     return 0

@@ -188,3 +188,38 @@ def test_several_suites_name_the_best_model_per_suite(capsys):
     assert "Best model on tower-continue-v1:" in best
     for suite in ("sphere-top-v1", "tower-continue-v1"):
         assert json.loads(open(f"many/{suite}/summary.json").read())["suite"] == suite
+
+
+def test_json_carries_the_markdown_figures_of_every_suite(capsys):
+    from llmscaffold.evals.bench_report import _fmt
+
+    argv = ["bench", "sphere-top-v1,tower-continue-v1", "--models", "benchfake-smart,benchfake-first",
+            "--db", "b.db", "--out", "j", "--no-plot", "--json"]
+    assert main(argv) == 0
+    out, err = capsys.readouterr()
+    doc = json.loads(out)  # one document on stdout; the Markdown went to stderr
+    assert "# Bench sphere-top-v1" in err and "# Bench" not in out
+    assert [s["suite"] for s in doc["suites"]] == ["sphere-top-v1", "tower-continue-v1"] and doc["store"] == "b.db"
+    for s in doc["suites"]:
+        md = open(f"j/{s['suite']}/report.md").read()
+        assert s["new_answers"] + s["recorded_answers"] == sum(e["n"] for e in s["summary"]) > 0
+        for e in s["summary"]:  # each row of the table, figure by figure
+            cells = [e["model"], e["variant"], str(e["n"]), _fmt(e.get("hit")), _fmt(e.get("parse_ok")),
+                     _fmt(e.get("height_gain"), pct=False)]
+            assert "| " + " | ".join(cells) + " |" in md, cells
+        assert f"Best model on {s['suite']}: **{s['best']['model']}**" in md
+    assert doc["leaderboard"] == json.loads(open("j/leaderboard.json").read())
+    assert main([*argv, "--quiet"]) == 0
+    out, err = capsys.readouterr()
+    again = json.loads(out)
+    assert err == "" and [s["new_answers"] for s in again["suites"]] == [0, 0]
+    assert [s["summary"] for s in again["suites"]] == [s["summary"] for s in doc["suites"]]
+
+
+def test_list_json_and_quiet_keep_only_the_result(capsys):
+    assert main(["bench", "--list", "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)["suites"]
+    assert {"sphere-top-v1", "gen-cone-apex-v1"} <= {r["id"] for r in rows}
+    assert main(["bench", "sphere-top-v1", "--models", "benchfake-first", "--db", "q.db", "--no-plot", "--quiet"]) == 0
+    out, err = capsys.readouterr()
+    assert out.startswith("# Bench sphere-top-v1") and "new answers" not in out and err == ""

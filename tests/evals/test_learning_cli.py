@@ -80,3 +80,20 @@ def test_help_does_not_import_scikit_learn():
             "print([m for m in ('sklearn', 'matplotlib') if m in sys.modules])")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"
+
+
+def test_json_carries_the_figures_of_learn_md(db, tmp_path, capsys):
+    assert _learn(db, "--sizes", "20,40", "--out", "j", "--json", "--quiet") == 0
+    out, err = capsys.readouterr()
+    doc = json.loads(out)
+    assert err == "" and doc["sizes"] == [20, 40] and [r["label"] for r in doc["runs"]] == ["random", "oracle"]
+    assert doc == {**doc, **json.loads((tmp_path / "j" / "results.json").read_text())}  # results.json, all of it
+    md = (tmp_path / "j" / "learn.md").read_text()
+    assert len(doc["tables"]) == md.count("\n|---") >= 4
+    for t in doc["tables"]:
+        for row in t["rows"]:
+            assert "| " + " | ".join(row) + " |" in md, row
+    whole = doc["tables"][0]
+    assert whole["section"].startswith("Whole effect right") and len(whole["rows"]) >= 2
+    ceiling = next(t for t in doc["tables"] if t["section"] == "Every target at the largest N")["rows"][-1]
+    assert ceiling[0] == "symbolic model (ceiling)" and ceiling[1] == f"{doc['ceiling'][doc['tables'][1]['headers'][1]]:.3f}"

@@ -160,3 +160,27 @@ def test_prompt_variant_comparison_and_paper_counts(tmp_path):
     assert "exp2 random" in md and "random 1/40" in md
     section = md.split("## exp4")[0]
     assert "exp2 random" in section.split("## exp2")[1]
+
+
+def test_cli_report_json_carries_the_markdown_tables(db, tmp_path, capsys):
+    import json
+
+    path, *_ = db
+    assert main(["report", "--db", str(path), "--out", str(tmp_path / "o"), "--no-snapshots", "--no-exact",
+                 "--json"]) == 0
+    out, err = capsys.readouterr()
+    doc = json.loads(out)  # one document, nothing else on stdout
+    assert "report.html" in err  # the human lines went to stderr
+    md = (tmp_path / "o" / "report.md").read_text()
+    assert doc["markdown"] == str(tmp_path / "o" / "report.md") and len(doc["runs"]) == 2
+    assert len(doc["tables"]) == md.count("\n|---") >= 3  # every table of the Markdown, no other
+    for t in doc["tables"]:
+        assert t["section"] and "| " + " | ".join(t["headers"]) + " |" in md
+        for row in t["rows"]:
+            assert "| " + " | ".join(c.replace("|", "\\|") for c in row) + " |" in md, row
+    runs = next(t for t in doc["tables"] if t["section"] == "Runs")
+    assert len(runs["rows"]) == 2 and any(re.search(r"\d\.\d", c) for c in runs["rows"][0])
+    assert main(["report", "--db", str(path), "--out", str(tmp_path / "o"), "--no-snapshots", "--no-exact",
+                 "--json", "--quiet"]) == 0
+    out, err = capsys.readouterr()
+    assert json.loads(out)["tables"] == doc["tables"] and err == ""
