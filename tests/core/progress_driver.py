@@ -21,6 +21,11 @@ def commands(d: Path) -> list[tuple[str, list[str]]]:
         ("bench", ["bench", "sphere-top-v1", "--models", "drivefake", "--db", str(d / "b.db"), "--out", str(d / "bo")]),
         # a small test set (3 items per cell, not 30): the bar is what is tested, not the learner
         ("learn", ["learn", "--db", db, "--out", str(d / "learn"), "--sizes", "5", "--seeds", "1", "--per-cell", "3"]),
+        # the same commands asked for no bar: none, even on a terminal
+        ("run_quiet", ["run", "--objects", "3 cubes", "--policy", "random", "--mode", "symbolic", "--sessions", "2",
+                       "--steps", "3", "--seed", "2", "--db", db, "--quiet"]),
+        ("bench_off", ["bench", "sphere-top-v1", "--models", "drivefake", "--db", str(d / "b2.db"), "--out",
+                       str(d / "bo2"), "--no-progress"]),
     ]
 
 

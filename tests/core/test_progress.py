@@ -16,6 +16,8 @@ import pytest
 
 DRIVER = Path(__file__).with_name("progress_driver.py")
 NAMES = ("run", "replay", "view", "report", "bench", "learn")
+OFF = ("run_quiet", "bench_off")
+"""Driver sections run with --quiet or --no-progress."""
 # What tqdm draws: a percentage and bar, or a count with a rate ("12step [00:01, 9.1step/s]"), redrawn with \r
 BAR = re.compile(r"\d+%\||\d+(?:step|picture|item|part|answer|fit)s? \[")
 
@@ -67,9 +69,11 @@ def tty_run(tmp_path_factory):
 def test_each_long_command_draws_a_bar_on_a_terminal(tty_run):
     err, _ = tty_run
     sections = _sections(err)
-    assert set(sections) == set(NAMES)
+    assert set(sections) == {*NAMES, *OFF}
     for name in NAMES:
         assert BAR.search(sections[name]), (name, sections[name][-300:])
+    for name in OFF:  # --quiet and --no-progress: no bar, even on a terminal
+        assert not BAR.search(sections[name]) and "\x1b[" not in sections[name], (name, sections[name][-300:])
 
 
 def test_stdout_stays_clean_while_stderr_is_a_terminal(tty_run):
