@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import csv
 import json
+import os
 import subprocess
 import sys
 from collections import Counter
@@ -51,22 +53,45 @@ def test_min_detectable_difference():
     assert min_detectable_difference(400, 0.3) < min_detectable_difference(100, 0.3)
 
 
-def _bench(tmp_path, *extra):
-    cmd = [sys.executable, "-m", "llmscaffold.core.cli.main", "bench", "gen-sphere-top-v1", "--models", "echo",
+CONE_APEX_20_SEED_1 = [
+    "cone-apex-0013", "cone-apex-0020", "cone-apex-0037", "cone-apex-0067", "cone-apex-0072", "cone-apex-0081",
+    "cone-apex-0087", "cone-apex-0090", "cone-apex-0111", "cone-apex-0125", "cone-apex-0159", "cone-apex-0160",
+    "cone-apex-0165", "cone-apex-0179", "cone-apex-0182", "cone-apex-0183", "cone-apex-0194", "cone-apex-0196",
+    "cone-apex-0230", "cone-apex-0244",
+]
+"""`bench gen-cone-apex-v1 --items 20 --seed 1` as first drawn: a change of the sampler or the suite shows here."""
+
+
+def test_the_sample_is_the_same_in_every_process():
+    suite = load_suite("gen-cone-apex-v1")
+    assert sample_ids(suite.items, 20, 1, suite.name) == CONE_APEX_20_SEED_1
+    code = ("from llmscaffold.evals.sampling import sample_ids; from llmscaffold.evals.suite import load_suite; "
+            "s = load_suite('gen-cone-apex-v1'); print(','.join(sample_ids(s.items, 20, 1, s.name)))")
+    # another process, whose str hashes differ from this one's: the sample may not
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True,
+                         env={**os.environ, "PYTHONHASHSEED": "1"})
+    assert out.stdout.strip().split(",") == CONE_APEX_20_SEED_1
+
+
+def _bench(tmp_path, *extra, suite="gen-sphere-top-v1"):
+    cmd = [sys.executable, "-m", "llmscaffold.core.cli.main", "bench", suite, "--models", "echo",
            "--db", str(tmp_path / "b.db"), "--no-plot", *extra]
     return subprocess.run(cmd, capture_output=True, text=True, cwd=tmp_path, timeout=300)
 
 
 def test_bench_items_then_full_run_reuses_the_sample(tmp_path):
-    out = _bench(tmp_path, "--items", "12", "--out", str(tmp_path / "s"))
+    # the issue's example: 20 items asked, stratified; the following full run asks only the other 230
+    out = _bench(tmp_path, "--items", "20", "--seed", "1", "--out", str(tmp_path / "s"), suite="gen-cone-apex-v1")
     assert out.returncode == 0, out.stderr
-    assert "12 new answers" in out.stdout and "stratified sample of 12 of 250 items (seed 0)" in out.stdout
+    assert "20 new answers" in out.stdout and "stratified sample of 20 of 250 items (seed 1)" in out.stdout
     summary = json.loads((tmp_path / "s" / "summary.json").read_text())
-    assert summary["sample"].startswith("stratified sample of 12")
-    assert "Items: stratified sample of 12 of 250" in (tmp_path / "s" / "report.md").read_text()
-    full = _bench(tmp_path, "--out", str(tmp_path / "f"))
+    assert summary["sample"].startswith("stratified sample of 20")
+    assert "Items: stratified sample of 20 of 250" in (tmp_path / "s" / "report.md").read_text()
+    with open(tmp_path / "s" / "results.csv", newline="") as fh:
+        assert sorted({r["item_id"] for r in csv.DictReader(fh)}) == CONE_APEX_20_SEED_1
+    full = _bench(tmp_path, "--out", str(tmp_path / "f"), suite="gen-cone-apex-v1")
     assert full.returncode == 0, full.stderr
-    assert "238 new answers, 12 already recorded" in full.stdout
+    assert "230 new answers, 20 already recorded" in full.stdout
 
 
 def test_bench_items_refuses_bad_counts(tmp_path):
