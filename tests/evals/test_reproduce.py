@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import pytest
 
 from llmscaffold.backends.fakes import ScriptedBackend
@@ -46,8 +48,12 @@ def test_dry_run_prints_the_plan_and_the_cost(tmp_path, capsys, monkeypatch):
     assert main(["reproduce", "--dry-run", "--model", "gpt-3.5-turbo", "--sessions", "2"]) == 0
     out = capsys.readouterr().out
     assert "180 model calls" in out and "cost: about $" in out
-    assert main(["reproduce", "--dry-run", "--model", "openai/no-such-model"]) == 0
-    assert "LiteLLM has no price for openai/no-such-model" in capsys.readouterr().out
+    assert main(["reproduce", "--dry-run", "--model", "openai/no-such-model", "--json"]) == 0
+    out, err = capsys.readouterr()
+    plan = json.loads(out)  # the plan as JSON on stdout, its lines on stderr
+    assert "LiteLLM has no price for openai/no-such-model" in err and err.splitlines() == plan["lines"]
+    assert len(plan["plan"]) == len(reproduce.plan("openai/no-such-model", None, None, None))
+    assert {r["config"]["model"] for r in plan["plan"] if r["policy"] == "llm"} == {"openai/no-such-model"}
     assert not (tmp_path / "r.db").exists()
 
 
@@ -75,7 +81,14 @@ def test_reproduce_records_resumes_and_reports(tmp_path, capsys):
         first = {r.run_id: r.n_steps for r in store.runs()}
     assert len(first) == len(reproduce.plan("reproduce-pick", 1, "symbolic", 2)) and set(first.values()) == {2}
     # a re-run continues the recorded runs: no new run, no step repeated
-    assert main(_args(tmp_path, "--model", "reproduce-pick")) == 0
+    capsys.readouterr()
+    assert main(_args(tmp_path, "--model", "reproduce-pick", "--json")) == 0
+    doc = json.loads(capsys.readouterr().out)  # the report's tables, as report.md shows them
+    assert set(doc["runs"]) == set(first) and doc["markdown"] == str(out / "report.md")
+    ref = next(t for t in doc["tables"] if t["section"] == "The paper's reported outcomes beside ours")
+    assert any("LLM reaches 5 in 8 of 40 sessions" in c for row in ref["rows"] for c in row)
+    for row in (row for t in doc["tables"] for row in t["rows"]):
+        assert "| " + " | ".join(c.replace("|", "\\|") for c in row) + " |" in md, row
     with RunStore(tmp_path / "r.db") as store:
         assert {r.run_id: r.n_steps for r in store.runs()} == first
         ask = next(r for r in store.runs() if r.config["name"] == "exp6a-ask")
