@@ -12,7 +12,7 @@ SHARED: dict[str, dict[str, Any]] = {
     "db": {"flags": ("--db",), "default": "llmscaffold.db", "metavar": "FILE",
            "help": "run store file (default: %(default)s)"},
     "out": {"flags": ("--out",), "metavar": "DIR",
-            "help": "where the results go (the description above says what is written there, and the default)"},
+            "help": "where the results go (what is written there, and any default: see the description above)"},
     "json": {"flags": ("--json",), "action": "store_true",
              "help": "print the result as one JSON document on stdout; human text goes to stderr"},
     "no_progress": {"flags": ("--no-progress",), "action": "store_true",
