@@ -85,8 +85,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     g.add_argument("--condition", help="e.g. 'policy=llm,height>=2,sphere'")
     g.add_argument("--limit", type=int, help="at most this many states")
     add_examples(p, "llmscaffold bench sphere-top-v1 --models local/smollm2,gpt-4o-mini --variants interesting,tower",
-                 "llmscaffold bench gen-cone-apex-v1 --models echo --items 20 --seed 1",
-                 "llmscaffold bench generated --models random,oracle --items 40 --json --quiet > bench.json")
+                 "llmscaffold bench generated --models random,first,oracle,local/gemma3-270m --items 40",
+                 "llmscaffold bench gen-cone-apex-v1 --models local/smollm2 --items 20 --seed 1 --json > bench.json")
     p.set_defaults(func=run)
 
 

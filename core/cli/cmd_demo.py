@@ -24,7 +24,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--model", default="local/smollm2", help="model for the llm policy (default: local/smollm2)")
     p.add_argument("--no-llm", action="store_true", help="run the random baseline only")
     add_shared(p, "seed", "no_progress", "quiet")
-    add_examples(p, "llmscaffold demo", "llmscaffold demo --out demo-out --sessions 5",
+    add_examples(p, "llmscaffold demo --out demo-out", "llmscaffold demo --sessions 5 --seed 1",
                  "llmscaffold demo --no-llm --mode symbolic --quiet")
     p.set_defaults(func=run)
 

@@ -31,8 +31,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--object-order", default=None,
                    help="order of objects in the scene sentence, as indices, e.g. 2,0,1,3,4")
     add_examples(p, "llmscaffold describe STATE.json",
-                 "llmscaffold describe STATE.json --variant interesting --candidates 5 --seed 3",
-                 "llmscaffold describe - --json < STATE.json")
+                 "llmscaffold describe STATE.json --json",
+                 "llmscaffold describe - --variant interesting --candidates 5 --seed 3 < STATE.json")
     p.set_defaults(func=run)
 
 

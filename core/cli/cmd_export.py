@@ -19,8 +19,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     add_shared(p, "db")
     p.add_argument("--run", dest="run_id", metavar="RUN_ID", help="run to export (default: the latest run)")
     add_shared(p, "out", "json", "quiet", out={"required": True, "metavar": "FILE"})
-    add_examples(p, "llmscaffold export --out data.jsonl",
-                 "llmscaffold export --run RUN_ID --out data.parquet",
+    add_examples(p, "llmscaffold export --run RUN_ID --out data.parquet",
                  "llmscaffold export --db runs.db --out data.jsonl --json")
     p.set_defaults(func=run)
 

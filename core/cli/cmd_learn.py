@@ -32,8 +32,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--per-cell", type=int, default=30,
                    help="test items per (tower height, affordance category) cell (default: 30)")
     add_shared(p, "out", "json", "no_progress", "quiet", out={"default": "learn"})
-    add_examples(p, "llmscaffold learn --db llmscaffold.db --out learn/",
-                 "llmscaffold learn --runs RUN1,RUN2 --sizes 50,100,200 --seeds 3 --out learn/",
+    add_examples(p, "llmscaffold learn --db llmscaffold.db --seeds 3 --out learn/",
+                 "llmscaffold learn --runs RUN1,RUN2 --sizes 50,100,200 --out learn-two/",
                  "llmscaffold learn --test learn/testset.jsonl --json --quiet > learn.json")
     p.set_defaults(func=run)
 

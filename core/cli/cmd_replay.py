@@ -25,8 +25,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--workers", type=int, default=None, metavar="N",
                    help="processes rendering the frames (default: 2 for a long session, 1 for a short one)")
     add_shared(p, "no_progress", "quiet")
-    add_examples(p, "llmscaffold replay --out session.gif",
-                 "llmscaffold replay --db llmscaffold.db --run RUN_ID --session 3 --out s3.gif",
+    add_examples(p, "llmscaffold replay --db llmscaffold.db --session 3 --out s3.gif",
+                 "llmscaffold replay --run RUN_ID --out tallest.gif",
                  "llmscaffold replay --session 0 --no-motion --size 320x240 --out s0.mp4")
     p.set_defaults(func=run)
 

@@ -29,7 +29,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                         "value (default: 10)")
     add_shared(p, "seed", "json", "no_progress", "quiet")
     add_examples(p, "llmscaffold report --db llmscaffold.db --out report/",
-                 "llmscaffold report --runs RUN1,RUN2 --no-snapshots --out report/",
+                 "llmscaffold report --runs RUN1,RUN2 --no-snapshots --out report-two/",
                  "llmscaffold report --json --quiet > report.json")
     p.set_defaults(func=run)
 

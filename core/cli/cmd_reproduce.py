@@ -34,7 +34,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="print the plan (runs, model calls, cost where LiteLLM knows the price) and run nothing")
     p.add_argument("--no-snapshots", action="store_true", help="no scene snapshots in the report")
     add_shared(p, "json", "no_progress", "quiet")
-    add_examples(p, "llmscaffold reproduce --out repro/",
+    add_examples(p, "llmscaffold reproduce --out repro/ --mode symbolic",
                  "llmscaffold reproduce --dry-run --model gpt-3.5-turbo",
                  "llmscaffold reproduce --out repro/ --sessions 5 --mode symbolic --json --quiet > repro.json")
     p.set_defaults(func=run)

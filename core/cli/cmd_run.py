@@ -68,8 +68,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="resume even though another live process holds the run (that process then stops)")
     add_shared(p, "json", "no_progress", "quiet")
     add_examples(p, "llmscaffold run exp3 --policy random",
-                 "llmscaffold run exp3 --model local/smollm2 --workers 2",
-                 "llmscaffold run --resume --run RUN_ID --json --quiet")
+                 "llmscaffold run exp6b --model gpt-3.5-turbo --workers 4",
+                 "llmscaffold run exp3 --resume --json --quiet")
     p.set_defaults(func=run)
 
 

@@ -26,8 +26,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--workers", type=int, default=None, metavar="N",
                    help="processes rendering the snapshots (default: 2 when there are many)")
     add_shared(p, "no_progress", "quiet")
-    add_examples(p, "llmscaffold view --out view/",
-                 "llmscaffold view --db llmscaffold.db --run RUN_ID --max-snapshots 20 --out view/",
+    add_examples(p, "llmscaffold view --db llmscaffold.db --out view/",
+                 "llmscaffold view --run RUN_ID --max-snapshots 20 --out view-one/",
                  "llmscaffold view --no-snapshots --out view/")
     p.set_defaults(func=run)
 
