@@ -13,7 +13,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "demo", help="run a small experiment (random vs the embedded local model) and plot it",
         description="Run the paper's experiment 1 (4 cubes; top, next) with the random baseline and the "
                     "embedded local model local/smollm2 into OUT/demo.db, then write the report and its plots "
-                    "in the folder --out (default: demo-out). --seed is the runs' seed. Without the 'local' extra only the "
+                    "in the folder --out (default: demo-out). --seed is the runs' seed. --json prints the runs and the "
+                    "report's tables, figures and notes. Without the 'local' extra only the "
                     "random baseline runs.",
     )
     add_shared(p, "out", out={"default": "demo-out"})
@@ -23,9 +24,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="execution fidelity (default: kinematic)")
     p.add_argument("--model", default="local/smollm2", help="model for the llm policy (default: local/smollm2)")
     p.add_argument("--no-llm", action="store_true", help="run the random baseline only")
-    add_shared(p, "seed", "no_progress", "quiet")
+    add_shared(p, "seed", "json", "no_progress", "quiet")
     add_examples(p, "llmscaffold demo --out demo-out", "llmscaffold demo --sessions 5 --seed 1",
-                 "llmscaffold demo --no-llm --mode symbolic --quiet")
+                 "llmscaffold demo --no-llm --mode symbolic --json --quiet > demo.json")
     p.set_defaults(func=run)
 
 
@@ -44,4 +45,9 @@ def run(args: argparse.Namespace) -> int:
     if res.local_model is None and res.skipped_reason and not args.no_llm:
         console.note("note: only the random baseline ran; install the 'local' extra to compare with the local model")
     console.note(f"done in {res.seconds:.0f} s")
+    from llmscaffold.core.cli.cmd_report import report_json
+
+    # the report's own "runs" (its run ids) gives way to the demo's, named by policy
+    console.emit({**report_json(res.report, str(res.db)), "runs": res.runs, "plot": res.plot,
+                  "local_model": res.local_model, "skipped_reason": res.skipped_reason, "seconds": res.seconds})
     return 0

@@ -20,7 +20,7 @@ APPLIES = {
     "bench":       "db  out json no_progress quiet seed",
     "report":      "db  out json no_progress quiet seed",
     "export":      "db  out json             quiet",
-    "demo":        "    out      no_progress quiet seed",
+    "demo":        "    out json no_progress quiet seed",
     "learn":       "db  out json no_progress quiet",
     "replay":      "db  out      no_progress quiet",
     "reproduce":   "db  out json no_progress quiet",
@@ -28,7 +28,7 @@ APPLIES = {
 }
 """Which shared flags each command takes."""
 
-FIGURES = ("bench", "report", "learn", "reproduce")
+FIGURES = ("bench", "report", "learn", "reproduce", "demo")
 """Commands that compute figures: each prints them as JSON with --json."""
 
 

@@ -2,11 +2,18 @@
 
 from __future__ import annotations
 
+import json
+
 import pytest
 
 from llmscaffold.core.cli.main import main
 from llmscaffold.core.store import RunStore
 from llmscaffold.evals import demo
+
+
+def _md_row(cells):
+    """A table row as report.md writes it."""
+    return "| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |"
 
 
 def _args(out, *extra):
@@ -34,10 +41,15 @@ def test_demo_without_local_model_runs_random_and_says_how_to_install(tmp_path, 
 def test_demo_again_reuses_recorded_runs(tmp_path, capsys):
     assert main(_args(tmp_path / "d", "--no-llm")) == 0
     first = capsys.readouterr().out
-    assert main(_args(tmp_path / "d", "--no-llm")) == 0
-    second = capsys.readouterr().out
+    assert main(_args(tmp_path / "d", "--no-llm", "--json")) == 0
+    second, err = capsys.readouterr()
     run_line = [line for line in first.splitlines() if line.startswith("run random:")]
-    assert run_line and run_line[0] in second
+    assert run_line and run_line[0] in err  # the human lines on stderr, the JSON on stdout
+    doc = json.loads(second)
+    assert doc["runs"] == {"random": run_line[0].split(": ")[1]} and doc["store"] == str(tmp_path / "d" / "demo.db")
+    md = (tmp_path / "d" / "report.md").read_text()
+    assert doc["tables"] and all(_md_row(t["headers"]) in md and all(_md_row(r) in md for r in t["rows"])
+                                 for t in doc["tables"])
     with RunStore(tmp_path / "d" / "demo.db") as store:
         assert len(store.runs()) == 1
     assert "install the 'local' extra" not in first  # --no-llm is a choice, not a missing install
