@@ -13,7 +13,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "describe", help="print the prompt a model sees for a state (or its relations as JSON)",
         description="Print the user prompt for a state: the objects sentence, one line per relation "
                     "and numbered candidate actions. STATE.json: {\"objects\": [{\"shape\": \"cube\", "
-                    "\"color\": \"red\", \"size\": 0.05}, ...], \"poses\": [[x, y, z, qx, qy, qz, qw], ...]}. --seed draws the candidates.",
+                    "\"color\": \"red\", \"size\": 0.05}, ...], \"poses\": [[x, y, z, qx, qy, qz, qw], ...]}. "
+                    "--seed draws the candidates; --json prints objects, relations, stacks and tower height instead.",
     )
     p.add_argument("state", metavar="STATE.json", help="the state file (minimal form); - reads stdin")
     add_shared(p, "json")

@@ -14,8 +14,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         description="Train a gradient-boosted effect model (scikit-learn, extra 'learn') on the first N transitions "
                     "of each run, N equal across runs, over several seeds; test all on one held-out set stratified "
                     "over tower heights and affordance categories, beside the symbolic model's score (the ceiling). "
-                    "Writes learn.md, learn.html, results.json, testset.jsonl and figures/ into the folder --out (default: "
-                    "learn). --json prints the report's figures (results.json) and its tables.",
+                    "Writes learn.md, learn.html, results.json, testset.jsonl and figures/ into the folder --out "
+                    "(default: learn). --json prints the report's figures (results.json) and its tables.",
     )
     add_shared(p, "db")
     p.add_argument("--runs", default=None,

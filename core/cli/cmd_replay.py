@@ -12,8 +12,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "replay", help="render a recorded session as a GIF or MP4 (before/after each step, the arm's motion)",
         description="Rebuild each step's recorded scenes and render them, captioned with the action and the "
-                    "tower height; in arm mode the arm's motion is re-enacted from each step's recorded start. Writes the "
-                    "file --out (.gif, or .mp4 with imageio-ffmpeg).",
+                    "tower height; in arm mode the arm's motion is re-enacted from each step's recorded start. "
+                    "Writes the file --out (.gif, or .mp4 with imageio-ffmpeg).",
     )
     add_shared(p, "db")
     p.add_argument("--run", dest="run_id", metavar="RUN_ID", help="run to replay (default: the latest run)")
