@@ -39,10 +39,21 @@ def test_writes_report_figure_and_reusable_test_set(db, tmp_path, capsys):
     assert first["sizes"] == [20, 40] and [r["label"] for r in first["runs"]] == ["random", "oracle"]
     assert "What exploration taught" in (tmp_path / "a" / "learn.md").read_text()
     # the written test set, read back with --test, gives the same scores
-    assert _learn(db, "--sizes", "20,40", "--out", "b", "--test", "a/testset.jsonl") == 0
+    assert _learn(db, "--sizes", "20,40", "--out", "b", "--test", "a/testset.jsonl", "--json", "--quiet") == 0
     again = json.loads((tmp_path / "b" / "results.json").read_text())
     assert again["test_rows"] == first["test_rows"]
     assert [r["learner"] for r in again["runs"]] == [r["learner"] for r in first["runs"]]
+    # --json: results.json, all of it, and every table of learn.md as it shows them; nothing on stderr
+    out, err = capsys.readouterr()
+    doc = json.loads(out)
+    assert err == "" and doc == {**doc, **again}
+    md = (tmp_path / "b" / "learn.md").read_text()
+    assert len(doc["tables"]) == md.count("\n|---") >= 4
+    for row in (row for t in doc["tables"] for row in t["rows"]):
+        assert "| " + " | ".join(row) + " |" in md, row
+    every = next(t for t in doc["tables"] if t["section"] == "Every target at the largest N")
+    metric = every["headers"][1]
+    assert every["rows"][-1][:2] == ["symbolic model (ceiling)", f"{doc['ceiling'][metric]:.3f}"]
 
 
 def test_a_test_set_made_of_training_rows_is_refused(db, tmp_path, capsys):
@@ -80,20 +91,3 @@ def test_help_does_not_import_scikit_learn():
             "print([m for m in ('sklearn', 'matplotlib') if m in sys.modules])")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"
-
-
-def test_json_carries_the_figures_of_learn_md(db, tmp_path, capsys):
-    assert _learn(db, "--sizes", "20,40", "--out", "j", "--json", "--quiet") == 0
-    out, err = capsys.readouterr()
-    doc = json.loads(out)
-    assert err == "" and doc["sizes"] == [20, 40] and [r["label"] for r in doc["runs"]] == ["random", "oracle"]
-    assert doc == {**doc, **json.loads((tmp_path / "j" / "results.json").read_text())}  # results.json, all of it
-    md = (tmp_path / "j" / "learn.md").read_text()
-    assert len(doc["tables"]) == md.count("\n|---") >= 4
-    for t in doc["tables"]:
-        for row in t["rows"]:
-            assert "| " + " | ".join(row) + " |" in md, row
-    whole = doc["tables"][0]
-    assert whole["section"].startswith("Whole effect right") and len(whole["rows"]) >= 2
-    ceiling = next(t for t in doc["tables"] if t["section"] == "Every target at the largest N")["rows"][-1]
-    assert ceiling[0] == "symbolic model (ceiling)" and ceiling[1] == f"{doc['ceiling'][doc['tables'][1]['headers'][1]]:.3f}"

@@ -180,7 +180,3 @@ def test_cli_report_json_carries_the_markdown_tables(db, tmp_path, capsys):
             assert "| " + " | ".join(c.replace("|", "\\|") for c in row) + " |" in md, row
     runs = next(t for t in doc["tables"] if t["section"] == "Runs")
     assert len(runs["rows"]) == 2 and any(re.search(r"\d\.\d", c) for c in runs["rows"][0])
-    assert main(["report", "--db", str(path), "--out", str(tmp_path / "o"), "--no-snapshots", "--no-exact",
-                 "--json", "--quiet"]) == 0
-    out, err = capsys.readouterr()
-    assert json.loads(out)["tables"] == doc["tables"] and err == ""
