@@ -108,6 +108,11 @@ class ActionSampler:
             raise UserError(f"positions must be distinct and non-empty, got {list(self.positions)}")
         if self.weights is not None:
             object.__setattr__(self, "weights", check_weights(self.positions, self.weights))
+        # sample() runs for every candidate of every step: its thresholds are computed once
+        probs = self.position_probs()
+        object.__setattr__(self, "_thresholds", tuple(self._cumulative()))
+        # rounding can leave the last cumulative sum just under 1: fall back to a drawable position
+        object.__setattr__(self, "_fallback", [p for p, w in probs.items() if w > 0][-1])
 
     def __hash__(self) -> int:
         return hash((self.positions, tuple(sorted((self.weights or {}).items()))))
@@ -142,13 +147,12 @@ class ActionSampler:
             target += 1
         source, target = pick[source], pick[target]
         u = float(rng.random())
-        # rounding can leave the last cumulative sum just under 1: fall back to a drawable position
-        position = [p for p, w in self.position_probs().items() if w > 0][-1]
-        for pos, cum in zip(self.positions, self._cumulative()):
+        position = self._fallback  # type: ignore[attr-defined]
+        for pos, cum in zip(self.positions, self._thresholds):  # type: ignore[attr-defined]
             if u < cum:
                 position = pos
                 break
-        return Action(source=source, target=target, position=position)
+        return _action(source, target, position)
 
     def all_actions(self, n_objects: int) -> list[Action]:
         """Every action with a position this sampler can draw (any weight), in a fixed order."""
@@ -168,6 +172,18 @@ class ActionSampler:
         pair = 1.0 / (n_objects * (n_objects - 1))
         probs = self.position_probs()
         return {a: pair * probs[a.position] for a in self.all_actions(n_objects)}
+
+
+_ACTIONS: dict[tuple[int, int, str], Action] = {}
+
+
+def _action(source: int, target: int, position: str) -> Action:
+    """The Action (immutable, so one instance serves every draw of it)."""
+    key = (source, target, position)
+    action = _ACTIONS.get(key)
+    if action is None:
+        action = _ACTIONS[key] = Action(source=source, target=target, position=position)  # type: ignore[arg-type]
+    return action
 
 
 def on_table(state: SceneState) -> list[int] | None:

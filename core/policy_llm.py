@@ -171,6 +171,12 @@ class LLMPolicy:
                                 mode=self.config.candidate_mode, effect_model=self._effect_model)
         return order_candidates(rng, cands, self.config.candidate_order)
 
+    def offer(self, obs: Observation) -> tuple[list[int] | None, list[Action]]:
+        """The object order and the candidates the first prompt for obs shows (drawn as choose draws them)."""
+        rng = np.random.default_rng(obs.seed)
+        order = self._object_order(rng, len(obs.state.objects))
+        return order, self._candidates(rng, obs)
+
     def asks_new_sets(self) -> bool:
         """Whether answers may ask for a different set (the option, else the variant)."""
         if self.config.new_set is not None:

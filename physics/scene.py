@@ -8,7 +8,8 @@ from typing import Any, Sequence
 import numpy as np
 
 from llmscaffold.core.types import (
-    SPAWN_X, SPAWN_Y, TABLE_TOP_Z, TABLE_X, TABLE_Y, ObjectSpec, Pose, UserError,
+    SPAWN_X, SPAWN_Y, TABLE_TOP_Z, TABLE_X, TABLE_Y, ObjectSpec, Pose, SceneState, UserError, WorldConfig,
+    session_objects,
 )
 from llmscaffold.symbolic.geometry import extents, shape_table
 
@@ -179,6 +180,21 @@ def spawn_poses(rng: np.random.Generator, objects: Sequence[ObjectSpec],
         f"cannot place {n} objects {min_spacing} m apart in the spawn area "
         f"x {SPAWN_X}, y {SPAWN_Y}; use fewer objects or a smaller min_spacing"
     )
+
+
+def initial_state(config: WorldConfig, seed: int, rng: np.random.Generator | None = None) -> SceneState:
+    """The scene World.reset(seed) builds, computed without a simulator (objects, order and poses).
+
+    rng: the Generator seeded with `seed` to draw the poses from (World.reset keeps drawing from it).
+    """
+    seed = int(seed)
+    objects = tuple(config.objects)
+    if config.object_order == "random":
+        # a stream of its own, so the poses drawn from the seed stay those of a fixed order
+        order = np.random.default_rng([seed, 2]).permutation(len(objects))
+        objects = session_objects(objects, [int(i) for i in order])
+    poses = spawn_poses(np.random.default_rng(seed) if rng is None else rng, objects, config.min_spacing)
+    return SceneState(objects=objects, poses=poses)
 
 
 def on_table(pose: Pose, spec: ObjectSpec) -> bool:

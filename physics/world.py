@@ -11,13 +11,12 @@ import numpy as np
 
 from llmscaffold.core.types import (
     TABLE_TOP_Z, TABLE_X, TABLE_Y, Action, Outcome, OutcomeStatus, SceneState, UserError, WorldConfig,
-    session_objects,
 )
 from llmscaffold.physics import placement as pl
 from llmscaffold.physics.kinematics import IK_POS_TOL, down_rotation
 from llmscaffold.physics.robot import Robot, Sim
 from llmscaffold.physics.scene import (
-    DT, bounds, build_static, configure, create_object, on_table, spawn_poses, yaw_of,
+    DT, bounds, build_static, configure, create_object, initial_state, on_table, yaw_of,
 )
 from llmscaffold.symbolic.geometry import GRIP_MAX_WIDTH, inner_radius, too_wide
 
@@ -91,14 +90,9 @@ class World:
         (and, with object_order random, which object takes which index)."""
         self.seed = int(seed)
         self.rng = np.random.default_rng(self.seed)
-        objects = self._given
-        if self.config.object_order == "random":
-            # a stream of its own, so the poses drawn from the seed stay those of a fixed order
-            order = np.random.default_rng([self.seed, 2]).permutation(len(objects))
-            objects = session_objects(objects, [int(i) for i in order])
-        self.config = self.config.model_copy(update={"objects": objects})
-        poses = spawn_poses(self.rng, objects, self.config.min_spacing)
-        self._build(SceneState(objects=objects, poses=poses))
+        start = initial_state(self.config.model_copy(update={"objects": self._given}), self.seed, self.rng)
+        self.config = self.config.model_copy(update={"objects": start.objects})
+        self._build(start)
         return self.state()
 
     @classmethod
@@ -299,14 +293,20 @@ class World:
     # -- output and lifetime -----------------------------------------------------------
     def snapshot_png(self, path: str | None = None, width: int = 640, height: int = 480) -> bytes:
         """A PNG picture of the scene (TinyRenderer, headless); also written to path if given."""
-        from llmscaffold.physics.render import snapshot
+        from llmscaffold.physics.render import encode_png
 
-        self._require_built()
-        data = snapshot(self._p, self._cid, width, height)
+        data = encode_png(self.rgb(width, height))
         if path is not None:
             with open(path, "wb") as fh:
                 fh.write(data)
         return data
+
+    def rgb(self, width: int = 640, height: int = 480) -> np.ndarray:
+        """The scene's main view as an (h, w, 3) uint8 array (the picture snapshot_png encodes)."""
+        from llmscaffold.physics.render import render_view
+
+        self._require_built()
+        return render_view(self._p, self._cid, width, height)
 
     @property
     def sim_steps(self) -> int:
