@@ -138,14 +138,16 @@ class ActionSampler:
     def sample(self, rng: np.random.Generator, n_objects: int, allowed: Sequence[int] | None = None) -> Action:
         """One random action for a scene of n objects (among `allowed` ones only, if given)."""
         _check_n(n_objects)
-        pick = list(range(n_objects)) if allowed is None else list(allowed)
-        _check_n(len(pick))
+        pick = None if allowed is None else list(allowed)
+        m = n_objects if pick is None else len(pick)
+        _check_n(m)
         # draws as many numbers as with every object allowed: only their meaning changes
-        source = int(rng.integers(len(pick)))
-        target = int(rng.integers(len(pick) - 1))
+        source = int(rng.integers(m))
+        target = int(rng.integers(m - 1))
         if target >= source:
             target += 1
-        source, target = pick[source], pick[target]
+        if pick is not None:
+            source, target = pick[source], pick[target]
         u = float(rng.random())
         position = self._fallback  # type: ignore[attr-defined]
         for pos, cum in zip(self.positions, self._thresholds):  # type: ignore[attr-defined]

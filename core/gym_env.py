@@ -37,7 +37,9 @@ class TabletopEnv(gym.Env):
     max_steps (truncation; 10), reward (gym_spaces.REWARDS: height, novelty), terminate
     (gym_spaces.TERMINATIONS: never, tallest), actions (gym_spaces.ACTION_TYPES: triples,
     candidates), k and candidate_mode (the prompt's candidates), variant and notes (its system
-    prompt), object_order, position_weights, displacement.
+    prompt), object_order, position_weights, displacement, prompt (True: every info holds
+    'prompt', 'system_prompt' and 'candidates'; False leaves them out, for agents that read only
+    the observation; the candidates action type still gets 'candidates').
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 2}
@@ -47,7 +49,7 @@ class TabletopEnv(gym.Env):
                  reward: str = "height", terminate: str = "never", actions: str = "triples",
                  k: int | None = None, candidate_mode: str | None = None, variant: str | None = None,
                  notes: Sequence[str] | None = None, object_order: str | None = None,
-                 position_weights: Any = None, displacement: float | None = None) -> None:
+                 position_weights: Any = None, displacement: float | None = None, prompt: bool = True) -> None:
         base = None
         if preset is not None:
             from llmscaffold.core.presets import get_preset
@@ -68,6 +70,10 @@ class TabletopEnv(gym.Env):
         """When an episode ends before max_steps (gym_spaces.TERMINATIONS)."""
         self.action_type = gs.check_choice("action type", actions, gs.ACTION_TYPES)
         """triples or candidates (gym_spaces.ACTION_TYPES)."""
+        if not isinstance(prompt, bool):
+            raise UserError(f"prompt is True or False, got {prompt!r}")
+        self.prompt = prompt
+        """Whether every info holds the paper's prompt and its candidates (drawing them is most of a symbolic step)."""
         cfg = self.config
         n, self.positions = len(cfg.objects), tuple(cfg.positions)
         from llmscaffold.core.policy_llm import LLMPolicy
@@ -121,7 +127,7 @@ class TabletopEnv(gym.Env):
         triples, height = self._read(self.state)
         self._seen = {triples}
         self._height = height
-        return gs.observe(self.state, triples, height), self._info(triples)
+        return gs.observe(self.state, triples, height), self._info()
 
     def step(self, action: Any) -> tuple[dict, float, bool, bool, dict]:
         """Play one action: (observation, reward, terminated, truncated, info)."""
@@ -142,7 +148,7 @@ class TabletopEnv(gym.Env):
         self.state, self._height, self.step_index = after, height, t + 1
         terminated = self.terminate_rule == "tallest" and height >= self._tallest
         truncated = not terminated and self.step_index >= self.config.steps
-        info = self._info(triples)
+        info = self._info()
         info.update(status=status.value, moved=moved, fell=fell)
         return gs.observe(after, triples, height), reward, terminated, truncated, info
 
@@ -197,17 +203,22 @@ class TabletopEnv(gym.Env):
         graph = SceneGraph.from_state(state)
         return graph.relation_triples(), graph.tower_height()
 
-    def _info(self, triples: tuple) -> dict[str, Any]:
-        """The prompt the paper's model would get now, with its candidates."""
-        from llmscaffold.core.prompts import user_prompt
-        from llmscaffold.symbolic import relations
-
+    def _info(self) -> dict[str, Any]:
+        """The step and session, and (with prompt) the prompt the paper's model would get now, with its candidates."""
+        info: dict[str, Any] = {"step": self.step_index, "session": self.session}
+        if not (self.prompt or self.action_type == "candidates"):
+            return info
         obs = Observation(state=self.state, history=list(self.history), step=self.step_index,
                           seed=step_seed(self._seed, self.step_index))
         order, self._candidates = self._offer.offer(obs)
-        prompt = user_prompt(self.state, self.history, self._candidates, order, relations(self.state))
-        return {"prompt": prompt, "system_prompt": self.system_prompt, "step": self.step_index,
-                "session": self.session, "candidates": gs.encode_actions(self._candidates, self.positions)}
+        info["candidates"] = gs.encode_actions(self._candidates, self.positions)
+        if self.prompt:
+            from llmscaffold.core.prompts import user_prompt
+            from llmscaffold.symbolic import relations
+
+            info["prompt"] = user_prompt(self.state, self.history, self._candidates, order, relations(self.state))
+            info["system_prompt"] = self.system_prompt
+        return info
 
     # -- records and pictures ----------------------------------------------------------
     def records(self, run_id: str = "gym") -> list[StepRecord]:

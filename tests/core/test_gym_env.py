@@ -162,6 +162,18 @@ def test_rewards_termination_and_truncation():
     assert [o[3] for o in out] == [False, False, True]  # truncated at max_steps
 
 
+def test_without_prompts_the_same_rollout():
+    full, bare = (TabletopEnv(mode="symbolic", prompt=p, **SPHERE) for p in (True, False))
+    a, info_a = full.reset(seed=4)
+    b, info_b = bare.reset(seed=4)
+    assert "prompt" in info_a and "prompt" not in info_b and "candidates" not in info_b
+    for action in TOWER:
+        a, *rest_a = full.step(np.array(action))
+        b, *rest_b = bare.step(np.array(action))
+        assert all(np.array_equal(a[k], b[k]) for k in a) and rest_a[:3] == rest_b[:3]
+    assert [_dump(r) for r in full.records()] == [_dump(r) for r in bare.records()]
+
+
 def test_no_action_and_bad_input():
     env = TabletopEnv(mode="symbolic", **SPHERE)
     obs, _ = env.reset(seed=2)
