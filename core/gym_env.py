@@ -107,13 +107,13 @@ class TabletopEnv(gym.Env):
         session = opts.pop("session", None)
         if opts:
             raise UserError(f"unknown reset option(s) {sorted(opts)}; the env takes 'session'")
+        if session is not None and (isinstance(session, bool) or not isinstance(session, (int, np.integer))
+                                    or session < 0):
+            raise UserError(f"the session option is a non-negative integer, got {session!r}")
         if seed is not None:
             self._run_seed, self.session = int(seed), -1
         elif self._run_seed is None:  # never seeded: a run seed from Gymnasium's own generator
             self._run_seed, self.session = int(self.np_random.integers(2**63 - 1)), -1
-        if session is not None and (isinstance(session, bool) or not isinstance(session, (int, np.integer))
-                                    or session < 0):
-            raise UserError(f"the session option is a non-negative integer, got {session!r}")
         self.session = int(session) if session is not None else self.session + 1
         self._seed = session_seed(self._run_seed, self.session)
         from llmscaffold.physics.scene import initial_state

@@ -188,6 +188,11 @@ def test_no_action_and_bad_input():
             TabletopEnv(**kwargs)
     with pytest.raises(UserError, match="unknown reset option"):
         env.reset(seed=1, options={"sesion": 1})
+    # a session picked by number is that session of the run: the one a second reset() reaches
+    picked, _ = env.reset(seed=9, options={"session": 1})
+    env.reset(seed=9)
+    second, info = env.reset()
+    assert info["session"] == 1 and np.array_equal(picked["poses"], second["poses"])
 
 
 def test_make_by_module_id_and_light_import():
