@@ -24,9 +24,10 @@ TIMING = {"policy_s", "exec_s", "run_id"}
 TOWER = [(1, 0, 0), (2, 1, 0), (3, 2, 0), (4, 3, 0), (0, 4, 1)]
 
 
-@pytest.mark.parametrize("mode", ["symbolic", "kinematic", "arm"])
-def test_check_env_passes_in_every_mode(mode):
-    env = gym.make(ENV_ID, mode=mode, render_mode="rgb_array", **SPHERE)
+@pytest.mark.parametrize("mode,actions", [("symbolic", "triples"), ("kinematic", "triples"), ("arm", "triples"),
+                                          ("symbolic", "candidates")])
+def test_check_env_passes_in_every_mode(mode, actions):
+    env = gym.make(ENV_ID, mode=mode, actions=actions, render_mode="rgb_array", **SPHERE)
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # any complaint of the checker fails the test
         check_env(env.unwrapped)
