@@ -5,17 +5,15 @@ import subprocess
 import sys
 import warnings
 
+import gymnasium as gym  # the dev extra brings it (extra gym): missing, the tests fail rather than skip
 import numpy as np
 import pytest
+from gymnasium.utils.env_checker import check_env
 
-gym = pytest.importorskip("gymnasium")
-
-from gymnasium.utils.env_checker import check_env  # noqa: E402
-
-from llmscaffold.core.cli.main import main  # noqa: E402
-from llmscaffold.core.gym_env import ENV_ID, RENDER_SIZE, TabletopEnv  # noqa: E402
-from llmscaffold.core.store import RunStore  # noqa: E402
-from llmscaffold.core.types import UserError  # noqa: E402
+from llmscaffold.core.cli.main import main
+from llmscaffold.core.gym_env import ENV_ID, RENDER_SIZE, TabletopEnv
+from llmscaffold.core.store import RunStore
+from llmscaffold.core.types import UserError
 
 SPHERE = dict(objects="4 cubes + 1 sphere", positions="top,next,front")
 # Fields that time the step, not what it did
