@@ -137,24 +137,34 @@ class ActionSampler:
 
     def sample(self, rng: np.random.Generator, n_objects: int, allowed: Sequence[int] | None = None) -> Action:
         """One random action for a scene of n objects (among `allowed` ones only, if given)."""
+        return self.sample_many(rng, n_objects, 1, allowed)[0]
+
+    def sample_many(self, rng: np.random.Generator, n_objects: int, k: int,
+                    allowed: Sequence[int] | None = None) -> list[Action]:
+        """k actions drawn one after another, as k calls of sample() draw them (the paper's candidates)."""
         _check_n(n_objects)
         pick = None if allowed is None else list(allowed)
         m = n_objects if pick is None else len(pick)
         _check_n(m)
-        # draws as many numbers as with every object allowed: only their meaning changes
-        source = int(rng.integers(m))
-        target = int(rng.integers(m - 1))
-        if target >= source:
-            target += 1
-        if pick is not None:
-            source, target = pick[source], pick[target]
-        u = float(rng.random())
-        position = self._fallback  # type: ignore[attr-defined]
-        for pos, cum in zip(self.positions, self._thresholds):  # type: ignore[attr-defined]
-            if u < cum:
-                position = pos
-                break
-        return _action(source, target, position)
+        integers, random = rng.integers, rng.random
+        steps = tuple(zip(self.positions, self._thresholds))  # type: ignore[attr-defined]
+        out = []
+        for _ in range(k):
+            # draws as many numbers as with every object allowed: only their meaning changes
+            source = int(integers(m))
+            target = int(integers(m - 1))
+            if target >= source:
+                target += 1
+            if pick is not None:
+                source, target = pick[source], pick[target]
+            u = float(random())
+            position = self._fallback  # type: ignore[attr-defined]
+            for pos, cum in steps:
+                if u < cum:
+                    position = pos
+                    break
+            out.append(_action(source, target, position))
+        return out
 
     def all_actions(self, n_objects: int) -> list[Action]:
         """Every action with a position this sampler can draw (any weight), in a fixed order."""
@@ -223,7 +233,7 @@ def make_candidates(
         raise UserError(f"the number of candidates must be a positive integer, got {k!r}")
     allowed = on_table(state)
     if mode == "paper":
-        return [sampler.sample(rng, n, allowed) for _ in range(k)]
+        return sampler.sample_many(rng, n, k, allowed)
     probs = sampler.probabilities(n)
     if allowed is not None:
         keep = set(allowed)
