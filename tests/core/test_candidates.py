@@ -220,3 +220,12 @@ def test_candidates_stay_valid_for_new_shapes():
     assert EffectModel().predict(state, on_cone).fell  # it is offered; the cube falls off the apex
     drawn = make_candidates(np.random.default_rng(1), state, sampler, k=10)
     assert all(a.sentence(objs).startswith("Put the ") for a in drawn)
+
+
+def test_sample_many_draws_what_k_samples_draw():
+    sampler = ActionSampler(positions=("top", "next", "front"), weights={"top": 3, "next": 1, "front": 1})
+    for seed in range(60):
+        allowed = [None, [0, 2, 3], [1, 4]][seed % 3]  # two allowed: the target's draw has one choice
+        one, many = np.random.default_rng(seed), np.random.default_rng(seed)
+        assert sampler.sample_many(many, 5, 10, allowed) == [sampler.sample(one, 5, allowed) for _ in range(10)]
+        assert one.random() == many.random()  # and leaves the generator where they leave it
