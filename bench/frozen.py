@@ -64,7 +64,7 @@ def end_to_end(samples: int) -> dict[str, tuple[int, float, float]]:
 
 def core_loop(samples: int, naive: bool) -> tuple[int, float, float]:
     """(evaluations, wall s, CPU s) of render + fake answer + parse + score, no client or store."""
-    from llmscaffold.evals.bench_runner import _parse, _render, build_tasks, score_answer
+    from llmscaffold.evals.bench_runner import build_tasks, parse_answer, render_messages, score_answer
     from llmscaffold.evals.scoring import consequence
     from llmscaffold.evals.suite import load_suite
     from llmscaffold.symbolic import EffectModel
@@ -76,10 +76,10 @@ def core_loop(samples: int, naive: bool) -> tuple[int, float, float]:
         tasks = build_tasks(load_suite(suite), None)
         for variant in VARIANTS:
             for task in tasks:
-                msgs = _render(task, variant, [], False)
+                msgs = render_messages(task, variant, [], False)
                 for k in range(samples):
                     text = f"Selected action is : {1 + (k + n) % len(task.shown)}"
-                    index, _ = _parse(text, task, False)
+                    index, _ = parse_answer(text, task, False)
                     if naive:
                         consequence(task.item.state, task.shown[index - 1], model)
                     else:

@@ -184,8 +184,9 @@ def build_tasks(suite: Suite, permutations: int | None) -> list[_Task]:
     return tasks
 
 
-def _render(task: _Task, variant: str, notes: list[str], structured: bool, observation: str = "text",
-            image: bytes | None = None) -> list[dict[str, Any]]:
+def render_messages(task: _Task, variant: str, notes: list[str], structured: bool, observation: str = "text",
+                    image: bytes | None = None) -> list[dict[str, Any]]:
+    """The [system, user] messages of one task, as every model of the bench is asked them."""
     from llmscaffold.core import prompts
 
     msgs = prompts.messages(
@@ -204,8 +205,8 @@ def _render(task: _Task, variant: str, notes: list[str], structured: bool, obser
     return msgs
 
 
-def _parse(text: str, task: _Task, structured: bool) -> tuple[int | None, str | None]:
-    """(1-based shown number, None) or (None, why the answer selects no candidate)."""
+def parse_answer(text: str, task: _Task, structured: bool) -> tuple[int | None, str | None]:
+    """The answer's choice: (1-based shown number, None) or (None, why the answer selects no candidate)."""
     from llmscaffold.core.parsing import ParseError, parse_choice, parse_structured
 
     n = len(task.shown)
@@ -327,7 +328,7 @@ class _Run:
                 shown = self.imager.image(task.item.state)
                 self.image_sha[task.item.state.state_id] = shown.sha256
                 image = shown.png
-            self._rendered[key] = _render(task, variant, self.config.notes, structured, observation, image)
+            self._rendered[key] = render_messages(task, variant, self.config.notes, structured, observation, image)
         return self._rendered[key]
 
     def close(self) -> None:
@@ -399,7 +400,7 @@ class _Run:
 
     def _row(self, model: str, task: _Task, variant: str, k: int, comp: Any, structured: bool,
              image: str | None = None) -> dict[str, Any]:
-        shown_index, perr = _parse(comp.text, task, structured)
+        shown_index, perr = parse_answer(comp.text, task, structured)
         score = score_answer(task, shown_index, self.verifier)
         score.update(reasoning_fields(comp.text, task.item.state, task.shown, shown_index))
         score["cached"] = bool(comp.cached)
