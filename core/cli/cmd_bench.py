@@ -72,6 +72,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-plot", action="store_true", help="skip the PNG plot")
     p.add_argument("--list", action="store_true",
                    help="list the suites (curated and generated: size, category, hash) and exit")
+    p.add_argument("--export-suite", metavar="SUITE",
+                   help="write SUITE (curated or generated id, or a JSONL path) as a dataset in --out DIR and exit: "
+                        "parquet rows (states, candidates, labels, symbolic predictions, the prompt under --variants) "
+                        "and a dataset card")
+    p.add_argument("--format", choices=("hf",), default="hf",
+                   help="--export-suite's format: hf (parquet and README.md for the Hugging Face Hub)")
     p.add_argument("--probe", type=_csv, metavar="knowing,plan",
                    help="also ask the direct questions (knowing vs doing) and/or the free-plan probe; "
                         "without a suite, 'doing' comes from the generated suites' recorded answers")
@@ -106,6 +112,28 @@ def _list(console: Console) -> int:
     return 0
 
 
+def _export(args: argparse.Namespace, db: str) -> int:
+    """--export-suite: the suite as a Hugging Face dataset (parquet and its card) in --out."""
+    from pathlib import Path
+
+    from llmscaffold.core.types import UserError
+    from llmscaffold.evals.suite import load_suite
+    from llmscaffold.evals.suite_hf import export_hf
+
+    if args.suite:
+        raise UserError(f"--export-suite names the suite to write; leave out the suite {args.suite!r} (or --export-suite)")
+    if not args.out:
+        raise UserError("--export-suite writes a folder: give it with --out DIR")
+    if len(args.variants) != 1:
+        raise UserError(f"the dataset holds the prompt under one variant; give one --variants, not {len(args.variants)}")
+    suite = load_suite(args.export_suite)
+    inputs = [args.export_suite] if Path(args.export_suite).is_file() else []
+    paths = export_hf(suite, args.out, args.variants[0], inputs=inputs, stores=[db])
+    print(f"wrote {len(suite.items)} items of {suite.name} (suite hash {suite.hash}) to {args.out}: "
+          f"{paths['data'].relative_to(paths['card'].parent)}, {paths['card'].name}")
+    return 0
+
+
 def _freeze(args: argparse.Namespace, db: str) -> int:
     from pathlib import Path
 
@@ -137,6 +165,8 @@ def run(args: argparse.Namespace) -> int:
     from llmscaffold.core.store import DEFAULT_DB
 
     db = args.db or DEFAULT_DB
+    if args.export_suite:
+        return _export(args, db)
     if args.items is not None and args.items < 1:
         raise UserError(f"--items must be at least 1, got {args.items}")
     if args.seed < 0:
