@@ -8,6 +8,8 @@ from typing import Any
 
 from llmscaffold.evals.suite import Suite
 
+DATA_FILE = "data/test-00000-of-00001.parquet"
+"""Where the rows go (the Hub's split naming: one 'test' split, one shard); the card's configs name it."""
 LICENSE = "mit"  # the project's licence; the suites are its own output
 TASK_CATEGORIES = ("multiple-choice", "robotics")
 _PLAIN = re.compile(r"[A-Za-z][A-Za-z0-9_\-./]*")
@@ -75,8 +77,6 @@ def to_yaml(value: Any, indent: int = 0) -> str:
 
 def header(suite: Suite, table: Any) -> dict[str, Any]:
     """The card's YAML metadata: licence, task categories, size, the data files and their features."""
-    from llmscaffold.evals.suite_hf import DATA_FILE
-
     return {
         "license": LICENSE,
         "task_categories": list(TASK_CATEGORIES),

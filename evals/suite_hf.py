@@ -16,9 +16,8 @@ from typing import Any
 
 from llmscaffold.core.types import UserError
 from llmscaffold.evals.suite import Suite, SuiteItem
+from llmscaffold.evals.suite_card import DATA_FILE, card
 
-DATA_FILE = "data/test-00000-of-00001.parquet"
-"""Where the rows go (the Hub's split naming: one 'test' split, one shard)."""
 DEFAULT_VARIANT = "interesting"
 
 
@@ -129,7 +128,6 @@ def export_hf(suite: Suite, out: str | Path, variant: str = DEFAULT_VARIANT, inp
 
     from llmscaffold.core.prompts import system_prompt
     from llmscaffold.core.store.outputs import atomic_output, check_output_dir, write_text_atomic
-    from llmscaffold.evals.suite_card import card
 
     system_prompt(variant)  # an unknown variant: one line, before anything is written
     folder = check_output_dir(out, [DATA_FILE, "README.md"], inputs, what="--out", stores=stores)

@@ -44,6 +44,7 @@ def metrics_of(log) -> dict[str, dict[str, float]]:
     return {s.name: {m.name: m.value for m in s.metrics.values()} for s in log.results.scores}
 
 
+@pytest.mark.slow  # two frameworks over 250 items: ~20 s of CPU
 def test_inspect_and_bench_agree_on_a_whole_generated_suite(tmp_path, monkeypatch):
     # inspect's provider for OpenAI-compatible servers (openai-api/<service>/<model>) wants a key: any will do
     monkeypatch.setenv("LOOPBACK_API_KEY", "sk-loopback")
