@@ -129,8 +129,11 @@ def _export(args: argparse.Namespace, db: str) -> int:
     suite = load_suite(args.export_suite)
     inputs = [args.export_suite] if Path(args.export_suite).is_file() else []
     paths = export_hf(suite, args.out, args.variants[0], inputs=inputs, stores=[db])
-    print(f"wrote {len(suite.items)} items of {suite.name} (suite hash {suite.hash}) to {args.out}: "
-          f"{paths['data'].relative_to(paths['card'].parent)}, {paths['card'].name}")
+    console = Console(args)
+    console.result(f"wrote {len(suite.items)} items of {suite.name} (suite hash {suite.hash}) to {args.out}: "
+                   f"{paths['data'].relative_to(paths['card'].parent)}, {paths['card'].name}")
+    console.emit({"export": {"suite": suite.name, "suite_hash": suite.hash, "items": len(suite.items),
+                             "format": args.format, "data": paths["data"], "card": paths["card"]}})
     return 0
 
 

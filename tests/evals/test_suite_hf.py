@@ -78,6 +78,9 @@ def test_a_curated_suite_carries_the_symbolic_predictions(tmp_path, capsys):
     assert all(len(r["symbolic"]) == len(r["candidates"]) and r["symbolic"][0]["status"] for r in rows)
     # a sphere under a cube breaks an affordance; the symbolic model says where
     assert any(a for r in rows for a in r["affordance"])
+    assert main(["bench", "--export-suite", "sphere-top-v1", "--out", str(tmp_path / "j"), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)["export"]  # --json: the one document on stdout
+    assert doc["suite_hash"] == suite.hash and doc["items"] == len(suite.items) and doc["data"].endswith(DATA_FILE)
     header, body = _card(tmp_path / "ds")
     assert "Curated" in body and header["dataset_info"]["splits"][0]["num_examples"] == len(suite.items)
 
