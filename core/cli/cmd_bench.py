@@ -26,7 +26,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
             "so a re-run resumes and costs nothing. Writes report.md, summary.json/.csv, results.csv and plot.png "
             "into the folder --out (default: bench-results/<suite>; several suites: one folder each under it, "
             "with the leaderboard). --seed draws the --items sample. --json prints every suite's summary (the "
-            "figures of report.md) and the leaderboard. With --freeze, write a suite from recorded runs."
+            "figures of report.md) and the leaderboard. With --freeze, write a suite from recorded runs; with "
+            "--export-suite, write a suite as a Hugging Face dataset (parquet and its card) into --out."
         ),
     )
     p.add_argument("suite", nargs="?",
@@ -112,31 +113,6 @@ def _list(console: Console) -> int:
     return 0
 
 
-def _export(args: argparse.Namespace, db: str) -> int:
-    """--export-suite: the suite as a Hugging Face dataset (parquet and its card) in --out."""
-    from pathlib import Path
-
-    from llmscaffold.core.types import UserError
-    from llmscaffold.evals.suite import load_suite
-    from llmscaffold.evals.suite_hf import export_hf
-
-    if args.suite:
-        raise UserError(f"--export-suite names the suite to write; leave out the suite {args.suite!r} (or --export-suite)")
-    if not args.out:
-        raise UserError("--export-suite writes a folder: give it with --out DIR")
-    if len(args.variants) != 1:
-        raise UserError(f"the dataset holds the prompt under one variant; give one --variants, not {len(args.variants)}")
-    suite = load_suite(args.export_suite)
-    inputs = [args.export_suite] if Path(args.export_suite).is_file() else []
-    paths = export_hf(suite, args.out, args.variants[0], inputs=inputs, stores=[db])
-    console = Console(args)
-    console.result(f"wrote {len(suite.items)} items of {suite.name} (suite hash {suite.hash}) to {args.out}: "
-                   f"{paths['data'].relative_to(paths['card'].parent)}, {paths['card'].name}")
-    console.emit({"export": {"suite": suite.name, "suite_hash": suite.hash, "items": len(suite.items),
-                             "format": args.format, "data": paths["data"], "card": paths["card"]}})
-    return 0
-
-
 def _freeze(args: argparse.Namespace, db: str) -> int:
     from pathlib import Path
 
@@ -169,7 +145,9 @@ def run(args: argparse.Namespace) -> int:
 
     db = args.db or DEFAULT_DB
     if args.export_suite:
-        return _export(args, db)
+        from llmscaffold.core.cli.bench_export import export
+
+        return export(args, db)
     if args.items is not None and args.items < 1:
         raise UserError(f"--items must be at least 1, got {args.items}")
     if args.seed < 0:
