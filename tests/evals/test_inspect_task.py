@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import re
+import statistics
 from pathlib import Path
 
 import pytest
@@ -14,8 +16,9 @@ pytest.importorskip("inspect_ai")
 from llmscaffold.backends import LoopbackServer  # noqa: E402
 from llmscaffold.core.cli.main import main  # noqa: E402
 from llmscaffold.core.store import RunStore  # noqa: E402
+from llmscaffold.evals.inspect_task import score_values  # noqa: E402
 
-SUITE = "gen-cone-apex-v1"
+SUITE = "gen-offset-topple-v1"  # 40 of its 250 items disagree: both doors leave them out of the scores
 SCORES = ("hit", "parse_ok", "height_gain", "affordance_violation")
 
 
@@ -74,10 +77,14 @@ def test_inspect_and_bench_agree_on_a_whole_generated_suite(tmp_path, monkeypatc
     summary = json.loads((tmp_path / "bench" / "summary.json").read_text(encoding="utf-8"))["summary"]
     [cell] = summary
     got = metrics_of(log)
+    headline = [score_values(r["score"], not r["score"].get("disagreement")) for r in rows]
     for score in SCORES:
         assert got[score]["mean"] == pytest.approx(cell[score][0], abs=1e-12), score
-        assert 0 < got[score]["stderr"] < 1
+        values = [v[score] for v in headline if v[score] is not None]  # the bench's, as stored
+        assert got[score]["stderr"] == pytest.approx(statistics.stdev(values) / math.sqrt(len(values)), abs=1e-12)
     assert 0 < cell["hit"][0] < 1 and cell["parse_ok"][0] < 1
+    assert cell["n"] == 210  # the 40 disagreements are out of the bench's headline, and unscored in inspect
+    assert sum(not s.scores["affordance_scores"].metadata["counted"] for s in log.samples) == 40
     # inspect's log holds each sample's prompt, candidates and labels as metadata
     sample = log.samples[0]
     assert sample.metadata["suite_hash"] and len(sample.metadata["candidates"]) == len(sample.metadata["labels"])
