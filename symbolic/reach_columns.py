@@ -1,0 +1,281 @@
+"""Exact reach statistics of the random policy over column states: identical cubes, stacked in columns.
+
+A scene of identical cubes that stand in aligned columns (every cube centred on the one below)
+is fully described, for the random policy, by the multiset of (site, height): which cube is
+which does not change the action distribution (source uniform, target uniform among the
+others, so a column is drawn in proportion to its height) nor the effect model's outcome. A
+state is one integer, the sum of height << (bits x site index), over a registry of the sites
+(x, y) columns have stood on, so a move is two additions.
+
+Most moves are worked out here in a few operations, with the effect model's own constants and
+comparisons: the top of the source column goes onto the column at the release point (the
+target's site, or 15 cm beside it), or onto the table there, unless the release point is off
+the table or out of reach (then nothing changes). That is exactly the effect model's outcome
+when no other column stands within a footprint of the release point (the release is then dead
+centre on one column, which is stable). Every other move (a release near a column it is not
+centred on: it may land off centre, slide off or topple) is asked of the real EffectModel on
+the state rebuilt from its columns; if its outcome is not columns again (a cube resting off
+centre, an object on the floor), the computation stops with NotColumnar and the caller falls
+back (evals/reach_curves.py: Monte Carlo, labelled so).
+
+Sites are keyed by their coordinates rounded to 0.1 mm, as symbolic/search.py keys states: two
+paths to one spot (next then front, front then next) differ by float noise only.
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from typing import Mapping
+
+from llmscaffold.core.types import (
+    DEFAULT_DISPLACEMENT, POSITIONS, TABLE_TOP_Z, TABLE_X, TABLE_Y, Action, Pose, SceneState,
+)
+
+from .effect import CONTACT_MARGIN, REACH_CENTRE_Z, REACH_RADIUS, RELEASE_GAP, EffectModel
+from .search import tallest_possible
+
+_OFFSETS = {"top": (0.0, 0.0), "next": (0.0, 1.0), "front": (1.0, 0.0)}
+_LEVEL_TOL = 1e-6  # m: a cube is "in its column" when its height is its level's to float noise
+_GOAL = -1  # the successor key of moves that complete the goal tower (absorbing)
+
+
+class NotColumnar(Exception):
+    """The exact column computation does not apply to this scene (or left its states); why, in words."""
+
+
+class ColumnChain:
+    """The random policy's Markov chain over column states of one scene (sites, moves, cache)."""
+
+    def __init__(self, state: SceneState, position_probs: Mapping[str, float],
+                 displacement: float = DEFAULT_DISPLACEMENT, goal: int | None = None) -> None:
+        objs = state.objects
+        if len(objs) < 2:
+            raise NotColumnar("fewer than two objects")
+        first = objs[0]
+        if any(o.shape != "cube" or o.size != first.size or o.mass != first.mass for o in objs):
+            raise NotColumnar("not all objects are identical cubes")
+        bad = [p for p in position_probs if p not in POSITIONS]
+        if bad:
+            raise NotColumnar(f"unknown positions {bad}")
+        self.state, self.objects, self.n = state, objs, len(objs)
+        self.h = first.size / 2
+        self.d = float(displacement)
+        self.goal = tallest_possible(objs) if goal is None else goal
+        self.positions = [(p, float(w)) for p, w in position_probs.items() if w > 0]
+        self.bits = max(2, self.n.bit_length())
+        self.sites: list[tuple[float, float]] = []
+        self._ids: dict[tuple[float, float], int] = {}
+        self._valid: list[list[bool]] = []
+        self._shift: dict[tuple[int, str], int] = {}
+        self._near: dict[tuple[int, int], bool] = {}
+        self._model = EffectModel(displacement)
+        self.succ: dict[int, tuple[tuple[int, ...], tuple[float, ...]]] = {}
+        self.fallbacks = 0
+        """Moves the real effect model was asked for (releases near a column)."""
+        self.start = self.key_of(state)
+
+    # -- sites and states ---------------------------------------------------------------
+    def level_z(self, k: int) -> float:
+        """Centre height of the k-th cube of a column (k = 1 on the table)."""
+        return TABLE_TOP_Z + self.h + (k - 1) * 2 * self.h
+
+    def site(self, x: float, y: float) -> int:
+        """The id of the site at (x, y), registered on first sight with its reach per level."""
+        k = (round(x, 4), round(y, 4))
+        i = self._ids.get(k)
+        if i is None:
+            i = self._ids[k] = len(self.sites)
+            self.sites.append((x, y))
+            on = TABLE_X[0] < x < TABLE_X[1] and TABLE_Y[0] < y < TABLE_Y[1]
+            r2 = REACH_RADIUS * REACH_RADIUS
+            ok = [False]
+            for lev in range(1, self.n + 1):  # release() checks the release point RELEASE_GAP above contact
+                rz = self.level_z(lev) + RELEASE_GAP - REACH_CENTRE_Z
+                ok.append(on and not x * x + y * y + rz * rz > r2)
+            self._valid.append(ok)
+        return i
+
+    def columns(self, key: int) -> list[tuple[int, int]]:
+        """(site, height) of each column of a state key."""
+        out, b, mask = [], self.bits, (1 << self.bits) - 1
+        while key:
+            q = ((key & -key).bit_length() - 1) // b
+            hq = (key >> (b * q)) & mask
+            out.append((q, hq))
+            key -= hq << (b * q)
+        return out
+
+    def key_of(self, state: SceneState) -> int | tuple[tuple[int, int], ...]:
+        """The key of a scene: an int for columns (see the module docstring), else the sorted
+        (site, level) of each cube; NotColumnar if a cube is on the floor or between levels."""
+        by_site: dict[int, list[int]] = defaultdict(list)
+        two_h = 2 * self.h
+        for p in state.poses:
+            x, y, z = p.position
+            if z < TABLE_TOP_Z:
+                raise NotColumnar("an object is on the floor (the random policy then draws among the others)")
+            lev = round((z - TABLE_TOP_Z - self.h) / two_h) + 1
+            if lev < 1 or abs(z - self.level_z(lev)) > _LEVEL_TOL:
+                raise NotColumnar("a cube rests between levels")
+            by_site[self.site(x, y)].append(lev)
+        key = 0
+        for q, levs in by_site.items():
+            levs.sort()
+            if levs != list(range(1, len(levs) + 1)):  # off centre on a neighbour: not a column
+                return tuple(sorted((s, lv) for s, ls in by_site.items() for lv in ls))
+            x, y = self.sites[q]
+            gz = self.level_z(len(levs)) - REACH_CENTRE_Z
+            if x * x + y * y + gz * gz > REACH_RADIUS * REACH_RADIUS:
+                raise NotColumnar("a column's top is out of reach")
+            key += len(levs) << (self.bits * q)
+        return key
+
+    def cubes(self, key) -> list[tuple[int, int]]:
+        """(site, level) of every cube of a state key, sorted."""
+        if key.__class__ is tuple:
+            return list(key)
+        return sorted((q, k) for q, hq in self.columns(key) for k in range(1, hq + 1))
+
+    def scene(self, key) -> SceneState:
+        """A scene of a state key (cubes numbered by site, then level)."""
+        poses = []
+        for q, k in self.cubes(key):
+            x, y = self.sites[q]
+            poses.append(Pose(position=(x, y, self.level_z(k)), orientation=(0.0, 0.0, 0.0, 1.0)))
+        return SceneState(objects=self.objects, poses=tuple(poses))
+
+    def _release_site(self, r: int, pos: str) -> int:
+        s = self._shift.get((r, pos))
+        if s is None:
+            x, y = self.sites[r]
+            # the effect model's arithmetic: the target's x, y plus the displacement
+            ox, oy = _OFFSETS[pos]
+            if ox:
+                x += self.d
+            if oy:
+                y += self.d
+            s = self._shift[(r, pos)] = self.site(x, y) if pos != "top" else r
+        return s
+
+    def _is_near(self, a: int, b: int) -> bool:
+        """Whether a release at site a could touch a column at site b (b != a): a footprint apart."""
+        k = (a, b)
+        v = self._near.get(k)
+        if v is None:
+            (xa, ya), (xb, yb) = self.sites[a], self.sites[b]
+            e = 2 * self.h + CONTACT_MARGIN  # wider than contact: near misses go to the real model too
+            v = self._near[k] = abs(xa - xb) < e and abs(ya - yb) < e
+        return v
+
+    # -- moves --------------------------------------------------------------------------
+    def successors(self, key) -> tuple[tuple, tuple[float, ...]]:
+        """(next keys, probabilities) of one random action from a state (_GOAL: the goal tower stands)."""
+        got = self.succ.get(key)
+        if got is not None:
+            return got
+        if key.__class__ is tuple:
+            got = self.succ[key] = self._modelled(key)
+            return got
+        cols = self.columns(key)
+        occ = dict(cols)
+        n, b, goal, valid, near = self.n, self.bits, self.goal, self._valid, self._is_near
+        pair = 1.0 / (n * (n - 1))
+        agg: dict[int, float] = defaultdict(float)
+        for r, hr in cols:
+            for pos, w in self.positions:
+                q = self._release_site(r, pos)
+                # columns within a footprint of the release point, other than the one it is centred on
+                close = [s for s, _ in cols if s != q and near(q, s)]
+                lev = occ.get(q, 0) + 1
+                for p, hp in cols:
+                    w_pair = (hr - (p == r)) * hp * pair
+                    if not w_pair:
+                        continue
+                    prob = w_pair * w
+                    if close and any(s != p or hp > 1 for s in close):
+                        agg[self._fallback(key, p, r, pos)] += prob
+                    elif q == p:  # back onto its own column, or onto the table where it stood
+                        agg[key] += prob
+                    elif not valid[q][lev]:  # off the table or out of reach: nothing moves
+                        agg[key] += prob
+                    else:
+                        agg[_GOAL if lev >= goal else key - (1 << (b * p)) + (1 << (b * q))] += prob
+        got = self.succ[key] = (tuple(agg), tuple(agg.values()))
+        return got
+
+    def _fallback(self, key: int, p: int, r: int, pos: str):
+        self.fallbacks += 1
+        cubes = self.cubes(key)
+        src = cubes.index((p, 1))
+        tgt = cubes.index((r, 2)) if p == r else cubes.index((r, 1))
+        return self._outcome(key, src, tgt, pos)
+
+    def _outcome(self, key, src: int, tgt: int, pos: str):
+        """The key after the real effect model's outcome of one action on the scene of a key."""
+        after = self._model.predict(self.scene(key), Action(source=src, target=tgt, position=pos)).state_after
+        new = self.key_of(after)
+        return _GOAL if self.height(new) >= self.goal else new
+
+    def _modelled(self, key: tuple) -> tuple[tuple, tuple[float, ...]]:
+        """Successors of a state that is not all columns: every action asked of the real effect model."""
+        n = self.n
+        pair = 1.0 / (n * (n - 1))
+        agg: dict = defaultdict(float)
+        for src in range(n):
+            for tgt in range(n):
+                if src != tgt:
+                    for pos, w in self.positions:
+                        self.fallbacks += 1
+                        agg[self._outcome(key, src, tgt, pos)] += pair * w
+        return tuple(agg), tuple(agg.values())
+
+    def height(self, key) -> int:
+        """The tallest tower of a state key (a cube's level is its tower's height)."""
+        if key.__class__ is tuple:
+            return max(k for _, k in key)
+        return max(h for _, h in self.columns(key))
+
+
+def column_reach(state: SceneState, position_probs: Mapping[str, float], steps: int,
+                 displacement: float = DEFAULT_DISPLACEMENT, goal: int | None = None,
+                 max_states: int = 400_000) -> list[float]:
+    """P(the goal tower (default: the tallest possible) has stood by step t), t = 1..steps, exactly.
+
+    For the random policy (the sampler's draw: source uniform, target uniform among the others,
+    position by `position_probs`) in symbolic mode; NotColumnar when the scene or a state reached
+    is not identical cubes in columns, or more than max_states states would be needed.
+    """
+    chain = ColumnChain(state, position_probs, displacement, goal)
+    return chain_reach(chain, steps, max_states)
+
+
+def chain_reach(chain: ColumnChain, steps: int, max_states: int = 400_000) -> list[float]:
+    """The reach curve of a ColumnChain from its start, t = 1..steps."""
+    goal = chain.goal
+    if chain.height(chain.start) >= goal:
+        return [1.0] * steps
+    heights: dict[int, int] = {}
+    dist = {chain.start: 1.0}
+    reached, out = 0.0, []
+    for t in range(1, steps + 1):
+        need = goal - (steps - t)  # one action raises the tallest column by at most one
+        new: dict[int, float] = defaultdict(float)
+        for key, mass in dist.items():
+            keys, probs = chain.successors(key)
+            for k, q in zip(keys, probs):
+                if k == _GOAL:
+                    reached += mass * q
+                    continue
+                hk = heights.get(k)
+                if hk is None:
+                    hk = heights[k] = chain.height(k)
+                if hk >= need:
+                    new[k] += mass * q
+        if len(chain.succ) > max_states:
+            raise NotColumnar(f"more than {max_states} column states by step {t}")
+        dist = new
+        out.append(min(1.0, reached))
+    return out
+
+
+__all__ = ["ColumnChain", "NotColumnar", "chain_reach", "column_reach"]
