@@ -89,7 +89,7 @@ def run_demo(
             # resume: running the demo again reuses what is already recorded.
             runs[label] = run_experiment(cfg, store, workers=1, resume=True, progress=progress)
     say("writing the report")
-    report = build_report(db, out_dir, ReportOptions(run_ids=list(runs.values()), exact_steps=min(4, steps),
+    report = build_report(db, out_dir, ReportOptions(run_ids=list(runs.values()), exact_steps=steps,
                                                      max_snapshot_runs=2, n_boot=500, seed=seed))
     plot = next((f for f in report.figures if f.name.endswith("_heights.png")), report.figures[0])
     return DemoResult(db=db, runs=runs, plot=plot, report=report, local_model=model if problem is None else None,

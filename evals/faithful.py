@@ -1,10 +1,12 @@
 """Is the random baseline faithful? Empirical reach of the tallest tower vs the exact symbolic value.
 
-For a session the exact probability of having built the tallest possible tower by step t,
-under the run's action sampler, comes from `symbolic.reach_probability` on its initial scene;
-the expected share is the mean over the sessions' scenes (or over the first few of them). The observed count is tested
-against it with an exact binomial test at the mean probability (conservative: a sum of
-unequal Bernoullis varies less than a binomial).
+For a session the probability of having built the tallest possible tower by step t, under the
+run's action sampler, comes from evals/reach_curves.py on its initial scene: exact (the column
+chain of symbolic/reach_columns.py) where it applies, else a Monte Carlo estimate with its
+standard error, named as such. The expected share is the mean over the sessions' scenes (or
+over the first few of them). The observed count at every step is tested against it with an
+exact binomial test at the mean probability (conservative: a sum of unequal Bernoullis varies
+less than a binomial).
 """
 
 from __future__ import annotations
@@ -12,10 +14,11 @@ from __future__ import annotations
 import json
 from typing import Any, Iterable
 
-from pydantic import BaseModel, ConfigDict
+from pydantic import BaseModel, ConfigDict, Field
 
 from llmscaffold.core.types import SceneState
 from llmscaffold.evals.metrics import RunMetrics
+from llmscaffold.evals.reach_curves import reach_curve
 from llmscaffold.evals.stats import Agreement, binomial_agreement
 
 
@@ -42,6 +45,22 @@ class Faithfulness(BaseModel):
     """The binomial test at test_step."""
     initial_states: int
     """Distinct initial scenes the exact value was computed on."""
+    method: str = "exact"
+    """'exact', or 'monte carlo' where the exact computation does not apply (see why)."""
+    exact_se: list[float] = Field(default_factory=list)
+    """Standard error of each exact[t-1] (0 where exact; a Monte Carlo estimate's otherwise)."""
+    mc_sessions: int = 0
+    """Monte Carlo sessions behind exact (0 when exact)."""
+    why: str = ""
+    """Why the exact computation did not apply (empty when exact)."""
+    step_p: list[float] = Field(default_factory=list)
+    """step_p[t-1]: the binomial p-value of the observed count by step t against exact[t-1]."""
+    seconds: float = 0.0
+    """Wall seconds the exact (or Monte Carlo) curve took (0 when cached)."""
+
+    def method_label(self) -> str:
+        """'exact' or 'Monte Carlo (N sessions)'."""
+        return "exact" if self.method == "exact" else f"Monte Carlo ({self.mc_sessions} sessions)"
 
     @property
     def max_abs_diff(self) -> float:
@@ -103,9 +122,9 @@ def check_faithful(
     """Compare a random run's reach of the tallest tower with the exact value on its initial scenes.
 
     Only sessions with `steps` steps (default: all of the run's) and a recorded initial scene
-    are compared. The exact computation costs seconds per scene and grows fast with steps, so
+    are compared. The exact computation costs seconds per scene (evals/reach_curves.py), so
     `exact_states` (None: all) limits it to the first sessions' scenes: randomly spawned scenes
-    differ little in their reach probability, and the note in the report says how many were used.
+    differ little in their reach probability, and the report says how many were used.
     """
     n_steps = steps or metrics.n_steps
     firsts = dict(zip(metrics.session_ids, metrics.first_reach()))
@@ -119,12 +138,15 @@ def check_faithful(
                 exact_on.append(state)
     if not used:
         raise ValueError(f"run {metrics.run_id} has no complete session of {n_steps} steps")
-    exact, _, distinct = mean_exact_curve(exact_on, sampler, n_steps, displacement)
+    curve = reach_curve(exact_on, sampler, n_steps, displacement)
+    exact = curve.values
     reached = [sum(1 for s in used if firsts[s] is not None and firsts[s] <= t) for t in range(1, n_steps + 1)]
     empirical = [r / len(used) for r in reached]
     agree = binomial_agreement(reached[-1], len(used), exact[-1], alpha=alpha)
+    step_p = [binomial_agreement(k, len(used), e, alpha=alpha).p_value for k, e in zip(reached, exact)]
     return Faithfulness(
         run_id=metrics.run_id, label=metrics.label, mode=mode, sessions=len(used), exact=exact,
-        empirical=empirical, test_step=n_steps, agreement=agree, initial_states=distinct,
+        empirical=empirical, test_step=n_steps, agreement=agree, initial_states=curve.distinct,
+        method=curve.method, exact_se=curve.se, mc_sessions=curve.sessions, why=curve.why, step_p=step_p,
+        seconds=curve.seconds,
     )
-

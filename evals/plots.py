@@ -109,8 +109,10 @@ def mean_height_curves(runs: Sequence[RunMetrics], rng: np.random.Generator, tit
     return fig
 
 
-def reach_curves(runs: Sequence[RunMetrics], exact: dict[str, Sequence[float]] | None = None, title: str = ""):
-    """Share of sessions that reached the tallest possible tower by each step; exact curves dashed."""
+def reach_curves(runs: Sequence[RunMetrics], exact: dict[str, Sequence[float]] | None = None, title: str = "",
+                 methods: dict[str, str] | None = None):
+    """Share of sessions that reached the tallest possible tower by each step; exact curves dashed
+    (methods: label -> how a curve was computed, 'exact' when absent)."""
     plt = _pyplot()
     from scipy.stats import beta
 
@@ -129,7 +131,8 @@ def reach_curves(runs: Sequence[RunMetrics], exact: dict[str, Sequence[float]] |
         ax.fill_between(x, lo, hi, color=color, alpha=0.15, linewidth=0)
         if exact and run.label in exact:
             ex = list(exact[run.label])
-            ax.plot(np.arange(1, len(ex) + 1), ex, linestyle="--", color=color, label=f"{legend_label(run.label)}: exact")
+            how = (methods or {}).get(run.label, "exact")
+            ax.plot(np.arange(1, len(ex) + 1), ex, linestyle="--", color=color, label=f"{legend_label(run.label)}: {how}")
     ax.set_ylim(-0.02, 1.02)
     ax.set_xlabel("step")
     ax.set_ylabel("share of sessions with the tallest tower so far")

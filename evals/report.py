@@ -19,7 +19,7 @@ from llmscaffold.evals.metrics import RunMetrics, compute_metrics
 from llmscaffold.evals.reference import PAPER
 from llmscaffold.evals.report_doc import Document, Gallery, Heading, Image, Para, tables, to_html, to_markdown
 from llmscaffold.evals.report_sections import (
-    LoadedRun, faithfulness_table, heights_table, new_set_table, reach_table, reference_table,
+    LoadedRun, faithfulness_step_tables, faithfulness_table, heights_table, new_set_table, reach_table, reference_table,
     significance_table, sphere_order_table, summary_table,
 )
 from llmscaffold.evals.snapshots import snapshot
@@ -50,11 +50,11 @@ class ReportOptions(BaseModel):
     exact: bool = True
     """Compare random runs with the exact symbolic reach probability."""
     exact_steps: int = Field(10, ge=1)
-    """Compare reach by this step (or the run's last, if fewer): the exact cost grows fast with steps."""
+    """Compare reach by each step up to this one (or the run's last, if fewer)."""
     exact_states: int = Field(1, ge=1)
     """Initial scenes the exact value is computed on (the first sessions')."""
-    exact_max_objects: int = Field(4, ge=2)
-    """Skip the exact value for scenes with more objects (minutes per scene beyond 4)."""
+    exact_max_objects: int | None = Field(None, ge=2)
+    """Skip the exact value for scenes with more objects (None: never; 5 cubes take seconds)."""
     n_boot: int = Field(1000, ge=100)
     """Bootstrap resamples per interval."""
     seed: int = 0
@@ -185,7 +185,8 @@ def _tallest(cfg: Any) -> int:
 
 
 def _figures(doc: Document, runs: list[RunMetrics], out: Path, name: str, title: str,
-             rng: np.random.Generator, n_boot: int, exact: dict[str, list[float]]) -> list[Path]:
+             rng: np.random.Generator, n_boot: int, exact: dict[str, list[float]],
+             methods: dict[str, str] | None = None) -> list[Path]:
     figs_dir = out / "figures"
     made = []
     specs = [
@@ -193,8 +194,9 @@ def _figures(doc: Document, runs: list[RunMetrics], out: Path, name: str, title:
          "Share of sessions by the tallest tower standing after each step (bars: runs, colours: heights)."),
         ("mean", plots.mean_height_curves(runs, rng, f"{title}: average height", n_boot=n_boot),
          "Mean tallest tower per step with 95% bootstrap bands."),
-        ("reach", plots.reach_curves(runs, exact, f"{title}: sessions with the tallest tower"),
-         "Share of sessions that had built the tallest possible tower by each step (dashed: exact, random)."),
+        ("reach", plots.reach_curves(runs, exact, f"{title}: sessions with the tallest tower", methods),
+         "Share of sessions that had built the tallest possible tower by each step (dashed: the random "
+         "policy's exact value, or its Monte Carlo estimate where the legend says so)."),
     ]
     for kind, fig, caption in specs:
         paths = plots.save_figure(fig, figs_dir, f"{name}_{kind}")
@@ -274,16 +276,21 @@ def _write(store: Any, runs: list[LoadedRun], notes: list[str], db_path: Path, o
             tick("exact reach", k, len(runs))
             if r.policy != "random":
                 continue
-            if len(r.config.objects) > opts.exact_max_objects:
+            if opts.exact_max_objects is not None and len(r.config.objects) > opts.exact_max_objects:
                 notes.append(f"exact reach probability for {r.label} skipped: {len(r.config.objects)} objects "
-                             f"(more than {opts.exact_max_objects} take minutes per scene; bench/experiments.py "
-                             "reports it)")
+                             f"(more than exact_max_objects={opts.exact_max_objects})")
                 continue
             try:
-                faith.append(_faithfulness(store, r, opts))
+                f = _faithfulness(store, r, opts)
             except Exception as exc:  # an exact computation that cannot run must not sink the report
                 notes.append(f"exact reach probability for {r.label} unavailable: {type(exc).__name__}: {exc}")
+                continue
+            faith.append(f)
+            if f.method != "exact":
+                notes.append(f"random baseline of {r.label}: compared with a {f.method_label()} estimate "
+                             f"(standard error beside each value), since the {f.why}")
     exact_by_label = {f.label: f.exact for f in faith}
+    method_by_label = {f.label: f.method_label() for f in faith}
 
     figures: list[Path] = []
     # Runs are compared only with runs of the same task: grouped by what they ran, not by label
@@ -305,7 +312,7 @@ def _write(store: Any, runs: list[LoadedRun], notes: list[str], db_path: Path, o
         if name in PAPER:
             doc.add(Para(f"Paper: {PAPER[name].outcome}."))
         figures += _figures(doc, [g.metrics for g in group], out, file_stem(first.run_id), _short(name), rng,
-                            opts.n_boot, exact_by_label)
+                            opts.n_boot, exact_by_label, method_by_label)
         doc.add(heights_table(group), reach_table(group))
         pairs = [(a, b) for i, a in enumerate(group) for b in group[i + 1:]]
         sig = significance_table(pairs)
@@ -337,7 +344,7 @@ def _write(store: Any, runs: list[LoadedRun], notes: list[str], db_path: Path, o
         doc.add(Heading("The sphere's place in the list and mid-tower placements", 2), so)
     ft = faithfulness_table(faith)
     if ft is not None:
-        doc.add(Heading("Random baseline vs the exact computation", 2), ft)
+        doc.add(Heading("Random baseline vs the exact computation", 2), ft, *faithfulness_step_tables(faith))
     replays: list[Path] = []
     if opts.snapshots and opts.max_snapshot_runs > 0:
         tick("snapshots", 0, 1)

@@ -148,14 +148,34 @@ def faithfulness_table(results: Sequence[Faithfulness]) -> Table | None:
     rows = []
     for f in results:
         a = f.agreement
-        rows.append([f.label, f.mode, f.sessions, f.initial_states, f"step {f.test_step}", f"{a.observed:.3f}",
-                     f"{a.expected:.3f}", f"[{a.low:.3f}, {a.high:.3f}]", format_p(a.p_value),
+        se = f.exact_se[-1] if f.exact_se else 0.0
+        expected = f"{a.expected:.3f}" + (f" ± {se:.3f}" if f.method != "exact" else "")
+        rows.append([f.label, f.mode, f.sessions, f.initial_states, f.method_label(), f"step {f.test_step}",
+                     f"{a.observed:.3f}", expected, f"[{a.low:.3f}, {a.high:.3f}]", format_p(a.p_value),
                      f"{f.max_abs_diff:.3f}", "yes" if a.agrees else "NO"])
-    return Table(headers=["run", "mode", "sessions", "exact on scenes", "by", "empirical", "exact",
+    return Table(headers=["run", "mode", "sessions", "exact on scenes", "computed", "by", "empirical", "exact",
                           "99% CI of empirical", "p (binomial)", "max |diff| over steps", "agrees"], rows=rows,
-                 caption="Share of sessions with the tallest possible tower by the step named. Exact: "
-                         "symbolic.reach_probability under the run's sampler, averaged over the first sessions' "
-                         "initial scenes (its cost grows fast with steps and objects).")
+                 caption="Share of sessions with the tallest possible tower by the step named. Exact: the random "
+                         "policy's Markov chain over column states (symbolic.reach_columns) under the run's "
+                         "sampler, averaged over the first sessions' initial scenes; where it does not apply "
+                         "(a sphere, a cube left off centre), a Monte Carlo estimate of the same policy through "
+                         "the symbolic effect model, ± its standard error, and named so.")
+
+
+def faithfulness_step_tables(results: Sequence[Faithfulness]) -> list[Table]:
+    """Per random run, empirical vs exact reach at every step, with each step's binomial p-value."""
+    tables = []
+    for f in results:
+        steps = len(f.exact)
+        se = f.exact_se or [0.0] * steps
+        exact = [f"{e:.3f}" + (f" ± {s:.3f}" if f.method != "exact" else "") for e, s in zip(f.exact, se)]
+        rows = [["empirical", *(f"{e:.3f}" for e in f.empirical[:steps])],
+                ["exact" if f.method == "exact" else "Monte Carlo", *exact],
+                ["p (binomial)", *(format_p(p) for p in f.step_p[:steps])]]
+        tables.append(Table(headers=[f.label, *(f"step {t}" for t in range(1, steps + 1))], rows=rows,
+                            caption=f"{f.label}: share of its {f.sessions} sessions with the tallest tower by each "
+                                    f"step, against the {f.method_label()} value."))
+    return tables
 
 
 def sphere_order_table(runs: Sequence[LoadedRun]) -> Table | None:

@@ -28,15 +28,17 @@ from collections import defaultdict
 from typing import Mapping
 
 from llmscaffold.core.types import (
-    DEFAULT_DISPLACEMENT, POSITIONS, TABLE_TOP_Z, TABLE_X, TABLE_Y, Action, Pose, SceneState,
+    DEFAULT_DISPLACEMENT, POSITIONS, TABLE_TOP_Z, TABLE_X, TABLE_Y, Pose, SceneState,
 )
 
-from .effect import CONTACT_MARGIN, REACH_CENTRE_Z, REACH_RADIUS, RELEASE_GAP, EffectModel
+from .cache import read
+from .effect import CONTACT_MARGIN, REACH_CENTRE_Z, REACH_RADIUS, RELEASE_GAP, place
 from .search import tallest_possible
 
 _OFFSETS = {"top": (0.0, 0.0), "next": (0.0, 1.0), "front": (1.0, 0.0)}
 _LEVEL_TOL = 1e-6  # m: a cube is "in its column" when its height is its level's to float noise
 _GOAL = -1  # the successor key of moves that complete the goal tower (absorbing)
+_CODE = {"top": 0, "next": 1, "front": 2}  # the effect model's position codes
 
 
 class NotColumnar(Exception):
@@ -68,10 +70,10 @@ class ColumnChain:
         self._valid: list[list[bool]] = []
         self._shift: dict[tuple[int, str], int] = {}
         self._near: dict[tuple[int, int], bool] = {}
-        self._model = EffectModel(displacement)
+        self._lay_key, self._lay = None, None  # the layout `place` was last asked about
         self.succ: dict[int, tuple[tuple[int, ...], tuple[float, ...]]] = {}
         self.fallbacks = 0
-        """Moves the real effect model was asked for (releases near a column)."""
+        """Moves the effect model was asked for (releases near a column, off-centre cubes)."""
         self.start = self.key_of(state)
 
     # -- sites and states ---------------------------------------------------------------
@@ -108,13 +110,17 @@ class ColumnChain:
     def key_of(self, state: SceneState) -> int | tuple[tuple[int, int], ...]:
         """The key of a scene: an int for columns (see the module docstring), else the sorted
         (site, level) of each cube; NotColumnar if a cube is on the floor or between levels."""
+        pos = [p.position for p in state.poses]
+        return self.key_xyz([p[0] for p in pos], [p[1] for p in pos], [p[2] for p in pos])
+
+    def key_xyz(self, xs, ys, zs) -> int | tuple[tuple[int, int], ...]:
+        """key_of for the cubes' centre coordinates."""
         by_site: dict[int, list[int]] = defaultdict(list)
-        two_h = 2 * self.h
-        for p in state.poses:
-            x, y, z = p.position
+        two_h, h = 2 * self.h, self.h
+        for x, y, z in zip(xs, ys, zs):
             if z < TABLE_TOP_Z:
                 raise NotColumnar("an object is on the floor (the random policy then draws among the others)")
-            lev = round((z - TABLE_TOP_Z - self.h) / two_h) + 1
+            lev = round((z - TABLE_TOP_Z - h) / two_h) + 1
             if lev < 1 or abs(z - self.level_z(lev)) > _LEVEL_TOL:
                 raise NotColumnar("a cube rests between levels")
             by_site[self.site(x, y)].append(lev)
@@ -204,29 +210,64 @@ class ColumnChain:
         return got
 
     def _fallback(self, key: int, p: int, r: int, pos: str):
-        self.fallbacks += 1
         cubes = self.cubes(key)
         src = cubes.index((p, 1))
         tgt = cubes.index((r, 2)) if p == r else cubes.index((r, 1))
         return self._outcome(key, src, tgt, pos)
 
     def _outcome(self, key, src: int, tgt: int, pos: str):
-        """The key after the real effect model's outcome of one action on the scene of a key."""
-        after = self._model.predict(self.scene(key), Action(source=src, target=tgt, position=pos)).state_after
-        new = self.key_of(after)
+        """The key after the effect model's outcome of one action on the scene of a key (its
+        `place`, on the layout of the scene the key describes, cubes numbered as `cubes` lists them)."""
+        self.fallbacks += 1
+        if self._lay_key != key:
+            self._lay_key, self._lay = key, read(self.scene(key), self.d)
+        lay, ana = self._lay
+        placed = place(lay, ana, src, tgt, _CODE[pos], self.d)
+        if placed.__class__ is int:  # off the table, out of reach: nothing changes
+            return key
+        new = self.key_xyz(placed[1], placed[2], placed[3])
         return _GOAL if self.height(new) >= self.goal else new
 
     def _modelled(self, key: tuple) -> tuple[tuple, tuple[float, ...]]:
-        """Successors of a state that is not all columns: every action asked of the real effect model."""
-        n = self.n
+        """Successors of a state that is not all columns (a cube off centre on another): moves among
+        clean columns (levels 1..k, nothing within a footprint) worked out here, the rest by `place`."""
+        n, goal, near = self.n, self.goal, self._is_near
         pair = 1.0 / (n * (n - 1))
+        cubes = list(key)
+        by_site: dict[int, int] = defaultdict(int)
+        for q, _ in cubes:
+            by_site[q] += 1
+        tops = defaultdict(int)
+        for q, k in cubes:
+            tops[q] = max(tops[q], k)
+        occupied = list(by_site)
+        clean = {q for q in occupied if tops[q] == by_site[q] and not any(t != q and near(q, t) for t in occupied)}
         agg: dict = defaultdict(float)
         for src in range(n):
+            p = cubes[src][0]
+            hp = by_site[p]
             for tgt in range(n):
-                if src != tgt:
-                    for pos, w in self.positions:
-                        self.fallbacks += 1
-                        agg[self._outcome(key, src, tgt, pos)] += pair * w
+                if src == tgt:
+                    continue
+                r = cubes[tgt][0]
+                for pos, w in self.positions:
+                    prob = pair * w
+                    q = self._release_site(r, pos)
+                    if (p not in clean or r not in clean or (q in by_site and q not in clean)
+                            or any(t != q and (t != p or hp > 1) and near(q, t) for t in occupied)):
+                        agg[self._outcome(key, src, tgt, pos)] += prob
+                        continue
+                    lev = by_site.get(q, 0) + 1
+                    if q == p or not self._valid[q][lev]:
+                        agg[key] += prob
+                        continue
+                    if lev >= goal:
+                        agg[_GOAL] += prob
+                        continue
+                    moved = list(cubes)
+                    moved.remove((p, hp))
+                    moved.append((q, lev))
+                    agg[tuple(sorted(moved))] += prob
         return tuple(agg), tuple(agg.values())
 
     def height(self, key) -> int:
