@@ -1,7 +1,8 @@
 """The random baseline's reach of the tallest tower per step: exact where it can be, else Monte Carlo with its SE.
 
 Exact: symbolic.reach_columns, the random policy's Markov chain over column states (identical
-cubes in columns: every 4- and 5-cube preset), to step 10 in seconds. Other scenes (a sphere, a
+cubes in columns: every 4- and 5-cube preset), stepped in arrays by symbolic.reach_vector, to
+step 10 in seconds. Other scenes (a sphere, a
 cube left resting off centre, a state budget exceeded) get a Monte Carlo estimate: sessions of
 the real random draw (core.candidates.ActionSampler.sample, among the objects on the table, as
 RandomPolicy draws) through the real symbolic EffectModel, from the same initial scenes in turn;
@@ -22,8 +23,11 @@ from llmscaffold.core.types import DEFAULT_DISPLACEMENT, SceneState
 
 MC_SESSIONS = 4000
 """Monte Carlo sessions when the exact computation does not apply (SE <= 0.008 on any share)."""
-MAX_STATES = 400_000
-"""Column states the exact computation may visit before it gives way to Monte Carlo."""
+MAX_STATES = 2_000_000
+"""Column states (at one step) the exact computation may hold before it gives way to Monte Carlo."""
+MAX_FALLBACKS = 100_000
+"""Moves the exact computation may ask of the effect model (releases near a column, cubes off centre)
+before it gives way to Monte Carlo: a count, not a time, so the same scene always gets the same method."""
 
 
 class ReachCurve(BaseModel):
@@ -64,12 +68,17 @@ def _probs_key(sampler: Any) -> tuple:
 def exact_scene_curve(state: SceneState, sampler: Any, steps: int, displacement: float = DEFAULT_DISPLACEMENT,
                       max_states: int = MAX_STATES) -> list[float]:
     """The exact curve of one scene (cached); symbolic.reach_columns.NotColumnar where it does not apply."""
-    from llmscaffold.symbolic.reach_columns import column_reach
+    from llmscaffold.symbolic.reach_columns import ColumnChain, chain_reach
+    from llmscaffold.symbolic.reach_vector import vector_reach
 
     key = (state.state_id, _probs_key(sampler), steps, float(displacement))
     got = _CACHE.get(key)
     if got is None:
-        got = column_reach(state, sampler.position_probs(), steps, displacement, max_states=max_states)
+        chain = ColumnChain(state, sampler.position_probs(), displacement)
+        if chain.n <= 5:  # the array steps' int64 keys hold 5 columns
+            got = vector_reach(chain, steps, max_states, MAX_FALLBACKS)
+        else:
+            got = chain_reach(chain, steps, max_states)
         if len(_CACHE) >= _CACHE_MAX:
             del _CACHE[next(iter(_CACHE))]
         _CACHE[key] = got
@@ -137,4 +146,4 @@ def reach_curve(states: Sequence[SceneState], sampler: Any, steps: int, displace
                       seconds=time.perf_counter() - t0)
 
 
-__all__ = ["MAX_STATES", "MC_SESSIONS", "ReachCurve", "exact_scene_curve", "monte_carlo_curve", "reach_curve"]
+__all__ = ["MAX_FALLBACKS", "MAX_STATES", "MC_SESSIONS", "ReachCurve", "exact_scene_curve", "monte_carlo_curve", "reach_curve"]

@@ -28,10 +28,13 @@ from collections import defaultdict
 from typing import Mapping
 
 from llmscaffold.core.types import (
-    DEFAULT_DISPLACEMENT, POSITIONS, TABLE_TOP_Z, TABLE_X, TABLE_Y, Pose, SceneState,
+    DEFAULT_DISPLACEMENT, POSITIONS, TABLE_TOP_Z, TABLE_X, TABLE_Y, SceneState,
 )
 
+from . import _fast
 from .cache import read
+from .layout import Layout
+from .scene import Analysis
 from .effect import CONTACT_MARGIN, REACH_CENTRE_Z, REACH_RADIUS, RELEASE_GAP, place
 from .search import tallest_possible
 
@@ -68,9 +71,11 @@ class ColumnChain:
         self.sites: list[tuple[float, float]] = []
         self._ids: dict[tuple[float, float], int] = {}
         self._valid: list[list[bool]] = []
+        self._stand: list[bool] = []  # on the table and within the grasp's reach: a cube may stand there
         self._shift: dict[tuple[int, str], int] = {}
         self._near: dict[tuple[int, int], bool] = {}
         self._lay_key, self._lay = None, None  # the layout `place` was last asked about
+        self._base = read(state, self.d)[0]  # the objects' constants, shared by every layout built here
         self.succ: dict[int, tuple[tuple[int, ...], tuple[float, ...]]] = {}
         self.fallbacks = 0
         """Moves the effect model was asked for (releases near a column, off-centre cubes)."""
@@ -95,6 +100,8 @@ class ColumnChain:
                 rz = self.level_z(lev) + RELEASE_GAP - REACH_CENTRE_Z
                 ok.append(on and not x * x + y * y + rz * rz > r2)
             self._valid.append(ok)
+            gz = self.level_z(1) - REACH_CENTRE_Z
+            self._stand.append(on and not x * x + y * y + gz * gz > r2)
         return i
 
     def columns(self, key: int) -> list[tuple[int, int]]:
@@ -115,24 +122,33 @@ class ColumnChain:
 
     def key_xyz(self, xs, ys, zs) -> int | tuple[tuple[int, int], ...]:
         """key_of for the cubes' centre coordinates."""
+        return self.key_cubes([self.cube_at(x, y, z) for x, y, z in zip(xs, ys, zs)])
+
+    def cube_at(self, x: float, y: float, z: float) -> tuple[int, int]:
+        """(site, level) of a cube centred at (x, y, z); NotColumnar if it is on the floor or between levels."""
+        if z < TABLE_TOP_Z:
+            raise NotColumnar("an object is on the floor (the random policy then draws among the others)")
+        lev = round((z - TABLE_TOP_Z - self.h) / (2 * self.h)) + 1
+        if lev < 1 or abs(z - self.level_z(lev)) > _LEVEL_TOL:
+            raise NotColumnar("a cube rests between levels")
+        return self.site(x, y), lev
+
+    def key_cubes(self, cubes, check=None) -> int | tuple[tuple[int, int], ...]:
+        """The key of cubes at (site, level): an int if they stand in columns, else their sorted tuple;
+        NotColumnar if the top of a column (of those at the sites in check, default all) is out of reach."""
         by_site: dict[int, list[int]] = defaultdict(list)
-        two_h, h = 2 * self.h, self.h
-        for x, y, z in zip(xs, ys, zs):
-            if z < TABLE_TOP_Z:
-                raise NotColumnar("an object is on the floor (the random policy then draws among the others)")
-            lev = round((z - TABLE_TOP_Z - h) / two_h) + 1
-            if lev < 1 or abs(z - self.level_z(lev)) > _LEVEL_TOL:
-                raise NotColumnar("a cube rests between levels")
-            by_site[self.site(x, y)].append(lev)
+        for q, lev in cubes:
+            by_site[q].append(lev)
         key = 0
         for q, levs in by_site.items():
             levs.sort()
             if levs != list(range(1, len(levs) + 1)):  # off centre on a neighbour: not a column
-                return tuple(sorted((s, lv) for s, ls in by_site.items() for lv in ls))
-            x, y = self.sites[q]
-            gz = self.level_z(len(levs)) - REACH_CENTRE_Z
-            if x * x + y * y + gz * gz > REACH_RADIUS * REACH_RADIUS:
-                raise NotColumnar("a column's top is out of reach")
+                return tuple(sorted(cubes))
+            if check is None or q in check:
+                x, y = self.sites[q]
+                gz = self.level_z(len(levs)) - REACH_CENTRE_Z
+                if x * x + y * y + gz * gz > REACH_RADIUS * REACH_RADIUS:
+                    raise NotColumnar("a column's top is out of reach")
             key += len(levs) << (self.bits * q)
         return key
 
@@ -147,8 +163,8 @@ class ColumnChain:
         poses = []
         for q, k in self.cubes(key):
             x, y = self.sites[q]
-            poses.append(Pose(position=(x, y, self.level_z(k)), orientation=(0.0, 0.0, 0.0, 1.0)))
-        return SceneState(objects=self.objects, poses=tuple(poses))
+            poses.append(_fast.pose((x, y, self.level_z(k))))  # numbers of our own making: valid
+        return _fast.state(self.objects, tuple(poses))
 
     def _release_site(self, r: int, pos: str) -> int:
         s = self._shift.get((r, pos))
@@ -213,39 +229,70 @@ class ColumnChain:
         cubes = self.cubes(key)
         src = cubes.index((p, 1))
         tgt = cubes.index((r, 2)) if p == r else cubes.index((r, 1))
+        if self._lay_key != key:
+            self._lay_key, self._lay = key, (*self._column_layout(cubes), cubes)
         return self._outcome(key, src, tgt, pos)
+
+    def _column_layout(self, cubes: list[tuple[int, int]]) -> tuple[Layout, Analysis]:
+        """The layout and analysis of cubes in columns, built directly: each cube's support is the one
+        below it at its site, as `analyse` finds for centred columns (the relations are not needed)."""
+        base = self._base
+        xs = tuple(self.sites[q][0] for q, _ in cubes)
+        ys = tuple(self.sites[q][1] for q, _ in cubes)
+        zs = tuple(self.level_z(k) for _, k in cubes)
+        at = {c: i for i, c in enumerate(cubes)}
+        support = tuple(at.get((q, k - 1), -1) for q, k in cubes)
+        child = tuple(at.get((q, k + 1), -1) for q, k in cubes)
+        best = tuple(0.0 if s >= 0 else float("inf") for s in support)
+        lay = Layout(xs, ys, zs, base.h, base.sph, base.objects, None, base.pairs)
+        return lay, Analysis(support, child, tuple(k for _, k in cubes), (), best, max(k for _, k in cubes))
 
     def _outcome(self, key, src: int, tgt: int, pos: str):
         """The key after the effect model's outcome of one action on the scene of a key (its
         `place`, on the layout of the scene the key describes, cubes numbered as `cubes` lists them)."""
         self.fallbacks += 1
         if self._lay_key != key:
-            self._lay_key, self._lay = key, read(self.scene(key), self.d)
-        lay, ana = self._lay
+            cubes = self.cubes(key)
+            self._lay_key, self._lay = key, (*read(self.scene(key), self.d), cubes)
+        lay, ana, cubes = self._lay
         placed = place(lay, ana, src, tgt, _CODE[pos], self.d)
         if placed.__class__ is int:  # off the table, out of reach: nothing changes
             return key
-        new = self.key_xyz(placed[1], placed[2], placed[3])
+        _, nx, ny, nz = placed[:4]
+        x, y, z = lay.x, lay.y, lay.z
+        moved = [i for i in range(self.n) if nx[i] != x[i] or ny[i] != y[i] or nz[i] != z[i]]
+        new_cubes = list(cubes)
+        for i in moved:  # only what moved is read again
+            new_cubes[i] = self.cube_at(nx[i], ny[i], nz[i])
+        new = self.key_cubes(new_cubes, {new_cubes[i][0] for i in moved})
         return _GOAL if self.height(new) >= self.goal else new
 
     def _modelled(self, key: tuple) -> tuple[tuple, tuple[float, ...]]:
-        """Successors of a state that is not all columns (a cube off centre on another): moves among
-        clean columns (levels 1..k, nothing within a footprint) worked out here, the rest by `place`."""
-        n, goal, near = self.n, self.goal, self._is_near
+        """Successors of a state that is not all columns (a cube off centre on another): a release
+        at a clean spot (a column of levels 1..k or the bare table, nothing else within a footprint)
+        worked out here, whatever was grasped (the top of the source's stack, by the effect model's
+        own analysis); the rest by `place`."""
+        n, goal, near, valid = self.n, self.goal, self._is_near, self._valid
         pair = 1.0 / (n * (n - 1))
-        cubes = list(key)
-        by_site: dict[int, int] = defaultdict(int)
-        for q, _ in cubes:
-            by_site[q] += 1
-        tops = defaultdict(int)
+        cubes = self.cubes(key)
+        self._lay_key, self._lay = key, (*read(self.scene(key), self.d), cubes)
+        ana = self._lay[1]
+        count: dict[int, int] = defaultdict(int)
+        top: dict[int, int] = defaultdict(int)
         for q, k in cubes:
-            tops[q] = max(tops[q], k)
-        occupied = list(by_site)
-        clean = {q for q in occupied if tops[q] == by_site[q] and not any(t != q and near(q, t) for t in occupied)}
+            count[q] += 1
+            top[q] = max(top[q], k)
+        occupied = list(count)
+        column = {q for q in occupied if top[q] == count[q]}  # levels 1..k at one spot
+        r2 = REACH_RADIUS * REACH_RADIUS
         agg: dict = defaultdict(float)
         for src in range(n):
-            p = cubes[src][0]
-            hp = by_site[p]
+            g = ana.top_of(src)
+            gs, gl = cubes[g]
+            gx, gy = self.sites[gs]
+            gz = self.level_z(gl) - REACH_CENTRE_Z
+            grasp_ok = not gx * gx + gy * gy + gz * gz > r2
+            alone = count[gs] == 1
             for tgt in range(n):
                 if src == tgt:
                     continue
@@ -253,21 +300,23 @@ class ColumnChain:
                 for pos, w in self.positions:
                     prob = pair * w
                     q = self._release_site(r, pos)
-                    if (p not in clean or r not in clean or (q in by_site and q not in clean)
-                            or any(t != q and (t != p or hp > 1) and near(q, t) for t in occupied)):
+                    if ((q in count and q not in column)
+                            or any(t != q and (t != gs or not alone) and near(q, t) for t in occupied)):
                         agg[self._outcome(key, src, tgt, pos)] += prob
                         continue
-                    lev = by_site.get(q, 0) + 1
-                    if q == p or not self._valid[q][lev]:
+                    if q == gs or not grasp_ok:  # back where it was, or it cannot be picked up
+                        agg[key] += prob
+                        continue
+                    lev = count.get(q, 0) + 1
+                    if not valid[q][lev]:
                         agg[key] += prob
                         continue
                     if lev >= goal:
                         agg[_GOAL] += prob
                         continue
                     moved = list(cubes)
-                    moved.remove((p, hp))
-                    moved.append((q, lev))
-                    agg[tuple(sorted(moved))] += prob
+                    moved[g] = (q, lev)
+                    agg[self.key_cubes(moved, {q})] += prob
         return tuple(agg), tuple(agg.values())
 
     def height(self, key) -> int:
