@@ -150,7 +150,7 @@ class VectorSteps:
                         fk = (key, int(p[i]), int(r[i]), pos)
                         got = self._fb.get(fk)
                         if got is None:
-                            if len(self._fb) >= self.max_fallbacks:
+                            if c.fallbacks >= self.max_fallbacks:
                                 raise NotColumnar(f"more than {self.max_fallbacks} moves for the effect model")
                             got = self._fb[fk] = c._fallback(*fk)
                         reached += self._add(got, float(m[i]), need, extra, new_tup)

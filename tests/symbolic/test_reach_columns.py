@@ -7,6 +7,7 @@ import pytest
 from llmscaffold.core.candidates import ActionSampler
 from llmscaffold.symbolic import EffectModel, reach_probability, tallest_possible, tower_height
 from llmscaffold.symbolic.reach_columns import ColumnChain, NotColumnar, chain_reach, column_reach
+from llmscaffold.symbolic.reach_vector import vector_reach
 
 from symbolic_helpers import Z1, scene, spread
 
@@ -52,6 +53,8 @@ def test_column_chain_equals_brute_force(xyz, sampler, steps):
     got = chain_reach(chain, steps)
     want = brute_force(state, sampler, steps)
     assert got == pytest.approx(want, abs=1e-12)
+    # the array steps give the same curve
+    assert vector_reach(ColumnChain(state, sampler.position_probs()), steps) == pytest.approx(want, abs=1e-12)
     assert 0.05 < want[-1] < 0.95  # a curve that could be wrong: neither sure nor impossible
     if xyz is NEAR:  # the effect model was asked where columns are near, and cubes rested off centre
         assert chain.fallbacks > 0 and any(k.__class__ is tuple for k in chain.succ)
@@ -63,6 +66,7 @@ def test_column_chain_equals_the_symbolic_search_on_four_cubes():
     state = spread(["cube"] * 4)
     want = reach_probability(state, TOP_NEXT, 5)
     assert column_reach(state, TOP_NEXT.position_probs(), 5) == pytest.approx(want, abs=1e-12)
+    assert vector_reach(ColumnChain(state, TOP_NEXT.position_probs()), 5) == pytest.approx(want, abs=1e-12)
     assert want[-1] > 0.05
 
 
