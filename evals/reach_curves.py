@@ -23,8 +23,11 @@ from llmscaffold.core.types import DEFAULT_DISPLACEMENT, SceneState
 
 MC_SESSIONS = 4000
 """Monte Carlo sessions when the exact computation does not apply (SE <= 0.008 on any share)."""
-MAX_STATES = 2_000_000
-"""Column states (at one step) the exact computation may hold before it gives way to Monte Carlo."""
+MAX_STATES = 60_000
+"""Column states the exact computation expects at its next step, while none can be dropped yet (they grow
+as in the last step), before it gives way to Monte Carlo; it holds at most three times as many at any
+step. 5 cubes with top and next peak near 45,000 (after step 6, when the too-low begin to be dropped);
+with front too they pass 9,000 by step 3, growing 8x a step."""
 MAX_FALLBACKS = 100_000
 """Moves the exact computation may ask of the effect model (releases near a column, cubes off centre)
 before it gives way to Monte Carlo: a count, not a time, so the same scene always gets the same method."""

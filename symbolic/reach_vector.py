@@ -171,7 +171,7 @@ class VectorSteps:
         return uniq, np.bincount(inv, weights=all_m, minlength=uniq.size), new_tup, reached
 
 
-def vector_reach(chain: ColumnChain, steps: int, max_states: int = 2_000_000,
+def vector_reach(chain: ColumnChain, steps: int, max_states: int = 60_000,
                  max_fallbacks: int = 100_000) -> list[float]:
     """chain_reach of reach_columns, by array steps: P(goal tower by step t), t = 1..steps."""
     if chain.height(chain.start) >= chain.goal:
@@ -181,11 +181,17 @@ def vector_reach(chain: ColumnChain, steps: int, max_states: int = 2_000_000,
         keys, mass, tup = np.zeros(0, dtype=np.int64), np.zeros(0), {chain.start: 1.0}
     else:
         keys, mass, tup = np.array([vs.from_chain(chain.start)], dtype=np.int64), np.ones(1), {}
-    reached, out = 0.0, []
+    reached, out, prev = 0.0, [], 1
     for t in range(1, steps + 1):
-        keys, mass, tup, got = vs.step(keys, mass, tup, chain.goal - (steps - t))
-        if keys.size + len(tup) > max_states:
-            raise NotColumnar(f"more than {max_states} column states at step {t}")
+        size = keys.size + len(tup)
+        need = chain.goal - (steps - t)
+        # checked before the step (a count, so a scene always gets the same answer): the states held,
+        # and, while no state can be dropped yet (need <= 1), the next step's if they grow as in the last
+        if size > 3 * max_states or (need <= 1 and size * size > max_states * prev):
+            raise NotColumnar(f"{size} column states after step {t - 1}, growing {size / prev:.1f}x a step: "
+                              f"past what the exact computation holds ({max_states} a step)")
+        prev = max(size, 1)
+        keys, mass, tup, got = vs.step(keys, mass, tup, need)
         reached += got
         out.append(min(1.0, reached))
     return out
