@@ -36,6 +36,7 @@ from .cache import read
 from .layout import Layout
 from .scene import Analysis
 from .effect import CONTACT_MARGIN, REACH_CENTRE_Z, REACH_RADIUS, RELEASE_GAP, place
+from .falls import STABLE_FRAC
 from .search import tallest_possible
 
 _OFFSETS = {"top": (0.0, 0.0), "next": (0.0, 1.0), "front": (1.0, 0.0)}
@@ -226,12 +227,60 @@ class ColumnChain:
         return got
 
     def _fallback(self, key: int, p: int, r: int, pos: str):
+        got = self._near_release(key, p, self._release_site(r, pos))
+        if got is not None:
+            return got
         cubes = self.cubes(key)
         src = cubes.index((p, 1))
         tgt = cubes.index((r, 2)) if p == r else cubes.index((r, 1))
         if self._lay_key != key:
             self._lay_key, self._lay = key, (*self._column_layout(cubes), cubes)
         return self._outcome(key, src, tgt, pos)
+
+    def _near_release(self, key: int, p: int, q: int):
+        """The outcome of releasing the top of column p at site q among columns near q, when nothing
+        falls (effect.release's descent onto the highest top it overlaps, ties to the closest centre):
+        the key, or None where the effect model must decide (a fall, a tie at one distance)."""
+        cols = dict(self.columns(key))
+        hp = cols[p]
+        cols[p] = hp - 1
+        rx, ry = self.sites[q]
+        if not (TABLE_X[0] < rx < TABLE_X[1] and TABLE_Y[0] < ry < TABLE_Y[1]):
+            return key
+        e = 2 * self.h - CONTACT_MARGIN  # two boxes touch where their footprints overlap by the margin
+        land, best, off, tie = -1, 0, 0.0, False
+        for s, hs in cols.items():
+            if not hs:
+                continue
+            x, y = self.sites[s]
+            dx, dy = x - rx, y - ry
+            if not (-e < dx < e and -e < dy < e):
+                continue
+            d2 = dx * dx + dy * dy
+            if hs > best or (hs == best and d2 < off):
+                land, best, off, tie = s, hs, d2, False
+            elif hs == best and d2 == off:
+                tie = True
+        if tie:
+            return None
+        lev = best + 1
+        gx, gy = self.sites[p]
+        gz = self.level_z(hp) - REACH_CENTRE_Z
+        rz = self.level_z(lev) + RELEASE_GAP - REACH_CENTRE_Z
+        r2 = REACH_RADIUS * REACH_RADIUS
+        if gx * gx + gy * gy + gz * gz > r2 or rx * rx + ry * ry + rz * rz > r2:
+            return key  # out of reach: nothing moves
+        if land >= 0 and land != q:
+            x, y = self.sites[land]
+            lim = STABLE_FRAC * self.h
+            if abs(rx - x) > lim or abs(ry - y) > lim:
+                return None  # over the edge: it slides off or drops beside, as the effect model says
+            # it stays off centre; identical cubes over a centred column never topple (the centre of
+            # mass of the part above each support is at most half the offset from it)
+        cubes = [(s, k) for s, hs in cols.items() for k in range(1, hs + 1)]
+        cubes.append((q, lev))
+        new = self.key_cubes(cubes, {q})
+        return _GOAL if lev >= self.goal else new
 
     def _column_layout(self, cubes: list[tuple[int, int]]) -> tuple[Layout, Analysis]:
         """The layout and analysis of cubes in columns, built directly: each cube's support is the one
@@ -284,6 +333,7 @@ class ColumnChain:
             top[q] = max(top[q], k)
         occupied = list(count)
         column = {q for q in occupied if top[q] == count[q]}  # levels 1..k at one spot
+        near_occ: dict[int, list[int]] = {}  # release site -> occupied sites within a footprint of it
         r2 = REACH_RADIUS * REACH_RADIUS
         agg: dict = defaultdict(float)
         for src in range(n):
@@ -293,6 +343,11 @@ class ColumnChain:
             gz = self.level_z(gl) - REACH_CENTRE_Z
             grasp_ok = not gx * gx + gy * gy + gz * gz > r2
             alone = count[gs] == 1
+            around = near_occ.get(gs)
+            if around is None:
+                around = near_occ[gs] = [t for t in occupied if t != gs and near(gs, t)]
+            # g leaves a clean column: what is off centre stays so, and the state stays a tuple
+            stays_tuple = gs in column and not around
             for tgt in range(n):
                 if src == tgt:
                     continue
@@ -300,9 +355,12 @@ class ColumnChain:
                 for pos, w in self.positions:
                     prob = pair * w
                     q = self._release_site(r, pos)
-                    if ((q in count and q not in column)
-                            or any(t != q and (t != gs or not alone) and near(q, t) for t in occupied)):
-                        agg[self._outcome(key, src, tgt, pos)] += prob
+                    close = near_occ.get(q)
+                    if close is None:
+                        close = near_occ[q] = [t for t in occupied if t != q and near(q, t)]
+                    if (q in count and q not in column) or any(t != gs or not alone for t in close):
+                        got = self._release_cubes(key, cubes, ana.support, g, q)
+                        agg[self._outcome(key, src, tgt, pos) if got is None else got] += prob
                         continue
                     if q == gs or not grasp_ok:  # back where it was, or it cannot be picked up
                         agg[key] += prob
@@ -316,14 +374,62 @@ class ColumnChain:
                         continue
                     moved = list(cubes)
                     moved[g] = (q, lev)
-                    agg[self.key_cubes(moved, {q})] += prob
+                    agg[tuple(sorted(moved)) if stays_tuple else self.key_cubes(moved, {q})] += prob
         return tuple(agg), tuple(agg.values())
+
+    def _release_cubes(self, key, cubes: list[tuple[int, int]], support, g: int, q: int):
+        """The outcome of releasing cube g (a top) at site q, any cubes near, when nothing falls:
+        effect.release's descent (the highest top it overlaps, ties to the closest centre) and
+        falls.settle's tests (the centre over the face it lands on, the centre of mass of each part
+        over the support below it); the key, or None where the effect model must decide."""
+        rx, ry = self.sites[q]
+        if not (TABLE_X[0] < rx < TABLE_X[1] and TABLE_Y[0] < ry < TABLE_Y[1]):
+            return key
+        e = 2 * self.h - CONTACT_MARGIN
+        land, best, off, tie = -1, 0, 0.0, False
+        for j, (s, k) in enumerate(cubes):
+            if j == g:
+                continue
+            x, y = self.sites[s]
+            dx, dy = x - rx, y - ry
+            if not (-e < dx < e and -e < dy < e):
+                continue
+            d2 = dx * dx + dy * dy
+            if k > best or (k == best and d2 < off):
+                land, best, off, tie = j, k, d2, False
+            elif k == best and d2 == off:
+                tie = True
+        if tie:
+            return None
+        lev = best + 1
+        gx, gy = self.sites[cubes[g][0]]
+        gz = self.level_z(cubes[g][1]) - REACH_CENTRE_Z
+        rz = self.level_z(lev) + RELEASE_GAP - REACH_CENTRE_Z
+        r2 = REACH_RADIUS * REACH_RADIUS
+        if gx * gx + gy * gy + gz * gz > r2 or rx * rx + ry * ry + rz * rz > r2:
+            return key
+        if land >= 0:
+            lim = STABLE_FRAC * self.h
+            lx, ly = self.sites[cubes[land][0]]
+            if abs(rx - lx) > lim or abs(ry - ly) > lim:
+                return None
+            mx, my, m, k = rx + lx, ry + ly, 2, land  # identical masses: the centre of mass is the mean
+            while support[k] >= 0:
+                k = support[k]
+                px, py = self.sites[cubes[k][0]]
+                if abs(mx / m - px) > lim or abs(my / m - py) > lim:
+                    return None  # the part above topples: the effect model places it
+                mx, my, m = mx + px, my + py, m + 1
+        moved = list(cubes)
+        moved[g] = (q, lev)
+        return _GOAL if lev >= self.goal else self.key_cubes(moved, {q})
 
     def height(self, key) -> int:
         """The tallest tower of a state key (a cube's level is its tower's height)."""
         if key.__class__ is tuple:
             return max(k for _, k in key)
         return max(h for _, h in self.columns(key))
+
 
 
 def column_reach(state: SceneState, position_probs: Mapping[str, float], steps: int,
