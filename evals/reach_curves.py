@@ -71,8 +71,8 @@ def _probs_key(sampler: Any) -> tuple:
 def exact_scene_curve(state: SceneState, sampler: Any, steps: int, displacement: float = DEFAULT_DISPLACEMENT,
                       max_states: int = MAX_STATES) -> list[float]:
     """The exact curve of one scene (cached); symbolic.reach_columns.NotColumnar where it does not apply."""
-    from llmscaffold.symbolic.reach_columns import ColumnChain, chain_reach
-    from llmscaffold.symbolic.reach_vector import vector_reach
+    from llmscaffold.symbolic.reach_columns import ColumnChain
+    from llmscaffold.symbolic.reach_vector import chain_reach, vector_reach
 
     key = (state.state_id, _probs_key(sampler), steps, float(displacement))
     got = _CACHE.get(key)

@@ -1,22 +1,23 @@
-"""Exact reach statistics of the random policy over column states: identical cubes, stacked in columns.
+"""The random policy's Markov chain over column states: identical cubes, exactly, in few operations a move.
 
-A scene of identical cubes that stand in aligned columns (every cube centred on the one below)
-is fully described, for the random policy, by the multiset of (site, height): which cube is
-which does not change the action distribution (source uniform, target uniform among the
-others, so a column is drawn in proportion to its height) nor the effect model's outcome. A
-state is one integer, the sum of height << (bits x site index), over a registry of the sites
-(x, y) columns have stood on, so a move is two additions.
+For the random policy (source uniform, target uniform among the others, position by weight) a
+scene of identical cubes is fully described by where its cubes are: which cube is which changes
+neither the action distribution nor the effect model's outcome, so states lump exactly. A state
+whose cubes all stand in centred columns is one integer, the sum of height << (bits x site),
+over a registry of the sites (x, y) cubes have stood on; a state with a cube resting off centre
+on another is the sorted tuple of every cube's (site, level).
 
-Most moves are worked out here in a few operations, with the effect model's own constants and
-comparisons: the top of the source column goes onto the column at the release point (the
-target's site, or 15 cm beside it), or onto the table there, unless the release point is off
-the table or out of reach (then nothing changes). That is exactly the effect model's outcome
-when no other column stands within a footprint of the release point (the release is then dead
-centre on one column, which is stable). Every other move (a release near a column it is not
-centred on: it may land off centre, slide off or topple) is asked of the real EffectModel on
-the state rebuilt from its columns; if its outcome is not columns again (a cube resting off
-centre, an object on the floor), the computation stops with NotColumnar and the caller falls
-back (evals/reach_curves.py: Monte Carlo, labelled so).
+Moves are worked out here with the effect model's own constants and comparisons: a release at a
+spot with no other column within a footprint lands centred on the column there or on the table
+(unless off the table or out of reach: nothing moves); a release near other cubes descends onto
+the highest top it overlaps (ties to the closest centre, as effect.release), and stays if its
+centre is over that face and the centre of mass of each part is over the support below it (as
+falls.settle). Where something would fall (slide off, drop beside, topple) the effect model's
+own `place` decides, on the layout rebuilt from the key. Every path is checked against brute
+force over every action sequence through EffectModel.predict (tests/symbolic/test_reach_columns.py).
+NotColumnar says where it does not apply: shapes other than identical cubes, an object on the
+floor, a cube between levels; evals/reach_curves.py then falls back to Monte Carlo, labelled so.
+The reach curves are computed by symbolic/reach_vector.py.
 
 Sites are keyed by their coordinates rounded to 0.1 mm, as symbolic/search.py keys states: two
 paths to one spot (next then front, front then next) differ by float noise only.
@@ -33,10 +34,10 @@ from llmscaffold.core.types import (
 
 from . import _fast
 from .cache import read
-from .layout import Layout
-from .scene import Analysis
 from .effect import CONTACT_MARGIN, REACH_CENTRE_Z, REACH_RADIUS, RELEASE_GAP, place
 from .falls import STABLE_FRAC
+from .layout import Layout
+from .scene import Analysis
 from .search import tallest_possible
 
 _OFFSETS = {"top": (0.0, 0.0), "next": (0.0, 1.0), "front": (1.0, 0.0)}
@@ -227,60 +228,21 @@ class ColumnChain:
         return got
 
     def _fallback(self, key: int, p: int, r: int, pos: str):
-        got = self._near_release(key, p, self._release_site(r, pos))
+        cubes = self.cubes(key)
+        at = {c: i for i, c in enumerate(cubes)}
+        support = [at.get((q, k - 1), -1) for q, k in cubes]  # a centred column: the cube below
+        got = self._release_cubes(key, cubes, support, at[(p, self.columns_of(key)[p])], self._release_site(r, pos))
         if got is not None:
             return got
-        cubes = self.cubes(key)
-        src = cubes.index((p, 1))
-        tgt = cubes.index((r, 2)) if p == r else cubes.index((r, 1))
+        src = at[(p, 1)]
+        tgt = at[(r, 2)] if p == r else at[(r, 1)]
         if self._lay_key != key:
             self._lay_key, self._lay = key, (*self._column_layout(cubes), cubes)
         return self._outcome(key, src, tgt, pos)
 
-    def _near_release(self, key: int, p: int, q: int):
-        """The outcome of releasing the top of column p at site q among columns near q, when nothing
-        falls (effect.release's descent onto the highest top it overlaps, ties to the closest centre):
-        the key, or None where the effect model must decide (a fall, a tie at one distance)."""
-        cols = dict(self.columns(key))
-        hp = cols[p]
-        cols[p] = hp - 1
-        rx, ry = self.sites[q]
-        if not (TABLE_X[0] < rx < TABLE_X[1] and TABLE_Y[0] < ry < TABLE_Y[1]):
-            return key
-        e = 2 * self.h - CONTACT_MARGIN  # two boxes touch where their footprints overlap by the margin
-        land, best, off, tie = -1, 0, 0.0, False
-        for s, hs in cols.items():
-            if not hs:
-                continue
-            x, y = self.sites[s]
-            dx, dy = x - rx, y - ry
-            if not (-e < dx < e and -e < dy < e):
-                continue
-            d2 = dx * dx + dy * dy
-            if hs > best or (hs == best and d2 < off):
-                land, best, off, tie = s, hs, d2, False
-            elif hs == best and d2 == off:
-                tie = True
-        if tie:
-            return None
-        lev = best + 1
-        gx, gy = self.sites[p]
-        gz = self.level_z(hp) - REACH_CENTRE_Z
-        rz = self.level_z(lev) + RELEASE_GAP - REACH_CENTRE_Z
-        r2 = REACH_RADIUS * REACH_RADIUS
-        if gx * gx + gy * gy + gz * gz > r2 or rx * rx + ry * ry + rz * rz > r2:
-            return key  # out of reach: nothing moves
-        if land >= 0 and land != q:
-            x, y = self.sites[land]
-            lim = STABLE_FRAC * self.h
-            if abs(rx - x) > lim or abs(ry - y) > lim:
-                return None  # over the edge: it slides off or drops beside, as the effect model says
-            # it stays off centre; identical cubes over a centred column never topple (the centre of
-            # mass of the part above each support is at most half the offset from it)
-        cubes = [(s, k) for s, hs in cols.items() for k in range(1, hs + 1)]
-        cubes.append((q, lev))
-        new = self.key_cubes(cubes, {q})
-        return _GOAL if lev >= self.goal else new
+    def columns_of(self, key: int) -> dict[int, int]:
+        """site -> height of the columns of a column key."""
+        return dict(self.columns(key))
 
     def _column_layout(self, cubes: list[tuple[int, int]]) -> tuple[Layout, Analysis]:
         """The layout and analysis of cubes in columns, built directly: each cube's support is the one
@@ -431,47 +393,4 @@ class ColumnChain:
         return max(h for _, h in self.columns(key))
 
 
-
-def column_reach(state: SceneState, position_probs: Mapping[str, float], steps: int,
-                 displacement: float = DEFAULT_DISPLACEMENT, goal: int | None = None,
-                 max_states: int = 400_000) -> list[float]:
-    """P(the goal tower (default: the tallest possible) has stood by step t), t = 1..steps, exactly.
-
-    For the random policy (the sampler's draw: source uniform, target uniform among the others,
-    position by `position_probs`) in symbolic mode; NotColumnar when the scene or a state reached
-    is not identical cubes in columns, or more than max_states states would be needed.
-    """
-    chain = ColumnChain(state, position_probs, displacement, goal)
-    return chain_reach(chain, steps, max_states)
-
-
-def chain_reach(chain: ColumnChain, steps: int, max_states: int = 400_000) -> list[float]:
-    """The reach curve of a ColumnChain from its start, t = 1..steps."""
-    goal = chain.goal
-    if chain.height(chain.start) >= goal:
-        return [1.0] * steps
-    heights: dict[int, int] = {}
-    dist = {chain.start: 1.0}
-    reached, out = 0.0, []
-    for t in range(1, steps + 1):
-        need = goal - (steps - t)  # one action raises the tallest column by at most one
-        new: dict[int, float] = defaultdict(float)
-        for key, mass in dist.items():
-            keys, probs = chain.successors(key)
-            for k, q in zip(keys, probs):
-                if k == _GOAL:
-                    reached += mass * q
-                    continue
-                hk = heights.get(k)
-                if hk is None:
-                    hk = heights[k] = chain.height(k)
-                if hk >= need:
-                    new[k] += mass * q
-        if len(chain.succ) > max_states:
-            raise NotColumnar(f"more than {max_states} column states by step {t}")
-        dist = new
-        out.append(min(1.0, reached))
-    return out
-
-
-__all__ = ["ColumnChain", "NotColumnar", "chain_reach", "column_reach"]
+__all__ = ["ColumnChain", "NotColumnar"]

@@ -1,4 +1,4 @@
-"""The column chain's steps for all its column states at once, in numpy arrays: reach_columns' moves, vectorised.
+"""Reach curves of the column chain: its steps for all its column states at once in numpy arrays (and one by one).
 
 A column state of at most 5 cubes is one int64: its columns as slots of 12 bits (site << 3 |
 height), sorted, empty slots last (all ones). Each step takes every (source slot, target slot,
@@ -11,7 +11,12 @@ the masses of equal states are summed.
 
 from __future__ import annotations
 
+from collections import defaultdict
+from typing import Mapping
+
 import numpy as np
+
+from llmscaffold.core.types import DEFAULT_DISPLACEMENT, SceneState
 
 from .effect import CONTACT_MARGIN
 from .reach_columns import _GOAL, ColumnChain, NotColumnar
@@ -197,4 +202,46 @@ def vector_reach(chain: ColumnChain, steps: int, max_states: int = 60_000,
     return out
 
 
-__all__ = ["VectorSteps", "vector_reach"]
+def column_reach(state: SceneState, position_probs: Mapping[str, float], steps: int,
+                 displacement: float = DEFAULT_DISPLACEMENT, goal: int | None = None,
+                 max_states: int = 400_000) -> list[float]:
+    """P(the goal tower (default: the tallest possible) has stood by step t), t = 1..steps, exactly.
+
+    For the random policy (the sampler's draw: source uniform, target uniform among the others,
+    position by `position_probs`) in symbolic mode; NotColumnar when the scene or a state reached
+    is not identical cubes in columns, or more than max_states states would be needed.
+    """
+    chain = ColumnChain(state, position_probs, displacement, goal)
+    return chain_reach(chain, steps, max_states)
+
+
+def chain_reach(chain: ColumnChain, steps: int, max_states: int = 400_000) -> list[float]:
+    """The reach curve of a ColumnChain from its start, t = 1..steps."""
+    goal = chain.goal
+    if chain.height(chain.start) >= goal:
+        return [1.0] * steps
+    heights: dict[int, int] = {}
+    dist = {chain.start: 1.0}
+    reached, out = 0.0, []
+    for t in range(1, steps + 1):
+        need = goal - (steps - t)  # one action raises the tallest column by at most one
+        new: dict[int, float] = defaultdict(float)
+        for key, mass in dist.items():
+            keys, probs = chain.successors(key)
+            for k, q in zip(keys, probs):
+                if k == _GOAL:
+                    reached += mass * q
+                    continue
+                hk = heights.get(k)
+                if hk is None:
+                    hk = heights[k] = chain.height(k)
+                if hk >= need:
+                    new[k] += mass * q
+        if len(chain.succ) > max_states:
+            raise NotColumnar(f"more than {max_states} column states by step {t}")
+        dist = new
+        out.append(min(1.0, reached))
+    return out
+
+
+__all__ = ["VectorSteps", "chain_reach", "column_reach", "vector_reach"]

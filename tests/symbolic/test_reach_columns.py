@@ -6,8 +6,8 @@ import pytest
 
 from llmscaffold.core.candidates import ActionSampler
 from llmscaffold.symbolic import EffectModel, reach_probability, tallest_possible, tower_height
-from llmscaffold.symbolic.reach_columns import ColumnChain, NotColumnar, chain_reach, column_reach
-from llmscaffold.symbolic.reach_vector import vector_reach
+from llmscaffold.symbolic.reach_columns import ColumnChain, NotColumnar
+from llmscaffold.symbolic.reach_vector import chain_reach, column_reach, vector_reach
 
 from symbolic_helpers import Z1, scene, spread
 
