@@ -35,7 +35,7 @@ from llmscaffold.core.types import (
 from . import _fast
 from .cache import read
 from .effect import CONTACT_MARGIN, REACH_CENTRE_Z, REACH_RADIUS, RELEASE_GAP, place
-from .falls import STABLE_FRAC
+from .falls import FALL_GAP, STABLE_FRAC
 from .layout import Layout
 from .scene import Analysis
 from .search import tallest_possible
@@ -374,7 +374,7 @@ class ColumnChain:
             lim = STABLE_FRAC * self.h
             lx, ly = self.sites[cubes[land][0]]
             if abs(rx - lx) > lim or abs(ry - ly) > lim:
-                return None
+                return self._slide_off(key, cubes, g, rx, ry, lx, ly)
             mx, my, m, k = rx + lx, ry + ly, 2, land  # identical masses: the centre of mass is the mean
             while support[k] >= 0:
                 k = support[k]
@@ -385,6 +385,29 @@ class ColumnChain:
         moved = list(cubes)
         moved[g] = (q, lev)
         return _GOAL if lev >= self.goal else self.key_cubes(moved, {q})
+
+    def _slide_off(self, key, cubes: list[tuple[int, int]], g: int, rx: float, ry: float, lx: float, ly: float):
+        """falls._slide_off: g let go over the edge of a cube at (lx, ly) tips off it onto the table just
+        clear of it, along the axis it overhangs most; None if that spot is off the table or taken
+        (the effect model then drops it beside the column)."""
+        h = self.h
+        e = h + h + FALL_GAP
+        dx, dy = rx - lx, ry - ly
+        px, py = rx, ry
+        if abs(dx) >= abs(dy):
+            px = lx + (e if dx >= 0 else -e)
+        else:
+            py = ly + (e if dy >= 0 else -e)
+        if not (TABLE_X[0] + h < px < TABLE_X[1] - h and TABLE_Y[0] + h < py < TABLE_Y[1] - h):
+            return None
+        for j, (s, _) in enumerate(cubes):
+            if j != g:
+                x, y = self.sites[s]
+                if abs(px - x) < h + h and abs(py - y) < h + h:
+                    return None
+        moved = list(cubes)
+        moved[g] = (self.site(px, py), 1)
+        return self.key_cubes(moved, {moved[g][0]})
 
     def height(self, key) -> int:
         """The tallest tower of a state key (a cube's level is its tower's height)."""

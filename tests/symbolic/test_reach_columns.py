@@ -36,19 +36,22 @@ def brute_force(state, sampler, steps):
     return out
 
 
-# Three cubes: apart (every move worked out by the column chain); a next that lands 1.5 cm off
-# centre on a cube, and one 3 cm off that slides off (the effect model decides, states off centre);
-# a column site whose third level is out of the arm's reach (1.0, 0.83) and releases off the table.
+# Three cubes: apart (every move a centred one); a next that lands 1.5 cm off centre on a cube
+# (states off centre), and one 3 cm off that slides off; four, one that would slide onto a cube
+# (the effect model drops it beside the column); a column site whose third level is out of the
+# arm's reach (1.0, 0.83), and releases off the table.
 APART = [(0.60, -0.30, Z1), (0.80, 0.00, Z1), (0.70, 0.30, Z1)]
 NEAR = [(0.60, 0.00, Z1), (0.615, 0.16, Z1), (0.645, 0.31, Z1)]
+CROWDED = [(0.60, 0.00, Z1), (0.60, 0.00, Z1 + 0.05), (0.63, 0.15, Z1), (0.545, 0.16, Z1)]
 EDGE = [(1.00, 0.68, Z1), (0.70, 0.00, Z1), (0.80, 0.84, Z1)]
 
 
 @pytest.mark.parametrize("xyz, sampler, steps", [
-    (APART, TOP_NEXT, 4), (NEAR, TOP_NEXT, 4), (EDGE, TOP_NEXT, 4), (NEAR, ALL, 3), (EDGE, ALL, 3),
+    (APART, TOP_NEXT, 4), (NEAR, TOP_NEXT, 4), (CROWDED, TOP_NEXT, 3), (EDGE, TOP_NEXT, 4), (NEAR, ALL, 3),
+    (EDGE, ALL, 3),
 ])
 def test_column_chain_equals_brute_force(xyz, sampler, steps):
-    state = scene(["cube"] * 3, xyz)
+    state = scene(["cube"] * len(xyz), xyz)
     chain = ColumnChain(state, sampler.position_probs())
     got = chain_reach(chain, steps)
     want = brute_force(state, sampler, steps)
@@ -56,8 +59,10 @@ def test_column_chain_equals_brute_force(xyz, sampler, steps):
     # the array steps give the same curve
     assert vector_reach(ColumnChain(state, sampler.position_probs()), steps) == pytest.approx(want, abs=1e-12)
     assert 0.05 < want[-1] < 0.95  # a curve that could be wrong: neither sure nor impossible
-    if xyz is NEAR:  # the effect model was asked where columns are near, and cubes rested off centre
-        assert chain.fallbacks > 0 and any(k.__class__ is tuple for k in chain.succ)
+    if xyz is NEAR:  # cubes rested off centre
+        assert any(k.__class__ is tuple for k in chain.succ)
+    if xyz is CROWDED:  # the effect model was asked where a cube fell beside a column
+        assert chain.fallbacks > 0
     if xyz is APART:
         assert chain.fallbacks == 0
 
