@@ -35,14 +35,13 @@ from llmscaffold.core.types import (
 from . import _fast
 from .cache import read
 from .effect import CONTACT_MARGIN, REACH_CENTRE_Z, REACH_RADIUS, RELEASE_GAP, place
-from .falls import FALL_GAP, STABLE_FRAC
 from .layout import Layout
+from .reach_release import GOAL as _GOAL, release_cubes
 from .scene import Analysis
 from .search import tallest_possible
 
 _OFFSETS = {"top": (0.0, 0.0), "next": (0.0, 1.0), "front": (1.0, 0.0)}
 _LEVEL_TOL = 1e-6  # m: a cube is "in its column" when its height is its level's to float noise
-_GOAL = -1  # the successor key of moves that complete the goal tower (absorbing)
 _CODE = {"top": 0, "next": 1, "front": 2}  # the effect model's position codes
 
 
@@ -231,7 +230,7 @@ class ColumnChain:
         cubes = self.cubes(key)
         at = {c: i for i, c in enumerate(cubes)}
         support = [at.get((q, k - 1), -1) for q, k in cubes]  # a centred column: the cube below
-        got = self._release_cubes(key, cubes, support, at[(p, self.columns_of(key)[p])], self._release_site(r, pos))
+        got = release_cubes(self, key, cubes, support, at[(p, self.columns_of(key)[p])], self._release_site(r, pos))
         if got is not None:
             return got
         src = at[(p, 1)]
@@ -321,7 +320,7 @@ class ColumnChain:
                     if close is None:
                         close = near_occ[q] = [t for t in occupied if t != q and near(q, t)]
                     if (q in count and q not in column) or any(t != gs or not alone for t in close):
-                        got = self._release_cubes(key, cubes, ana.support, g, q)
+                        got = release_cubes(self, key, cubes, ana.support, g, q)
                         agg[self._outcome(key, src, tgt, pos) if got is None else got] += prob
                         continue
                     if q == gs or not grasp_ok:  # back where it was, or it cannot be picked up
@@ -338,76 +337,6 @@ class ColumnChain:
                     moved[g] = (q, lev)
                     agg[tuple(sorted(moved)) if stays_tuple else self.key_cubes(moved, {q})] += prob
         return tuple(agg), tuple(agg.values())
-
-    def _release_cubes(self, key, cubes: list[tuple[int, int]], support, g: int, q: int):
-        """The outcome of releasing cube g (a top) at site q, any cubes near, when nothing falls:
-        effect.release's descent (the highest top it overlaps, ties to the closest centre) and
-        falls.settle's tests (the centre over the face it lands on, the centre of mass of each part
-        over the support below it); the key, or None where the effect model must decide."""
-        rx, ry = self.sites[q]
-        if not (TABLE_X[0] < rx < TABLE_X[1] and TABLE_Y[0] < ry < TABLE_Y[1]):
-            return key
-        e = 2 * self.h - CONTACT_MARGIN
-        land, best, off, tie = -1, 0, 0.0, False
-        for j, (s, k) in enumerate(cubes):
-            if j == g:
-                continue
-            x, y = self.sites[s]
-            dx, dy = x - rx, y - ry
-            if not (-e < dx < e and -e < dy < e):
-                continue
-            d2 = dx * dx + dy * dy
-            if k > best or (k == best and d2 < off):
-                land, best, off, tie = j, k, d2, False
-            elif k == best and d2 == off:
-                tie = True
-        if tie:
-            return None
-        lev = best + 1
-        gx, gy = self.sites[cubes[g][0]]
-        gz = self.level_z(cubes[g][1]) - REACH_CENTRE_Z
-        rz = self.level_z(lev) + RELEASE_GAP - REACH_CENTRE_Z
-        r2 = REACH_RADIUS * REACH_RADIUS
-        if gx * gx + gy * gy + gz * gz > r2 or rx * rx + ry * ry + rz * rz > r2:
-            return key
-        if land >= 0:
-            lim = STABLE_FRAC * self.h
-            lx, ly = self.sites[cubes[land][0]]
-            if abs(rx - lx) > lim or abs(ry - ly) > lim:
-                return self._slide_off(key, cubes, g, rx, ry, lx, ly)
-            mx, my, m, k = rx + lx, ry + ly, 2, land  # identical masses: the centre of mass is the mean
-            while support[k] >= 0:
-                k = support[k]
-                px, py = self.sites[cubes[k][0]]
-                if abs(mx / m - px) > lim or abs(my / m - py) > lim:
-                    return None  # the part above topples: the effect model places it
-                mx, my, m = mx + px, my + py, m + 1
-        moved = list(cubes)
-        moved[g] = (q, lev)
-        return _GOAL if lev >= self.goal else self.key_cubes(moved, {q})
-
-    def _slide_off(self, key, cubes: list[tuple[int, int]], g: int, rx: float, ry: float, lx: float, ly: float):
-        """falls._slide_off: g let go over the edge of a cube at (lx, ly) tips off it onto the table just
-        clear of it, along the axis it overhangs most; None if that spot is off the table or taken
-        (the effect model then drops it beside the column)."""
-        h = self.h
-        e = h + h + FALL_GAP
-        dx, dy = rx - lx, ry - ly
-        px, py = rx, ry
-        if abs(dx) >= abs(dy):
-            px = lx + (e if dx >= 0 else -e)
-        else:
-            py = ly + (e if dy >= 0 else -e)
-        if not (TABLE_X[0] + h < px < TABLE_X[1] - h and TABLE_Y[0] + h < py < TABLE_Y[1] - h):
-            return None
-        for j, (s, _) in enumerate(cubes):
-            if j != g:
-                x, y = self.sites[s]
-                if abs(px - x) < h + h and abs(py - y) < h + h:
-                    return None
-        moved = list(cubes)
-        moved[g] = (self.site(px, py), 1)
-        return self.key_cubes(moved, {moved[g][0]})
 
     def height(self, key) -> int:
         """The tallest tower of a state key (a cube's level is its tower's height)."""

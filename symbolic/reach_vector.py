@@ -19,7 +19,8 @@ import numpy as np
 from llmscaffold.core.types import DEFAULT_DISPLACEMENT, SceneState
 
 from .effect import CONTACT_MARGIN
-from .reach_columns import _GOAL, ColumnChain, NotColumnar
+from .reach_columns import ColumnChain, NotColumnar
+from .reach_release import GOAL as _GOAL
 
 _BITS = 12
 _EMPTY = (1 << _BITS) - 1
