@@ -78,6 +78,7 @@ class ColumnChain:
         self._lay_key, self._lay = None, None  # the layout `place` was last asked about
         self._base = read(state, self.d)[0]  # the objects' constants, shared by every layout built here
         self.succ: dict[int, tuple[tuple[int, ...], tuple[float, ...]]] = {}
+        self._heights: dict = {}
         self.fallbacks = 0
         """Moves the effect model was asked for (releases near a column, off-centre cubes)."""
         self.start = self.key_of(state)
@@ -137,20 +138,23 @@ class ColumnChain:
     def key_cubes(self, cubes, check=None) -> int | tuple[tuple[int, int], ...]:
         """The key of cubes at (site, level): an int if they stand in columns, else their sorted tuple;
         NotColumnar if the top of a column (of those at the sites in check, default all) is out of reach."""
-        by_site: dict[int, list[int]] = defaultdict(list)
+        count: dict[int, int] = {}
+        top: dict[int, int] = {}
         for q, lev in cubes:
-            by_site[q].append(lev)
-        key = 0
-        for q, levs in by_site.items():
-            levs.sort()
-            if levs != list(range(1, len(levs) + 1)):  # off centre on a neighbour: not a column
-                return tuple(sorted(cubes))
+            count[q] = count.get(q, 0) + 1
+            if lev > top.get(q, 0):
+                top[q] = lev
+        # no two cubes share a place, so the levels at a site are 1..k exactly when the top is k
+        if any(top[q] != k for q, k in count.items()):  # a cube off centre on a neighbour: not columns
+            return tuple(sorted(cubes))
+        key, b, r2 = 0, self.bits, REACH_RADIUS * REACH_RADIUS
+        for q, k in count.items():
             if check is None or q in check:
                 x, y = self.sites[q]
-                gz = self.level_z(len(levs)) - REACH_CENTRE_Z
-                if x * x + y * y + gz * gz > REACH_RADIUS * REACH_RADIUS:
+                gz = self.level_z(k) - REACH_CENTRE_Z
+                if x * x + y * y + gz * gz > r2:
                     raise NotColumnar("a column's top is out of reach")
-            key += len(levs) << (self.bits * q)
+            key += k << (b * q)
         return key
 
     def cubes(self, key) -> list[tuple[int, int]]:
@@ -340,9 +344,11 @@ class ColumnChain:
 
     def height(self, key) -> int:
         """The tallest tower of a state key (a cube's level is its tower's height)."""
-        if key.__class__ is tuple:
-            return max(k for _, k in key)
-        return max(h for _, h in self.columns(key))
+        h = self._heights.get(key)
+        if h is None:
+            h = max(k for _, k in key) if key.__class__ is tuple else max(k for _, k in self.columns(key))
+            self._heights[key] = h
+        return h
 
 
 __all__ = ["ColumnChain", "NotColumnar"]
