@@ -14,6 +14,8 @@ from typing import Any, Iterable, NamedTuple, Protocol, Sequence, runtime_checka
 from llmscaffold.backends.images import by_hash
 from llmscaffold.backends.scrub import scrub
 from llmscaffold.backends.types import BackendError, Completion, ScoreOptions, Scores
+from llmscaffold.core.texts import SCHEMA as TEXTS_SCHEMA
+from llmscaffold.core.texts import add_column, put_texts
 
 # Option names that are transport or credentials, not part of what is asked: they never
 # enter a cache key or a stored row (the SQLite file is shared and exported).
@@ -206,6 +208,7 @@ CREATE TABLE IF NOT EXISTS llm_responses (
     sample_index INTEGER NOT NULL,
     request TEXT NOT NULL,
     text TEXT NOT NULL,
+    text_sha TEXT,
     prompt_tokens INTEGER NOT NULL,
     completion_tokens INTEGER NOT NULL,
     cost_usd REAL NOT NULL,
@@ -214,6 +217,12 @@ CREATE TABLE IF NOT EXISTS llm_responses (
     created REAL NOT NULL
 )
 """
+# The answer is kept once, in answer_texts (core.texts), named by text_sha, and text is '' then; a row
+# written before holds its text itself (text_sha NULL) until the run store's migration moves it.
+_COLUMNS = ("key, model, sample_index, request, text, text_sha, prompt_tokens, completion_tokens, cost_usd,"
+            " latency_s, finish_reason, created")
+_SELECT = ("SELECT r.key, r.text, r.text_sha, t.text, r.prompt_tokens, r.completion_tokens, r.finish_reason"
+           " FROM llm_responses r LEFT JOIN answer_texts t ON t.sha256 = r.text_sha")
 
 
 # Keys per "IN (...)" query: well under SQLite's smallest host-parameter limit (999).
@@ -234,6 +243,8 @@ class SQLiteCache:
         conn = self._conn()
         with conn:
             conn.execute(_SCHEMA)
+            conn.execute(TEXTS_SCHEMA)
+            add_column(conn, "llm_responses", "text_sha")  # a table made before answers were kept once
 
     def _conn(self) -> sqlite3.Connection:
         # One connection per thread: sqlite3 connections must not be shared across threads
@@ -255,18 +266,8 @@ class SQLiteCache:
     def get(self, model: str, messages: list[dict[str, Any]], params: dict[str, Any],
             sample_index: int) -> Completion | None:
         """The stored completion, marked cached, or None."""
-        key = cache_key(model, messages, params, sample_index)
-        row = self._conn().execute(
-            "SELECT text, prompt_tokens, completion_tokens, finish_reason FROM llm_responses WHERE key = ?",
-            (key,),
-        ).fetchone()
-        if row is None:
-            return None
-        return Completion(
-            text=scrub(row[0]), model=model, prompt_tokens=row[1], completion_tokens=row[2],
-            cost_usd=0.0, latency_s=0.0, cached=True, sample_index=sample_index,
-            finish_reason=row[3], attempts=0,
-        )
+        entry = CacheEntry(cache_key(model, messages, params, sample_index), model, [], {}, int(sample_index))
+        return self.get_many([entry])[0]
 
     def put(self, model: str, messages: list[dict[str, Any]], params: dict[str, Any],
             sample_index: int, completion: Completion) -> None:
@@ -284,10 +285,10 @@ class SQLiteCache:
         keys = list(dict.fromkeys(e.key for e in entries))
         for start in range(0, len(keys), _IN_CHUNK):
             part = keys[start : start + _IN_CHUNK]
-            rows.update((r[0], r[1:]) for r in conn.execute(
-                "SELECT key, text, prompt_tokens, completion_tokens, finish_reason FROM llm_responses"
-                f" WHERE key IN ({','.join('?' * len(part))})", part,
-            ))
+            for r in conn.execute(f"{_SELECT} WHERE r.key IN ({','.join('?' * len(part))})", part):
+                if r[2] is not None and r[3] is None:  # its text is gone (an edited file): asked again
+                    continue
+                rows[r[0]] = (r[3] if r[2] is not None else r[1], *r[4:])
         out: list[Completion | None] = []
         for e in entries:
             row = rows.get(e.key)
@@ -312,8 +313,10 @@ class SQLiteCache:
         if not rows:
             return
         conn = self._conn()
-        with conn:
-            conn.executemany("INSERT OR REPLACE INTO llm_responses VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)", rows)
+        with conn:  # the texts and the rows naming them in one transaction
+            shas = put_texts(conn, [r[4] for r in rows])
+            conn.executemany(f"INSERT OR REPLACE INTO llm_responses ({_COLUMNS}) VALUES ({', '.join('?' * 12)})",
+                             [(*r[:4], "", sha, *r[5:]) for r, sha in zip(rows, shas)])
 
     @staticmethod
     def _request_json(e: CacheEntry, memo: dict[tuple, str]) -> str:

@@ -10,18 +10,19 @@ from typing import Any, Iterable, Mapping
 
 from llmscaffold.core.store.db import transaction
 from llmscaffold.core.store.errors import guarded
+from llmscaffold.core.texts import put_texts
 from llmscaffold.core.types import UserError
 
 INSERT_BENCH = (
-    "INSERT INTO bench_results (bench_id, suite, item_id, model, variant, sample_index, raw_response,"
-    " choice_index, parse_error, score, created) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)"
+    "INSERT INTO bench_results (bench_id, suite, item_id, model, variant, sample_index, raw_sha,"
+    " choice_index, parse_error, score, api_base, created) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)"
     " ON CONFLICT (bench_id, item_id, model, variant, sample_index) DO NOTHING"
 )
 # Built once: json.dumps(..., sort_keys=True) builds an encoder per call.
 _SCORE_JSON = json.JSONEncoder(sort_keys=True)
 _BENCH_REQUIRED = ("bench_id", "suite", "item_id", "model", "variant")
 _BENCH_OPTIONAL = {"sample_index": 0, "raw_response": None, "choice_index": None, "parse_error": None,
-                   "score": None}
+                   "score": None, "api_base": None}
 
 
 def bench_values(i: int, row: Mapping[str, Any]) -> tuple:
@@ -42,7 +43,17 @@ def bench_values(i: int, row: Mapping[str, Any]) -> tuple:
     return (
         get["bench_id"], get["suite"], get["item_id"], get["model"], get["variant"], get["sample_index"],
         get["raw_response"], get["choice_index"], get["parse_error"], _SCORE_JSON.encode(get["score"] or {}),
+        _masked(get["api_base"]),
     )
+
+
+def _masked(api_base: Any) -> str | None:
+    # The caller gives the address masked already (LLMClient.address); a real one is masked here too.
+    if not api_base:
+        return None
+    from llmscaffold.backends.scrub import redact_url
+
+    return redact_url(str(api_base), remember=False)
 
 
 def _now() -> str:
@@ -59,12 +70,12 @@ class BenchResults:
     def add_bench_result(
         self, bench_id: str, suite: str, item_id: str, model: str, variant: str, sample_index: int = 0,
         raw_response: str | None = None, choice_index: int | None = None, parse_error: str | None = None,
-        score: dict[str, Any] | None = None,
+        score: dict[str, Any] | None = None, api_base: str | None = None,
     ) -> bool:
         """Record one benchmark answer; False (and nothing written) if that key is already recorded."""
         row = dict(bench_id=bench_id, suite=suite, item_id=item_id, model=model, variant=variant,
                    sample_index=sample_index, raw_response=raw_response, choice_index=choice_index,
-                   parse_error=parse_error, score=score)
+                   parse_error=parse_error, score=score, api_base=api_base)
         return self.add_bench_results([row])[0]
 
     @guarded
@@ -79,6 +90,9 @@ class BenchResults:
             return []
         now = _now()
         with self._lock, transaction(self._conn) as c:
+            # the answer once, in answer_texts (core.texts): the response cache names the same text
+            shas = iter(put_texts(c, [v[6] for v in values if v[6] is not None]))
+            values = [(*v[:6], None if v[6] is None else next(shas), *v[7:]) for v in values]
             return [c.execute(INSERT_BENCH, (*v, now)).rowcount == 1 for v in values]
 
     @guarded
@@ -96,9 +110,12 @@ class BenchResults:
                 clauses.append(f"{column} = ?")
                 args.append(value)
         where = f"WHERE {' AND '.join(clauses)}" if clauses else ""
+        # raw_response: its text in answer_texts, or (a row stored before) in the row itself
         cur = self._conn.execute(
-            "SELECT bench_id, suite, item_id, model, variant, sample_index, raw_response, choice_index,"
-            f" parse_error, score, created FROM bench_results {where} ORDER BY id",
+            "SELECT bench_id, suite, item_id, model, variant, sample_index,"
+            " CASE WHEN raw_sha IS NULL THEN raw_response ELSE (SELECT text FROM answer_texts WHERE sha256 = raw_sha)"
+            " END AS raw_response, choice_index,"
+            f" parse_error, score, api_base, created FROM bench_results {where} ORDER BY id",
             args,
         )
         cols = [d[0] for d in cur.description]

@@ -4,13 +4,16 @@ from __future__ import annotations
 
 import sqlite3
 from datetime import datetime, timezone
+from typing import Callable
 
+from llmscaffold.core.store import answers
 from llmscaffold.core.store.errors import StoreError, describe
 from llmscaffold.core.types import UserError
 
 # Append only: never edit or reorder an entry once released; add a new one instead.
-# Each entry is (name, SQL script). PRAGMA user_version mirrors how many are applied.
-MIGRATIONS: list[tuple[str, str]] = [
+# Each entry is (name, SQL script or a function of the connection that moves data as SQL cannot).
+# PRAGMA user_version mirrors how many are applied.
+MIGRATIONS: list[tuple[str, str | Callable[[sqlite3.Connection], None]]] = [
     (
         "001_runs_sessions_steps",
         """
@@ -113,6 +116,14 @@ MIGRATIONS: list[tuple[str, str]] = [
         );
         """,
     ),
+    # Each answer's text once, in answer_texts (core.texts): steps.texts, bench_results.raw_sha and
+    # llm_responses.text_sha name it by its sha256, and the answers stored before are moved there.
+    ("004_answer_texts", answers.upgrade),
+    (
+        # The server address each bench answer was asked at, masked (?key=***), as the call record keeps it.
+        "005_bench_api_base",
+        "ALTER TABLE bench_results ADD COLUMN api_base TEXT",
+    ),
 ]
 
 
@@ -184,8 +195,11 @@ def _apply(conn: sqlite3.Connection) -> list[str]:
             if name in set(applied_migrations(conn)):  # another process got there first
                 conn.execute("ROLLBACK")
                 continue
-            for statement in _statements(sql):
-                conn.execute(statement)
+            if callable(sql):
+                sql(conn)
+            else:
+                for statement in _statements(sql):
+                    conn.execute(statement)
             conn.execute("INSERT INTO migrations (name, applied) VALUES (?, ?)", (name, _now()))
             conn.execute(f"PRAGMA user_version = {number}")
             conn.execute("COMMIT")

@@ -17,7 +17,7 @@ from pydantic import BaseModel, ValidationError
 
 from llmscaffold.core.records import ModelCall, StepRecord
 from llmscaffold.core.store.bench_rows import BenchResults
-from llmscaffold.core.store import lease
+from llmscaffold.core.store import answers, lease
 from llmscaffold.core.store.db import abandon, connect, transaction, unwritable_file
 from llmscaffold.core.store.errors import GuardedCursor, StoreError, guarded, to_store_error
 from llmscaffold.core.store.infos import RunInfo, SessionInfo
@@ -302,11 +302,12 @@ class RunStore(BenchResults):
         calls = record.decision.calls if calls is None else calls
         with self._lock, transaction(self._conn) as c:
             self._may_write(c, record.run_id, beat=True)
+            blob, texts = answers.store_answers(c, record)  # each answer once: the cache holds the same text
             c.execute(
-                "INSERT INTO steps (run_id, session_index, step, record, status, height_before, height_after,"
-                " fell, state_before, state_after, created) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                "INSERT INTO steps (run_id, session_index, step, record, texts, status, height_before, height_after,"
+                " fell, state_before, state_after, created) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
                 (
-                    record.run_id, record.session_index, record.step, record.model_dump_json(),
+                    record.run_id, record.session_index, record.step, blob, texts,
                     record.status.value, record.height_before, record.height_after, int(record.fell),
                     record.state_before.state_id, record.state_after.state_id, _now(),
                 ),
@@ -327,7 +328,7 @@ class RunStore(BenchResults):
     @guarded
     def steps(self, run_id: str, session_index: int | None = None) -> Iterator[StepRecord]:
         """The run's steps in (session, step) order, streamed from a cursor (constant memory)."""
-        sql, args = "SELECT record, session_index, step FROM steps WHERE run_id = ?", [run_id]
+        sql, args = "SELECT record, session_index, step, texts FROM steps WHERE run_id = ?", [run_id]
         if session_index is not None:
             sql, args = sql + " AND session_index = ?", args + [session_index]
         # A cursor of its own: callers may write to the store while they iterate.
@@ -335,8 +336,7 @@ class RunStore(BenchResults):
         try:
             cur.execute(sql + " ORDER BY session_index, step", args)
             while rows := cur.fetchmany(64):
-                for blob, session, step in rows:
-                    yield self._step_record(blob, run_id, session, step)
+                yield from self._step_records(rows, run_id)
         finally:
             # A caller that stops iterating after closing the store: the cursor is gone with it.
             with contextlib.suppress(sqlite3.ProgrammingError):
@@ -346,18 +346,36 @@ class RunStore(BenchResults):
     def last_step(self, run_id: str, session_index: int) -> StepRecord | None:
         """The last committed step of a session, or None."""
         row = self._conn.execute(
-            "SELECT record, step FROM steps WHERE run_id = ? AND session_index = ? ORDER BY step DESC LIMIT 1",
+            "SELECT record, session_index, step, texts FROM steps WHERE run_id = ? AND session_index = ?"
+            " ORDER BY step DESC LIMIT 1",
             (run_id, session_index),
         ).fetchone()
-        return self._step_record(row[0], run_id, session_index, row[1]) if row else None
+        return next(iter(self._step_records([row], run_id))) if row else None
 
-    def _step_record(self, blob: Any, run_id: str, session_index: int, step: int) -> StepRecord:
-        try:
-            return StepRecord.model_validate_json(blob)
-        except ValidationError as exc:
-            where = f"step {step} of session {session_index} of run {run_id}"
-            raise StoreError(f"{self.path}: the record of {where} does not read back ({short_error(exc)}); "
-                             "the store was edited or damaged: restore it from a backup or use another --db") from None
+    def _step_records(self, rows: list[tuple], run_id: str) -> Iterator[StepRecord]:
+        # (record, session, step, texts) rows: their answers fetched in one query, each record decoded
+        # only when it is asked for (a batch of decoded records would hold many times their JSON)
+        refs = []
+        for blob, session, step, texts in rows:
+            try:
+                refs.append(answers.refs_of(texts))
+            except ValueError as exc:
+                raise self._unreadable(run_id, session, step, str(exc)) from None
+        found = answers.fetch(self._conn, refs)
+        for (blob, session, step, _), ref in zip(rows, refs):
+            try:
+                record = StepRecord.model_validate_json(blob)
+            except ValidationError as exc:
+                raise self._unreadable(run_id, session, step, short_error(exc)) from None
+            missing = [sha for sha in ref.values() if sha not in found]
+            if missing:
+                raise self._unreadable(run_id, session, step, f"its answer {missing[0][:12]} is gone")
+            yield answers.with_answers(record, {where: found[sha] for where, sha in ref.items()})
+
+    def _unreadable(self, run_id: str, session_index: int, step: int, why: str) -> StoreError:
+        where = f"step {step} of session {session_index} of run {run_id}"
+        return StoreError(f"{self.path}: the record of {where} does not read back ({why}); "
+                          "the store was edited or damaged: restore it from a backup or use another --db")
 
     @guarded
     def heights(self, run_id: str) -> Iterator[tuple[int, int, int, int]]:
