@@ -59,6 +59,12 @@ class LiteLLMBackend:
                 model=model,
             ) from None
         self._check_keys()
+        base = options.get("api_base")
+        self._shown_base = redact_url(str(base), remember=False) if base else "its default address"
+        # ?key=K reaches the server on every request (LiteLLM would append the route after it)
+        from llmscaffold.backends.query_base import query_options
+
+        self._options.update(query_options(model, self._options, self._shown_base))
         if options.get("api_base") and "input_cost_per_token" not in options and model not in litellm.model_cost:
             # A self-hosted server (llama.cpp, vLLM, LM Studio, our loopback) is free; saying
             # so spares LiteLLM a slow search of its price map on every call.
@@ -212,9 +218,8 @@ class LiteLLMBackend:
                           {**kwargs, "response_format": json_object_format(schema)}), "json_object"
 
     def _where(self) -> str:
-        # The server as messages name it: never with the password of its user-info.
-        base = self._options.get("api_base")
-        return redact_url(str(base), remember=False) if base else "its default address"
+        # The server as messages name it: never with the password of its user-info or a query value.
+        return self._shown_base
 
     def _translate(self, exc: Exception, images: bool = False) -> Exception:
         litellm = load_litellm()

@@ -19,6 +19,7 @@ import threading
 import time
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from typing import Any, Callable, Literal
+from urllib.parse import urlsplit
 
 from llmscaffold.backends.images import PNGInfo, received_images, text_of
 
@@ -66,6 +67,8 @@ class LoopbackServer:
         """Logprobs content for requests that ask for them (or a function of the messages); None: never sent."""
         self.requests: list[dict[str, Any]] = []
         """Bodies of the requests received, in arrival order."""
+        self.paths: list[str] = []
+        """The path and query string of each request received (/v1/chat/completions?key=K), in arrival order."""
         self.arrivals: list[float] = []
         """time.monotonic() when each request was received, in arrival order (rate-limit checks)."""
         self.images: list[list[PNGInfo]] = []
@@ -140,7 +143,9 @@ class LoopbackServer:
         self.stop()
 
     def _handle(self, handler: BaseHTTPRequestHandler, raw: bytes) -> None:
-        if not handler.path.rstrip("/").endswith("/chat/completions"):
+        with self._lock:
+            self.paths.append(handler.path)
+        if not urlsplit(handler.path).path.rstrip("/").endswith("/chat/completions"):
             _send(handler, 404, {"error": {"message": f"no route {handler.path}"}})
             return
         try:
