@@ -61,6 +61,8 @@ class LLMClient:
         # (a run's config keeps the address it was asked at). Entries cached with an address in their
         # key (before) are no longer hit, never misread.
         self._identity = public_params({k: v for k, v in public.items() if k != "api_base"})
+        self.address: str | None = public.get("api_base")
+        """The server asked, as recorded (its password and query values masked); None: the provider's default."""
         self.rate_limiter = rate_limiter
         """The limit shared with every worker asking this model (None: the one installed, if any)."""
         self._breaker = Breaker()

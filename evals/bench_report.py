@@ -187,8 +187,26 @@ def _flat_rows(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
             "choice_index": r["choice_index"], "parse_error": r["parse_error"] or "",
             **{k: s.get(k) for k in ("candidate", "hit", "height_gain", "affordance", "noop", "stable", "fell")},
             "physics_height_gain": phys.get("height_gain"), "physics_agrees": phys.get("agrees"),
+            "api_base": r.get("api_base") or "",
         })
     return out
+
+
+def servers(rows: Iterable[dict[str, Any]]) -> dict[str, list[str]]:
+    """Each model's server addresses its answers were asked at (masked as stored), in first-seen order."""
+    out: dict[str, dict[str, None]] = {}
+    for r in rows:
+        if r.get("api_base"):
+            out.setdefault(r["model"], {})[r["api_base"]] = None
+    return {model: list(addresses) for model, addresses in out.items()}
+
+
+def servers_line(rows: Iterable[dict[str, Any]]) -> str:
+    """The report's provenance line naming the server each model was asked at; '' when none was given."""
+    asked = servers(rows)
+    if not asked:
+        return ""
+    return "\nAsked at: " + "; ".join(f"{m} at {', '.join(a)}" for m, a in asked.items()) + ".\n"
 
 
 def incomplete_line(answered: int, expected: int | None) -> str:
@@ -220,14 +238,14 @@ def write_report(suite: str, bench_id: str, rows: list[dict[str, Any]], out_dir:
     from llmscaffold.evals.distribution import distribution_section  # '' unless a row holds a distribution
 
     partial = incomplete_line(len(rows), expected)
-    text = (markdown(suite, bench_id, summary, chance) + observation_section(rows)
+    text = (markdown(suite, bench_id, summary, chance) + servers_line(rows) + observation_section(rows)
             + distribution_section(rows, include_disagreements) + excluded_line(rows, include_disagreements))
     if sample:
         head, _, rest = text.partition("\n")
         text = f"{head}\n\nItems: {sample}.\n{rest}"
     write_text_atomic(paths["report"], (f"{partial}\n\n" if partial else "") + text, what="bench --out")
     doc = {"suite": suite, "bench_id": bench_id, "best": top and {"model": top["model"], "variant": top["variant"]},
-           "chance_hit_rate": chance, "summary": summary, "sample": sample}
+           "chance_hit_rate": chance, "summary": summary, "sample": sample, "servers": servers(rows)}
     if expected:  # the files alone tell a partial bench from a finished one
         doc = {"incomplete": partial or None, "complete": not partial, "answers": len(rows),
                "expected": expected, **doc}

@@ -390,7 +390,8 @@ class _Run:
                     failed = True
                     continue
                 rows.append(self._row(key, task, variant, k, comp, structured,
-                                      self.image_sha.get(task.item.state.state_id) if observation != "text" else None))
+                                      self.image_sha.get(task.item.state.state_id) if observation != "text" else None,
+                                      api_base=getattr(client, "address", None)))
             self.result.new += sum(self.store.add_bench_results(rows))  # one transaction per batch
             if self.progress:
                 label = model if observation == "text" else f"{model} ({observation})"
@@ -399,7 +400,7 @@ class _Run:
                 return
 
     def _row(self, model: str, task: _Task, variant: str, k: int, comp: Any, structured: bool,
-             image: str | None = None) -> dict[str, Any]:
+             image: str | None = None, api_base: str | None = None) -> dict[str, Any]:
         shown_index, perr = parse_answer(comp.text, task, structured)
         score = score_answer(task, shown_index, self.verifier)
         score.update(reasoning_fields(comp.text, task.item.state, task.shown, shown_index))
@@ -411,5 +412,5 @@ class _Run:
         return dict(
             bench_id=self.result.bench_id, suite=self.suite.name, item_id=task.pres.task_id, model=model,
             variant=variant, sample_index=k, raw_response=comp.text, choice_index=shown_index, parse_error=perr,
-            score=score,
+            score=score, api_base=api_base,
         )

@@ -96,6 +96,7 @@ def run_scored(run: Any, name: str, client: Any, key: str, observation: str, kin
             row = _row(run, key, task, variant, k, s, weights, kind)
             row["score"] = {**score_answer(task, row["choice_index"], run.verifier), **row["score"]}
             row["raw_response"] = f"{prefix}{row['choice_index']}" if s is not None else ""
+            row["api_base"] = getattr(client, "address", None)
             rows.append(row)
         run.result.new += sum(run.store.add_bench_results(rows))
         if run.progress:
