@@ -8,6 +8,7 @@ outbox; the driver drains them with each step or batch and writes them into the 
 
 from __future__ import annotations
 
+import threading
 from typing import Any, Sequence
 
 
@@ -27,12 +28,14 @@ class ShippedCache:
         self.reader = reader
         """Anything with SQLiteCache's get and get_many (reads only)."""
         self._outbox: dict[str, tuple[Any, Any]] = {}  # key -> (CacheEntry, Completion), in order
+        self._lock = threading.Lock()  # a Ray shard drains it while its answers still arrive
 
     def get(self, model: str, messages: list, params: dict, sample_index: int) -> Any:
         """The completion answered here and not yet shipped, else the store's, else None."""
         from llmscaffold.backends.cache import cache_key
 
-        kept = self._outbox.get(cache_key(model, messages, params, sample_index))
+        with self._lock:
+            kept = self._outbox.get(cache_key(model, messages, params, sample_index))
         if kept is not None:
             return _hit(kept[1], sample_index)
         return self.reader.get(model, messages, params, sample_index)
@@ -43,14 +46,16 @@ class ShippedCache:
 
         if completion.error is None:
             (entry,) = cache_entries(model, [(messages, params, sample_index)])
-            self._outbox[entry.key] = (entry, completion)
+            with self._lock:
+                self._outbox[entry.key] = (entry, completion)
 
     def get_many(self, entries: Sequence[Any]) -> list[Any]:
         """For each CacheEntry: the answer kept here or the store's (one read for the rest)."""
         out: list[Any] = [None] * len(entries)
         ask = []
-        for i, e in enumerate(entries):
-            kept = self._outbox.get(e.key)
+        with self._lock:
+            held = [self._outbox.get(e.key) for e in entries]
+        for i, (e, kept) in enumerate(zip(entries, held)):
             if kept is not None:
                 out[i] = _hit(kept[1], e.sample_index)
             else:
@@ -62,15 +67,15 @@ class ShippedCache:
 
     def put_many(self, items: Any) -> None:
         """Keep many successful answers until the driver drains them."""
-        for entry, completion in items:
-            if completion.error is None:
-                self._outbox[entry.key] = (entry, completion)
+        keep = [(entry, completion) for entry, completion in items if completion.error is None]
+        with self._lock:
+            self._outbox.update((entry.key, (entry, completion)) for entry, completion in keep)
 
     def drain(self) -> list[tuple[tuple, str]]:
         """The kept answers as (CacheEntry fields, Completion JSON), for the driver; the outbox empties."""
-        out = [(tuple(e), c.model_dump_json()) for e, c in self._outbox.values()]
-        self._outbox = {}
-        return out
+        with self._lock:
+            kept, self._outbox = self._outbox, {}
+        return [(tuple(e), c.model_dump_json()) for e, c in kept.values()]
 
     def close(self) -> None:
         """Close the reader if it has a close()."""

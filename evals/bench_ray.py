@@ -4,18 +4,20 @@ run_bench(..., executor=RayBench(...)) splits each batch of a model's pending qu
 shard per worker and asks the shards as Ray tasks, at most --workers at once. A task renders,
 asks (through the shared rate limit and the store's response cache, read on the driver's node),
 parses and scores its shard in a worker process that keeps the bench's tasks and clients
-between shards, and returns the rows with the new answers; the driver, the store's one writer,
-writes the answers to the cache and the batch's rows in one transaction, in the order the local
-runner writes them, so the rows equal a local bench's apart from ids and timings. Requests that
-share a cache key go to one shard, so a repeat is a cache hit as it is locally. A dead worker's
-shard is asked again in another (nothing of it was stored); a lost cluster raises ClusterLost,
-and the same command run again asks only what is not stored.
+between shards. It sends the model's answers as they arrive, which the driver, the store's one
+writer, commits to the response cache at once (a killed bench repays only the calls in flight, as
+locally), then the shard's rows, which the driver writes with the batch's in one transaction, in
+the order the local runner writes them, so the rows equal a local bench's apart from ids and
+timings. Requests that share a cache key go to one shard, so a repeat is a cache hit as it is
+locally. A dead worker's shard is asked again in another (its answers already sent are cache hits);
+a lost cluster raises ClusterLost, and the same command run again asks only what is not stored.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import threading
 from typing import Any, Callable
 
 from llmscaffold.core.types import UserError
@@ -24,6 +26,8 @@ from llmscaffold.evals.suite import Suite
 
 RETRIES = 3
 """How often one shard is asked again after its worker died."""
+SHIP_EVERY_S = 0.02
+"""How often a shard sends the driver the answers that arrived meanwhile (the local client's commit grouping)."""
 
 
 class ClusterLost(RuntimeError):
@@ -86,11 +90,12 @@ class _BenchParts:
 
 def _shard_task(spec: tuple, bench: tuple, model: str, key: str, items: list[tuple[int, str, int]],
                 observation: str = "text") -> Any:
-    """A Ray task: ('pid', its pid), then ('rows', rows, errors, answers, executions) for the items.
+    """A Ray task: ('pid', its pid), ('answers', answers) as they arrive, then ('rows', rows, errors, answers,
+    executions) for the items.
 
-    items: (task index, variant, sample); rows: one per item, None where its call failed (errors:
-    those calls' errors, in order); executions: distinct actions this process's verifier ran
-    since it last reported.
+    items: (task index, variant, sample); answers: the model's new answers since the last yield, for the
+    driver to commit at once; rows: one per item, None where its call failed (errors: those calls' errors,
+    in order); executions: distinct actions this process's verifier ran since it last reported.
     """
     from llmscaffold.backends import ratelimit
     from llmscaffold.core.ray_executor import worker_parts
@@ -106,14 +111,33 @@ def _shard_task(spec: tuple, bench: tuple, model: str, key: str, items: list[tup
         raise UserError(f"model {model}: a Ray worker builds it as {mine}, the driver as {key}; give the "
                         "model's options on the command line (--api-base) so both agree")
     tasks = [(run.tasks[t], variant, k) for t, variant, k in items]
+    requests = run._requests(tasks, structured, observation)  # rendered here: the renderer is this thread's
+    box: dict[str, Any] = {}
+
+    def ask() -> None:
+        try:
+            box["answers"] = client.complete_many(requests, return_errors=True)
+        except BaseException as exc:  # raised again in the task's own thread
+            box["error"] = exc
+
+    # The calls run beside the task, which ships each answer as it arrives (as a local bench commits
+    # it): a killed bench repays only the calls in flight, not the shard's answers so far.
+    asking = threading.Thread(target=ask, name="shard-ask", daemon=True)
+    asking.start()
+    while asking.is_alive():
+        asking.join(SHIP_EVERY_S)
+        answers = parts.cache.drain()
+        if answers:
+            yield "answers", answers
+    if "error" in box:
+        raise box["error"]
     rows, errors = [], []
-    for (task, variant, k), comp in zip(tasks, client.complete_many(run._requests(tasks, structured, observation),
-                                                                      return_errors=True)):
+    for (task, variant, k), comp in zip(tasks, box["answers"]):
         if comp.error:
             errors.append(comp.error)
             rows.append(None)
             continue
-        rows.append(run._row(key, task, variant, k, comp, structured))
+        rows.append(run._row(key, task, variant, k, comp, structured, api_base=getattr(client, "address", None)))
     bench_id = bench[0]
     executed = run.verifier.executed if run.verifier is not None else 0
     fresh, parts.reported[bench_id] = executed - parts.reported.get(bench_id, 0), executed
@@ -210,8 +234,11 @@ class RayBench:
         return _RayRun(self, config, store, suite, progress)
 
     def ask(self, run: "_RayRun", model: str, key: str, shards: list[list[tuple[int, str, int]]],
-            observation: str = "text") -> list[tuple]:
-        """Each shard's (rows, errors, answers, executions), in shard order; a dead worker's is asked again."""
+            observation: str = "text", arrived: Callable[[list], None] | None = None) -> list[tuple]:
+        """Each shard's (rows, errors, answers, executions), in shard order; a dead worker's is asked again.
+
+        arrived(answers): called with each group of answers a shard sends before it ends (to be committed).
+        """
         from llmscaffold.core.ray_executor import ClusterGone, wait_one
 
         ray = self._ray
@@ -242,7 +269,7 @@ class RayBench:
                             raise UserError(f"model {model}: a Ray worker died {tries[s]} times on one batch "
                                             f"({type(exc).__name__}); the answers already stored are kept") from None
                         self.retried += 1
-                        queue.insert(0, s)  # nothing of it was stored: asked again in another worker
+                        queue.insert(0, s)  # asked again in another worker: the answers it sent are hits
                         continue
                     except ray.exceptions.RayTaskError as exc:
                         cause = exc.cause if isinstance(getattr(exc, "cause", None), BaseException) else exc
@@ -250,6 +277,9 @@ class RayBench:
                     if item[0] == "pid":
                         self.running[s] = item[1]
                         self.pids.add(item[1])
+                    elif item[0] == "answers":
+                        if arrived is not None:
+                            arrived(item[1])
                     else:
                         out[s] = item[1:]
             except ClusterGone:
@@ -305,7 +335,7 @@ class _RayRun(_Run):
                 batch = pending[start : start + chunk]
                 shards = self._shards(batch, structured, observation)
                 results = self.bench.ask(self, model, key, [[batch[j] for j in shard] for shard in shards],
-                                         observation)
+                                         observation, arrived=lambda answers: commit_answers(cache, answers))
                 rows: list[Any] = [None] * len(batch)
                 errors: list[Any] = [None] * len(batch)
                 for shard, (got, errs, answers, _) in zip(shards, results):

@@ -142,3 +142,50 @@ def test_a_bench_that_loses_its_cluster_is_one_line_and_the_same_command_continu
         again, rows = _bench(db, server.url, executor=bench)
     assert again.new == 8 and len(log.arrivals) <= 8  # only what was not stored is asked
     assert rows == local_rows
+
+
+def _count(db, table: str) -> int:
+    import sqlite3
+
+    try:
+        with sqlite3.connect(db) as conn:
+            return conn.execute(f"SELECT COUNT(*) FROM {table}").fetchone()[0]
+    except sqlite3.OperationalError:  # not made yet
+        return 0
+
+
+@pytest.mark.slow  # a local Ray cluster
+def test_a_ray_shard_commits_each_answer_as_it_arrives_so_a_kill_repays_only_the_calls_in_flight(
+        ray_cluster, tmp_path, monkeypatch):
+    import itertools
+    import threading
+
+    monkeypatch.setenv("OPENAI_API_KEY", "sk-test")
+    release, seen = threading.Event(), itertools.count()
+
+    def reply(messages) -> str:
+        if next(seen) == 0:  # the shard's first question is in flight until the test has looked
+            release.wait(120)
+        return "Selected action is : 1"
+
+    db, done = tmp_path / "s.db", {}
+    config = BenchConfig(suite="sphere-top-v1", models=["openai/loopback"], chunk=16)
+    with LoopbackServer(reply=reply) as server, RayBench(workers=1, api_base=server.url) as bench:
+        def drive() -> None:
+            with RunStore(db) as store:
+                clients = make_clients(config.models, cache=store.response_cache(), api_base=server.url)
+                done["result"] = run_bench(config, store, clients=clients, executor=bench)
+
+        driver = threading.Thread(target=drive)
+        driver.start()
+        try:
+            deadline = time.monotonic() + 30  # within the 60 s read timeout, after which it would be asked again
+            while _count(db, "llm_responses") < 15 and time.monotonic() < deadline:
+                time.sleep(0.05)
+            cached, rows = _count(db, "llm_responses"), _count(db, "bench_results")
+        finally:
+            release.set()
+            driver.join(120)
+    # one shard of 16 questions: the 15 answered are stored while the 16th is still asked
+    assert cached == 15 and rows == 0, (cached, rows)
+    assert done["result"].new == 24 and not done["result"].failures
