@@ -156,7 +156,7 @@ def check_not_newer(conn: sqlite3.Connection, path: str) -> None:
 
 
 # Tables another part of llmscaffold may create before the store's own migrations ran.
-_OURS_WITHOUT_MIGRATIONS = {"llm_responses", "sqlite_sequence"}
+_OURS_WITHOUT_MIGRATIONS = {"llm_responses", "answer_texts", "sqlite_sequence"}
 
 
 def check_is_store(conn: sqlite3.Connection, path: str) -> None:

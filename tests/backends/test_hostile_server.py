@@ -131,8 +131,8 @@ def test_a_huge_answer_is_cut_at_the_cap_and_the_cut_is_recorded(tmp_path):
     conn.execute("PRAGMA wal_checkpoint(TRUNCATE)")  # the WAL's page copies are not what is kept
     conn.close()
     stored = sum(p.stat().st_size for p in Path(db).parent.glob(Path(db).name + "*"))
-    # two answers, each kept twice today (the step record and the response cache), never 5 MB each
-    assert stored < 2 * 2.2 * MAX_ANSWER_CHARS
+    # one answer (both steps got the same), kept once for the step records and the response cache, never 5 MB
+    assert stored < 1.3 * MAX_ANSWER_CHARS
     assert MAX_ANSWER_CHARS == 1_000_000
 
 

@@ -144,3 +144,14 @@ def _cached(db: Path) -> dict[str, tuple]:
         hits = cache.get_many([CacheEntry(k, m, [], {}, i) for k, m, i in keys])
         cache.close()
     return {k: (c.text, c.prompt_tokens, c.completion_tokens, c.finish_reason) for (k, _, _), c in zip(keys, hits)}
+
+
+def test_a_cache_file_made_before_the_store_opens_as_a_store(tmp_path):
+    from llmscaffold.backends import Completion, SQLiteCache
+
+    msgs = [{"role": "user", "content": "hi"}]
+    cache = SQLiteCache(tmp_path / "c.db")  # its tables (answer_texts too) come before the store's migrations
+    cache.put("m", msgs, {}, 0, Completion(text="Selected action is : 2", model="m"))
+    cache.close()
+    with RunStore(tmp_path / "c.db") as store:
+        assert store.response_cache().get("m", msgs, {}, 0).text == "Selected action is : 2"
