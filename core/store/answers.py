@@ -10,9 +10,12 @@ from __future__ import annotations
 
 import json
 import sqlite3
-from typing import Any, Iterable
+from typing import Any, Iterator
+
+from pydantic import ValidationError
 
 from llmscaffold.core.records import StepRecord
+from llmscaffold.core.store.errors import StoreError
 from llmscaffold.core.texts import SCHEMA as TEXTS_SCHEMA
 from llmscaffold.core.texts import add_column, get_texts, put_texts
 
@@ -65,9 +68,36 @@ def refs_of(texts: Any) -> dict[str, str]:
     return refs
 
 
-def fetch(conn: sqlite3.Connection, refs: Iterable[dict[str, str]]) -> dict[str, str]:
-    """The texts of every hash the refs name (one query per few hundred)."""
-    return get_texts(conn, (sha for r in refs for sha in r.values()))
+def read_records(conn: sqlite3.Connection, path: str, rows: list[tuple], run_id: str) -> Iterator[StepRecord]:
+    """The records of (record, session, step, texts) rows with their answers back (one query for the texts).
+
+    Each is decoded only when asked for: a batch of decoded records would hold many times their JSON.
+    StoreError (one line) for a record or answer that does not read back.
+    """
+    refs = []
+    for _, session, step, texts in rows:
+        try:
+            refs.append(refs_of(texts))
+        except ValueError as exc:
+            raise _unreadable(path, run_id, session, step, str(exc)) from None
+    found = get_texts(conn, (sha for r in refs for sha in r.values()))
+    for (blob, session, step, _), ref in zip(rows, refs):
+        try:
+            record = StepRecord.model_validate_json(blob)
+        except ValidationError as exc:
+            from llmscaffold.core.types import short_error
+
+            raise _unreadable(path, run_id, session, step, short_error(exc)) from None
+        missing = [sha for sha in ref.values() if sha not in found]
+        if missing:
+            raise _unreadable(path, run_id, session, step, f"its answer {missing[0][:12]} is gone")
+        yield with_answers(record, {where: found[sha] for where, sha in ref.items()})
+
+
+def _unreadable(path: str, run_id: str, session_index: int, step: int, why: str) -> StoreError:
+    where = f"step {step} of session {session_index} of run {run_id}"
+    return StoreError(f"{path}: the record of {where} does not read back ({why}); "
+                      "the store was edited or damaged: restore it from a backup or use another --db")
 
 
 def upgrade(conn: sqlite3.Connection) -> None:

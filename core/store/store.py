@@ -13,19 +13,19 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any, Iterator, Literal
 
-from pydantic import BaseModel, ValidationError
+from pydantic import BaseModel
 
 from llmscaffold.core.records import ModelCall, StepRecord
 from llmscaffold.core.store.bench_rows import BenchResults
 from llmscaffold.core.store import answers, lease
 from llmscaffold.core.store.db import abandon, connect, transaction, unwritable_file
-from llmscaffold.core.store.errors import GuardedCursor, StoreError, guarded, to_store_error
+from llmscaffold.core.store.errors import GuardedCursor, guarded, to_store_error
 from llmscaffold.core.store.infos import RunInfo, SessionInfo
 from llmscaffold.core.store.migrations import migrate
 from llmscaffold.core.store.outputs import register_store, unregister_store
 from llmscaffold.core.store.presence import check_on_disk, file_id
 from llmscaffold.core.store.provenance import git_revision, package_versions
-from llmscaffold.core.types import UserError, short_error
+from llmscaffold.core.types import UserError
 
 DEFAULT_DB = "llmscaffold.db"
 RunStatus = Literal["running", "done", "failed", "interrupted"]
@@ -353,29 +353,7 @@ class RunStore(BenchResults):
         return next(iter(self._step_records([row], run_id))) if row else None
 
     def _step_records(self, rows: list[tuple], run_id: str) -> Iterator[StepRecord]:
-        # (record, session, step, texts) rows: their answers fetched in one query, each record decoded
-        # only when it is asked for (a batch of decoded records would hold many times their JSON)
-        refs = []
-        for blob, session, step, texts in rows:
-            try:
-                refs.append(answers.refs_of(texts))
-            except ValueError as exc:
-                raise self._unreadable(run_id, session, step, str(exc)) from None
-        found = answers.fetch(self._conn, refs)
-        for (blob, session, step, _), ref in zip(rows, refs):
-            try:
-                record = StepRecord.model_validate_json(blob)
-            except ValidationError as exc:
-                raise self._unreadable(run_id, session, step, short_error(exc)) from None
-            missing = [sha for sha in ref.values() if sha not in found]
-            if missing:
-                raise self._unreadable(run_id, session, step, f"its answer {missing[0][:12]} is gone")
-            yield answers.with_answers(record, {where: found[sha] for where, sha in ref.items()})
-
-    def _unreadable(self, run_id: str, session_index: int, step: int, why: str) -> StoreError:
-        where = f"step {step} of session {session_index} of run {run_id}"
-        return StoreError(f"{self.path}: the record of {where} does not read back ({why}); "
-                          "the store was edited or damaged: restore it from a backup or use another --db")
+        return answers.read_records(self._conn, self.path, rows, run_id)
 
     @guarded
     def heights(self, run_id: str) -> Iterator[tuple[int, int, int, int]]:
