@@ -35,6 +35,19 @@ def _rows(store, bench_id) -> list[dict]:
     return [{k: v for k, v in r.items() if k != "created"} for r in store.bench_results(bench_id)]
 
 
+def _paid(rows) -> list[dict]:
+    """Rows without score.cached: an answer a killed worker had sent is a cache hit when its shard is asked again."""
+    return [{**r, "score": {k: v for k, v in r["score"].items() if k != "cached"}} for r in rows]
+
+
+def _reused(rows, local_rows) -> int:
+    """How many rows came from the cache where the uninterrupted local bench paid (never the other way)."""
+    flips = [(r["score"]["cached"], lr["score"]["cached"]) for r, lr in zip(rows, local_rows)
+             if r["score"]["cached"] != lr["score"]["cached"]]
+    assert all(ray for ray, _ in flips), flips
+    return len(flips)
+
+
 def _bench(path, url, executor=None):
     config = BenchConfig(suite="sphere-top-v1", models=["openai/loopback"], chunk=16)
     with RunStore(path) as store:
@@ -65,7 +78,9 @@ def test_ray_bench_rows_equal_the_local_bench_under_one_rate_limit_with_killed_w
         on_ray, ray_rows = _bench(tmp_path / "ray.db", server.url, executor=bench)
     assert log.killed and bench.retried >= 1  # workers died mid-shard; their shards were asked again
     assert on_ray.new == 24 and not on_ray.failures and on_ray.bench_id == local.bench_id
-    assert ray_rows == local_rows  # same rows, same order: only ids and timings differ
+    # same rows, same order: only ids and timings differ, and the answers the killed workers had sent are hits
+    assert _paid(ray_rows) == _paid(local_rows)
+    _reused(ray_rows, local_rows)
     t = sorted(log.arrivals)
     assert len(t) >= 24 and max(sum(1 for u in t if a <= u < a + 1.5) for a in t) <= 12  # every window
     assert t[-1] - t[0] >= 1.5  # the limit made the workers wait
@@ -141,7 +156,8 @@ def test_a_bench_that_loses_its_cluster_is_one_line_and_the_same_command_continu
     with RayBench(workers=2, api_base=server.url) as bench:  # again, on another cluster (this session's)
         again, rows = _bench(db, server.url, executor=bench)
     assert again.new == 8 and len(log.arrivals) <= 8  # only what was not stored is asked
-    assert rows == local_rows
+    assert _paid(rows) == _paid(local_rows)
+    assert _reused(rows, local_rows) == 8 - len(log.arrivals)  # the lost batch's answers that arrived were kept
 
 
 def _count(db, table: str) -> int:
