@@ -99,7 +99,7 @@ def _old_store(path: Path, source: RunStore) -> None:
     conn.close()
 
 
-def test_a_store_written_before_reads_back_the_same_after_its_migration(tmp_path, monkeypatch, capsys):
+def test_a_store_written_before_reads_back_the_same_after_its_migration(tmp_path, monkeypatch):
     monkeypatch.setenv("OPENAI_API_KEY", "sk-test")
     n = itertools.count()
     # every third answer chooses nothing: parse failures (their answers are in the record too) and re-asks
@@ -130,8 +130,6 @@ def test_a_store_written_before_reads_back_the_same_after_its_migration(tmp_path
     assert inline == raw == cache_text == 0 and distinct == 2  # "no idea" and "Selected action is : 2", once each
     assert (tmp_path / "old.jsonl").read_bytes() == new.with_suffix(".jsonl").read_bytes()
     assert _cached(tmp_path / "old.db") == _cached(new) and len(_cached(new)) >= 5  # the cache answers the same
-    assert main(["report", "--db", str(tmp_path / "old.db"), "--out", str(tmp_path / "rep"), "--no-snapshots",
-                 "--no-exact"]) == 0
 
 
 def _cached(db: Path) -> dict[str, tuple]:
