@@ -15,7 +15,7 @@ from llmscaffold.backends.images import by_hash
 from llmscaffold.backends.scrub import scrub
 from llmscaffold.backends.types import BackendError, Completion, ScoreOptions, Scores
 from llmscaffold.core.texts import SCHEMA as TEXTS_SCHEMA
-from llmscaffold.core.texts import add_column, put_texts
+from llmscaffold.core.texts import add_column, kept_once, put_texts
 
 # Option names that are transport or credentials, not part of what is asked: they never
 # enter a cache key or a stored row (the SQLite file is shared and exported).
@@ -217,12 +217,25 @@ CREATE TABLE IF NOT EXISTS llm_responses (
     created REAL NOT NULL
 )
 """
-# The answer is kept once, in answer_texts (core.texts), named by text_sha, and text is '' then; a row
-# written before holds its text itself (text_sha NULL) until the run store's migration moves it.
+# A long answer is kept once, in answer_texts (core.texts), named by text_sha, and text is '' then; a
+# short one, or one written before the run store's migration 004 moved it, is in text (text_sha NULL).
 _COLUMNS = ("key, model, sample_index, request, text, text_sha, prompt_tokens, completion_tokens, cost_usd,"
             " latency_s, finish_reason, created")
 _SELECT = ("SELECT r.key, r.text, r.text_sha, t.text, r.prompt_tokens, r.completion_tokens, r.finish_reason"
            " FROM llm_responses r LEFT JOIN answer_texts t ON t.sha256 = r.text_sha")
+_GET = _SELECT + " WHERE r.key = ?"
+
+
+def _hit(row: tuple | None, model: str, sample_index: int) -> Completion | None:
+    # A _SELECT row as the cached completion; None for no row, or a row whose text is gone (an edited
+    # file): asked again rather than answered ''.
+    if row is None or (row[2] is not None and row[3] is None):
+        return None
+    return Completion(
+        text=scrub(row[3] if row[2] is not None else row[1]), model=model, prompt_tokens=row[4],
+        completion_tokens=row[5], cost_usd=0.0, latency_s=0.0, cached=True, sample_index=sample_index,
+        finish_reason=row[6], attempts=0,
+    )
 
 
 # Keys per "IN (...)" query: well under SQLite's smallest host-parameter limit (999).
@@ -266,8 +279,8 @@ class SQLiteCache:
     def get(self, model: str, messages: list[dict[str, Any]], params: dict[str, Any],
             sample_index: int) -> Completion | None:
         """The stored completion, marked cached, or None."""
-        entry = CacheEntry(cache_key(model, messages, params, sample_index), model, [], {}, int(sample_index))
-        return self.get_many([entry])[0]
+        row = self._conn().execute(_GET, (cache_key(model, messages, params, sample_index),)).fetchone()
+        return _hit(row, model, sample_index)
 
     def put(self, model: str, messages: list[dict[str, Any]], params: dict[str, Any],
             sample_index: int, completion: Completion) -> None:
@@ -285,19 +298,9 @@ class SQLiteCache:
         keys = list(dict.fromkeys(e.key for e in entries))
         for start in range(0, len(keys), _IN_CHUNK):
             part = keys[start : start + _IN_CHUNK]
-            for r in conn.execute(f"{_SELECT} WHERE r.key IN ({','.join('?' * len(part))})", part):
-                if r[2] is not None and r[3] is None:  # its text is gone (an edited file): asked again
-                    continue
-                rows[r[0]] = (r[3] if r[2] is not None else r[1], *r[4:])
-        out: list[Completion | None] = []
-        for e in entries:
-            row = rows.get(e.key)
-            out.append(None if row is None else Completion(
-                text=scrub(row[0]), model=e.model, prompt_tokens=row[1], completion_tokens=row[2],
-                cost_usd=0.0, latency_s=0.0, cached=True, sample_index=e.sample_index,
-                finish_reason=row[3], attempts=0,
-            ))
-        return out
+            rows.update((r[0], r) for r in conn.execute(f"{_SELECT} WHERE r.key IN ({','.join('?' * len(part))})",
+                                                        part))
+        return [_hit(rows.get(e.key), e.model, e.sample_index) for e in entries]
 
     def put_many(self, items: Iterable[tuple[CacheEntry, Completion]]) -> None:
         """Store the successful completions of many entries in one transaction."""
@@ -313,10 +316,11 @@ class SQLiteCache:
         if not rows:
             return
         conn = self._conn()
-        with conn:  # the texts and the rows naming them in one transaction
-            shas = put_texts(conn, [r[4] for r in rows])
+        with conn:  # the long texts and the rows naming them in one transaction
+            shas = iter(put_texts(conn, [r[4] for r in rows if kept_once(r[4])]))
             conn.executemany(f"INSERT OR REPLACE INTO llm_responses ({_COLUMNS}) VALUES ({', '.join('?' * 12)})",
-                             [(*r[:4], "", sha, *r[5:]) for r, sha in zip(rows, shas)])
+                             [(*r[:4], "", next(shas), *r[5:]) if kept_once(r[4]) else (*r[:5], None, *r[5:])
+                              for r in rows])
 
     @staticmethod
     def _request_json(e: CacheEntry, memo: dict[tuple, str]) -> str:

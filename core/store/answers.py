@@ -1,9 +1,9 @@
 """A step record's answers stored once: taken out of the record's JSON into answer_texts, put back on read.
 
 A step's record keeps every answer of the step (the decision's, each parse failure's and each request
-for new actions); the response cache keeps the same answers. Stored, the record holds '' where an
-answer was and steps.texts names each answer by its sha256 ({"raw": sha, "failures.0": sha, ...});
-reading puts the answers back, so the record read is the record written, byte for byte.
+for new actions); the response cache keeps the same answers. Stored, the record holds '' where a long
+answer was (core.texts.kept_once) and steps.texts names each by its sha256 ({"raw": sha, "failures.0":
+sha, ...}); reading puts the answers back, so the record read is the record written, byte for byte.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from pydantic import ValidationError
 from llmscaffold.core.records import StepRecord
 from llmscaffold.core.store.errors import StoreError
 from llmscaffold.core.texts import SCHEMA as TEXTS_SCHEMA
-from llmscaffold.core.texts import add_column, get_texts, put_texts
+from llmscaffold.core.texts import KEEP_ONCE_FROM, add_column, get_texts, kept_once, put_texts
 
 _LISTS = ("failures", "new_sets")
 _BATCH = 256
@@ -49,8 +49,8 @@ def with_answers(record: StepRecord, answers: dict[str, str]) -> StepRecord:
 
 
 def store_answers(conn: sqlite3.Connection, record: StepRecord) -> tuple[str, str | None]:
-    """(the record's JSON without its answers, steps.texts) with the answers written to answer_texts."""
-    answers = answers_of(record)
+    """(the record's JSON without its long answers, steps.texts) with those answers written to answer_texts."""
+    answers = {where: text for where, text in answers_of(record).items() if kept_once(text)}
     if not answers:
         return record.model_dump_json(), None
     shas = put_texts(conn, answers.values())
@@ -132,7 +132,8 @@ def _move(conn: sqlite3.Connection, table: str, key: str, text: str, sha: str, b
     # A few hundred rows at a time: a store of huge answers is moved without holding them all.
     last = 0
     while rows := conn.execute(f"SELECT {key}, {text} FROM {table} WHERE {key} > ? AND {sha} IS NULL"
-                               f" AND {text} IS NOT NULL ORDER BY {key} LIMIT ?", (last, _BATCH)).fetchall():
+                               f" AND LENGTH({text}) >= ? ORDER BY {key} LIMIT ?",
+                               (last, KEEP_ONCE_FROM, _BATCH)).fetchall():
         last = rows[-1][0]
         shas = put_texts(conn, [r[1] for r in rows])
         conn.executemany(f"UPDATE {table} SET {text} = ?, {sha} = ? WHERE {key} = ?",

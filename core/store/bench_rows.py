@@ -10,12 +10,12 @@ from typing import Any, Iterable, Mapping
 
 from llmscaffold.core.store.db import transaction
 from llmscaffold.core.store.errors import guarded
-from llmscaffold.core.texts import put_texts
+from llmscaffold.core.texts import kept_once, put_texts
 from llmscaffold.core.types import UserError
 
 INSERT_BENCH = (
-    "INSERT INTO bench_results (bench_id, suite, item_id, model, variant, sample_index, raw_sha,"
-    " choice_index, parse_error, score, api_base, created) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)"
+    "INSERT INTO bench_results (bench_id, suite, item_id, model, variant, sample_index, raw_response, raw_sha,"
+    " choice_index, parse_error, score, api_base, created) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)"
     " ON CONFLICT (bench_id, item_id, model, variant, sample_index) DO NOTHING"
 )
 # Built once: json.dumps(..., sort_keys=True) builds an encoder per call.
@@ -90,9 +90,10 @@ class BenchResults:
             return []
         now = _now()
         with self._lock, transaction(self._conn) as c:
-            # the answer once, in answer_texts (core.texts): the response cache names the same text
-            shas = iter(put_texts(c, [v[6] for v in values if v[6] is not None]))
-            values = [(*v[:6], None if v[6] is None else next(shas), *v[7:]) for v in values]
+            # a long answer once, in answer_texts (core.texts): the response cache names the same text
+            shas = iter(put_texts(c, [v[6] for v in values if kept_once(v[6])]))
+            values = [(*v[:6], v[6], None, *v[7:]) if not kept_once(v[6]) else (*v[:6], None, next(shas), *v[7:])
+                      for v in values]
             return [c.execute(INSERT_BENCH, (*v, now)).rowcount == 1 for v in values]
 
     @guarded

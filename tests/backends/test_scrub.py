@@ -129,8 +129,8 @@ def test_run_export_and_report_hold_no_key(monkeypatch, tmp_path, capsys):
     assert main(["report", "--db", str(db), "--out", str(tmp_path / "rep"), "--no-snapshots", "--no-exact"]) == 0
     written = capsys.readouterr()
     with sqlite3.connect(db) as conn:
-        rows = conn.execute("SELECT r.request, t.text FROM llm_responses r"
-                            " JOIN answer_texts t ON t.sha256 = r.text_sha").fetchall()  # each answer once
+        rows = conn.execute("SELECT r.request, COALESCE(t.text, r.text) FROM llm_responses r"
+                            " LEFT JOIN answer_texts t ON t.sha256 = r.text_sha").fetchall()  # a long answer once
     assert rows
     for secret in (KEY, password):
         assert secret.encode() not in _all_text(db)

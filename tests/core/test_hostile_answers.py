@@ -12,6 +12,7 @@ from llmscaffold.backends import LoopbackServer
 from llmscaffold.core.cli.main import main
 from llmscaffold.core.store import MIGRATIONS, RunStore
 
+LONG = "Selected action is : 2 (" + "a long reason, " * 100 + ")"
 RUN = ["run", "--objects", "3 cubes", "--mode", "symbolic", "--sessions", "1", "--no-progress"]
 
 
@@ -92,8 +93,9 @@ def _old_store(path: Path, source: RunStore) -> None:
                       r["raw_response"], r["choice_index"], r["parse_error"], json.dumps(r["score"], sort_keys=True),
                       r["created"]))
     conn.executemany("INSERT INTO llm_responses VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)", source.execute(
-        "SELECT r.key, r.model, r.sample_index, r.request, t.text, r.prompt_tokens, r.completion_tokens, r.cost_usd,"
-        " r.latency_s, r.finish_reason, r.created FROM llm_responses r JOIN answer_texts t ON t.sha256 = r.text_sha"
+        "SELECT r.key, r.model, r.sample_index, r.request, COALESCE(t.text, r.text), r.prompt_tokens,"
+        " r.completion_tokens, r.cost_usd, r.latency_s, r.finish_reason, r.created"
+        " FROM llm_responses r LEFT JOIN answer_texts t ON t.sha256 = r.text_sha"
     ).fetchall())
     conn.commit()
     conn.close()
@@ -102,8 +104,9 @@ def _old_store(path: Path, source: RunStore) -> None:
 def test_a_store_written_before_reads_back_the_same_after_its_migration(tmp_path, monkeypatch):
     monkeypatch.setenv("OPENAI_API_KEY", "sk-test")
     n = itertools.count()
-    # every third answer chooses nothing: parse failures (their answers are in the record too) and re-asks
-    reply = lambda messages: "no idea" if next(n) % 3 == 0 else "Selected action is : 2"  # noqa: E731
+    # every third answer chooses nothing: parse failures (their answers are in the record too) and re-asks;
+    # a short answer stays in its rows, a long one is kept once
+    reply = lambda messages: "no idea" if next(n) % 3 == 0 else LONG  # noqa: E731
     new = tmp_path / "new.db"
     with LoopbackServer(reply=reply) as server:
         assert main([*RUN, "--steps", "3", "--model", "openai/m", "--api-base", server.url, "--db", str(new)]) == 0
@@ -123,11 +126,11 @@ def test_a_store_written_before_reads_back_the_same_after_its_migration(tmp_path
         assert [s.model_dump_json() for s in old.steps(run.run_id)] == records  # byte for byte
         assert old.last_step(run.run_id, 0).model_dump_json() == records[-1]
         assert [{**r, "api_base": None} for r in bench] == [{**r, "api_base": None} for r in old.bench_results()]
-        inline = old.execute("SELECT COUNT(*) FROM steps WHERE texts IS NULL").fetchone()[0]
-        raw = old.execute("SELECT COUNT(*) FROM bench_results WHERE raw_response IS NOT NULL").fetchone()[0]
-        cache_text = old.execute("SELECT COUNT(*) FROM llm_responses WHERE text != ''").fetchone()[0]
-        distinct = old.execute("SELECT COUNT(*) FROM answer_texts").fetchone()[0]
-    assert inline == raw == cache_text == 0 and distinct == 2  # "no idea" and "Selected action is : 2", once each
+        inline = old.execute("SELECT COUNT(*) FROM steps WHERE record LIKE ?", (f"%{LONG[-40:]}%",)).fetchone()[0]
+        raw = {r[0] for r in old.execute("SELECT raw_response FROM bench_results")}
+        cache_text = {r[0] for r in old.execute("SELECT text FROM llm_responses")}
+        distinct = [r[0] for r in old.execute("SELECT text FROM answer_texts")]
+    assert inline == 0 and raw <= {None, "no idea"} and cache_text <= {"", "no idea"} and distinct == [LONG]
     assert (tmp_path / "old.jsonl").read_bytes() == new.with_suffix(".jsonl").read_bytes()
     assert _cached(tmp_path / "old.db") == _cached(new) and len(_cached(new)) >= 5  # the cache answers the same
 
