@@ -116,8 +116,8 @@ MIGRATIONS: list[tuple[str, str | Callable[[sqlite3.Connection], None]]] = [
         );
         """,
     ),
-    # Each answer's text once, in answer_texts (core.texts): steps.texts, bench_results.raw_sha and
-    # llm_responses.text_sha name it by its sha256, and the answers stored before are moved there.
+    # Each long answer's text once, in answer_texts (core.texts): steps.texts, bench_results.raw_sha and
+    # llm_responses.text_sha name it by its sha256, and the long answers stored before are moved there.
     ("004_answer_texts", answers.upgrade),
     (
         # The server address each bench answer was asked at, masked (?key=***), as the call record keeps it.
