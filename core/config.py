@@ -8,8 +8,8 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from llmscaffold.core.shapes import parse_object_counts
 from llmscaffold.core.types import (
-    DEFAULT_DISPLACEMENT, SHAPE_NOUN, SHAPE_PLURAL, ObjectSpec, Position, Record, UserError, WorldConfig, make_objects,
-    short_error,
+    DEFAULT_DISPLACEMENT, DEFAULT_PHYSICS, SHAPE_NOUN, SHAPE_PLURAL, ObjectSpec, PhysicsName, Position, Record,
+    UserError, WorldConfig, make_objects, short_error,
 )
 
 MAX_SEED = 2**63 - 1
@@ -23,8 +23,9 @@ ObjectOrder = Literal["random", "fixed"]
 
 RELEASED_MAX_REASKS = 20
 """The released code re-asks up to 20 times when no number can be read (REFERENCE.md)."""
-LEGACY = {"max_reasks": 3, "object_order": "fixed"}
-"""What runs recorded before these fields existed did: 3 re-asks, objects in the given order."""
+LEGACY = {"max_reasks": 3, "object_order": "fixed", "physics": "tuned-0.6"}
+"""What runs recorded before these fields existed did: 3 re-asks, objects in the given order, the
+project's earlier friction 0.6 (physics/constants.py)."""
 
 
 class ExperimentConfig(Record):
@@ -74,6 +75,9 @@ class ExperimentConfig(Record):
     object_order: ObjectOrder = "random"
     """random: each session draws which object gets which index (and so colour) from its seed, as
     the authors' init_objects puts the sphere at a random index; fixed: the order given."""
+    physics: PhysicsName = DEFAULT_PHYSICS
+    """Physics constants by name (physics/constants.py): authors, the authors' BlocksWorld_v4 gravity and
+    friction (default); tuned-0.6, this project's earlier ones (lateral friction 0.6, gravity 9.81)."""
     policy_options: dict[str, Any] = Field(default_factory=dict)
     """Extra keyword options passed to make_policy (e.g. actions for scripted, max_attempts); never
     credentials (api_key, token, headers...): the config is stored, so those are refused."""
@@ -188,7 +192,8 @@ class ExperimentConfig(Record):
 
     def world_config(self) -> WorldConfig:
         """The physics world's config for this experiment."""
-        return WorldConfig(objects=self.objects, displacement=self.displacement, object_order=self.object_order)
+        return WorldConfig(objects=self.objects, displacement=self.displacement, object_order=self.object_order,
+                           physics=self.physics)
 
     def objects_text(self) -> str:
         """'4 cubes + 1 sphere'."""

@@ -17,6 +17,10 @@ SOURCES: dict[str, str] = {
     "max_reasks": f"{RELEASED_MAX_REASKS}, as the released loop re-asks when no number can be read",
     "object_order": "random per session from its seed, recorded in the states: the released init_objects "
                     "puts the sphere at a random index, colours following the index",
+    "physics": "authors: gravity 9.807, lateral friction 0.5 (PyBullet's default) on objects and table, rolling "
+               "0.0005 and spinning 0.001 on every object and the table, as the authors' BlocksWorld_v4 sets "
+               "them (commit 3fdc662, read back with getDynamicsInfo; REFERENCE.md); --physics tuned-0.6 gives "
+               "this project's earlier constants (physics/constants.py says why they were chosen)",
     "new_sets": "the paper's future work (Sec. IV: 'allowing the LLM to ask for another set of actions "
                 "instead of forcing a selection'); prompt: the authors' system_prompt_tower_ask_new_set.md; "
                 "up to 3 fresh sets per step (policy option max_new_sets; the released loop draws none)",
@@ -73,6 +77,7 @@ def _preset(name: str, objects: str, positions: tuple[str, ...], variant: str, s
         "position_weights": SOURCES["weights_two" if set(positions) == {"top", "next"} else "weights_three"],
         "max_reasks": SOURCES["max_reasks"],
         "object_order": SOURCES["object_order"],
+        "physics": SOURCES["physics"],
     }
     if variant == "tower_ask_new_set":
         sources["new_sets"] = SOURCES["new_sets"]
@@ -169,7 +174,7 @@ def preset_table() -> list[dict[str, object]]:
             "name": p.name, "summary": p.summary, "objects": c.objects_text(), "positions": list(c.positions),
             "position_weights": c.weights(), "variant": c.variant, "policy": c.policy, "model": c.model,
             "sessions": c.sessions, "steps": c.steps, "mode": c.mode, "max_reasks": c.max_reasks,
-            "object_order": c.object_order, "provenance": p.provenance.model_dump(mode="json"),
+            "object_order": c.object_order, "physics": c.physics, "provenance": p.provenance.model_dump(mode="json"),
             "sources": dict(p.sources),
         })
     return rows

@@ -51,6 +51,10 @@ SPAWN_X = (0.5, 1.0)
 SPAWN_Y = (-0.5, 0.5)
 DEFAULT_SIZE = 0.05  # cube edge / sphere diameter in metres
 DEFAULT_MASS = 0.1
+PhysicsName = Literal["authors", "tuned-0.6"]
+"""Named physics constant sets (physics/constants.py): the authors' BlocksWorld_v4 values, or this
+project's earlier lateral friction 0.6 (kept so what was made with it rebuilds as it was)."""
+DEFAULT_PHYSICS: PhysicsName = "authors"
 DEFAULT_DISPLACEMENT = 0.15  # next = +y, front = +x of the target, metres
 
 # Sentence fragments of the paper's prompts, per position.
@@ -401,6 +405,8 @@ class WorldConfig(_Frozen):
     object_order: Literal["random", "fixed"] = "fixed"
     """fixed: reset spawns `objects` as given; random: reset(seed) draws which object takes which
     index from the seed, colours staying with the index (session_objects)."""
+    physics: PhysicsName = DEFAULT_PHYSICS
+    """Gravity and friction constants by name (physics/constants.py): authors (default) or tuned-0.6."""
 
     @model_validator(mode="after")
     def _unique(self) -> "WorldConfig":

@@ -60,7 +60,8 @@ def _reload(world: Any, state: SceneState) -> None:
     for body in bodies:
         p.removeBody(body, physicsClientId=cid)
     world.config = world.config.model_copy(update={"objects": state.objects})
-    world._bodies = [scene.create_object(p, cid, o, pose) for o, pose in zip(state.objects, state.poses)]
+    world._bodies = [scene.create_object(p, cid, o, pose, world.config.physics)
+                    for o, pose in zip(state.objects, state.poses)]
 
 
 def _on(relations: Sequence[Any]) -> list[list[int]]:

@@ -8,9 +8,10 @@ from typing import Any, Sequence
 import numpy as np
 
 from llmscaffold.core.types import (
-    SPAWN_X, SPAWN_Y, TABLE_TOP_Z, TABLE_X, TABLE_Y, ObjectSpec, Pose, SceneState, UserError, WorldConfig,
-    session_objects,
+    DEFAULT_PHYSICS, SPAWN_X, SPAWN_Y, TABLE_TOP_Z, TABLE_X, TABLE_Y, ObjectSpec, Pose, SceneState, UserError,
+    WorldConfig, session_objects,
 )
+from llmscaffold.physics.constants import constants
 from llmscaffold.symbolic.geometry import extents, shape_table
 
 DT = 1.0 / 240.0
@@ -23,18 +24,7 @@ SOLVER_RESIDUAL = 1e-6
 # ~10% cheaper but resting objects creep much more.
 MAXIMAL = False
 
-# Contact and friction settings, tuned so a 5-cube tower stands, a sphere stays on a cube
-# and a cube slides off a sphere (see tests/physics/test_stability.py).
-OBJECT_FRICTION = 0.6
-SPINNING_FRICTION = 0.001
-# The authors' value. With it a knocked sphere rolls further than with the 0.002 used before,
-# which the symbolic model (a fallen object lands beside its column) does not follow: relation
-# agreement on random 4-cube + sphere actions fell from 98% to 95.5% (arm and kinematic, 400
-# each); a sphere put on a cube or a 2-tower still stays there (90 of 90 in arm mode).
-SPHERE_ROLLING_FRICTION = 0.0005
-TABLE_FRICTION = 0.6
-# Shapes that roll get the authors' rolling friction (they set it for every object; cubes here have none).
-ROUND = frozenset({"sphere", "cylinder", "cone"})
+# Gravity and the objects' and table's friction: physics/constants.py, by name (WorldConfig.physics).
 FINGER_FRICTION = 1.5
 
 RGBA: dict[str, tuple[float, float, float, float]] = {
@@ -59,15 +49,15 @@ def solver_iterations(n_objects: int) -> int:
     return 50 if n_objects <= 10 else 150
 
 
-def configure(p: Any, cid: int, n_objects: int = 5) -> None:
+def configure(p: Any, cid: int, n_objects: int = 5, physics: str = DEFAULT_PHYSICS) -> None:
     """Gravity, step and solver settings of a fresh simulation."""
-    p.setGravity(0, 0, -9.81, physicsClientId=cid)
+    p.setGravity(0, 0, -constants(physics).gravity, physicsClientId=cid)
     p.setPhysicsEngineParameter(fixedTimeStep=DT, numSolverIterations=solver_iterations(n_objects),
                                 solverResidualThreshold=SOLVER_RESIDUAL,
                                 deterministicOverlappingPairs=1, physicsClientId=cid)
 
 
-def build_static(p: Any, cid: int) -> int:
+def build_static(p: Any, cid: int, physics: str = DEFAULT_PHYSICS) -> int:
     """Floor, table and the robot's pedestal; returns the table's body id."""
     floor = p.createCollisionShape(p.GEOM_PLANE, physicsClientId=cid)
     floor = p.createMultiBody(0, floor, -1, (0, 0, 0), physicsClientId=cid)
@@ -79,7 +69,9 @@ def build_static(p: Any, cid: int) -> int:
     vis = p.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=(0.8, 0.7, 0.55, 1),
                               physicsClientId=cid)
     table = p.createMultiBody(0, col, vis, centre, physicsClientId=cid)
-    p.changeDynamics(table, -1, lateralFriction=TABLE_FRICTION, physicsClientId=cid)
+    c = constants(physics)
+    p.changeDynamics(table, -1, lateralFriction=c.table_friction, rollingFriction=c.table_rolling,
+                     spinningFriction=c.table_spinning, physicsClientId=cid)
     ped_half = (0.1, 0.1, TABLE_TOP_Z / 2)
     pvis = p.createVisualShape(p.GEOM_BOX, halfExtents=ped_half, rgbaColor=(0.3, 0.3, 0.3, 1),
                                physicsClientId=cid)
@@ -116,7 +108,7 @@ def _new_shape(p: Any, cid: int, spec: ObjectSpec, rgba) -> tuple[int, int]:
     return col, vis
 
 
-def create_object(p: Any, cid: int, spec: ObjectSpec, pose: Pose) -> int:
+def create_object(p: Any, cid: int, spec: ObjectSpec, pose: Pose, physics: str = DEFAULT_PHYSICS) -> int:
     """One dynamic object at the pose (its centre of mass there); returns its body id."""
     rgba = RGBA[spec.color]
     half = spec.size / 2
@@ -131,9 +123,9 @@ def create_object(p: Any, cid: int, spec: ObjectSpec, pose: Pose) -> int:
         col, vis = _new_shape(p, cid, spec, rgba)
     body = p.createMultiBody(spec.mass, col, vis, pose.position, pose.orientation,
                              useMaximalCoordinates=MAXIMAL, physicsClientId=cid)
-    p.changeDynamics(body, -1, lateralFriction=OBJECT_FRICTION, spinningFriction=SPINNING_FRICTION,
-                     rollingFriction=SPHERE_ROLLING_FRICTION if spec.shape in ROUND else 0.0,
-                     physicsClientId=cid)
+    c = constants(physics)
+    p.changeDynamics(body, -1, lateralFriction=c.object_friction, spinningFriction=c.spinning,
+                     rollingFriction=c.rolling_of(spec.shape), physicsClientId=cid)
     if spec.shape not in ("cube", "sphere"):  # mass properties from trimesh (a mesh's are a box's otherwise)
         p.changeDynamics(body, -1, localInertiaDiagonal=shape_table(spec.shape, spec.size, spec.mass).inertia,
                          physicsClientId=cid)

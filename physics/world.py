@@ -119,14 +119,14 @@ class World:
     def _build(self, state: SceneState) -> None:
         p, cid = self._p, self._cid
         p.resetSimulation(physicsClientId=cid)
-        configure(p, cid, len(state.objects))
+        configure(p, cid, len(state.objects), self.config.physics)
         self._sim.steps = 0
-        self._table = build_static(p, cid)
+        self._table = build_static(p, cid, self.config.physics)
         # The arm is loaded on first use: kinematic and symbolic worlds never step it, and an
         # idle multibody costs a third of every simulation step.
         self._robot = None
         self._built = True
-        self._bodies = [create_object(p, cid, o, pose) for o, pose in zip(state.objects, state.poses)]
+        self._bodies = [create_object(p, cid, o, pose, self.config.physics) for o, pose in zip(state.objects, state.poses)]
 
     def put_back(self, state: SceneState) -> None:
         """Move every object to the state's pose, at rest, as load(state) would, without rebuilding.

@@ -34,10 +34,10 @@ def run(args: argparse.Namespace) -> int:
         print(f"{r['name']:<6} {r['summary']}")
         print(f"       {r['sessions']} sessions x {r['steps']} steps, policy {r['policy']} ({r['model']}), "
               f"mode {r['mode']}, position weights {weights}, {r['max_reasks']} re-asks, "
-              f"object order {r['object_order']}")
+              f"object order {r['object_order']}, physics {r['physics']}")
         src = r["sources"]
         for label, key in (("mode", "mode"), ("weights", "position_weights"), ("re-asks", "max_reasks"),
-                           ("object order", "object_order")):
+                           ("object order", "object_order"), ("physics", "physics")):
             print(f"       source of {label}: {src[key]}")
         print(f"       paper: {prov['section']}, {prov['figure']}")
         print(f"       reported: {prov['reported']}")

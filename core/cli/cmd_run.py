@@ -39,6 +39,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--object-order", choices=("random", "fixed"),
                    help="random (default, as the authors): each session draws which object takes which index "
                         "(and so its colour and place in the prompt); fixed: the order given, for order-bias studies")
+    p.add_argument("--physics", choices=("authors", "tuned-0.6"),
+                   help="gravity and friction: authors (default: their BlocksWorld_v4's, friction 0.5) or tuned-0.6 "
+                        "(this project's earlier lateral friction 0.6, as runs stored before it had the choice)")
     p.add_argument("--max-reasks", type=int, metavar="N",
                    help="re-asks when an answer does not parse (default 20, as the released code)")
     p.add_argument("--candidates", type=int, help="candidate actions per step (default 10)")
@@ -151,7 +154,7 @@ def rate_limit(args: argparse.Namespace):  # -> RateLimit | None
 _CONFIG_FLAGS = (
     "objects", "positions", "position_weights", "steps", "sessions", "seed", "policy", "model", "variant",
     "notes", "mode", "candidates", "candidate_mode", "temperature", "max_tokens", "name", "object_order",
-    "max_reasks",
+    "max_reasks", "physics",
 )
 
 

@@ -42,8 +42,9 @@ def test_preset_list_and_table():
     assert "exp2" in rows[3]["provenance"]["compare_with"]  # novel is compared with interesting
     for r in rows:
         asks = {"new_sets"} if r["variant"] == "tower_ask_new_set" else set()
-        assert set(r["sources"]) == {"mode", "position_weights", "max_reasks", "object_order"} | asks
+        assert set(r["sources"]) == {"mode", "position_weights", "max_reasks", "object_order", "physics"} | asks
         assert all(r["sources"].values())
+        assert r["physics"] == "authors" and "BlocksWorld_v4" in r["sources"]["physics"]
     assert "released sampler" in rows[0]["sources"]["position_weights"]
     assert "uniform" in rows[2]["sources"]["position_weights"]
 
