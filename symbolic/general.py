@@ -5,9 +5,11 @@ any cylinder, cone, plank or tall box is read here, every object (cubes and sphe
 world-axis extents at its orientation (symbolic.geometry.extents, cached per orientation):
 
 - on(a, b): a's lowest point is at b's highest within ON_DZ_TOL of their two reaches (a's below
-  its centre, b's above it), and their footprint boxes overlap by ON_XY_FRAC of their summed
-  half-widths on both axes: a plank across two cubes is on both. Levels and stacks follow the
-  primary support, the horizontally closest.
+  its centre, b's above it), their footprint boxes overlap by ON_XY_FRAC of their summed
+  half-widths on both axes, and the two touch: at most contact.ON_CONTACT_TOL apart (the solids'
+  distance, symbolic/contact.py; for boxes square to the axes, the gap between their faces). A
+  plank across two cubes is on both; a tilted plank is not on a plank beside it that it does not
+  touch. Levels and stacks follow the primary support, the horizontally closest.
 - next / front: as for cubes (centres about +d apart in y / x, within NEAR_PERP of the two
   half-widths across), bottoms level within LEVEL_TOL of the two half-widths.
 - interpenetration: centres closer than the two inner radii (a cone's is a quarter of its width).
@@ -20,6 +22,7 @@ from operator import add as _add
 
 from llmscaffold.core.types import TABLE_TOP_Z, UserError
 
+from .contact import ON_CONTACT_TOL, Solid, touching
 from .geometry import extents, inner_radius, rotation, settled, too_wide
 from .layout import (
     BELOW_TABLE_TOL, LEVEL_TOL, NEAR_PERP, NEAR_TOL, ON_DZ_TOL, ON_XY_FRAC, PENETRATION_TOL, off_table,
@@ -37,9 +40,10 @@ class Gen:
     """Per-object numbers of a general layout (tuples, indexed like the objects)."""
 
     __slots__ = ("ext", "cx", "cy", "wx", "wy", "ox", "oy", "flat_top", "round_bottom", "r", "inner", "wide",
-                 "plane", "settled")
+                 "plane", "settled", "solid")
 
-    def __init__(self, ext, x, y, flat_top, round_bottom, r, inner, wide, plane, settled, shared=None) -> None:
+    def __init__(self, ext, x, y, flat_top, round_bottom, r, inner, wide, plane, settled, solid,
+                 shared=None) -> None:
         self.ext = ext
         """extents(): (-x, +x, -y, +y, -z, +z) reach from the centre of mass."""
         if shared is None:
@@ -56,6 +60,8 @@ class Gen:
         self.cy = tuple(map(_add, y, self.oy))
         self.settled = settled
         """geometry.settled: the orientation each settles into when let go (None if at rest)."""
+        self.solid = solid
+        """contact.Solid: the shape at its orientation, for the contact test of 'on'."""
         self.flat_top = flat_top
         """Whether things can rest on it: boxes, an upright cylinder (not a sphere, a cone, a lying cylinder)."""
         self.round_bottom = round_bottom
@@ -72,18 +78,18 @@ class Gen:
 
     def turned(self, i: int, spec, q, x, y) -> "Gen":
         """The same, object i at orientation q."""
-        e, f, b, w, pl, _ = _ext(spec, q)
+        e, f, b, w, pl, _, so = _ext(spec, q)
 
         def put(t, v):
             return t[:i] + (v,) + t[i + 1:]
 
         return Gen(put(self.ext, e), x, y, put(self.flat_top, f), put(self.round_bottom, b), self.r, self.inner,
-                   put(self.wide, w), put(self.plane, pl), put(self.settled, None))
+                   put(self.wide, w), put(self.plane, pl), put(self.settled, None), put(self.solid, so))
 
     def moved(self, x, y) -> "Gen":
         """The same objects and orientations at new positions."""
         return Gen(self.ext, x, y, self.flat_top, self.round_bottom, self.r, self.inner, self.wide, self.plane,
-                   self.settled, self)
+                   self.settled, self.solid, self)
 
 
 def _ext(spec, q) -> tuple:
@@ -92,7 +98,7 @@ def _ext(spec, q) -> tuple:
     if hit is None:
         if len(_EXT) >= 4096:
             _EXT.clear()
-        hit = _EXT[key] = (*_kind(spec, q), too_wide(spec, q), _plane(spec, q), settled(spec, q))
+        hit = _EXT[key] = (*_kind(spec, q), too_wide(spec, q), _plane(spec, q), settled(spec, q), Solid(spec, q))
     return hit
 
 
@@ -175,15 +181,15 @@ _GENS: dict[tuple, Gen] = {}
 
 
 def _template(objects, poses) -> Gen:
-    ext, flat, rnd, r, inner, wide, plane, rest = [], [], [], [], [], [], [], []
+    ext, flat, rnd, r, inner, wide, plane, rest, solid = [], [], [], [], [], [], [], [], []
     for o, p in zip(objects, poses):
-        e, f, b, w, pl, st = _ext(o, p.orientation)
+        e, f, b, w, pl, st, so = _ext(o, p.orientation)
         rest.append(None if st == p.orientation else st)
         ext.append(e), flat.append(f), rnd.append(b), r.append(0.5 * o.size), inner.append(inner_radius(o))
-        wide.append(w), plane.append(pl)
+        wide.append(w), plane.append(pl), solid.append(so)
     zero = (0.0,) * len(ext)
     return Gen(tuple(ext), zero, zero, tuple(flat), tuple(rnd), tuple(r), tuple(inner), tuple(wide), tuple(plane),
-               tuple(rest))
+               tuple(rest), tuple(solid))
 
 
 def _pair(a: int, b: int, x, y, z, gen: Gen, rels, cand, lo, hi, near) -> None:
@@ -213,7 +219,7 @@ def _pair(a: int, b: int, x, y, z, gen: Gen, rels, cand, lo, hi, near) -> None:
             upper, lower = b, a
         gap = _bottom_at(upper, mx, my, x, y, z, gen) - _top_at(lower, mx, my, x, y, z, gen)
         tol = ON_DZ_TOL * (gen.ext[upper][4] + gen.ext[lower][5])
-        if -tol < gap < tol:
+        if -tol < gap < tol and _touch(upper, lower, gap, x, y, z, gen):
             cand.append((upper, lower, dx * dx + dy * dy))
             return
     if not near:
@@ -234,6 +240,25 @@ def _pair(a: int, b: int, x, y, z, gen: Gen, rels, cand, lo, hi, near) -> None:
             rels.append((FRONT, a, b))
         elif lo < -px < hi:
             rels.append((FRONT, b, a))
+
+
+def _touch(u: int, lo: int, gap: float, x, y, z, gen: Gen) -> bool:
+    """Whether u, above lo by `gap` over their footprints' overlap, is within ON_CONTACT_TOL of it."""
+    su, sl = gen.solid[u], gen.solid[lo]
+    if su.aligned and sl.aligned:
+        return gap < ON_CONTACT_TOL  # boxes square to the axes: that gap is their distance
+    # the face planes and footprint boxes of a tilted or turned object can meet where the object is
+    # not (a tilted plank's plane over a plank beside it): the solids decide
+    key = (su, sl, x[u] - x[lo], y[u] - y[lo], z[u] - z[lo])
+    hit = _TOUCH.get(key)
+    if hit is None:
+        if len(_TOUCH) >= 8192:
+            _TOUCH.clear()
+        hit = _TOUCH[key] = touching(su, (x[u], y[u], z[u]), sl, (x[lo], y[lo], z[lo]))
+    return hit
+
+
+_TOUCH: dict[tuple, bool] = {}  # (solid, solid, offset) -> touching; bounded
 
 
 def analyse_general(lay, displacement: float, near: bool = True):

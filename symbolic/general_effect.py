@@ -284,8 +284,6 @@ def _lean(lay, g: int, land: int, rx: float, ry: float, cz: float, nx, ny, nz, t
     if lay.poses is None:
         return False
     eg = gen.ext[g]
-    top = cz - eg[4]  # land's top
-    height = top - TABLE_TOP_Z
     dx, dy = rx - gen.cx[land], ry - gen.cy[land]
     along_x = abs(dx) * gen.wy[land] >= abs(dy) * gen.wx[land]
     sign = math.copysign(1.0, dx if along_x else dy)
@@ -295,6 +293,11 @@ def _lean(lay, g: int, land: int, rx: float, ry: float, cz: float, nx, ny, nz, t
     else:
         edge = gen.cy[land] + sign * gen.wy[land]
         beyond, half = max(0.003, sign * (ry - edge)), gen.wy[g]
+    # land's top at the edge it tips over (a tilted land's is not where g was let go)
+    top = _top_at(land, edge, ry, lay.x, lay.y, nz, gen) if along_x else _top_at(land, rx, edge, lay.x, lay.y, nz, gen)
+    if gen.plane[land] is None:
+        top = cz - eg[4]
+    height = top - TABLE_TOP_Z
     far = beyond + half  # from the edge to g's far end
     # the far end comes down on the highest flat top under it (below land's), else on the table
     ex_, ey_ = (edge + sign * far, ry) if along_x else (rx, edge + sign * far)

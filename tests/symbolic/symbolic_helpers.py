@@ -39,8 +39,9 @@ def outcome_key(state: SceneState):
     return graph.relation_triples(), graph.tower_height()
 
 
-def world_fixture(objects):
-    """A module-scoped fixture: one kinematic PyBullet world of the objects, shared by a file's tests."""
+def world_fixture(objects, physics: str | None = None):
+    """A module-scoped fixture: one kinematic PyBullet world of the objects (default physics, or the
+    named constants), shared by a file's tests."""
     import pytest
 
     @pytest.fixture(scope="module")
@@ -48,7 +49,8 @@ def world_fixture(objects):
         from llmscaffold.core.types import WorldConfig
         from llmscaffold.physics import World
 
-        with World(WorldConfig(objects=objects)) as w:
+        cfg = WorldConfig(objects=objects) if physics is None else WorldConfig(objects=objects, physics=physics)
+        with World(cfg) as w:
             yield w
 
     return world

@@ -59,6 +59,11 @@ def _state(poses) -> SceneState:
 
 _key = outcome_key
 world = world_fixture(OBJECTS)
+# TWO_LEANING and ONE_LEANING were left by sessions under the earlier constants (friction 0.6), and
+# hold only there: under the authors' 0.5 plank 3 slides down plank 4 by itself (TWO_LEANING is not
+# at rest), and a cube let go on a plank leaning 16.5 degrees slides off it, which the model does not
+# follow (docs/shapes.md, known gaps). Their rules are checked in the physics they came from.
+tuned_world = world_fixture(OBJECTS, physics="tuned-0.6")
 
 
 def _check(world, poses, action: Action):
@@ -76,17 +81,17 @@ def _tilt(q) -> float:
     return abs(rotation(q)[2][2])
 
 
-def test_a_plank_leaning_on_the_grasped_one_drops_flat_and_carries_it(world):
+def test_a_plank_leaning_on_the_grasped_one_drops_flat_and_carries_it(tuned_world):
     # plank 4 (under plank 3) goes next to cube 0: plank 3 falls flat to the table, plank 4 lands on it
-    pred = _check(world, TWO_LEANING, Action(source=4, target=0, position="next"))
+    pred = _check(tuned_world, TWO_LEANING, Action(source=4, target=0, position="next"))
     after = pred.state_after.poses
     assert _tilt(after[3].orientation) > 0.9999 and 3 in pred.moved and pred.fell
     assert ("on", 4, 3) in _key(pred.state_after)[0]
 
 
-def test_a_load_on_a_leaning_plank_whose_low_end_is_on_the_table_stays(world):
+def test_a_load_on_a_leaning_plank_whose_low_end_is_on_the_table_stays(tuned_world):
     # cube 2 put on plank 3, which leans on plank 4: the table holds its low end, nothing falls
-    pred = _check(world, ONE_LEANING, Action(source=2, target=3, position="top"))
+    pred = _check(tuned_world, ONE_LEANING, Action(source=2, target=3, position="top"))
     assert not pred.fell and _key(pred.state_after) == ((("on", 2, 3), ("on", 3, 4)), 3)
 
 

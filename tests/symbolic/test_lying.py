@@ -35,6 +35,10 @@ def _state(poses) -> SceneState:
 
 _key = outcome_key
 world = world_fixture(OBJECTS)
+# TILTED_TOP was left by a session under the earlier constants (friction 0.6) and stands only there:
+# under the authors' 0.5 cube 0 slides off cylinder 3 by itself within a second. The rule is checked
+# in the physics the scene came from.
+tuned_world = world_fixture(OBJECTS, physics="tuned-0.6")
 
 
 def test_a_lying_cylinder_let_go_on_one_up_on_a_cube_rolls_off_and_leaves_it(world):
@@ -49,11 +53,11 @@ def test_a_lying_cylinder_let_go_on_one_up_on_a_cube_rolls_off_and_leaves_it(wor
     assert 4 not in pred.moved and ("on", 4, 2) in _key(pred.state_after)[0] and 3 in pred.moved
 
 
-def test_a_lying_cylinder_let_go_on_a_tilted_top_rolls_off(world):
+def test_a_lying_cylinder_let_go_on_a_tilted_top_rolls_off(tuned_world):
     state = _state(TILTED_TOP)
     action = Action(source=4, target=3, position="top")  # onto cube 0, which lies on cylinder 3
     pred = EffectModel().predict(state, action)
     for seed in (1, 2):
-        world.load(state, seed=0)
-        assert _key(world.execute(action, "kinematic", seed=seed).state_after) == _key(pred.state_after)
+        tuned_world.load(state, seed=0)
+        assert _key(tuned_world.execute(action, "kinematic", seed=seed).state_after) == _key(pred.state_after)
     assert pred.fell and ("on", 4, 0) not in _key(pred.state_after)[0]
