@@ -14,7 +14,7 @@ from __future__ import annotations
 import hashlib
 from typing import Any, Sequence
 
-from llmscaffold.core.types import Action, SceneState
+from llmscaffold.core.types import DEFAULT_PHYSICS, Action, SceneState
 
 LABEL_MODE = "kinematic"
 AT_REST_S = 0.5  # seconds a scene with precarious stacks must stand untouched to be used
@@ -27,13 +27,17 @@ def action_seed(item_key: str, k: int) -> int:
     return int(hashlib.sha256(f"{item_key}:{k}".encode()).hexdigest()[:12], 16)
 
 
-def _world(state: SceneState) -> Any:
-    """This process's world holding exactly the state, as a freshly loaded world holds it."""
+def _world(state: SceneState, physics: str = DEFAULT_PHYSICS) -> Any:
+    """This process's world with those physics constants, holding exactly the state, as a freshly
+    loaded world holds it."""
     global _WORLD
-    if _WORLD is None:
+    if _WORLD is None or _WORLD.config.physics != physics:
+        from llmscaffold.core.types import WorldConfig
         from llmscaffold.physics import World
 
-        _WORLD = World.from_state(state)
+        if _WORLD is not None:
+            _WORLD.close()
+        _WORLD = World.from_state(state, WorldConfig(objects=state.objects, physics=physics))
     elif tuple(_WORLD.config.objects) == tuple(state.objects) and getattr(_WORLD, "_robot", None) is None:
         _WORLD.put_back(state)  # the same objects: moved, not made again (a tenth of the cost)
     else:
@@ -80,11 +84,11 @@ def _before(state: SceneState) -> Any:
     return _BEFORE[1]
 
 
-def physics_label(state: SceneState, action: Action, seed: int) -> dict[str, Any]:
+def physics_label(state: SceneState, action: Action, seed: int, physics: str = DEFAULT_PHYSICS) -> dict[str, Any]:
     """What the action does in PyBullet (kinematic): status, height, what fell, what rests on what."""
     from llmscaffold.symbolic import SceneGraph
 
-    out = _world(state).execute(action, LABEL_MODE, seed=seed)
+    out = _world(state, physics).execute(action, LABEL_MODE, seed=seed)
     before, after = _before(state), SceneGraph.from_state(out.state_after)
     grasped = before.top_of(action.source)
     return {
@@ -110,23 +114,24 @@ def symbolic_label(state: SceneState, action: Action, model: Any) -> dict[str, A
     }
 
 
-def at_rest(state: SceneState) -> bool:
+def at_rest(state: SceneState, physics: str = DEFAULT_PHYSICS) -> bool:
     """Whether the scene stands in PyBullet for AT_REST_S with nothing moving more than AT_REST_TOL."""
     import math
 
-    after = _world(state).simulate(AT_REST_S)
+    after = _world(state, physics).simulate(AT_REST_S)
     return all(math.dist(a.position, b.position) < AT_REST_TOL for a, b in zip(state.poses, after.poses))
 
 
-def label_item(state: SceneState, candidates: Sequence[Action], key: str) -> list[dict[str, Any]]:
-    """Labels of every candidate: physics, symbolic, their agreement, the affordance broken."""
+def label_item(state: SceneState, candidates: Sequence[Action], key: str,
+               physics: str = DEFAULT_PHYSICS) -> list[dict[str, Any]]:
+    """Labels of every candidate (physics with those constants, symbolic, their agreement, the affordance broken)."""
     from llmscaffold.evals.scoring import affordance_violation
     from llmscaffold.symbolic import EffectModel
 
     model = EffectModel()
     out = []
     for k, action in enumerate(candidates):
-        phys = _guarded(physics_label, state, action, action_seed(key, k))
+        phys = _guarded(lambda s, a, seed: physics_label(s, a, seed, physics), state, action, action_seed(key, k))
         sym = _guarded(symbolic_label, state, action, model)
         out.append({
             "physics": phys, "symbolic": sym,

@@ -60,3 +60,14 @@ def test_new_runs_get_the_authors_physics_and_stored_runs_keep_theirs():
     old = ExperimentConfig.model_validate(stored)
     assert old.physics == "tuned-0.6" and old.world_config().physics == "tuned-0.6"
     assert ExperimentConfig.model_validate({**stored, "physics": "authors"}).physics == "authors"
+
+
+def test_the_run_flag_chooses_the_constants():
+    from llmscaffold.core.cli.cmd_run import build_config
+    from llmscaffold.core.cli.main import build_parser
+
+    parser = build_parser()
+    assert build_config(parser.parse_args(["run", "exp1"])).physics == "authors"
+    assert build_config(parser.parse_args(["run", "exp1", "--physics", "tuned-0.6"])).physics == "tuned-0.6"
+    with pytest.raises(SystemExit):
+        parser.parse_args(["run", "exp1", "--physics", "default"])
