@@ -1,9 +1,13 @@
 """Generated, physics-labelled suites: the registry, generation, files, and the generator CLI.
 
 A generated suite is fixed by (category, its version, size, seed): item i is drafted from a
-Generator seeded by (seed, i, attempt) and labelled in PyBullet (gen_labels). A category whose
-meaning changed gets a new version (gen-sphere-top-v2); the old one is retired: out of the
-`generated` group, still loadable by id and regenerated with the rest. The
+Generator seeded by (seed, i, attempt) and labelled in PyBullet (gen_labels) with the version's
+physics constants. A category whose meaning changed gets a new version (gen-sphere-top-v2), and so
+does every suite whose labels change: the old one is retired, out of the `generated` group, still
+loadable by id and regenerated with the rest (with the physics it was labelled in), so a result
+recorded on an id keeps its meaning. Issue 24's authors' constants made v2 of every category (v3
+of sphere-top) where a label moved, the same drafts and release seeds as the version before,
+labelled anew (RELABELS); cone-apex's labels all stayed, so gen-cone-apex-v1 stays current. The
 suites ship in the package as gzipped JSONL (evals/suites/<id>.jsonl.gz), so every machine
 reads the same items and the same hash; `python -m llmscaffold.evals.gen_suites` regenerates
 them byte for byte and prints each hash and the generation rate.
@@ -21,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from llmscaffold.core.types import UserError
+from llmscaffold.core.types import DEFAULT_PHYSICS, UserError
 from llmscaffold.evals import gen_shapes  # noqa: F401  (registers the shape categories)
 from llmscaffold.evals.gen_categories import CATEGORIES, RETIRED_BUILDERS
 from llmscaffold.evals.gen_labels import LABEL_MODE, default_workers, labelling_pool, run_chunks
@@ -29,7 +33,14 @@ from llmscaffold.evals.gen_scenes import Draft
 from llmscaffold.evals.suite import Suite, SuiteItem, parse_suite
 
 GENERATOR_VERSION = 1  # every category's first version
-VERSIONS = {"sphere-top": 2}  # category -> its current version, where its meaning has changed since
+# category -> its current version, where its meaning has changed since: v2 (sphere-top v3) are the
+# labels in the authors' physics constants (issue 24; every cone-apex label stayed the same)
+VERSIONS = {"sphere-top": 3, "sphere-base": 2, "offset-topple": 2, "tower-continue-distractors": 2,
+            "order-bias-permutations": 2, "lying-cylinder": 2, "plank-bridge": 2}
+RELABELS = {("sphere-top", 3): 2, **{(c, 2): 1 for c in VERSIONS if c != "sphere-top"}}
+"""(category, version) -> the earlier version whose drafts and release seeds it labels again
+(new physics constants): item for item the same scenes and candidates, so what moved is the physics."""
+LEGACY_PHYSICS = "tuned-0.6"  # the constants every suite labelled before issue 24 was made with
 SIZE = 250
 MAX_ATTEMPTS = 6  # redraws of an item whose scene does not stand in the physics
 SEEDS = {  # category -> seed of its suite (one per category, fixed with the version)
@@ -37,8 +48,11 @@ SEEDS = {  # category -> seed of its suite (one per category, fixed with the ver
     "order-bias-permutations": 7105, "cone-apex": 7106, "lying-cylinder": 7107, "plank-bridge": 7108,
 }
 SEEDS["sphere-top"] = 7109  # v2: a fresh draw, not v1's scenes relabelled
-RETIRED = {"gen-sphere-top-v1": ("sphere-top", 1, 7101)}
+RETIRED = {"gen-sphere-top-v1": ("sphere-top", 1, 7101), "gen-sphere-top-v2": ("sphere-top", 2, 7109),
+           **{f"gen-{c}-v1": (c, 1, SEEDS[c]) for c in VERSIONS if c != "sphere-top"}}
 """Retired suite id -> (category, version, seed): loadable and regenerated, not in the `generated` group."""
+LABEL_PHYSICS = dict.fromkeys(RETIRED, LEGACY_PHYSICS)
+"""Suite id -> the physics constants its labels come from, where not DEFAULT_PHYSICS (the authors')."""
 
 
 def version(category: str) -> int:
@@ -75,17 +89,32 @@ def suite_path(sid: str) -> Path:
 
 
 def _draft(category: str, seed: int, index: int, attempt: int, ver: int) -> Draft:
-    build = CATEGORIES[category] if ver == version(category) else RETIRED_BUILDERS[category, ver]
+    # versions that differ in their labels only (RELABELS) share the current builder; one whose
+    # drafts differ registers its own (RETIRED_BUILDERS)
+    build = CATEGORIES[category] if ver == version(category) else RETIRED_BUILDERS.get((category, ver),
+                                                                                      CATEGORIES[category])
     return build(np.random.default_rng([seed, index, attempt]), index)
+
+
+def _draws(category: str, ver: int) -> int:
+    """The version whose drafts and release seeds version ver uses (itself, unless it relabels one)."""
+    while (category, ver) in RELABELS:
+        ver = RELABELS[category, ver]
+    return ver
 
 
 def _key(category: str, seed: int, index: int, attempt: int, ver: int | None = None) -> str:
     """The item's key (its candidates' release seeds derive from it); ver: the category's current one."""
-    return f"{version(category) if ver is None else ver}:{category}:{seed}:{index}:{attempt}"
+    return f"{_draws(category, version(category) if ver is None else ver)}:{category}:{seed}:{index}:{attempt}"
+
+
+def physics_of(sid: str) -> str:
+    """The physics constants a loadable suite's labels come from."""
+    return LABEL_PHYSICS.get(sid, DEFAULT_PHYSICS)
 
 
 def _item(category: str, seed: int, index: int, attempt: int, ver: int, draft: Draft,
-          labels: list[dict[str, Any]]) -> SuiteItem:
+          labels: list[dict[str, Any]], physics: str = DEFAULT_PHYSICS) -> SuiteItem:
     from llmscaffold.evals.scoring import label_utility
     from llmscaffold.symbolic import tower_height
 
@@ -101,26 +130,29 @@ def _item(category: str, seed: int, index: int, attempt: int, ver: int, draft: D
         intended_best=draft.intended, traps=draft.traps,
         disagreement=bool(disagreeing), disagreeing=disagreeing,
     )
+    if (category, ver) in RELABELS:  # a relabelled version says in what (the others' bytes stay as they were)
+        meta["physics"] = physics
     tags = (category, *draft.tags) + (("disagreement",) if disagreeing else ())
     return SuiteItem(id=f"{category}-{index:04d}", state=draft.state, history=draft.history,
                      candidates=draft.candidates, tags=tags, meta=meta)
 
 
-def make_item(category: str, seed: int, index: int, attempt: int, ver: int | None = None) -> SuiteItem | None:
+def make_item(category: str, seed: int, index: int, attempt: int, ver: int | None = None,
+              physics: str = DEFAULT_PHYSICS) -> SuiteItem | None:
     """Draft item `index` (draw `attempt`, the category's version ver, default its current one) and
-    label it; None if its scene does not stand in the physics."""
+    label it with those physics constants; None if its scene does not stand in the physics."""
     from llmscaffold.evals.gen_labels import at_rest, label_item
 
     ver = version(category) if ver is None else ver
     draft = _draft(category, seed, index, attempt, ver)
-    if draft.meta.get("check_at_rest") and not at_rest(draft.state):
+    if draft.meta.get("check_at_rest") and not at_rest(draft.state, physics):
         return None
-    labels = label_item(draft.state, draft.candidates, _key(category, seed, index, attempt, ver))
-    return _item(category, seed, index, attempt, ver, draft, labels)
+    labels = label_item(draft.state, draft.candidates, _key(category, seed, index, attempt, ver), physics)
+    return _item(category, seed, index, attempt, ver, draft, labels, physics)
 
 
-def make_chunk(jobs: list[tuple[str, int, int, int, int]]) -> list[SuiteItem | None]:
-    """Worker entry: make_item for each (category, seed, index, attempt, version)."""
+def make_chunk(jobs: list[tuple[str, int, int, int, int, str]]) -> list[SuiteItem | None]:
+    """Worker entry: make_item for each (category, seed, index, attempt, version, physics)."""
     return [make_item(*job) for job in jobs]
 
 
@@ -142,7 +174,8 @@ def generate_many(categories: list[str], n: int = SIZE, seeds: dict[str, int] | 
     unknown = [c for c in categories if c not in CATEGORIES]
     if unknown:
         raise UserError(f"unknown category {unknown[0]!r}; known: {', '.join(CATEGORIES)}")
-    return _generate({c: (c, version(c), int((seeds or {}).get(c, SEEDS[c]))) for c in categories}, n, workers, pool)
+    return _generate({c: (c, version(c), int((seeds or {}).get(c, SEEDS[c])), DEFAULT_PHYSICS) for c in categories},
+                     n, workers, pool)
 
 
 def generate_suites(sids: list[str], n: int = SIZE, workers: int | None = None,
@@ -152,12 +185,12 @@ def generate_suites(sids: list[str], n: int = SIZE, workers: int | None = None,
     unknown = [s for s in sids if s not in known]
     if unknown:
         raise UserError(f"unknown generated suite {unknown[0]!r}; known: {', '.join(known)}")
-    return _generate({sid: _spec(sid) for sid in sids}, n, workers, pool)
+    return _generate({sid: (*_spec(sid), physics_of(sid)) for sid in sids}, n, workers, pool)
 
 
-def _generate(specs: dict[str, tuple[str, int, int]], n: int, workers: int | None,
+def _generate(specs: dict[str, tuple[str, int, int, str]], n: int, workers: int | None,
               pool: Any) -> dict[str, tuple[list[SuiteItem], dict[str, Any]]]:
-    """name -> (items, stats) for each name's (category, version, seed)."""
+    """name -> (items, stats) for each name's (category, version, seed, physics)."""
     workers = default_workers() if workers is None else workers
     t0 = time.perf_counter()
     pending = {(name, i): 0 for name in specs for i in range(n)}
@@ -165,9 +198,9 @@ def _generate(specs: dict[str, tuple[str, int, int]], n: int, workers: int | Non
     redraws = dict.fromkeys(specs, 0)
     while pending:
         keys = list(pending)
-        jobs = [(specs[k][0], specs[k][2], i, pending[k, i], specs[k][1]) for k, i in keys]
+        jobs = [(specs[k][0], specs[k][2], i, pending[k, i], specs[k][1], specs[k][3]) for k, i in keys]
         retry = {}
-        for (k, i), (_, _, _, a, _), item in zip(keys, jobs, run_chunks(make_chunk, jobs, workers, pool=pool)):
+        for (k, i), (_, _, _, a, _, _), item in zip(keys, jobs, run_chunks(make_chunk, jobs, workers, pool=pool)):
             if item is not None:
                 done[k, i] = item
             elif a + 1 < MAX_ATTEMPTS:

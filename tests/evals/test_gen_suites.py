@@ -58,7 +58,7 @@ def test_items_are_stratified_and_every_candidate_labelled(sphere_top):
     assert heights == {1}  # items cycle through the strata, layouts fastest, then distractor counts
     assert [i.meta["layout"] for i in items] == ["table", "caps"] * 3
     counts = Counter()
-    for line in gzip.open(suite_path("gen-sphere-top-v2"), "rt", encoding="utf-8"):
+    for line in gzip.open(suite_path("gen-sphere-top-v3"), "rt", encoding="utf-8"):
         m = json.loads(line)["meta"]
         counts[(m["difficulty"]["tower_height"], m["difficulty"]["n_distractors"], m["layout"])] += 1
     assert len(counts) == 24 and max(counts.values()) - min(counts.values()) <= 1  # 250 items, balanced strata
@@ -89,7 +89,7 @@ def test_sphere_top_caps_items_trap_a_model_that_believes_the_sphere_carries(sph
 
 
 def test_retired_sphere_top_v1_stays_loadable_and_regenerates_but_leaves_the_group():
-    assert "gen-sphere-top-v2" in generated_ids() and "gen-sphere-top-v1" not in generated_ids()
+    assert "gen-sphere-top-v3" in generated_ids() and "gen-sphere-top-v1" not in generated_ids()
     assert gen_suites.loadable_ids()["gen-sphere-top-v1"] == "sphere-top"
     from llmscaffold.evals.suite import load_suite
 
@@ -99,8 +99,32 @@ def test_retired_sphere_top_v1_stays_loadable_and_regenerates_but_leaves_the_gro
     assert made["gen-sphere-top-v1"][0][0].hash == json.loads(_first_line("gen-sphere-top-v1"))["hash"]
     assert made["gen-sphere-top-v2"][0][0].hash == json.loads(_first_line("gen-sphere-top-v2"))["hash"]
     assert load_generated("gen-sphere-top-v2").items[0].meta["generator"]["version"] == 2
-    with pytest.raises(gen_suites.UserError, match="unknown generated suite 'gen-sphere-top-v3'"):
-        gen_suites.generate_suites(["gen-sphere-top-v3"], 1)
+    with pytest.raises(gen_suites.UserError, match="unknown generated suite 'gen-sphere-top-v4'"):
+        gen_suites.generate_suites(["gen-sphere-top-v4"], 1)
+
+
+def test_suites_relabelled_in_the_authors_physics_are_new_versions_and_the_old_keep_theirs():
+    # a result recorded on gen-X-v1 keeps its meaning: v1 stays, labelled (and regenerated) in the
+    # earlier constants; v2 labels the same drafts with the same release seeds in the authors'
+    from llmscaffold.evals.suite import parse_suite
+
+    assert "gen-cone-apex-v1" in generated_ids()  # every label stayed: the same id, the same bytes
+    assert gen_suites.physics_of("gen-cone-apex-v1") == "authors"
+    for sid, cat in generated_ids().items():
+        ver = gen_suites.version(cat)
+        if (cat, ver) not in gen_suites.RELABELS:
+            continue
+        old = f"gen-{cat}-v{ver - 1}"
+        assert gen_suites.physics_of(sid) == "authors" and gen_suites.physics_of(old) == "tuned-0.6"
+        new_item, old_item = (parse_suite([_first_line(s)], name=s, source=s).items[0] for s in (sid, old))
+        assert new_item.meta["physics"] == "authors" and "physics" not in old_item.meta
+        if new_item.meta["generator"]["attempt"] == old_item.meta["generator"]["attempt"]:
+            assert (new_item.state, new_item.candidates) == (old_item.state, old_item.candidates)
+        g = old_item.meta["generator"]
+        assert gen_suites._key(cat, g["seed"], g["index"], g["attempt"]) == \
+            gen_suites._key(cat, g["seed"], g["index"], g["attempt"], ver - 1)
+    made = gen_suites.generate_suites(["gen-plank-bridge-v1"], 1, workers=1)  # in the earlier physics
+    assert made["gen-plank-bridge-v1"][0][0].hash == json.loads(_first_line("gen-plank-bridge-v1"))["hash"]
 
 
 def test_shipped_suites_cover_eight_categories_and_regenerate_identically():
@@ -125,7 +149,7 @@ def test_shipped_labels_match_a_fresh_physics_world():
     from llmscaffold.symbolic import EffectModel, SceneGraph
 
     model = EffectModel()
-    for sid in ("gen-offset-topple-v1", "gen-cone-apex-v1", "gen-plank-bridge-v1"):
+    for sid in ("gen-offset-topple-v2", "gen-cone-apex-v1", "gen-plank-bridge-v2"):
         item = load_generated(sid).items[3]
         g = item.meta["generator"]
         key = gen_suites._key(item.meta["category"], g["seed"], g["index"], g["attempt"])
@@ -145,7 +169,7 @@ def mixed_suite(tmp_path_factory):
     """Two offset-topple items where physics and the symbolic model disagree, and three where they agree."""
     from llmscaffold.evals.suite import write_suite
 
-    items = load_generated("gen-offset-topple-v1").items
+    items = load_generated("gen-offset-topple-v2").items
     dis = [i for i in items if i.meta["disagreement"]][:2]
     agree = [i for i in items if not i.meta["disagreement"]][:3]
     assert len(dis) == 2 and len(agree) == 3
@@ -174,7 +198,7 @@ def test_list_shows_every_suite_with_size_category_and_hash(capsys):
     assert "sphere-top-v1 " in out and "curated" in out
     retired = next(ln for ln in out.splitlines() if ln.startswith("gen-sphere-top-v1 "))
     assert " retired " in retired and gen_suites.file_info(suite_path("gen-sphere-top-v1"))["hash"] in retired
-    assert gen_suites.file_info(suite_path("gen-sphere-top-v2"))["hash"] == load_generated("gen-sphere-top-v2").hash
+    assert gen_suites.file_info(suite_path("gen-sphere-top-v3"))["hash"] == load_generated("gen-sphere-top-v3").hash
 
 
 def test_a_loopback_bench_of_a_generated_suite_reruns_from_the_cache(tmp_path, capsys):
