@@ -20,6 +20,8 @@ from llmscaffold.core.types import POSITIONS, TABLE_TOP_Z, Action, Position, Sce
 
 CandidateMode = Literal["paper", "unique", "no_noop", "all"]
 CANDIDATE_MODES: tuple[str, ...] = ("paper", "unique", "no_noop", "all")
+CANDIDATE_OPTIONS = ("positions", "weights", "k", "candidate_mode", "object_order", "candidate_order")
+"""The llm policy's options that decide its candidates: the choosers among them take the same ones."""
 
 PAPER_WEIGHTS: dict[str, float] = {"top": 2.0, "next": 1.0}
 """The released code's position weights (front was never drawn there)."""

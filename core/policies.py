@@ -3,8 +3,9 @@
 Built-ins: `random` (the sampler), `llm` (core.policy_llm), `oracle` (symbolic shortest plan to
 the tallest tower; an upper bound), `scripted` (a fixed list, for tests), and the reference
 choosers over the candidates an LLM would be shown: `first` (always candidate 1, the floor of
-order bias) and the knowledge ablations `oracle-no-<belief>` (the best candidate by an effect
-model with one affordance rule switched off, symbolic.ABLATIONS). Everything random derives
+order bias), the knowledge ablations `oracle-no-<belief>` (the best candidate by an effect
+model with one affordance rule switched off, symbolic.ABLATIONS) and the curious ones
+(core.policy_curious: `novelty`, `uncertainty`, `progress`). Everything random derives
 from `obs.seed`, so a step's decision depends only on the observation.
 """
 
@@ -16,7 +17,7 @@ from typing import Any, Callable, Iterable, Protocol, Sequence, runtime_checkabl
 
 import numpy as np
 
-from llmscaffold.core.candidates import ActionSampler
+from llmscaffold.core.candidates import CANDIDATE_OPTIONS, ActionSampler
 from llmscaffold.core.records import Decision, Observation
 from llmscaffold.core.types import POSITIONS, Action, UserError
 
@@ -184,10 +185,6 @@ def _height(pred: Any) -> int:
     return max(h.values()) if isinstance(h, dict) else int(h)
 
 
-CANDIDATE_OPTIONS = ("positions", "weights", "k", "candidate_mode", "object_order", "candidate_order")
-"""The llm policy's options that decide its candidates: the reference choosers take the same ones."""
-
-
 class CandidateChooser:
     """Chooses among the candidates the llm policy would show (same sampler, same seed, same draws).
 
@@ -256,4 +253,19 @@ register_policy("oracle", OraclePolicy)
 register_policy("scripted", ScriptedPolicy)
 for _name in reference_policies():
     register_policy(_name, _chooser(_name, None if _name == "first" else _name.removeprefix("oracle-no-")))
+
+
+def _curious(name: str) -> PolicyFactory:
+    def make(**opts: Any) -> Policy:
+        from llmscaffold.core.policy_curious import FACTORIES
+
+        return FACTORIES[name](**opts)
+
+    return make
+
+
+CURIOUS_POLICIES = ("novelty", "uncertainty", "progress")
+"""The intrinsic-motivation choosers (core.policy_curious): they learn from their whole run."""
+for _name in CURIOUS_POLICIES:
+    register_policy(_name, _curious(_name))
 register_policy("saycan", lambda **opts: __import__("importlib").import_module("llmscaffold.core.policy_saycan").SayCanPolicy(**opts))

@@ -43,6 +43,31 @@ class ModelCall(Record):
     embedded model (its grammar) and cache hits."""
 
 
+class Seen(Record):
+    """One transition the robot saw earlier in its run: the scene, what it did, what followed."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    state_before: SceneState
+    """The scene before the action."""
+    relations_before: list[Relation]
+    """Relations of state_before."""
+    action: Action
+    """The action executed."""
+    status: OutcomeStatus
+    """How executing it ended."""
+    fell: bool = False
+    """True if the placed object did not stay where released."""
+    state_after: SceneState
+    """The settled scene afterwards."""
+    relations_after: list[Relation]
+    """Relations of state_after."""
+    height_before: int = 0
+    """Tallest tower before."""
+    height_after: int = 0
+    """Tallest tower afterwards."""
+
+
 class Observation(Record):
     """What a policy sees at one step."""
 
@@ -56,6 +81,9 @@ class Observation(Record):
     """0-based step index within the session."""
     seed: int = 0
     """Seed for this step's randomness (candidates, random choices), derived from the session seed."""
+    seen: list[Seen] = Field(default_factory=list)
+    """Transitions seen earlier in this run, oldest first: the earlier sessions' steps in session order,
+    then this session's. Filled only for a policy whose `learns_from_run` is true (empty otherwise)."""
 
 
 class ParseFailure(Record):
@@ -198,3 +226,13 @@ class StepRecord(Record):
     """Execution fidelity used."""
     exec_s: float = 0.0
     """Wall seconds spent executing the action."""
+
+
+def seen_of(record: StepRecord) -> Seen | None:
+    """The transition a step record shows the robot (None for a step where nothing was chosen)."""
+    if record.decision.action is None:
+        return None
+    return Seen(state_before=record.state_before, relations_before=record.relations_before,
+                action=record.decision.action, status=record.status, fell=record.fell,
+                state_after=record.state_after, relations_after=record.relations_after,
+                height_before=record.height_before, height_after=record.height_after)

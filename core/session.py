@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING, Any, Callable, Iterator, Protocol
 import numpy as np
 
 from llmscaffold.core.config import ExperimentConfig
-from llmscaffold.core.records import Decision, Observation, StepRecord
+from llmscaffold.core.records import Decision, Observation, Seen, StepRecord, seen_of
 from llmscaffold.core.store import RunStore, config_hash
 from llmscaffold.core.store.errors import StoreError
 from llmscaffold.core.store.resume import check_resumable, resume_command
@@ -126,7 +126,7 @@ MODEL_POLICIES = ("llm", "saycan")
 
 def policy_options(config: ExperimentConfig) -> dict[str, Any]:
     """The keyword options make_policy gets for the config's policy (built-ins take different ones)."""
-    from llmscaffold.core.policies import reference_policies
+    from llmscaffold.core.policies import CURIOUS_POLICIES, reference_policies
 
     opts: dict[str, Any]
     if config.policy in MODEL_POLICIES:
@@ -140,7 +140,7 @@ def policy_options(config: ExperimentConfig) -> dict[str, Any]:
         opts = dict(positions=tuple(config.positions), weights=config.weights())
     elif config.policy == "oracle":
         opts = dict(positions=tuple(config.positions))
-    elif config.policy in reference_policies():  # the candidates the llm policy would be shown
+    elif config.policy in (*reference_policies(), *CURIOUS_POLICIES):  # the candidates the llm would be shown
         opts = dict(positions=tuple(config.positions), weights=config.weights(), k=config.candidates,
                     candidate_mode=config.candidate_mode)
     else:  # scripted or a user's own policy: only what the config says explicitly
@@ -176,7 +176,8 @@ def run_session(
     store.start_session(run_id, session_index, session_seed(config.seed, session_index))
     done = list(store.steps(run_id, session_index))
     ran = 0
-    steps = session_steps(config, run_id, session_index, done, policy, world_factory)
+    prior = earlier_sessions(store, run_id, session_index) if learns_from_run(policy) else None
+    steps = session_steps(config, run_id, session_index, done, policy, world_factory, prior)
     try:
         with contextlib.closing(steps):
             for record in steps:
@@ -196,6 +197,19 @@ def run_session(
     return ran
 
 
+def learns_from_run(policy: Any) -> bool:
+    """True for a policy that learns from every step of its run (its sessions then run in order)."""
+    return bool(getattr(policy, "learns_from_run", False))
+
+
+def earlier_sessions(store: RunStore, run_id: str, session_index: int) -> list[Seen]:
+    """What the run's sessions before session_index showed the robot, in session and step order."""
+    out = []
+    for j in range(session_index):
+        out.extend(s for s in map(seen_of, store.steps(run_id, j)) if s is not None)
+    return out
+
+
 def session_failed(session_index: int, step: int, exc: BaseException) -> SessionFailed:
     """The SessionFailed naming where a session stopped on a UserError."""
     return SessionFailed(f"session {session_index} failed at step {step}: {exc}", user_error=True)
@@ -208,10 +222,12 @@ def session_steps(
     done: list[StepRecord],
     policy: Any,
     world_factory: WorldFactory = default_world,
+    prior: list[Seen] | None = None,
 ) -> Iterator[StepRecord]:
     """The StepRecords of one session after its committed steps `done`, one per step as it ends.
 
     Writes nothing: the caller commits each record (run_session here, a remote executor's driver).
+    prior: the earlier sessions' transitions, for a policy that learns from its run (None: it does not).
     """
     from llmscaffold.symbolic import relations, tower_height
 
@@ -224,10 +240,12 @@ def session_steps(
         history = []
         world = world_factory(config, None)
         state = world.reset(seed)
+    seen = None if prior is None else [*prior, *(s for s in map(seen_of, done) if s is not None)]
     try:
         rel_before, h_before = relations(state), tower_height(state)
         for step in range(len(done), config.steps):
-            obs = Observation(state=state, history=list(history), step=step, seed=step_seed(seed, step))
+            obs = Observation(state=state, history=list(history), step=step, seed=step_seed(seed, step),
+                              seen=list(seen or ()))
             t0 = time.perf_counter()
             decision: Decision = policy.choose(obs)
             if not decision.policy_s:
@@ -243,6 +261,10 @@ def session_steps(
             )
             if decision.action is not None:
                 history.append(decision.action)
+                if seen is not None:
+                    seen.append(Seen(state_before=state, relations_before=rel_before, action=decision.action,
+                                     status=outcome.status, fell=outcome.fell, state_after=outcome.state_after,
+                                     relations_after=rel_after, height_before=h_before, height_after=h_after))
             state, rel_before, h_before = outcome.state_after, rel_after, h_after
     finally:
         world.close()
@@ -305,6 +327,8 @@ def run_experiment(
     if info is not None:
         check_resumable(store, info.run_id, config.sessions, takeover)  # before any write
     policy = policy_factory(config, store)  # unknown policy, model or variant fails here, before any write
+    if learns_from_run(policy):  # session i learns from sessions 0..i-1: they run in order, here
+        executor = LocalExecutor(1)
     prepare = getattr(executor, "prepare", None)
     if prepare is not None:  # e.g. connect to the cluster: an unreachable one records nothing
         prepare()

@@ -15,7 +15,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                     "of each run, N equal across runs, over several seeds; test all on one held-out set stratified "
                     "over tower heights and affordance categories, beside the symbolic model's score (the ceiling). "
                     "Writes learn.md, learn.html, results.json, testset.jsonl and figures/ into the folder --out "
-                    "(default: learn). --json prints the report's figures (results.json) and its tables.",
+                    "(default: learn), and stores the scores in --db (keyed by run, test-set hash, N and seed). "
+                    "--json prints the report's figures (results.json) and its tables.",
     )
     add_shared(p, "db")
     p.add_argument("--runs", default=None,
@@ -85,6 +86,10 @@ def run(args: argparse.Namespace) -> int:
             b.update_to(done)
 
         result = run_protocol(store, opts, tick if counter(b) else None)
+        from llmscaffold.evals.learning.protocol import stored_rows
+        from llmscaffold.evals.learning.testset import test_hash
+
+        stored = store.add_learn_results(stored_rows(result))
     written = write(result, out)
     c = result.ceiling
     console = Console(args)
@@ -92,8 +97,9 @@ def run(args: argparse.Namespace) -> int:
                    f"effect {c['all']:.3f}, status {c['status']:.3f}\n" + _table(SUMMARY_HEAD, summary_rows(result)))
     for note in result.notes:
         console.note(f"note: {note}")
-    console.result(f"report: {written.html}\nmarkdown: {written.markdown}")
-    console.emit({"store": args.db, "report": written.html, "markdown": written.markdown,
+    console.result(f"stored: {stored} learn results in {args.db} (test set {test_hash(result.test)})\n"
+                   f"report: {written.html}\nmarkdown: {written.markdown}")
+    console.emit({"store": args.db, "learn_results": stored, "test_hash": test_hash(result.test), "report": written.html, "markdown": written.markdown,
                   "results": written.results, "figure": written.figure, "notes": result.notes,
                   **results_json(result), "tables": tables(document(result, FIGURE))})
     return 0

@@ -124,6 +124,27 @@ MIGRATIONS: list[tuple[str, str | Callable[[sqlite3.Connection], None]]] = [
         "005_bench_api_base",
         "ALTER TABLE bench_results ADD COLUMN api_base TEXT",
     ),
+    (
+        # What a run's data taught an effect learner (`llmscaffold learn`, compare-exploration): one row
+        # per (run, test set, N, training seed, learner), the scores as JSON.
+        "006_learn_results",
+        """
+        CREATE TABLE learn_results (
+            id         INTEGER PRIMARY KEY AUTOINCREMENT,
+            run_id     TEXT NOT NULL REFERENCES runs (run_id) ON DELETE CASCADE,
+            test_hash  TEXT NOT NULL,
+            n          INTEGER NOT NULL,
+            seed       INTEGER NOT NULL,
+            learner    TEXT NOT NULL,
+            test_rows  INTEGER NOT NULL,
+            test_source TEXT NOT NULL,
+            scores     TEXT NOT NULL,
+            created    TEXT NOT NULL,
+            UNIQUE (run_id, test_hash, n, seed, learner)
+        );
+        CREATE INDEX learn_results_test ON learn_results (test_hash, n);
+        """,
+    ),
 ]
 
 

@@ -17,6 +17,7 @@ from pydantic import BaseModel
 
 from llmscaffold.core.records import ModelCall, StepRecord
 from llmscaffold.core.store.bench_rows import BenchResults
+from llmscaffold.core.store.learn_rows import LearnResults
 from llmscaffold.core.store import answers, lease
 from llmscaffold.core.store.db import abandon, connect, transaction, unwritable_file
 from llmscaffold.core.store.errors import GuardedCursor, guarded, to_store_error
@@ -63,7 +64,7 @@ def _config_dict(config: Any) -> dict[str, Any]:
     raise TypeError(f"a run config is a pydantic model or a dict, got {type(config).__name__}")
 
 
-class RunStore(BenchResults):
+class RunStore(BenchResults, LearnResults):
     """The SQLite run store; one connection per instance (open one per process)."""
 
     def __init__(self, path: str | Path = DEFAULT_DB) -> None:

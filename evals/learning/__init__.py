@@ -1,11 +1,13 @@
-"""llmscaffold.evals.learning: what exploration teaches, an effect-model learner and its fair protocol.
+"""llmscaffold.evals.learning: what exploration teaches; the fair protocol, test sets and reports.
+
+The learner itself (features and model) lives in llmscaffold.symbolic.learned, below the policies.
 
 scikit-learn is imported only when a learner is trained (extra `learn`).
 """
 
 from .data import RunData, from_row, load_runs, read_rows
-from .features import CATEGORIES, Effect, Transition
-from .model import METRICS, EffectLearner, Majority, SymbolicCeiling, score
+from llmscaffold.symbolic.learned.features import CATEGORIES, Effect, Transition
+from llmscaffold.symbolic.learned.model import METRICS, EffectLearner, Majority, SymbolicCeiling, score
 from .testset import TestSet, generate
 
 __all__ = [

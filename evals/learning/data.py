@@ -11,7 +11,7 @@ import numpy as np
 
 from llmscaffold.core.types import Action, SceneState, UserError
 
-from .features import Transition
+from llmscaffold.symbolic.learned.features import Transition
 
 
 def _rels(items: Iterable[dict[str, Any]]) -> tuple[tuple[str, int, int], ...]:

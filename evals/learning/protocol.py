@@ -11,8 +11,8 @@ from typing import Any, Callable, Sequence
 from llmscaffold.core.types import ObjectSpec, UserError
 
 from .data import RunData, load_runs, read_rows, world_key
-from .features import true_effect
-from .model import EffectLearner, Majority, SymbolicCeiling, all_right, score
+from llmscaffold.symbolic.learned.features import true_effect
+from llmscaffold.symbolic.learned.model import EffectLearner, Majority, SymbolicCeiling, all_right, score
 from .testset import TestSet, cells_of, generate
 
 DEFAULT_SIZES = (50, 100, 200, 400)
@@ -204,3 +204,20 @@ def summary_rows(result: LearnResult, metric: str = "all") -> list[list[str]]:
 
 
 SUMMARY_HEAD = ["policy", "N", "learner: median [min – max]", "tall states", "majority", "train+test s"]
+
+
+def stored_rows(result: LearnResult) -> list[dict[str, Any]]:
+    """The result as the run store's learn results: one per (run, N, seed), keyed by the test set's hash."""
+    from llmscaffold.symbolic.learned.model import LEARNER_ID
+
+    from .testset import test_hash
+
+    key, rows = test_hash(result.test), []
+    for c in result.curves:
+        for n in result.sizes:
+            for seed, (learner, tall, maj, fit) in enumerate(zip(c.learner[n], c.tall[n], c.majority[n], c.fit_s[n])):
+                rows.append(dict(run_id=c.run_id, test_hash=key, n=n, seed=seed, learner=LEARNER_ID,
+                                 test_rows=len(result.test.transitions), test_source=result.test.source,
+                                 scores={"learner": learner, "tall": tall, "majority": maj, "fit_s": fit,
+                                         "label": c.label}))
+    return rows

@@ -10,7 +10,7 @@ from pathlib import Path
 
 from llmscaffold.evals.report_doc import Document, Heading, Image, Para, Table, to_html, to_markdown
 
-from .model import METRIC_LABELS, METRICS
+from llmscaffold.symbolic.learned.model import METRIC_LABELS, METRICS
 from .protocol import SUMMARY_HEAD, LearnResult, median, summary_rows
 
 OUTPUTS = ("learn.md", "learn.html", "results.json", "testset.jsonl")

@@ -19,7 +19,7 @@ import numpy as np
 
 from llmscaffold.core.types import Action, ObjectSpec, SceneState, UserError
 
-from .features import Scene, Transition, category
+from llmscaffold.symbolic.learned.features import Scene, Transition, category
 
 MODES = ("symbolic", "kinematic")
 
@@ -37,6 +37,20 @@ class TestSet:
     """How it was made (generator and seed, or the file)."""
     dropped: int = 0
     """Items left out because a training run holds the same (state, action)."""
+
+
+def test_hash(test: TestSet) -> str:
+    """A content hash of the test items and their labels (what learn results are keyed by)."""
+    import hashlib
+    import json
+
+    from llmscaffold.symbolic.learned.features import true_effect
+
+    items = []
+    for t in test.transitions:
+        e = true_effect(t)
+        items.append([list(t.key), e.status, e.fell, e.height_after, e.level_change, sorted(e.relations)])
+    return hashlib.sha256(json.dumps(items, separators=(",", ":")).encode()).hexdigest()[:16]
 
 
 def cells_of(ts: Sequence[Transition]) -> list[tuple[int, str]]:

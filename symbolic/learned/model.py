@@ -50,6 +50,17 @@ class _Constant:
     def predict(self, x: np.ndarray) -> np.ndarray:
         return np.array([self.value] * len(x), dtype=object)
 
+    def predict_proba(self, x: np.ndarray) -> np.ndarray:
+        return np.ones((len(x), 1))
+
+
+L2 = 1.0
+"""The trees' L2 penalty on leaf values. At 0 (scikit-learn's default) a class seen a handful of times
+(an incidental 'front' relation among 4,000 pairs) has near-zero hessians, its leaf values blow up and
+training accuracy falls: whole-effect accuracy dropped from 0.87 at N=100 to 0.03 at N=200."""
+LEARNER_ID = "effect-gbt-v2"
+"""Names this learner and its features in stored learn results: change what it learns, bump the version."""
+
 
 class EffectLearner:
     """Gradient-boosted trees for status and fell, and one over ordered object pairs for the next relations."""
@@ -69,7 +80,7 @@ class EffectLearner:
         cls = _sklearn()
         # no early stopping: it would hold out a random part of small training sets
         model = cls(max_iter=self.max_iter, learning_rate=0.15, max_leaf_nodes=15, min_samples_leaf=3,
-                    early_stopping=False, random_state=self.seed)
+                    l2_regularization=L2, early_stopping=False, random_state=self.seed)
         return model.fit(x, np.array(values, dtype=object if isinstance(values[0], str) else None))
 
     def fit(self, ts: Sequence[Transition]) -> "EffectLearner":
@@ -100,6 +111,23 @@ class EffectLearner:
             effects.append(Effect(str(out["status"][k]), bool(out["fell"][k]), max(after),
                                   after[c.g] - c.scene.level[c.g], frozenset(rels[k])))
         return effects
+
+
+    def entropy(self, ts: Sequence[Transition]) -> np.ndarray:
+        """Predictive entropy (nats) of each transition's effect: status + fell + every pair's next relation."""
+        # the targets are taken as independent: the sum is what uncertainty sampling ranks by
+        x, p, owner, _, _ = encode(ts, self.displacement)
+        with one_thread():
+            out = sum(_entropy(self._models[name].predict_proba(x)) for name in DIRECT)
+            if len(p):
+                np.add.at(out, owner, _entropy(self._models["pairs"].predict_proba(p)))
+        return np.asarray(out, dtype=float)
+
+
+def _entropy(proba: np.ndarray) -> np.ndarray:
+    """Row-wise entropy in nats."""
+    q = np.clip(proba, 1e-12, 1.0)
+    return -(proba * np.log(q)).sum(axis=1)
 
 
 class Majority:
