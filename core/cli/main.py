@@ -12,8 +12,10 @@ import os
 import sqlite3
 import sys
 
-# name -> module under llmscaffold.core.cli; each has add_parser(subparsers) and run(args) -> int.
-COMMANDS = ("run", "experiments", "describe", "bench", "report", "export", "demo", "learn", "replay", "reproduce", "view")
+# name -> module under llmscaffold.core.cli; each has add_parser(subparsers) and run(args) -> int
+# (cmd_compare registers compare-exploration).
+COMMANDS = ("run", "experiments", "describe", "bench", "report", "export", "demo", "learn", "replay", "reproduce", "view",
+            "compare")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -47,6 +47,8 @@ def action_kind(state: SceneState, relations: Iterable[tuple[str, int, int]], ac
 
 def graph_key(state: SceneState, relations: Iterable[tuple[str, int, int]]) -> str:
     """A name-free hash of the relation graph (objects as shapes, edges as relation kinds)."""
+    import warnings
+
     import networkx as nx
 
     g = nx.DiGraph()
@@ -54,4 +56,6 @@ def graph_key(state: SceneState, relations: Iterable[tuple[str, int, int]]) -> s
         g.add_node(i, shape=o.shape)
     for kind, s, o in relations:
         g.add_edge(s, o, kind=kind)
-    return nx.weisfeiler_lehman_graph_hash(g, node_attr="shape", edge_attr="kind", iterations=3)
+    with warnings.catch_warnings():  # networkx 3.5 says its directed hashes changed: ours are compared within a run
+        warnings.simplefilter("ignore", UserWarning)
+        return nx.weisfeiler_lehman_graph_hash(g, node_attr="shape", edge_attr="kind", iterations=3)

@@ -1,0 +1,87 @@
+"""`llmscaffold compare-exploration`: random, the LLM, the curious policies and the oracle at one budget."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    """Register the `compare-exploration` command."""
+    p = sub.add_parser(
+        "compare-exploration", help="LLM scaffolding against curious robots: every policy at one budget, "
+                                    "towers, coverage, what the data teaches, cost",
+        description="Run random, llm, novelty, uncertainty, progress and oracle at equal budgets (sessions x steps) "
+                    "on the paper's settings and a mixed-shape one, several seeds each, recording every step in --db "
+                    "(a re-run continues where it stopped). Then per policy: the tallest tower and when, coverage "
+                    "(outcome classes and relation graphs per 100 steps), the effect learner's held-out accuracy "
+                    "at equal N (stored in --db), and the LLM's calls, tokens and time. Writes exploration.md, "
+                    "exploration.html, exploration.json and figures/ under --out.",
+    )
+    from llmscaffold.evals.exploration.plan import DEFAULT_SETTINGS, POLICIES, SETTINGS
+
+    p.add_argument("--settings", default=",".join(DEFAULT_SETTINGS),
+                   help=f"comma-separated, of {', '.join(SETTINGS)} (default: {','.join(DEFAULT_SETTINGS)})")
+    p.add_argument("--policies", default=",".join(POLICIES), help=f"comma-separated (default: {','.join(POLICIES)})")
+    p.add_argument("--seeds", type=int, default=3, help="run seeds per policy and setting (default: 3)")
+    p.add_argument("--sessions", type=int, default=20, help="sessions per run (default: 20)")
+    p.add_argument("--steps", type=int, default=10, help="steps per session (default: 10)")
+    p.add_argument("--mode", choices=("arm", "kinematic", "symbolic"), default="symbolic",
+                   help="execution fidelity (default: symbolic)")
+    p.add_argument("--model", default="local/smollm2", help="model of the llm policy (default: local/smollm2, "
+                                                            "the embedded one)")
+    p.add_argument("--sizes", default="50,100,200", help="training sizes N of the learning curves (default: "
+                                                         "50,100,200; at most sessions x steps)")
+    p.add_argument("--learn-seeds", type=int, default=3, help="training seeds per point (default: 3)")
+    p.add_argument("--db", default="llmscaffold.db", help="run store (default: llmscaffold.db here)")
+    p.add_argument("--out", default="exploration", help="output folder (default: exploration)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    p.set_defaults(func=run)
+
+
+def _names(text: str, flag: str) -> tuple[str, ...]:
+    from llmscaffold.core.types import UserError
+
+    names = tuple(dict.fromkeys(v.strip() for v in text.split(",") if v.strip()))
+    if not names:
+        raise UserError(f"{flag} is empty; give names separated by commas")
+    return names
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the comparison, store its learn results, write the report and print its tables."""
+    from pathlib import Path
+
+    from llmscaffold.core.cli.cmd_learn import _ints, _print_table
+    from llmscaffold.core.store.outputs import check_output_dir
+    from llmscaffold.core.types import UserError
+    from llmscaffold.evals.exploration import compare, plan
+    from llmscaffold.evals.exploration.report import HEAD, OUTPUTS, accuracy_rows, cost_rows, tower_rows, write
+
+    if args.learn_seeds < 1:
+        raise UserError(f"--learn-seeds must be at least 1, got {args.learn_seeds}")
+    if not args.model.strip():
+        raise UserError("--model is empty; give a model name such as local/smollm2, or drop it")
+    sizes = tuple(_ints(args.sizes, "--sizes"))
+    planned = plan(_names(args.settings, "--settings"), _names(args.policies, "--policies"), args.seeds,
+                   args.sessions, args.steps, args.mode, args.model)
+    if max(sizes) > args.sessions * args.steps:
+        raise UserError(f"--sizes {max(sizes)} is more than a run's {args.sessions * args.steps} steps "
+                        "(sessions x steps); give smaller sizes or more sessions")
+    out = check_output_dir(args.out, [*OUTPUTS], stores=[args.db])
+    results = compare(planned, args.db, sizes, args.learn_seeds, progress=not args.no_progress,
+                      say=lambda msg: print(f"compare-exploration: {msg}", flush=True))
+    header = dict(sessions=args.sessions, steps=args.steps, seeds=args.seeds, mode=args.mode, model=args.model,
+                  learn_seeds=args.learn_seeds)
+    written = write(results, header, Path(out))
+    for r in results:
+        print(f"\n{r.setting}: {r.objects}; {', '.join(r.positions)} (tallest possible {r.tallest_possible})")
+        _print_table(HEAD, tower_rows(r))
+        print(f"whole effect right, held-out ({len(r.learn.test.transitions)} items; symbolic model "
+              f"{r.learn.ceiling['all']:.3f}):")
+        _print_table(["policy", *(f"N={n}" for n in r.learn.sizes)], accuracy_rows(r))
+        costs = cost_rows(r)
+        if costs:
+            _print_table(["policy", "calls", "tokens", "model s", "choosing s"], costs)
+    print(f"\nreport: {written['html']}")
+    print(f"markdown: {written['markdown']}")
+    return 0
