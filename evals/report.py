@@ -345,6 +345,11 @@ def _write(store: Any, runs: list[LoadedRun], notes: list[str], db_path: Path, o
     ft = faithfulness_table(faith)
     if ft is not None:
         doc.add(Heading("Random baseline vs the exact computation", 2), ft, *faithfulness_step_tables(faith))
+    from llmscaffold.evals.report_learned import learned_blocks
+
+    learned, learned_figures = learned_blocks(store, runs, out)
+    doc.add(*learned)
+    figures += learned_figures
     replays: list[Path] = []
     if opts.snapshots and opts.max_snapshot_runs > 0:
         tick("snapshots", 0, 1)

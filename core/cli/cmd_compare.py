@@ -32,6 +32,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--sizes", default="50,100,200", help="training sizes N of the learning curves (default: "
                                                          "50,100,200; at most sessions x steps)")
     p.add_argument("--learn-seeds", type=int, default=3, help="training seeds per point (default: 3)")
+    p.add_argument("--per-cell", type=int, default=30,
+                   help="held-out test items per (tower height, affordance category) cell (default: 30)")
     p.add_argument("--db", default="llmscaffold.db", help="run store (default: llmscaffold.db here)")
     p.add_argument("--out", default="exploration", help="output folder (default: exploration)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
@@ -57,8 +59,9 @@ def run(args: argparse.Namespace) -> int:
     from llmscaffold.evals.exploration import compare, plan
     from llmscaffold.evals.exploration.report import HEAD, OUTPUTS, accuracy_rows, cost_rows, tower_rows, write
 
-    if args.learn_seeds < 1:
-        raise UserError(f"--learn-seeds must be at least 1, got {args.learn_seeds}")
+    for flag in ("learn_seeds", "per_cell"):
+        if getattr(args, flag) < 1:
+            raise UserError(f"--{flag.replace('_', '-')} must be at least 1, got {getattr(args, flag)}")
     if not args.model.strip():
         raise UserError("--model is empty; give a model name such as local/smollm2, or drop it")
     sizes = tuple(_ints(args.sizes, "--sizes"))
@@ -68,7 +71,7 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"--sizes {max(sizes)} is more than a run's {args.sessions * args.steps} steps "
                         "(sessions x steps); give smaller sizes or more sessions")
     out = check_output_dir(args.out, [*OUTPUTS], stores=[args.db])
-    results = compare(planned, args.db, sizes, args.learn_seeds, progress=not args.no_progress,
+    results = compare(planned, args.db, sizes, args.learn_seeds, args.per_cell, progress=not args.no_progress,
                       say=lambda msg: print(f"compare-exploration: {msg}", flush=True))
     header = dict(sessions=args.sessions, steps=args.steps, seeds=args.seeds, mode=args.mode, model=args.model,
                   learn_seeds=args.learn_seeds)
