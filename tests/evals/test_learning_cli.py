@@ -38,6 +38,12 @@ def test_writes_report_figure_and_reusable_test_set(db, tmp_path, capsys):
     first = json.loads((tmp_path / "a" / "results.json").read_text())
     assert first["sizes"] == [20, 40] and [r["label"] for r in first["runs"]] == ["random", "oracle"]
     assert "What exploration taught" in (tmp_path / "a" / "learn.md").read_text()
+    with RunStore(db) as store:  # the scores are stored too, keyed by run, test set, N and seed
+        rows = [r for r in store.learn_results() if r["n"] in (20, 40)]
+        runs = {r.run_id for r in store.runs()}
+    assert {(r["run_id"], r["n"], r["seed"]) for r in rows} == {(run, n, 0) for run in runs for n in (20, 40)}
+    (key,) = {r["test_hash"] for r in rows}
+    assert f"(test set {key})" in printed
     # the written test set, read back with --test, gives the same scores
     assert _learn(db, "--sizes", "20,40", "--out", "b", "--test", "a/testset.jsonl", "--json", "--quiet") == 0
     again = json.loads((tmp_path / "b" / "results.json").read_text())
