@@ -14,7 +14,7 @@ from typing import Sequence
 
 import numpy as np
 
-from llmscaffold.core.types import DEFAULT_DISPLACEMENT, TABLE_X, TABLE_Y, Action, SceneState
+from llmscaffold.core.types import DEFAULT_DISPLACEMENT, SHAPES, TABLE_X, TABLE_Y, Action, SceneState
 
 KINDS = ("on", "next", "front")
 POSITION_CODE = {"top": 0, "next": 1, "front": 2}
@@ -59,6 +59,7 @@ class Scene:
         n = len(state.objects)
         self.n = n
         self.sphere = [o.shape == "sphere" for o in state.objects]
+        self.shape = [SHAPES.index(o.shape) for o in state.objects]
         self.xyz = [p.position for p in state.poses]
         self.support, self.child = on_maps(n, relations)
         self.level = levels(self.support)
@@ -176,6 +177,7 @@ class Context:
             rx, ry, math.hypot(rx, ry), math.hypot(gx, gy), min(margins), *margins,
             self.spot_dist, self.spot_overlap, s.level[spot] if spot >= 0 else 0,
             spot >= 0 and s.sphere[spot], spot == land,
+            s.shape[src], s.shape[tgt], s.shape[g], s.shape[land], s.shape[spot] if spot >= 0 else -1,
         ]
 
     def pair_vector(self, i: int, j: int) -> list[float]:
@@ -190,6 +192,7 @@ class Context:
             s.rel.get((i, j), 0), s.rel.get((j, i), 0),
             xi - xj, yi - yj, zi - zj,
             self.rx - xj, self.ry - yj, xi - self.rx, yi - self.ry,
+            s.shape[i], s.shape[j],
         ]
 
 
@@ -202,12 +205,14 @@ TRANSITION_FEATURES = (
     "dx", "dy", "dz", "dist_xy", "release_x", "release_y", "release_reach", "grasp_reach",
     "edge_margin", "margin_x_lo", "margin_x_hi", "margin_y_lo", "margin_y_hi",
     "spot_dist", "spot_overlap", "spot_level", "spot_sphere", "spot_is_land",
+    "src_shape", "tgt_shape", "grasp_shape", "land_shape", "spot_shape",
 )
 PAIR_FEATURES = (
     "i_grasped", "j_grasped", "i_land", "j_land", "i_spot", "j_spot",
     "i_in_src_stack", "j_in_src_stack", "i_in_tgt_stack", "j_in_tgt_stack",
     "i_sphere", "j_sphere", "i_level", "j_level", "rel_ij", "rel_ji",
     "dx_ij", "dy_ij", "dz_ij", "release_dx_j", "release_dy_j", "dx_i_release", "dy_i_release",
+    "i_shape", "j_shape",
 )
 
 
