@@ -17,11 +17,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                     "at equal N (stored in --db), and the LLM's calls, tokens and time. Writes exploration.md, "
                     "exploration.html, exploration.json and figures/ under --out.",
     )
-    from llmscaffold.evals.exploration.plan import DEFAULT_SETTINGS, POLICIES, SETTINGS
-
-    p.add_argument("--settings", default=",".join(DEFAULT_SETTINGS),
-                   help=f"comma-separated, of {', '.join(SETTINGS)} (default: {','.join(DEFAULT_SETTINGS)})")
-    p.add_argument("--policies", default=",".join(POLICIES), help=f"comma-separated (default: {','.join(POLICIES)})")
+    # the names are evals.exploration.plan's SETTINGS, DEFAULT_SETTINGS and POLICIES (not imported: --help stays light)
+    p.add_argument("--settings", default=None,
+                   help="comma-separated, of exp1, exp2, exp3, exp5, mixed (default: exp2,exp5,mixed)")
+    p.add_argument("--policies", default=None,
+                   help="comma-separated (default: random,llm,novelty,uncertainty,progress,oracle)")
     p.add_argument("--seeds", type=int, default=3, help="run seeds per policy and setting (default: 3)")
     p.add_argument("--sessions", type=int, default=20, help="sessions per run (default: 20)")
     p.add_argument("--steps", type=int, default=10, help="steps per session (default: 10)")
@@ -56,7 +56,7 @@ def run(args: argparse.Namespace) -> int:
     from llmscaffold.core.cli.cmd_learn import _ints, _print_table
     from llmscaffold.core.store.outputs import check_output_dir
     from llmscaffold.core.types import UserError
-    from llmscaffold.evals.exploration import compare, plan
+    from llmscaffold.evals.exploration import DEFAULT_SETTINGS, POLICIES, compare, plan
     from llmscaffold.evals.exploration.report import HEAD, OUTPUTS, accuracy_rows, cost_rows, tower_rows, write
 
     for flag in ("learn_seeds", "per_cell"):
@@ -65,7 +65,9 @@ def run(args: argparse.Namespace) -> int:
     if not args.model.strip():
         raise UserError("--model is empty; give a model name such as local/smollm2, or drop it")
     sizes = tuple(_ints(args.sizes, "--sizes"))
-    planned = plan(_names(args.settings, "--settings"), _names(args.policies, "--policies"), args.seeds,
+    settings = DEFAULT_SETTINGS if args.settings is None else _names(args.settings, "--settings")
+    policies = POLICIES if args.policies is None else _names(args.policies, "--policies")
+    planned = plan(settings, policies, args.seeds,
                    args.sessions, args.steps, args.mode, args.model)
     if max(sizes) > args.sessions * args.steps:
         raise UserError(f"--sizes {max(sizes)} is more than a run's {args.sessions * args.steps} steps "

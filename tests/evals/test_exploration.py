@@ -80,3 +80,13 @@ def test_bad_input_is_one_line_and_exit_2(extra, words, capsys):
     assert main([*ARGS, "--out", "c", *extra]) == 2
     err = capsys.readouterr().err.strip()
     assert words in err and len(err.splitlines()) == 1
+
+
+def test_the_help_names_the_plans_defaults():
+    from llmscaffold.core.cli.main import build_parser
+    from llmscaffold.evals.exploration import DEFAULT_SETTINGS, POLICIES, SETTINGS
+
+    sub = next(a for a in build_parser()._subparsers._group_actions if a.choices)
+    text = " ".join(sub.choices["compare-exploration"].format_help().split())
+    assert f"of {', '.join(SETTINGS)} (default: {','.join(DEFAULT_SETTINGS)})" in text
+    assert f"(default: {','.join(POLICIES)})" in text
