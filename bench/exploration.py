@@ -30,15 +30,20 @@ SETTING = "exp2"
 SEEDS = 3
 
 
-def _cli(args: list[str], cwd: Path) -> tuple[float, str]:
-    """Run `llmscaffold ARGS` in cwd; (wall seconds, stdout); raises on a non-zero exit."""
+def _cli(args: list[str], cwd: Path) -> tuple[float, float, str]:
+    """Run `llmscaffold ARGS` in cwd; (wall seconds, CPU seconds, stdout); raises on a non-zero exit."""
+    import resource
+
     exe = Path(sys.executable).with_name("llmscaffold")
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     r = subprocess.run([str(exe), *args], cwd=cwd, capture_output=True, text=True)
     wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime
     if r.returncode != 0:
         raise SystemExit(f"llmscaffold {' '.join(args)} exited {r.returncode}: {r.stderr[-1500:]}")
-    return wall, r.stdout
+    return wall, cpu, r.stdout
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -51,7 +56,7 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         cwd = Path(tmp)
         load0 = os.getloadavg()[0]
-        wall, out = _cli(["compare-exploration", "--settings", SETTING, "--seeds", "1", "--policies", policies,
+        wall, cpu, out = _cli(["compare-exploration", "--settings", SETTING, "--seeds", "1", "--policies", policies,
                           "--db", "x.db", "--out", "one", "--no-progress"], cwd)
         data = json.loads((cwd / "one" / "exploration.json").read_text())
         per = data["settings"][0]["wall_s"]
@@ -64,7 +69,10 @@ def main(argv: list[str] | None = None) -> int:
         gate.figure("compare_s", f"compare-exploration {SETTING}, {policies.count(',') + 1} policies x 20 x 10 "
                     "steps, symbolic, 1 seed, learning curves included", [wall], "repeats", floor=COMPARE_FLOOR_S,
                     op="<=", unit="s", fmt=",.0f")
-        _, out = _cli(["compare-exploration", "--settings", SETTING, "--seeds", str(SEEDS), "--policies",
+        # on a shared machine the wall time is mostly waiting: the CPU seconds are what the work costs
+        gate.figure("compare_cpu_s", "the same run's CPU seconds (user + system; no floor)", [cpu], "repeats",
+                    unit="s", fmt=",.0f")
+        _, _, out = _cli(["compare-exploration", "--settings", SETTING, "--seeds", str(SEEDS), "--policies",
                        "random,uncertainty", "--sizes", "200", "--db", "x.db", "--out", "gain", "--no-progress"], cwd)
         acc = json.loads((cwd / "gain" / "exploration.json").read_text())["settings"][0]["accuracy"]
         # accuracy lists hold runs x training seeds in run-seed order: one median per run seed
