@@ -26,10 +26,11 @@ from gate import _table, parse_floors
 HERE = Path(__file__).resolve().parent
 # (bench/ray_cluster.py, not ray.py: a script named ray.py would shadow the ray package)
 SCRIPTS = ("decision", "runtime", "frozen", "symbolic", "symbolic_jitter", "physics", "render", "viewer", "observation", "backends",
-           "gym", "embedded", "learning", "experiments", "ray_cluster", "suites")
+           "gym", "embedded", "learning", "experiments", "ray_cluster", "suites", "exploration")
 """Roughly in order of cost: the cheap ones first."""
 NEEDS = {"ray_cluster": ("ray", "pip install 'llmscaffold[ray]'"), "embedded": ("llama_cpp", "pip install 'llmscaffold[local]'"),
-         "gym": ("gymnasium", "pip install 'llmscaffold[gym]'")}
+         "gym": ("gymnasium", "pip install 'llmscaffold[gym]'"),
+         "exploration": ("llama_cpp", "pip install 'llmscaffold[local]'")}
 """Scripts that need an optional extra: without it they are listed as skipped, not run."""
 
 
