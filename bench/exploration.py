@@ -7,7 +7,7 @@ command (`llmscaffold compare-exploration`) on a fresh store:
 - uncertainty against random on exp2, 3 run seeds (the first shared with the part above), the learner's
   whole-effect accuracy at N = 200 on the shared held-out set (median over 3 training seeds per run):
   the paired gain per run seed must be above 0 (floor 0.001).
---quick leaves out the llm (the other five policies) in the timing part.
+--quick leaves out the llm (the other five policies) in the timing part; --keep DIR keeps the store and reports.
 """
 
 from __future__ import annotations
@@ -49,6 +49,7 @@ def _cli(args: list[str], cwd: Path) -> tuple[float, float, str]:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     Gate.add_arguments(ap, "the timing part without the llm policy")
+    ap.add_argument("--keep", metavar="DIR", help="copy the store and both reports there (default: nothing kept)")
     args = ap.parse_args(argv)
     gate = Gate("exploration", args)
     policies = "random,novelty,uncertainty,progress,oracle" if args.quick else \
@@ -84,6 +85,11 @@ def main(argv: list[str] | None = None) -> int:
         gains = [u - r for u, r in zip(per_seed["uncertainty"], per_seed["random"])]
         gate.figure("uncertainty_gain_n200", "uncertainty minus random, paired by run seed", gains, "run seeds",
                     floor=GAIN_FLOOR, fmt=".3f")
+        if args.keep:
+            import shutil
+
+            shutil.copytree(cwd, args.keep, dirs_exist_ok=True)
+            gate.note(f"store and reports kept in {args.keep}")
     return gate.finish()
 
 
