@@ -20,10 +20,12 @@ BASE = make_config(objects="4 cubes + 1 sphere", positions=("top", "next", "fron
                    sessions=3, steps=5, seed=5)
 KILL_AT = 13
 
-# One process imports everything once, then forks a child per run; each child kills itself hard
-# (SIGKILL, as on a power cut or an OOM kill) while choosing step KILL_AT.
+# One process imports everything once, then forks a child per run, all at once: a killed child
+# kills itself hard (SIGKILL, as on a power cut or an OOM kill) while choosing step KILL_AT, a
+# clean child runs the same config uninterrupted into its own store.
 _KILLER = """
 import json, os, signal, sys
+import pybullet, sklearn.ensemble  # imported once, before the forks
 from llmscaffold.core.config import ExperimentConfig
 from llmscaffold.core.session import default_policy, run_experiment
 from llmscaffold.core.store import RunStore
@@ -39,15 +41,20 @@ class Killer:
             os.kill(os.getpid(), signal.SIGKILL)
         return self.inner.choose(obs)
 
-codes = {}
+pids = {}
 for db, cfg_json in json.loads(sys.argv[1]).items():
-    cfg = ExperimentConfig.model_validate_json(cfg_json)
-    pid = os.fork()
-    if pid == 0:
-        run_experiment(cfg, RunStore(db), progress=False,
-                       policy_factory=lambda c, s: Killer(default_policy(c, s), int(sys.argv[2])))
-        os._exit(0)
-    codes[db] = os.waitpid(pid, 0)[1]
+    for kill in (True, False):
+        cfg = ExperimentConfig.model_validate_json(cfg_json)
+        pid = os.fork()
+        if pid == 0:
+            at = int(sys.argv[2]) if kill else 0
+            run_experiment(cfg, RunStore(db if kill else "clean-" + db), progress=False,
+                           policy_factory=lambda c, s: Killer(default_policy(c, s), at))
+            os._exit(0)
+        pids[pid] = (db, kill)
+codes = {}
+for pid, (db, kill) in pids.items():
+    codes[("killed " if kill else "clean ") + db] = os.waitpid(pid, 0)[1]
 print(json.dumps(codes))
 """
 
@@ -64,7 +71,9 @@ def test_kill_9_then_resume_repeats_the_uninterrupted_run_for_every_policy_and_m
                         str(KILL_AT)], capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr[-2000:]
     codes = json.loads(r.stdout.strip().splitlines()[-1])
-    assert set(codes.values()) == {9}  # every child died of SIGKILL (wait status: signal 9)
+    # every killed child died of SIGKILL (wait status: signal 9), every clean one exited 0
+    assert {k: v for k, v in codes.items() if k.startswith("killed")} == {f"killed {db}": 9 for db in configs}
+    assert {k: v for k, v in codes.items() if k.startswith("clean")} == {f"clean {db}": 0 for db in configs}
     for db, cfg in configs.items():
         store = RunStore(db)
         (run,) = store.runs()
@@ -73,7 +82,9 @@ def test_kill_9_then_resume_repeats_the_uninterrupted_run_for_every_policy_and_m
                                                                               ("running", 2)], db
         assert run_experiment(cfg, store, resume=True, progress=False) == run.run_id
         clean = RunStore(f"clean-{db}")
-        resumed, reference = _records(store, run.run_id), _records(clean, run_experiment(cfg, clean, progress=False))
+        (ref,) = clean.runs()
+        assert ref.status == "done"
+        resumed, reference = _records(store, run.run_id), _records(clean, ref.run_id)
         assert len(resumed) == 15 and resumed == reference, db
         if cfg.policy == "uncertainty":  # the learner was in use on both sides of the kill
             assert "learner fit on 10" in store.last_step(run.run_id, 2).decision.raw_response
