@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from llmscaffold.core.cli.flags import Console, add_examples, add_shared, progress_on
+
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     """Register the `compare-exploration` command."""
@@ -34,9 +36,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--learn-seeds", type=int, default=3, help="training seeds per point (default: 3)")
     p.add_argument("--per-cell", type=int, default=30,
                    help="held-out test items per (tower height, affordance category) cell (default: 30)")
-    p.add_argument("--db", default="llmscaffold.db", help="run store (default: llmscaffold.db here)")
-    p.add_argument("--out", default="exploration", help="output folder (default: exploration)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    add_shared(p, "db", "out", "json", "no_progress", "quiet", out={"default": "exploration"})
+    add_examples(p, "llmscaffold compare-exploration --out exploration/",
+                 "llmscaffold compare-exploration --settings exp2 --seeds 1 --model gpt-3.5-turbo --out one/",
+                 "llmscaffold compare-exploration --policies random,uncertainty --sizes 200 --json --quiet > gain.json")
     p.set_defaults(func=run)
 
 
@@ -53,11 +56,13 @@ def run(args: argparse.Namespace) -> int:
     """Run the comparison, store its learn results, write the report and print its tables."""
     from pathlib import Path
 
-    from llmscaffold.core.cli.cmd_learn import _ints, _print_table
+    from llmscaffold.core.cli.cmd_learn import _ints, _table
     from llmscaffold.core.store.outputs import check_output_dir
     from llmscaffold.core.types import UserError
     from llmscaffold.evals.exploration import DEFAULT_SETTINGS, POLICIES, compare, plan
-    from llmscaffold.evals.exploration.report import HEAD, OUTPUTS, accuracy_rows, cost_rows, tower_rows, write
+    from llmscaffold.evals.exploration.report import (
+        HEAD, OUTPUTS, accuracy_rows, cost_rows, results_json, tower_rows, write,
+    )
 
     for flag in ("learn_seeds", "per_cell"):
         if getattr(args, flag) < 1:
@@ -73,20 +78,24 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"--sizes {max(sizes)} is more than a run's {args.sessions * args.steps} steps "
                         "(sessions x steps); give smaller sizes or more sessions")
     out = check_output_dir(args.out, [*OUTPUTS], stores=[args.db])
-    results = compare(planned, args.db, sizes, args.learn_seeds, args.per_cell, progress=not args.no_progress,
-                      say=lambda msg: print(f"compare-exploration: {msg}", flush=True))
+    console = Console(args)
+    with console.human():  # under --json the progress lines go to stderr
+        results = compare(planned, args.db, sizes, args.learn_seeds, args.per_cell, progress=progress_on(args),
+                          say=lambda msg: console.note(f"compare-exploration: {msg}"))
     header = dict(sessions=args.sessions, steps=args.steps, seeds=args.seeds, mode=args.mode, model=args.model,
                   learn_seeds=args.learn_seeds)
     written = write(results, header, Path(out))
     for r in results:
-        print(f"\n{r.setting}: {r.objects}; {', '.join(r.positions)} (tallest possible {r.tallest_possible})")
-        _print_table(HEAD, tower_rows(r))
-        print(f"whole effect right, held-out ({len(r.learn.test.transitions)} items; symbolic model "
-              f"{r.learn.ceiling['all']:.3f}):")
-        _print_table(["policy", *(f"N={n}" for n in r.learn.sizes)], accuracy_rows(r))
         costs = cost_rows(r)
-        if costs:
-            _print_table(["policy", "calls", "tokens", "model s", "choosing s"], costs)
-    print(f"\nreport: {written['html']}")
-    print(f"markdown: {written['markdown']}")
+        console.result("\n".join([
+            f"\n{r.setting}: {r.objects}; {', '.join(r.positions)} (tallest possible {r.tallest_possible})",
+            _table(HEAD, tower_rows(r)),
+            f"whole effect right, held-out ({len(r.learn.test.transitions)} items; symbolic model "
+            f"{r.learn.ceiling['all']:.3f}):",
+            _table(["policy", *(f"N={n}" for n in r.learn.sizes)], accuracy_rows(r)),
+            *([_table(["policy", "calls", "tokens", "model s", "choosing s"], costs)] if costs else []),
+        ]))
+    console.result(f"\nreport: {written['html']}\nmarkdown: {written['markdown']}")
+    console.emit({"store": args.db, "report": written["html"], "markdown": written["markdown"],
+                  **results_json(results, header)})
     return 0

@@ -99,8 +99,8 @@ def run(args: argparse.Namespace) -> int:
         console.note(f"note: {note}")
     console.result(f"stored: {stored} learn results in {args.db} (test set {test_hash(result.test)})\n"
                    f"report: {written.html}\nmarkdown: {written.markdown}")
-    console.emit({"store": args.db, "learn_results": stored, "test_hash": test_hash(result.test), "report": written.html, "markdown": written.markdown,
-                  "results": written.results, "figure": written.figure, "notes": result.notes,
+    console.emit({"store": args.db, "learn_results": stored, "test_hash": test_hash(result.test),
+                  "report": written.html, "markdown": written.markdown, "results": written.results, "figure": written.figure, "notes": result.notes,
                   **results_json(result), "tables": tables(document(result, FIGURE))})
     return 0
 
