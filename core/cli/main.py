@@ -12,10 +12,10 @@ import os
 import sqlite3
 import sys
 
-# name -> module under llmscaffold.core.cli; each has add_parser(subparsers) and run(args) -> int
-# (cmd_compare registers compare-exploration).
+# name -> module under llmscaffold.core.cli (cmd_<name>, '-' as '_'); each has add_parser(subparsers)
+# and run(args) -> int.
 COMMANDS = ("run", "experiments", "describe", "bench", "report", "export", "demo", "learn", "replay", "reproduce", "view",
-            "compare")
+            "compare-exploration")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -28,7 +28,7 @@ def build_parser() -> argparse.ArgumentParser:
                         help="print the version and those of the parts that decide results, then exit")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMANDS:
-        module = importlib.import_module(f"llmscaffold.core.cli.cmd_{name}")
+        module = importlib.import_module(f"llmscaffold.core.cli.cmd_{name.replace('-', '_')}")
         module.add_parser(sub)
     return parser
 

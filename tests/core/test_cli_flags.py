@@ -25,10 +25,11 @@ APPLIES = {
     "replay":      "db  out      no_progress quiet",
     "reproduce":   "db  out json no_progress quiet",
     "view":        "db  out      no_progress quiet",
+    "compare-exploration": "db  out json no_progress quiet",
 }
 """Which shared flags each command takes."""
 
-FIGURES = ("bench", "report", "learn", "reproduce", "demo")
+FIGURES = ("bench", "report", "learn", "reproduce", "demo", "compare-exploration")
 """Commands that compute figures: each prints them as JSON with --json."""
 
 
@@ -66,7 +67,7 @@ def test_shared_flags_exist_where_they_apply_with_one_help(command):
 
 @pytest.mark.parametrize("command", sorted(APPLIES))
 def test_a_command_that_shows_progress_can_turn_it_off(command):
-    module = __import__(f"llmscaffold.core.cli.cmd_{command}", fromlist=["run"])
+    module = __import__(f"llmscaffold.core.cli.cmd_{command.replace('-', '_')}", fromlist=["run"])
     source = inspect.getsource(module)
     shows = "bar(" in source or "progress=" in source
     wanted = APPLIES[command].split()
