@@ -114,7 +114,11 @@ def test_published_leaderboard_gathers_every_bench_of_a_store(tmp_path):
     assert main(["--db", str(tmp_path / "none.db"), "--out", str(tmp_path / "o")]) == 2
     clients = {"echo": LLMClient("echo", cache=MemoryCache())}
     with RunStore(tmp_path / "p.db") as store:
-        for sid in ("gen-sphere-top-v2", "gen-cone-apex-v1"):
+        from llmscaffold.evals.gen_suites import generated_ids
+
+        # the current ids (the board gathers the suites of `generated`, not retired ones)
+        sphere_top = next(s for s in generated_ids() if s.startswith("gen-sphere-top-"))
+        for sid in (sphere_top, "gen-cone-apex-v1"):
             run_bench(BenchConfig(suite=sid, models=["echo"], items=8), store, clients=clients)
     assert main(["--db", str(tmp_path / "p.db"), "--out", str(tmp_path / "o")]) == 0
     board = json.loads((tmp_path / "o" / "leaderboard.json").read_text())
