@@ -8,7 +8,7 @@ import threading
 from datetime import datetime, timezone
 from typing import Any, Iterable, Mapping
 
-from llmscaffold.core.store.db import transaction
+from llmscaffold.core.store.db import json_rows, transaction
 from llmscaffold.core.store.errors import guarded
 from llmscaffold.core.texts import kept_once, put_texts
 from llmscaffold.core.types import UserError
@@ -119,10 +119,4 @@ class BenchResults:
             f" parse_error, score, api_base, created FROM bench_results {where} ORDER BY id",
             args,
         )
-        cols = [d[0] for d in cur.description]
-        out = []
-        for row in cur:
-            item = dict(zip(cols, row))
-            item["score"] = json.loads(item["score"])
-            out.append(item)
-        return out
+        return json_rows(cur, "score")

@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
+import json
 import sqlite3
 from contextlib import contextmanager, suppress
 from pathlib import Path
-from typing import Iterator
+from typing import Any, Iterator
 
 from llmscaffold.core.store.errors import LOCK_WAIT_S, StoreError, describe
 from llmscaffold.core.store.migrations import check_is_store
@@ -110,3 +111,14 @@ def transaction(conn: sqlite3.Connection, immediate: bool = True) -> Iterator[sq
         with suppress(sqlite3.Error):
             conn.execute("ROLLBACK")
         raise
+
+
+def json_rows(cur: sqlite3.Cursor, field: str) -> list[dict[str, Any]]:
+    """A query's rows as dicts by column name, with the JSON column `field` decoded."""
+    cols = [d[0] for d in cur.description]
+    out = []
+    for row in cur:
+        item = dict(zip(cols, row))
+        item[field] = json.loads(item[field])
+        out.append(item)
+    return out

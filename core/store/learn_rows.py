@@ -8,7 +8,7 @@ import threading
 from datetime import datetime, timezone
 from typing import Any, Iterable, Mapping
 
-from llmscaffold.core.store.db import transaction
+from llmscaffold.core.store.db import json_rows, transaction
 from llmscaffold.core.store.errors import guarded
 from llmscaffold.core.types import UserError
 
@@ -60,10 +60,4 @@ class LearnResults:
         where = f"WHERE {' AND '.join(clauses)}" if clauses else ""
         cur = self._conn.execute(
             f"SELECT {', '.join(LEARN_FIELDS)}, created FROM learn_results {where} ORDER BY run_id, n, seed, id", args)
-        cols = [d[0] for d in cur.description]
-        out = []
-        for row in cur:
-            item = dict(zip(cols, row))
-            item["scores"] = json.loads(item["scores"])
-            out.append(item)
-        return out
+        return json_rows(cur, "scores")
