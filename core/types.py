@@ -416,17 +416,3 @@ class WorldConfig(_Frozen):
         if len(self.objects) < 2:
             raise ValueError("a world needs at least two objects")
         return self
-
-
-# The shape vocabulary (parse_object_counts, rest_orientation, ...) lives in core/shapes.py;
-# importing it from here still works (read on first use: shapes.py imports this module).
-_SHAPES_MODULE_NAMES = frozenset({"REST_POSES", "parse_object_counts", "rest_orientation", "shape_of_word",
-                                  "quat_mul", "_SHAPE_WORDS"})
-
-
-def __getattr__(name: str) -> Any:
-    if name in _SHAPES_MODULE_NAMES:
-        from llmscaffold.core import shapes
-
-        return getattr(shapes, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

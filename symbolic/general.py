@@ -24,12 +24,11 @@ from llmscaffold.core.types import TABLE_TOP_Z, UserError
 
 from .contact import ON_CONTACT_TOL, Solid, touching
 from .geometry import extents, inner_radius, rotation, settled, too_wide
-from .layout import (
-    BELOW_TABLE_TOL, LEVEL_TOL, NEAR_PERP, NEAR_TOL, ON_DZ_TOL, ON_XY_FRAC, PENETRATION_TOL, off_table,
+from .tolerances import (
+    BELOW_TABLE_TOL, FRONT, LEVEL_TOL, NEAR_PERP, NEAR_TOL, NEXT, ON, ON_DZ_TOL, ON_XY_FRAC, PAPER,
+    PENETRATION_TOL, off_table,
 )
 
-ON, NEXT, FRONT = 0, 1, 2
-PAPER = frozenset({"cube", "sphere"})
 _SLACK = 0.02  # m: more than footprint centres and centres of mass differ (a lying cone's, 6 mm)
 TILT_FLAT = 0.9  # |cos| of the axis tilt above which a cylinder counts as upright (flat top)
 _EXT: dict[tuple, tuple] = {}

@@ -7,18 +7,13 @@ import math
 from operator import attrgetter
 from typing import Any
 
-from llmscaffold.core.types import SHAPES, TABLE_TOP_Z, TABLE_X, TABLE_Y, SceneState, UserError
+from llmscaffold.core.types import SHAPES, TABLE_TOP_Z, SceneState, UserError
 
-PAPER = frozenset({"cube", "sphere"})
-ON, NEXT, FRONT = 0, 1, 2  # relation kind codes (symbolic/scene.py)
-
-ON_DZ_TOL = 0.4
-ON_XY_FRAC = 0.9
-NEAR_TOL = 0.2
-NEAR_PERP = 0.6
-LEVEL_TOL = 0.5
-PENETRATION_TOL = 0.004  # m: resting contacts in PyBullet penetrate by ~0.1 to 1 mm
-BELOW_TABLE_TOL = 0.005  # m
+from .general import gen_of, general
+from .tolerances import (  # noqa: F401 - re-exported: symbolic/scene.py reads them from here
+    BELOW_TABLE_TOL, FRONT, LEVEL_TOL, NEAR_PERP, NEAR_TOL, NEXT, ON, ON_DZ_TOL, ON_XY_FRAC, PAPER,
+    PENETRATION_TOL, off_table,
+)
 
 # Pairs apart by at least this many e in both x and y can be in no relation: the contact test
 # needs both below e, 'on' both below ON_XY_FRAC * e, next/front one below NEAR_PERP * e.
@@ -106,8 +101,6 @@ def _read_poses(objects, poses, hs=None) -> tuple[tuple, tuple, tuple]:
 def _layout_general(objects, poses, hs, sph, pairs) -> Layout:
     """layout_of for valid objects among which a shape beyond cube and sphere: the poses read as
     there, the heights checked by each object's lowest point (general.gen_of)."""
-    from .general import gen_of
-
     xs, ys, zs = _read_poses(objects, poses)
     return Layout(xs, ys, zs, hs, sph, objects, poses, pairs, gen_of(objects, poses, xs, ys, zs))
 
@@ -150,11 +143,6 @@ def _sizes(objects) -> "tuple[tuple, tuple, tuple, bool, tuple] | None":
     return out
 
 
-def off_table(x: float, y: float, z: float) -> bool:
-    """Whether a centre is off the table: below its top and beside it (fallen to the floor)."""
-    return z < TABLE_TOP_Z and not (TABLE_X[0] < x < TABLE_X[1] and TABLE_Y[0] < y < TABLE_Y[1])
-
-
 def _below(i: int, obj: Any, x: float, y: float, z: float, half: float) -> None:
     # An object pushed off the table lies on the floor beside it: physics produces it (the
     # authors' environment did), so it is part of the scene. Inside the table or under the
@@ -173,8 +161,6 @@ def _below(i: int, obj: Any, x: float, y: float, z: float, half: float) -> None:
 def _layout_checked(objects, poses) -> Layout:
     """layout_of for objects not known valid, or not cubes and spheres only: every object and
     pose checked in turn."""
-    from .general import gen_of, general  # general.py reads this module's tolerances
-
     xs, ys, zs, hs, sph = [], [], [], [], []
     is_gen = general(objects)
     for i, (obj, pose) in enumerate(zip(objects, poses)):

@@ -14,7 +14,8 @@ import pytest
 from llmscaffold.core import Action
 from llmscaffold.core.cli.main import main
 from llmscaffold.core.config import ExperimentConfig, make_config
-from llmscaffold.core.types import ObjectSpec, Pose, RecordError, SceneState, UserError, parse_object_counts
+from llmscaffold.core.shapes import parse_object_counts
+from llmscaffold.core.types import ObjectSpec, Pose, RecordError, SceneState, UserError
 
 FAST = ["--mode", "symbolic", "--sessions", "1", "--steps", "1", "--no-progress", "--db", "s.db"]
 

@@ -5,9 +5,8 @@ import math
 
 import pytest
 
-from llmscaffold.core.types import (
-    Action, ObjectSpec, Pose, SceneState, UserError, make_objects, parse_object_counts, rest_orientation,
-)
+from llmscaffold.core.shapes import parse_object_counts, rest_orientation
+from llmscaffold.core.types import Action, ObjectSpec, Pose, SceneState, UserError, make_objects
 
 
 def _state(dx: float = 0.0) -> SceneState:
