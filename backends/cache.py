@@ -14,8 +14,8 @@ from typing import Any, Iterable, NamedTuple, Protocol, Sequence, runtime_checka
 from llmscaffold.backends.images import by_hash
 from llmscaffold.backends.scrub import scrub
 from llmscaffold.backends.types import BackendError, Completion, ScoreOptions, Scores
-from llmscaffold.core.texts import SCHEMA as TEXTS_SCHEMA
-from llmscaffold.core.texts import add_column, kept_once, put_texts
+from llmscaffold.core.base.texts import SCHEMA as TEXTS_SCHEMA
+from llmscaffold.core.base.texts import add_column, kept_once, put_texts
 
 # Option names that are transport or credentials, not part of what is asked: they never
 # enter a cache key or a stored row (the SQLite file is shared and exported).
@@ -217,7 +217,7 @@ CREATE TABLE IF NOT EXISTS llm_responses (
     created REAL NOT NULL
 )
 """
-# A long answer is kept once, in answer_texts (core.texts), named by text_sha, and text is '' then; a
+# A long answer is kept once, in answer_texts (core.base.texts), named by text_sha, and text is '' then; a
 # short one, or one written before the run store's migration 004 moved it, is in text (text_sha NULL).
 _COLUMNS = ("key, model, sample_index, request, text, text_sha, prompt_tokens, completion_tokens, cost_usd,"
             " latency_s, finish_reason, created")

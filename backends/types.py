@@ -7,8 +7,8 @@ from typing import Any, Protocol, runtime_checkable
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from llmscaffold.core.records import ModelCall
-from llmscaffold.core.types import UserError
+from llmscaffold.core.base.records import ModelCall
+from llmscaffold.core.base.types import UserError
 
 
 class Completion(ModelCall):

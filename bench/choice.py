@@ -3,7 +3,7 @@
     python bench/choice.py [--quick] [--json PATH] [--floor NAME=VALUE] [--repeats 3] [--items 24]
 
 The same items (the first N of a generated suite, each shown once) are benched through
-evals.bench_runner.run_bench with each embedded model at its defaults, once with --choice generate
+evals.bench.runner.run_bench with each embedded model at its defaults, once with --choice generate
 and once with --choice score, alternating within each repeat (which goes first alternates too),
 each run with a fresh store (so no answer comes from the cache). Figures per model: items per
 second of each mode, and per repeat the ratio score / generate, median and range over the
@@ -29,7 +29,8 @@ SUITE = "gen-sphere-top-v1"
 
 def subset(path: str, items: int) -> str:
     """Write the first `items` items of the suite, each shown once, to path; returns it."""
-    from llmscaffold.evals.suite import load_suite, write_suite
+    from llmscaffold.evals.suites.catalog import load_suite
+    from llmscaffold.evals.suites.format import write_suite
 
     suite = load_suite(SUITE)
     chosen = [it.model_copy(update={"meta": {**it.meta, "permutations": 1}}) for it in suite.items[:items]]
@@ -40,7 +41,7 @@ def subset(path: str, items: int) -> str:
 def one_run(suite_path: str, choice: str, folder: str, model: str) -> tuple[float, int]:
     """(wall seconds, rows) of one bench of the items in one mode, with a fresh store."""
     from llmscaffold.core.store import RunStore
-    from llmscaffold.evals.bench_runner import BenchConfig, run_bench
+    from llmscaffold.evals.bench.runner import BenchConfig, run_bench
 
     db = os.path.join(folder, f"{choice}-{time.monotonic_ns()}.db")
     config = BenchConfig(suite=suite_path, models=[model], choices=[choice], permutations=1)
@@ -65,7 +66,7 @@ def main() -> int:
     args = ap.parse_args()
     gate = Gate("choice", args)
     repeats, items = (2, 8) if args.quick else (args.repeats, args.items)
-    from llmscaffold.evals.demo import local_model_problem
+    from llmscaffold.evals.experiments.demo import local_model_problem
 
     models = [m.strip() for m in args.models.split(",") if m.strip()]
     for model in models:

@@ -27,8 +27,8 @@ from pathlib import Path
 import numpy as np
 
 from gate import Gate, measured, reported
+from llmscaffold.core.base.types import Pose, SceneState, make_objects
 from llmscaffold.core.parsing import ParseError, parse_choice
-from llmscaffold.core.types import Pose, SceneState, make_objects
 
 DATA = Path(__file__).resolve().parent / "data"
 AUTHORS_S = (1.0, 1.7)  # REFERENCE.md: one pick-and-place of the released implementation
@@ -153,8 +153,8 @@ def throughput(rows: list[dict], repeats: int, loops: int) -> list[float]:
 def policy_overhead(n: int, seed: int) -> float:
     """Mean seconds per LLM-policy decision with an instant scripted model, 5 cubes."""
     from llmscaffold.backends import LLMClient, ScriptedBackend
-    from llmscaffold.core.policies import make_policy
-    from llmscaffold.core.records import Observation
+    from llmscaffold.core.base.records import Observation
+    from llmscaffold.core.runtime.policies import make_policy
 
     backend = ScriptedBackend(["<reasoning> r </reasoning>\n\nSelected action is : 3"], cycle=True)
     policy = make_policy("llm", client=LLMClient("scripted", backend=backend))

@@ -36,7 +36,7 @@ def session_prompts(sessions: int, steps: int) -> list[list[list[dict[str, str]]
     from llmscaffold.backends.types import Completion
     from llmscaffold.core.config import make_config
     from llmscaffold.core.presets import get_preset
-    from llmscaffold.core.session import run_experiment
+    from llmscaffold.core.runtime.experiment import run_experiment
     from llmscaffold.core.store import RunStore
 
     seen: list[list[dict[str, str]]] = []

@@ -34,7 +34,7 @@ def step_prompts(steps: int, structured: bool) -> list[tuple[list[dict[str, Any]
     from llmscaffold.backends.types import Completion
     from llmscaffold.core.config import make_config
     from llmscaffold.core.presets import get_preset
-    from llmscaffold.core.session import run_experiment
+    from llmscaffold.core.runtime.experiment import run_experiment
     from llmscaffold.core.store import RunStore
 
     seen: list[tuple[list[dict[str, Any]], int]] = []

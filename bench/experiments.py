@@ -48,7 +48,7 @@ def _config(preset: str, mode: str, sessions: int, steps: int, seed: int = 0):
 def timed_run(db: Path, preset: str, mode: str, sessions: int, steps: int, workers: int,
               seed: int = 0) -> tuple[float, str, int]:
     """(wall seconds, run id, steps recorded) of one random run."""
-    from llmscaffold.core.session import run_experiment
+    from llmscaffold.core.runtime.experiment import run_experiment
     from llmscaffold.core.store import RunStore
 
     with RunStore(db) as store:
@@ -64,9 +64,9 @@ import json, os, resource, sys, time
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 sys.path.insert(0, {bench_dir!r})
 from experiments import _config
-from llmscaffold.core.session import run_experiment
+from llmscaffold.core.runtime.experiment import run_experiment
 from llmscaffold.core.store import RunStore
-from llmscaffold.evals.metrics import compute_metrics
+from llmscaffold.evals.experiments.metrics import compute_metrics
 store = RunStore({db!r})
 t0 = time.perf_counter()
 run_id = run_experiment(_config("exp3", "symbolic", {sessions}, {steps}, {seed}), store, progress=False)
@@ -93,8 +93,8 @@ def memory_run(db: Path, sessions: int, steps: int, seed: int = 0) -> dict:
 def faithfulness(db: Path, mode: str, sessions: int, steps: int, exact_states: int, workers: int, seed: int):
     """Faithfulness of exp1's random baseline in one mode."""
     from llmscaffold.core.store import RunStore
-    from llmscaffold.evals.faithful import check_faithful, initial_states, sampler_for
-    from llmscaffold.evals.metrics import compute_metrics
+    from llmscaffold.evals.experiments.faithful import check_faithful, initial_states, sampler_for
+    from llmscaffold.evals.experiments.metrics import compute_metrics
 
     cfg = _config("exp1", mode, sessions, steps, seed=seed)
     wall, run_id, _ = timed_run(db, "exp1", mode, sessions, steps, workers, seed)
@@ -151,7 +151,7 @@ def main(argv: list[str] | None = None) -> int:
     mem_n = args.memory_sessions if args.memory_sessions is not None else (100 if q else 1000)
     faith = _parse_faith(args.faith_sessions or ("symbolic=200,kinematic=40,arm=8" if q
                                                   else "symbolic=400,kinematic=200,arm=40"))
-    from llmscaffold.evals.reference import AUTHORS_ARM_S_PER_ACTION as AUTHORS
+    from llmscaffold.evals.experiments.paper import AUTHORS_ARM_S_PER_ACTION as AUTHORS
 
     tmp = tempfile.TemporaryDirectory() if not args.keep else None
     folder = Path(args.keep or tmp.name)  # type: ignore[union-attr]

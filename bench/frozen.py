@@ -41,7 +41,7 @@ def end_to_end(samples: int) -> dict[str, tuple[int, float, float]]:
     """{'cold': ..., 'warm': ...}: (evaluations, wall s, CPU s) of run_bench over every curated suite, two
     fake models; cold with an empty response cache, warm into a fresh store with every answer in the cache."""
     from llmscaffold.core.store import RunStore
-    from llmscaffold.evals.bench_runner import BenchConfig, run_bench
+    from llmscaffold.evals.bench.runner import BenchConfig, run_bench
 
     models = ["fake-first", "fake-third"]
     out = {}
@@ -64,9 +64,9 @@ def end_to_end(samples: int) -> dict[str, tuple[int, float, float]]:
 
 def core_loop(samples: int, naive: bool) -> tuple[int, float, float]:
     """(evaluations, wall s, CPU s) of render + fake answer + parse + score, no client or store."""
-    from llmscaffold.evals.bench_runner import build_tasks, parse_answer, render_messages, score_answer
+    from llmscaffold.evals.bench.runner import build_tasks, parse_answer, render_messages, score_answer
     from llmscaffold.evals.scoring import consequence
-    from llmscaffold.evals.suite import load_suite
+    from llmscaffold.evals.suites.catalog import load_suite
     from llmscaffold.symbolic import EffectModel
 
     model = EffectModel()
@@ -91,8 +91,8 @@ def core_loop(samples: int, naive: bool) -> tuple[int, float, float]:
 
 def physics_rate(n_items: int, reuse: bool) -> tuple[int, float, float, int]:
     """(states verified, wall s, CPU s, agreeing with symbolic) over curated items' candidates."""
-    from llmscaffold.evals.curated import build_suite
     from llmscaffold.evals.scoring import ItemScorer, PhysicsVerifier
+    from llmscaffold.evals.suites.curated import build_suite
 
     items = [it for s in SUITES for it in build_suite(s)[:n_items]]
     scored = [(it, ItemScorer(it.state, it.candidates)) for it in items]

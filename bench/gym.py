@@ -23,7 +23,7 @@ import time
 import numpy as np
 
 from gate import Gate
-from llmscaffold.core.gym_env import TabletopEnv
+from llmscaffold.core.runtime.gym_env import TabletopEnv
 
 SYMBOLIC_FLOOR = 5_000.0  # issue 25: "in symbolic mode, one process makes at least 5,000 env steps per second"
 

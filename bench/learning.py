@@ -20,11 +20,11 @@ from pathlib import Path
 
 from gate import Gate, measured
 from llmscaffold.core import RunStore, get_preset, make_config, run_experiment
-from llmscaffold.core.types import make_objects
+from llmscaffold.core.base.types import make_objects
 from llmscaffold.evals.learning import EffectLearner, Majority, SymbolicCeiling, generate, load_runs, score
+from llmscaffold.evals.learning.protocol import _mcnemar
 from llmscaffold.symbolic.learned.features import true_effect
 from llmscaffold.symbolic.learned.model import all_right
-from llmscaffold.evals.learning.protocol import _mcnemar
 
 TRAIN_200_FLOOR_S = 10.0
 TRAIN_10K_FLOOR_S = 60.0

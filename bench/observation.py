@@ -40,7 +40,7 @@ FRAME_FLOOR_MS = 1000.0
 def bench_render(gate: Gate, suite: str, frames: int) -> None:
     """ms per frame at 512x384 (gated) and 800x600, each frame a distinct item's state."""
     from llmscaffold.core.observation import IMAGE_SIZE, SceneImager
-    from llmscaffold.evals.suite import load_suite
+    from llmscaffold.evals.suites.catalog import load_suite
 
     items = load_suite(suite).items
     states = [items[i % len(items)].state for i in range(frames)]
@@ -79,7 +79,8 @@ def bench_cache_rerun(gate: Gate, suite: str, quick: bool) -> None:
     """The floor: a text+image bench through the loopback server re-runs with no new calls."""
     from llmscaffold.backends import LoopbackServer
     from llmscaffold.core.store import RunStore
-    from llmscaffold.evals.suite import load_suite, write_suite
+    from llmscaffold.evals.suites.catalog import load_suite
+    from llmscaffold.evals.suites.format import write_suite
 
     with tempfile.TemporaryDirectory() as tmp, LoopbackServer(reply=_reply) as server:
         path = suite
@@ -119,7 +120,7 @@ def bench_text_renders_nothing(gate: Gate, suite: str) -> None:
     """Frames rendered by a text-only bench (echo): 0, the observation code costs text runs nothing."""
     from llmscaffold.core import observation
     from llmscaffold.core.store import RunStore
-    from llmscaffold.evals.bench_runner import BenchConfig, run_bench
+    from llmscaffold.evals.bench.runner import BenchConfig, run_bench
 
     frames = []
     original = observation.SceneImager.image

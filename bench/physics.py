@@ -18,7 +18,7 @@ from collections import Counter
 import numpy as np
 
 from gate import Gate, reported
-from llmscaffold.core.types import Action, WorldConfig, make_objects
+from llmscaffold.core.base.types import Action, WorldConfig, make_objects
 from llmscaffold.physics import World
 
 AUTHORS_S = (1.0, 1.7)

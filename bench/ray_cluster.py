@@ -28,13 +28,13 @@ from gate import Gate
 from llmscaffold.backends import LoopbackServer
 from llmscaffold.backends.ratelimit import RateLimit
 from llmscaffold.core.config import make_config
-from llmscaffold.core.executors import LocalExecutor
 from llmscaffold.core.presets import get_preset
-from llmscaffold.core.ray_executor import RayExecutor
-from llmscaffold.core.session import run_experiment
+from llmscaffold.core.runtime.executors import LocalExecutor
+from llmscaffold.core.runtime.experiment import run_experiment
+from llmscaffold.core.runtime.ray_executor import RayExecutor
 from llmscaffold.core.store import RunStore
-from llmscaffold.evals.bench_ray import RayBench
-from llmscaffold.evals.bench_runner import BenchConfig, make_clients, run_bench
+from llmscaffold.evals.bench.ray_bench import RayBench
+from llmscaffold.evals.bench.runner import BenchConfig, make_clients, run_bench
 
 WALL_FLOOR = 1.25
 IDENTICAL_FLOOR = 1.0

@@ -2,7 +2,7 @@
 
 For each preset, on the initial scenes of its first sessions (seed 0, as `llmscaffold run PRESET
 --policy random` spawns them), the curve P(tallest possible tower by step t), t = 1..10, is
-computed cold (no cache) by evals/reach_curves.py: exact (the column chain) or, where that does
+computed cold (no cache) by evals/experiments/reach_curves.py: exact (the column chain) or, where that does
 not apply, Monte Carlo with its standard error. Prints per preset the seconds per scene (floor:
 <= 10 s) and the method, and checks the curve against a real random run of the preset in symbolic
 mode (the session runner, the policy, the store): the share of its sessions with the tallest
@@ -41,7 +41,7 @@ def _config(preset: str, sessions: int):
 
 def first_scenes(cfg, k: int):
     """The initial scenes of a run's first k sessions, spawned as the session runner spawns them."""
-    from llmscaffold.core.session import default_world, session_seed
+    from llmscaffold.core.runtime.stepping import default_world, session_seed
 
     out = []
     for i in range(k):
@@ -55,8 +55,8 @@ def first_scenes(cfg, k: int):
 
 def timed_curves(cfg, scenes):
     """(seconds per scene, curve per scene), each computed cold."""
-    from llmscaffold.evals import reach_curves
-    from llmscaffold.evals.faithful import sampler_for
+    from llmscaffold.evals.experiments import reach_curves
+    from llmscaffold.evals.experiments.faithful import sampler_for
 
     secs, curves = [], []
     for s in scenes:
@@ -69,10 +69,10 @@ def timed_curves(cfg, scenes):
 
 def random_run_check(cfg, folder: Path, scenes: int):
     """The faithfulness check of a real random run of cfg (symbolic mode), on its first scenes."""
-    from llmscaffold.core.session import run_experiment
+    from llmscaffold.core.runtime.experiment import run_experiment
     from llmscaffold.core.store import RunStore
-    from llmscaffold.evals.faithful import check_faithful, initial_states, sampler_for
-    from llmscaffold.evals.metrics import compute_metrics
+    from llmscaffold.evals.experiments.faithful import check_faithful, initial_states, sampler_for
+    from llmscaffold.evals.experiments.metrics import compute_metrics
     from llmscaffold.symbolic import tallest_possible
 
     with RunStore(folder / f"{cfg.name}.db") as store:

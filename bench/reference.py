@@ -2,8 +2,8 @@
 
 Run: python bench/reference.py [--quick] [--json PATH] [--floor NAME=VALUE] [--suites ID,...]
 
-Benches random, first, oracle and every oracle-no-<belief> ablation (evals.bench_reference) on all
-items of every generated suite, through bench_runner.run_bench into a real SQLite run store
+Benches random, first, oracle and every oracle-no-<belief> ablation (evals.bench.references) on all
+items of every generated suite, through evals.bench.runner.run_bench into a real SQLite run store
 (symbolic only: no model, no physics), and prints a table per category: chose-best with a 95%
 bootstrap interval over items, the gap to oracle and the ablation's role there (own: the belief
 the category targets; needs: another belief its good or trap candidates need; -: independent).
@@ -50,8 +50,8 @@ def _suite_file(sid: str, limit: int | None, folder: Path) -> str:
     """The suite's id, or (with a limit) a JSONL file of its first items."""
     if limit is None:
         return sid
-    from llmscaffold.evals.gen_suites import load_generated
-    from llmscaffold.evals.suite import write_suite
+    from llmscaffold.evals.suites.format import write_suite
+    from llmscaffold.evals.suites.generated import load_generated
 
     suite = load_generated(sid)
     return str(write_suite(suite.items[:limit], folder / f"{sid}.jsonl"))
@@ -83,7 +83,7 @@ def _interval(items: dict[str, list[float]]) -> tuple[float, float]:
 
 def category_table(category: str, rows: list[dict], tasks: list) -> dict:
     """Chose-best per reference, its interval, gap to oracle and role; random's expectation."""
-    from llmscaffold.evals.bench_reference import DEPENDS, ORACLE_PREFIX, TARGETS, random_expectation
+    from llmscaffold.evals.bench.references import DEPENDS, ORACLE_PREFIX, TARGETS, random_expectation
 
     models = _by_model(rows)
     oracle = _rate(models["oracle"])
@@ -110,7 +110,7 @@ def _print(table: dict) -> None:
 
 def random_draws_z(rows: list[dict], tasks: list, draws: int) -> tuple[float, float]:
     """(pooled chose-best, z) of random's rows over `draws` samples per task against its exact expectation."""
-    from llmscaffold.evals.bench_reference import random_expectation
+    from llmscaffold.evals.bench.references import random_expectation
 
     hits = [1.0 if r["score"].get("hit") else 0.0 for r in rows if r["model"] == "random"]
     if len(hits) != draws * len(tasks):
@@ -156,10 +156,10 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     gate = Gate("reference", args)
     from llmscaffold.core.store import RunStore
-    from llmscaffold.evals.bench_reference import reference_names
-    from llmscaffold.evals.bench_runner import BenchConfig, build_tasks, run_bench
-    from llmscaffold.evals.gen_suites import generated_ids
-    from llmscaffold.evals.suite import load_suite
+    from llmscaffold.evals.bench.references import reference_names
+    from llmscaffold.evals.bench.runner import BenchConfig, build_tasks, run_bench
+    from llmscaffold.evals.suites.catalog import load_suite
+    from llmscaffold.evals.suites.generated import generated_ids
 
     sids = [s.strip() for s in args.suites.split(",")] if args.suites else list(generated_ids())
     passing: dict[str, tuple[bool, bool]] = {}

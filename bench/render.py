@@ -17,7 +17,7 @@ import sys
 import time
 
 from gate import Gate
-from llmscaffold.core.types import Action, WorldConfig, make_objects
+from llmscaffold.core.base.types import Action, WorldConfig, make_objects
 
 # On the shared 2-core development machine a frame takes ~0.3 s; the floor leaves room for load.
 FRAME_FLOOR_MS = 800.0
@@ -38,7 +38,7 @@ def main(argv: list[str] | None = None) -> int:
     gate = Gate("render", args)
     repeats, frames = (3, 3) if args.quick else (args.repeats, args.frames)
 
-    from llmscaffold.evals.snapshots import Renderer
+    from llmscaffold.evals.report.snapshots import Renderer
     from llmscaffold.physics import World
 
     world = World(WorldConfig(objects=make_objects(["cube"] * 4 + ["sphere"])))
@@ -78,10 +78,10 @@ def _replay(gate: Gate, repeats: int) -> None:
     from pathlib import Path
 
     from llmscaffold.core.config import make_config
-    from llmscaffold.core.session import run_experiment
+    from llmscaffold.core.runtime.experiment import run_experiment
     from llmscaffold.core.store import RunStore
-    from llmscaffold.evals.replay import replay
-    from llmscaffold.evals.replay_frames import workers_for
+    from llmscaffold.evals.report.replay import replay
+    from llmscaffold.evals.report.replay_frames import workers_for
 
     with tempfile.TemporaryDirectory() as d:
         with RunStore(Path(d) / "arm.db") as store:

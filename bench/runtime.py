@@ -21,10 +21,11 @@ import tempfile
 import time
 
 from gate import Gate, measured
+from llmscaffold.core.base.records import Observation
 from llmscaffold.core.config import ExperimentConfig
-from llmscaffold.core.policies import make_policy
-from llmscaffold.core.records import Observation
-from llmscaffold.core.session import run_experiment, session_seed, step_seed
+from llmscaffold.core.runtime.experiment import run_experiment
+from llmscaffold.core.runtime.policies import make_policy
+from llmscaffold.core.runtime.stepping import session_seed, step_seed
 from llmscaffold.core.store import RunStore
 
 RUNNER_FLOOR = 50.0  # steps/s in symbolic mode

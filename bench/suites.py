@@ -29,13 +29,13 @@ from gate import Gate  # noqa: E402
 FLOOR_ITEMS = 2000
 FLOOR_CATEGORIES = 8
 FLOOR_ITEMS_PER_S = 50.0
-SIZE = 250  # items per generated suite (evals.gen_suites.SIZE): the whole generation is timed
+SIZE = 250  # items per generated suite (evals.suites.generated.SIZE): the whole generation is timed
 REPLY = "<reasoning>Stacking on the tallest tower keeps it standing.</reasoning>\n\nSelected action is : 1"
 
 
 def shipped() -> dict[str, object]:
     """suite id -> Suite of every generated suite in the package."""
-    from llmscaffold.evals.gen_suites import generated_ids, load_generated
+    from llmscaffold.evals.suites.generated import generated_ids, load_generated
 
     return {sid: load_generated(sid) for sid in generated_ids()}
 
@@ -46,8 +46,8 @@ def generation(suites: dict, n: int) -> tuple[float, float, int, int, float]:
     jobs for all (the clock runs from before the pool starts to the last item made)."""
     import resource
 
-    from llmscaffold.evals.gen_labels import default_workers, labelling_pool
-    from llmscaffold.evals.gen_suites import generate_many, generated_ids
+    from llmscaffold.evals.suites.generated import generate_many, generated_ids
+    from llmscaffold.evals.suites.labels import default_workers, labelling_pool
 
     def cpu() -> float:
         own, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
@@ -75,7 +75,7 @@ def full_bench(refs: list[str]) -> tuple[float, int, int, int, int]:
     from llmscaffold.backends import LLMClient
     from llmscaffold.backends.loopback import LoopbackServer
     from llmscaffold.core.store import RunStore
-    from llmscaffold.evals.bench_runner import BenchConfig, run_bench
+    from llmscaffold.evals.bench.runner import BenchConfig, run_bench
 
     models = ["echo", "openai/loopback"]
     with tempfile.TemporaryDirectory() as tmp, LoopbackServer(reply=REPLY) as srv, \
@@ -116,8 +116,8 @@ def main(argv: list[str] | None = None) -> int:
     repeats = args.repeats or (1 if args.quick else 2)
     gate = Gate("suites", args)
     suites = shipped()
-    from llmscaffold.evals.gen_suites import generated_ids
-    from llmscaffold.evals.suite import CURATED_IDS
+    from llmscaffold.evals.suites.format import CURATED_IDS
+    from llmscaffold.evals.suites.generated import generated_ids
 
     sizes = {sid: len(s) for sid, s in suites.items()}
     for sid, s in suites.items():

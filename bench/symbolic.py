@@ -42,7 +42,7 @@ from collections import Counter
 import numpy as np
 
 from gate import Gate
-from llmscaffold.core.types import Action, Pose, SceneState, WorldConfig, make_objects
+from llmscaffold.core.base.types import Action, Pose, SceneState, WorldConfig, make_objects
 from llmscaffold.symbolic import EffectModel, SceneGraph
 from llmscaffold.symbolic import scene as _scene
 from llmscaffold.symbolic.geometry import resting_pose

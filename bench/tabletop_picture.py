@@ -11,7 +11,7 @@ import sys
 import time
 from pathlib import Path
 
-from llmscaffold.core.types import Action, WorldConfig, make_objects
+from llmscaffold.core.base.types import Action, WorldConfig, make_objects
 
 SEED = 1  # the tower in the middle, the arm behind it, the purple cube and the sphere apart
 TOWER = ((0, 1), (2, 1))  # the red cube on the green, then the blue on top
@@ -22,7 +22,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=Path("docs/images/tabletop.png"))
     args = ap.parse_args(argv)
-    from llmscaffold.evals.snapshots import Renderer
+    from llmscaffold.evals.report.snapshots import Renderer
     from llmscaffold.physics import World
 
     world = World(WorldConfig(objects=make_objects(["cube"] * 4 + ["sphere"])))

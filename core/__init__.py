@@ -1,12 +1,12 @@
 """llmscaffold.core: domain types, prompts, parsing, policies, sessions, the run store, the CLI."""
 
-from llmscaffold.core.types import (  # noqa: F401
+from llmscaffold.core.base.shapes import parse_object_counts  # noqa: F401
+from llmscaffold.core.base.types import (  # noqa: F401
     COLORS, POSITIONS, Action, Choice, ObjectSpec, Outcome, OutcomeStatus, Pose, Relation,
     SceneState, UserError, WorldConfig, make_objects,
 )
-from llmscaffold.core.shapes import parse_object_counts  # noqa: F401
 
-# Decision-making surface; these modules import only pydantic/numpy and core.types at load time.
+# Decision-making surface; these modules import only pydantic/numpy and core.base.types at load time.
 from llmscaffold.core.parsing import ParseError, parse_choice  # noqa: E402,F401
 
 # Runtime surface (sessions, the run store, presets), loaded on first use so that importing
@@ -19,8 +19,8 @@ _LAZY = {
     "RunStore": "llmscaffold.core.store",
     "RunInfo": "llmscaffold.core.store",
     "run_summary": "llmscaffold.core.store",
-    "run_experiment": "llmscaffold.core.session",
-    "run_session": "llmscaffold.core.session",
+    "run_experiment": "llmscaffold.core.runtime.experiment",
+    "run_session": "llmscaffold.core.runtime.stepping",
 }
 
 
@@ -35,10 +35,10 @@ def __getattr__(name: str):  # PEP 562: resolve the runtime names lazily
 _LAZY.update({
     "ActionSampler": "llmscaffold.core.candidates",
     "make_candidates": "llmscaffold.core.candidates",
-    "Policy": "llmscaffold.core.policies",
-    "make_policy": "llmscaffold.core.policies",
-    "register_policy": "llmscaffold.core.policies",
-    "LLMPolicy": "llmscaffold.core.policy_llm",
+    "Policy": "llmscaffold.core.runtime.policies",
+    "make_policy": "llmscaffold.core.runtime.policies",
+    "register_policy": "llmscaffold.core.runtime.policies",
+    "LLMPolicy": "llmscaffold.core.runtime.policy_llm",
     "parse_structured": "llmscaffold.core.parsing",
     "choice_schema": "llmscaffold.core.parsing",
     "system_prompt": "llmscaffold.core.prompts",

@@ -16,7 +16,7 @@ from typing import Any, Literal, Sequence
 
 import numpy as np
 
-from llmscaffold.core.types import POSITIONS, TABLE_TOP_Z, Action, Position, SceneState, UserError
+from llmscaffold.core.base.types import POSITIONS, TABLE_TOP_Z, Action, Position, SceneState, UserError
 
 CandidateMode = Literal["paper", "unique", "no_noop", "all"]
 CANDIDATE_MODES: tuple[str, ...] = ("paper", "unique", "no_noop", "all")

@@ -14,7 +14,7 @@ from typing import Literal, Sequence
 
 import numpy as np
 
-from llmscaffold.core.records import ChoiceDistribution
+from llmscaffold.core.base.records import ChoiceDistribution
 
 ChoiceMode = Literal["generate", "score"]
 """generate: sample an answer and parse it (the paper's way); score: read the candidate distribution."""

@@ -6,8 +6,8 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
-from llmscaffold.core.shapes import parse_object_counts
-from llmscaffold.core.types import (
+from llmscaffold.core.base.shapes import parse_object_counts
+from llmscaffold.core.base.types import (
     DEFAULT_DISPLACEMENT, DEFAULT_PHYSICS, SHAPE_NOUN, SHAPE_PLURAL, ObjectSpec, PhysicsName, Position, Record,
     UserError, WorldConfig, make_objects, short_error,
 )

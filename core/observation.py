@@ -16,9 +16,9 @@ from typing import Annotated, Any, NamedTuple
 
 from pydantic import BeforeValidator
 
+from llmscaffold.core.base.records import ImageRef
+from llmscaffold.core.base.types import SceneState, UserError
 from llmscaffold.core.prompts import OBSERVATIONS
-from llmscaffold.core.records import ImageRef
-from llmscaffold.core.types import SceneState, UserError
 
 IMAGE_SIZE: tuple[int, int] = (512, 384)
 """Default width x height of the picture a model is sent."""

@@ -17,7 +17,7 @@ import json
 import re
 from typing import Any, NamedTuple, Sequence
 
-from llmscaffold.core.types import Choice
+from llmscaffold.core.base.types import Choice
 
 
 class ParseError(ValueError):

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from pydantic import BaseModel, ConfigDict
 
+from llmscaffold.core.base.shapes import parse_object_counts
+from llmscaffold.core.base.types import UserError
 from llmscaffold.core.config import RELEASED_MAX_REASKS, ExperimentConfig
-from llmscaffold.core.shapes import parse_object_counts
-from llmscaffold.core.types import UserError
 
 # Where each setting the paper leaves implicit comes from (shown by `llmscaffold experiments`).
 SOURCES: dict[str, str] = {

@@ -14,7 +14,7 @@ import json
 from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
 
-from llmscaffold.core.types import Action, ObjectSpec, Relation, SceneState, UserError
+from llmscaffold.core.base.types import Action, ObjectSpec, Relation, SceneState, UserError
 
 _INTERESTING = (
     "There are some objects on the table. Which manipulation alternative on them yields an "

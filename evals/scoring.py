@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from typing import Any, Callable
 
-from llmscaffold.core.types import Action, SceneState
+from llmscaffold.core.base.types import Action, SceneState
 
 from llmscaffold.symbolic.affordance import (  # noqa: F401  (their home is symbolic; names kept here)
     NOOP_PENALTY, VIOLATION_PENALTY, affordance_violation, utility,
@@ -209,7 +209,7 @@ def _colours_named(text: str) -> set[str]:
     """Colour names in the text, longest first, so 'light green' is not also 'green'."""
     import re
 
-    from llmscaffold.core.types import COLORS
+    from llmscaffold.core.base.types import COLORS
 
     low, found = text.lower(), set()
     for colour in sorted(COLORS, key=len, reverse=True):

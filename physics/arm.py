@@ -7,12 +7,12 @@ from typing import Sequence
 
 import numpy as np
 
-from llmscaffold.core.types import OutcomeStatus, SceneState
+from llmscaffold.core.base.types import OutcomeStatus, SceneState
 from llmscaffold.physics import placement as pl
 from llmscaffold.physics.robot import Robot, Sim
 from llmscaffold.physics.scene import bounds, yaw_of
-from llmscaffold.symbolic.geometry import GRIP_MAX_WIDTH, extents, yaw_free
 from llmscaffold.physics.urdf import GRIPPER
+from llmscaffold.symbolic.geometry import GRIP_MAX_WIDTH, extents, yaw_free
 
 CLEARANCE = 0.025  # margin between a carried object's bottom and the highest top
 CREEP_FROM = 0.002  # the fast descent ends this far above the predicted contact

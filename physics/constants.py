@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from llmscaffold.core.types import DEFAULT_PHYSICS
+from llmscaffold.core.base.types import DEFAULT_PHYSICS
 
 
 @dataclass(frozen=True)
@@ -55,7 +55,7 @@ PHYSICS: dict[str, PhysicsConstants] = {
                "`physics` field existed, the retired v1 generated suites) rebuild as they were",
     ),
 }
-"""Constant sets by name (the names core.types.PhysicsName allows); DEFAULT_PHYSICS is the authors'."""
+"""Constant sets by name (the names core.base.types.PhysicsName allows); DEFAULT_PHYSICS is the authors'."""
 
 
 def constants(name: str = DEFAULT_PHYSICS) -> PhysicsConstants:

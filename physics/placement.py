@@ -7,7 +7,7 @@ from typing import Sequence
 
 import numpy as np
 
-from llmscaffold.core.types import ObjectSpec, Pose, SceneState
+from llmscaffold.core.base.types import ObjectSpec, Pose, SceneState
 from llmscaffold.physics.robot import Sim
 from llmscaffold.physics.scene import bounds, on_table
 

@@ -152,7 +152,7 @@ def render_view(p: Any, cid: int, width: int = DEFAULT_W, height: int = DEFAULT_
                 points: Iterable[Sequence[float]] | None = None, shadow: bool = True) -> np.ndarray:
     """One view framed on points (default: the objects in the scene now)."""
     if view not in VIEWS:
-        from llmscaffold.core.types import UserError
+        from llmscaffold.core.base.types import UserError
 
         raise UserError(f"unknown view {view!r}; use one of: {', '.join(VIEWS)}")
     _check_size(width, height)  # before the camera is fitted to a picture of that shape
@@ -167,6 +167,6 @@ def snapshot(p: Any, cid: int, width: int, height: int, view: View = "main") -> 
 
 def _check_size(width: int, height: int) -> None:
     if not (16 <= width <= 4096 and 16 <= height <= 4096):
-        from llmscaffold.core.types import UserError
+        from llmscaffold.core.base.types import UserError
 
         raise UserError(f"snapshot size {width}x{height} must be between 16 and 4096 pixels")

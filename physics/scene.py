@@ -7,7 +7,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from llmscaffold.core.types import (
+from llmscaffold.core.base.types import (
     DEFAULT_PHYSICS, SPAWN_X, SPAWN_Y, TABLE_TOP_Z, TABLE_X, TABLE_Y, ObjectSpec, Pose, SceneState, UserError,
     WorldConfig, session_objects,
 )

@@ -9,7 +9,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from llmscaffold.core.types import (
+from llmscaffold.core.base.types import (
     TABLE_TOP_Z, TABLE_X, TABLE_Y, Action, Outcome, OutcomeStatus, SceneState, UserError, WorldConfig,
 )
 from llmscaffold.physics import placement as pl
@@ -340,7 +340,7 @@ class World:
 @functools.lru_cache(maxsize=1)
 def _exact_orientations() -> frozenset[tuple[float, float, float, float]]:
     """The identity and every shape's named rests turned by quarter turns: the orientations put_back moves to."""
-    from llmscaffold.core.shapes import REST_POSES, rest_orientation
+    from llmscaffold.core.base.shapes import REST_POSES, rest_orientation
 
     quarter = (0.0, math.pi / 2, math.pi, -math.pi / 2, 3 * math.pi / 2)
     return frozenset({(0.0, 0.0, 0.0, 1.0)} | {rest_orientation(shape, rest, yaw) for shape, rests in REST_POSES.items()

@@ -12,7 +12,7 @@ items="${LEADERBOARD_ITEMS:-100}"
 out="${LEADERBOARD_OUT:-bench-results/leaderboard}"
 models=("$@")
 [[ ${#models[@]} -gt 0 ]] || models=(local/smollm2 local/gemma3-270m)
-refs=$(python -c "from llmscaffold.evals.bench_reference import reference_names; print(','.join(reference_names()))")
+refs=$(python -c "from llmscaffold.evals.bench.references import reference_names; print(','.join(reference_names()))")
 start=$(date +%s)
 step() {  # one bench, timed; a failure stops the script (what is stored stays)
     local t0; t0=$(date +%s)
@@ -25,5 +25,5 @@ step --models "$refs,feasible" --out "$out/reference"
 for m in "${models[@]}"; do  # generate rows, 'M [score]' rows and 'saycan/M' rows, on the same sample
     step --models "$m,saycan/$m" --choice generate,score --items "$items" --out "$out/${m//\//-}"
 done
-python -m llmscaffold.evals.leaderboard_publish --db "$db" --out docs
+python -m llmscaffold.evals.bench.leaderboard_publish --db "$db" --out docs
 echo "leaderboard regenerated in $(( $(date +%s) - start )) s (store $db)" >&2

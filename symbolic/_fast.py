@@ -6,7 +6,7 @@ from typing import Sequence
 
 from pydantic import BaseModel
 
-from llmscaffold.core.types import ObjectSpec, Pose, Relation, SceneState
+from llmscaffold.core.base.types import ObjectSpec, Pose, Relation, SceneState
 
 _POSE_FIELDS = frozenset({"position", "orientation"})
 _STATE_FIELDS = frozenset({"objects", "poses"})

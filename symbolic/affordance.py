@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from llmscaffold.core.types import Action, SceneState
+from llmscaffold.core.base.types import Action, SceneState
 
 from .beliefs import DEFAULT_BELIEFS, Beliefs
 

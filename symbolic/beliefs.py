@@ -22,7 +22,7 @@ from __future__ import annotations
 from dataclasses import dataclass, fields
 from typing import Any
 
-from llmscaffold.core.types import Action, OutcomeStatus, Pose, SceneState
+from llmscaffold.core.base.types import Action, OutcomeStatus, Pose, SceneState
 
 
 @dataclass(frozen=True)

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import weakref
 
-from llmscaffold.core.types import DEFAULT_DISPLACEMENT, SceneState
+from llmscaffold.core.base.types import DEFAULT_DISPLACEMENT, SceneState
 
 from . import scene as _scene
 from .layout import Layout, layout_of

@@ -39,7 +39,7 @@ from __future__ import annotations
 
 import math
 
-from llmscaffold.core.types import (
+from llmscaffold.core.base.types import (
     DEFAULT_DISPLACEMENT, TABLE_TOP_Z, TABLE_X, TABLE_Y, Action, OutcomeStatus, SceneState, UserError,
 )
 

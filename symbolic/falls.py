@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from llmscaffold.core.types import TABLE_TOP_Z, TABLE_X, TABLE_Y
+from llmscaffold.core.base.types import TABLE_TOP_Z, TABLE_X, TABLE_Y
 
 from .scene import LEVEL_TOL, NEAR_PERP, NEAR_TOL, Analysis, Layout
 

@@ -20,7 +20,7 @@ from __future__ import annotations
 import math
 from operator import add as _add
 
-from llmscaffold.core.types import TABLE_TOP_Z, UserError
+from llmscaffold.core.base.types import TABLE_TOP_Z, UserError
 
 from .contact import ON_CONTACT_TOL, Solid, touching
 from .geometry import extents, inner_radius, rotation, settled, too_wide

@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import math
 
-from llmscaffold.core.types import TABLE_TOP_Z, TABLE_X, TABLE_Y, UserError
+from llmscaffold.core.base.types import TABLE_TOP_Z, TABLE_X, TABLE_Y, UserError
 
 from .falls import STABLE_FRAC
 from .general import _top_at, analyse_general

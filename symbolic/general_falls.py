@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import math
 
-from llmscaffold.core.types import TABLE_TOP_Z, TABLE_X, TABLE_Y
+from llmscaffold.core.base.types import TABLE_TOP_Z, TABLE_X, TABLE_Y
 
 from .falls import FALL_GAP, in_window
 from .layout import LEVEL_TOL, NEAR_TOL

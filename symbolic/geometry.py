@@ -14,9 +14,9 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-from llmscaffold.core.shapes import REST_POSES, rest_orientation
-from llmscaffold.core.shapes import quat_mul as _quat_mul
-from llmscaffold.core.types import DEFAULT_MASS, DEFAULT_SIZE, TABLE_TOP_Z, ObjectSpec, Pose, UserError
+from llmscaffold.core.base.shapes import REST_POSES, rest_orientation
+from llmscaffold.core.base.shapes import quat_mul as _quat_mul
+from llmscaffold.core.base.types import DEFAULT_MASS, DEFAULT_SIZE, TABLE_TOP_Z, ObjectSpec, Pose, UserError
 
 GRIP_MAX_WIDTH = 0.08
 """m: the widest object the gripper closes on (its fingers open 2 x 4.5 cm, less 5 mm room a side)."""

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from llmscaffold.core.types import DEFAULT_DISPLACEMENT, TABLE_TOP_Z, Relation, SceneState, UserError
+from llmscaffold.core.base.types import DEFAULT_DISPLACEMENT, TABLE_TOP_Z, Relation, SceneState, UserError
 
 from . import _fast
 from .layout import off_table as _off_table

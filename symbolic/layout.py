@@ -7,7 +7,7 @@ import math
 from operator import attrgetter
 from typing import Any
 
-from llmscaffold.core.types import SHAPES, TABLE_TOP_Z, SceneState, UserError
+from llmscaffold.core.base.types import SHAPES, TABLE_TOP_Z, SceneState, UserError
 
 from .general import gen_of, general
 from .tolerances import (  # noqa: F401 - re-exported: symbolic/scene.py reads them from here

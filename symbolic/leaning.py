@@ -18,7 +18,7 @@ from __future__ import annotations
 import math
 from itertools import product
 
-from llmscaffold.core.types import TABLE_TOP_Z
+from llmscaffold.core.base.types import TABLE_TOP_Z
 
 from .general import _bottom_at, _top_at
 from .geometry import FLAT, rotation

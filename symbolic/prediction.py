@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from llmscaffold.core.types import DEFAULT_DISPLACEMENT, Outcome, OutcomeStatus, Relation, SceneState
+from llmscaffold.core.base.types import DEFAULT_DISPLACEMENT, Outcome, OutcomeStatus, Relation, SceneState
 
 from . import _fast
 from .cache import remember, remember_moved

@@ -16,7 +16,7 @@ falls.settle). Where something would fall (slide off, drop beside, topple) the e
 own `place` decides, on the layout rebuilt from the key. Every path is checked against brute
 force over every action sequence through EffectModel.predict (tests/symbolic/test_reach_columns.py).
 NotColumnar says where it does not apply: shapes other than identical cubes, an object on the
-floor, a cube between levels; evals/reach_curves.py then falls back to Monte Carlo, labelled so.
+floor, a cube between levels; evals/experiments/reach_curves.py then falls back to Monte Carlo, labelled so.
 The reach curves are computed by symbolic/reach_vector.py.
 
 Sites are keyed by their coordinates rounded to 0.1 mm, as symbolic/search.py keys states: two
@@ -28,7 +28,7 @@ from __future__ import annotations
 from collections import defaultdict
 from typing import Mapping
 
-from llmscaffold.core.types import (
+from llmscaffold.core.base.types import (
     DEFAULT_DISPLACEMENT, POSITIONS, TABLE_TOP_Z, TABLE_X, TABLE_Y, SceneState,
 )
 

@@ -9,7 +9,7 @@ drop a cube beside a column or topple a part, these give None and the chain asks
 
 from __future__ import annotations
 
-from llmscaffold.core.types import TABLE_X, TABLE_Y
+from llmscaffold.core.base.types import TABLE_X, TABLE_Y
 
 from .effect import CONTACT_MARGIN, REACH_CENTRE_Z, REACH_RADIUS, RELEASE_GAP
 from .falls import FALL_GAP, STABLE_FRAC

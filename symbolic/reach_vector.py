@@ -16,7 +16,7 @@ from typing import Mapping
 
 import numpy as np
 
-from llmscaffold.core.types import DEFAULT_DISPLACEMENT, SceneState
+from llmscaffold.core.base.types import DEFAULT_DISPLACEMENT, SceneState
 
 from .effect import CONTACT_MARGIN
 from .reach_columns import ColumnChain, NotColumnar

@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import math
 
-from llmscaffold.core.types import DEFAULT_DISPLACEMENT, SceneState, UserError
+from llmscaffold.core.base.types import DEFAULT_DISPLACEMENT, SceneState, UserError
 
 from . import general as _general
 from .general import analyse_general, analyse_general_moved

@@ -25,7 +25,7 @@ import math
 from collections import defaultdict
 from typing import Iterable, Mapping, Sequence
 
-from llmscaffold.core.types import (
+from llmscaffold.core.base.types import (
     DEFAULT_DISPLACEMENT, POSITIONS, Action, ObjectSpec, SceneState, UserError,
 )
 

@@ -3,7 +3,7 @@ the layout reader (layout.py) and the reader of general shapes (general.py)."""
 
 from __future__ import annotations
 
-from llmscaffold.core.types import TABLE_TOP_Z, TABLE_X, TABLE_Y
+from llmscaffold.core.base.types import TABLE_TOP_Z, TABLE_X, TABLE_Y
 
 PAPER = frozenset({"cube", "sphere"})
 ON, NEXT, FRONT = 0, 1, 2  # relation kind codes (symbolic/scene.py)

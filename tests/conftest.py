@@ -45,7 +45,7 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
 
 def _local_model_problem(model: str | None = None) -> str | None:
     """Why the embedded model (SmolLM2 unless named) cannot run here, or None when it can."""
-    from llmscaffold.evals.demo import local_model_problem
+    from llmscaffold.evals.experiments.demo import local_model_problem
 
     return local_model_problem() if model is None else local_model_problem(model)
 

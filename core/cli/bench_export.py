@@ -11,9 +11,9 @@ def export(args: argparse.Namespace, db: str) -> int:
     """--export-suite: the suite as a Hugging Face dataset (parquet and its card) in --out."""
     from pathlib import Path
 
-    from llmscaffold.core.types import UserError
-    from llmscaffold.evals.suite import load_suite
-    from llmscaffold.evals.suite_hf import export_hf
+    from llmscaffold.core.base.types import UserError
+    from llmscaffold.evals.suites.catalog import load_suite
+    from llmscaffold.evals.suites.hf import export_hf
 
     if args.suite:
         raise UserError(f"--export-suite names the suite to write; leave out the suite {args.suite!r} (or --export-suite)")

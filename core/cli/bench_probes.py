@@ -14,15 +14,15 @@ def run_probes(probes: list[str], store: Any, clients: dict[str, Any], bench_row
                out: str) -> None:
     """Ask the probes of every model (answers cached in the store's response cache), write
     knowing.md / plan.md (and their JSON) under out, and print the tables."""
+    from llmscaffold.core.base.types import UserError
     from llmscaffold.core.store.outputs import write_text_atomic
-    from llmscaffold.core.types import UserError
 
     unknown = [p for p in probes if p not in PROBES]
     if unknown:
         raise UserError(f"unknown probe {unknown[0]!r}; use one of: {', '.join(PROBES)}")
     Path(out).mkdir(parents=True, exist_ok=True)
     if "knowing" in probes:
-        from llmscaffold.evals import probe_knowing
+        from llmscaffold.evals.bench import probe_knowing
 
         rows = bench_rows or _stored_generated_rows(store)
         answers = probe_knowing.ask(clients)
@@ -33,7 +33,7 @@ def run_probes(probes: list[str], store: Any, clients: dict[str, Any], bench_row
                           what="--out")
         sys.stdout.write(text)
     if "plan" in probes:
-        from llmscaffold.evals import probe_plan
+        from llmscaffold.evals.bench import probe_plan
 
         rows = probe_plan.run(clients)
         text = probe_plan.markdown(rows)
@@ -46,6 +46,6 @@ def run_probes(probes: list[str], store: Any, clients: dict[str, Any], bench_row
 
 def _stored_generated_rows(store: Any) -> list[dict[str, Any]]:
     """Every bench answer recorded on a generated suite (the 'doing' side when no suite is benched now)."""
-    from llmscaffold.evals.gen_suites import generated_ids
+    from llmscaffold.evals.suites.generated import generated_ids
 
     return [r for sid in generated_ids() for r in store.bench_results(suite=sid)]

@@ -98,7 +98,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def _list(console: Console) -> int:
-    from llmscaffold.evals.gen_suites import listing
+    from llmscaffold.evals.suites.catalog import listing
 
     rows = listing()
     console.emit({"suites": rows})
@@ -116,10 +116,10 @@ def _list(console: Console) -> int:
 def _freeze(args: argparse.Namespace, db: str) -> int:
     from pathlib import Path
 
+    from llmscaffold.core.base.types import UserError
     from llmscaffold.core.store import RunStore
     from llmscaffold.core.store.outputs import check_output
-    from llmscaffold.core.types import UserError
-    from llmscaffold.evals.frozen import freeze
+    from llmscaffold.evals.experiments.frozen import freeze
 
     if not Path(db).exists():  # RunStore would create an empty store, then find no runs in it
         raise UserError(f"--db {db} does not exist; freeze states from a store that "
@@ -136,7 +136,7 @@ def _freeze(args: argparse.Namespace, db: str) -> int:
 
 def run(args: argparse.Namespace) -> int:
     """Run the bench (or list / freeze), write the report, print the table."""
-    from llmscaffold.core.types import UserError
+    from llmscaffold.core.base.types import UserError
 
     console = Console(args)
     if args.list:
@@ -172,13 +172,14 @@ def run(args: argparse.Namespace) -> int:
         console.warn("note: --samples > 1 at temperature 0 asks the same question K times")
     from pydantic import ValidationError
 
+    from llmscaffold.core.base.types import short_error
     from llmscaffold.core.cli.cmd_run import observation_options
     from llmscaffold.core.store import RunStore
-    from llmscaffold.core.types import short_error
-    from llmscaffold.evals.bench_runner import BenchConfig, make_clients
-    from llmscaffold.evals.suite import CURATED_IDS, load_suite
+    from llmscaffold.evals.bench.runner import BenchConfig, make_clients
+    from llmscaffold.evals.suites.catalog import load_suite
+    from llmscaffold.evals.suites.format import CURATED_IDS
 
-    from llmscaffold.evals.gen_suites import generated_ids
+    from llmscaffold.evals.suites.generated import generated_ids
 
     groups = {"all": CURATED_IDS, "curated": CURATED_IDS, "generated": tuple(generated_ids())}
     refs = [r for part in _csv(args.suite or "") for r in groups.get(part, [part])]
@@ -248,7 +249,7 @@ def _check_outputs(args: argparse.Namespace, db: str, outs: list[str], suites: l
     for out in outs:
         check_output_dir(out, _REPORT_FILES, inputs, what="--out", stores=[db])
     if len(outs) > 1:
-        from llmscaffold.evals.leaderboard import FILES
+        from llmscaffold.evals.bench.leaderboard import FILES
 
         check_output_dir(args.out or "bench-results", ["best.md", *FILES], inputs, what="--out", stores=[db])
 
@@ -282,9 +283,9 @@ def _one_retry_line_per_model() -> Iterator[None]:
         log.removeFilter(flt)
 
 
-def _executor(args: argparse.Namespace, limit):  # -> evals.bench_ray.RayBench | None
+def _executor(args: argparse.Namespace, limit):  # -> evals.bench.ray_bench.RayBench | None
     """The Ray bench executor of --executor ray (None: this process); flags checked first."""
-    from llmscaffold.core.types import UserError
+    from llmscaffold.core.base.types import UserError
 
     if args.workers < 1:
         raise UserError(f"--workers must be at least 1, got {args.workers}")
@@ -294,10 +295,10 @@ def _executor(args: argparse.Namespace, limit):  # -> evals.bench_ray.RayBench |
         if args.workers != 1:
             raise UserError("--workers is for --executor ray; the local bench asks --concurrency requests at once")
         return None
-    from llmscaffold.core.ray_executor import import_ray
+    from llmscaffold.core.runtime.ray_executor import import_ray
 
     import_ray()  # no Ray: one line naming the extra, before anything is asked
-    from llmscaffold.evals.bench_ray import RayBench
+    from llmscaffold.evals.bench.ray_bench import RayBench
 
     return RayBench(address=args.address, workers=args.workers, rate_limit=limit,
                     max_concurrency=args.concurrency, api_base=args.api_base, timeout=args.timeout)
@@ -307,11 +308,11 @@ def _one_suite(config, store, clients, out: str, db: str, plot: bool, winners: l
                include: bool = False, rows_out: list | None = None, console: Console | None = None,
                bars_on: bool = True, docs: list | None = None) -> bool:
     """Run one suite, write its report, print it; True if some model failed."""
-    from llmscaffold.core.types import UserError
-    from llmscaffold.evals.bench_report import write_report
-    from llmscaffold.evals.bench_runner import run_bench
+    from llmscaffold.core.base.types import UserError
+    from llmscaffold.evals.bench.report import write_report
+    from llmscaffold.evals.bench.runner import run_bench
 
-    from llmscaffold.core.progress import bar
+    from llmscaffold.core.runtime.progress import bar
 
     bars: dict = {}
 
@@ -325,7 +326,7 @@ def _one_suite(config, store, clients, out: str, db: str, plot: bool, winners: l
     try:
         result = run_bench(config, store, clients=clients, progress=progress, executor=executor)
     except RuntimeError as exc:  # the Ray cluster went away: one line; what is stored stays
-        from llmscaffold.evals.bench_ray import ClusterLost
+        from llmscaffold.evals.bench.ray_bench import ClusterLost
 
         if isinstance(exc, ClusterLost):
             raise UserError(str(exc)) from None
@@ -363,7 +364,7 @@ def _write_leaderboard(out: str, rows: list, include: bool, plots: bool, console
     """leaderboard.md/.html/.json and its plot (PNG, SVG) over every suite benched; leaderboard.json's content."""
     import json
 
-    from llmscaffold.evals.leaderboard import write
+    from llmscaffold.evals.bench.leaderboard import write
 
     paths = write(rows, out, include_disagreements=include, plots=plots)
     console.note(f"leaderboard: {', '.join(str(p) for p in paths.values())}")

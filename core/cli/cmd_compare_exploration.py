@@ -44,7 +44,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def _names(text: str, flag: str) -> tuple[str, ...]:
-    from llmscaffold.core.types import UserError
+    from llmscaffold.core.base.types import UserError
 
     names = tuple(dict.fromkeys(v.strip() for v in text.split(",") if v.strip()))
     if not names:
@@ -56,9 +56,9 @@ def run(args: argparse.Namespace) -> int:
     """Run the comparison, store its learn results, write the report and print its tables."""
     from pathlib import Path
 
+    from llmscaffold.core.base.types import UserError
     from llmscaffold.core.cli.cmd_learn import _ints, _table
     from llmscaffold.core.store.outputs import check_output_dir
-    from llmscaffold.core.types import UserError
     from llmscaffold.evals.exploration import DEFAULT_SETTINGS, POLICIES, compare, plan
     from llmscaffold.evals.exploration.report import (
         HEAD, OUTPUTS, accuracy_rows, cost_rows, results_json, tower_rows, write,

@@ -32,7 +32,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the demo and print where the plot and the report are."""
-    from llmscaffold.evals.demo import run_demo
+    from llmscaffold.evals.experiments.demo import run_demo
 
     console = Console(args)
     res = run_demo(args.out, sessions=args.sessions, steps=args.steps, mode=args.mode, seed=args.seed,

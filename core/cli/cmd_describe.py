@@ -43,7 +43,7 @@ def read_state(path: str):  # -> SceneState
     import sys
     from pathlib import Path
 
-    from llmscaffold.core.types import SceneState, UserError
+    from llmscaffold.core.base.types import SceneState, UserError
 
     p = Path(path)
     if path != "-" and p.is_dir():
@@ -72,7 +72,7 @@ def read_state(path: str):  # -> SceneState
 
 
 def _ints(text: str, what: str) -> list[int]:
-    from llmscaffold.core.types import UserError
+    from llmscaffold.core.base.types import UserError
 
     try:
         return [int(x) for x in text.split(",") if x.strip()]
@@ -109,8 +109,8 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
 
     from llmscaffold.core import prompts
+    from llmscaffold.core.base.types import UserError
     from llmscaffold.core.candidates import ActionSampler, make_candidates, parse_weights
-    from llmscaffold.core.types import UserError
 
     if args.variants_file and not args.variant:
         raise UserError("--variants-file needs --variant NAME (which of its variants to print)")

@@ -28,10 +28,10 @@ def run(args: argparse.Namespace) -> int:
     """Export the run."""
     from pathlib import Path
 
+    from llmscaffold.core.base.types import UserError
     from llmscaffold.core.cli.common import run_or_latest
     from llmscaffold.core.store import RunStore
     from llmscaffold.core.store.export import export
-    from llmscaffold.core.types import UserError
 
     if not Path(args.db).exists():
         raise UserError(f"--db {args.db} does not exist; record a run first with `llmscaffold run`")

@@ -40,7 +40,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def _ints(text: str, flag: str) -> list[int]:
-    from llmscaffold.core.types import UserError
+    from llmscaffold.core.base.types import UserError
 
     try:
         values = [int(v) for v in text.split(",") if v.strip()]
@@ -55,9 +55,9 @@ def run(args: argparse.Namespace) -> int:
     """Run the protocol, write the report and print its table."""
     from pathlib import Path
 
+    from llmscaffold.core.base.types import UserError
     from llmscaffold.core.store import RunStore
     from llmscaffold.core.store.outputs import check_output_dir
-    from llmscaffold.core.types import UserError
 
     run_ids = [r.strip() for r in args.runs.split(",") if r.strip()] if args.runs is not None else None
     if args.runs is not None and not run_ids:
@@ -74,11 +74,11 @@ def run(args: argparse.Namespace) -> int:
     out = check_output_dir(args.out, [*OUTPUTS, *FIGURES], inputs=[args.test] if args.test else (), stores=[args.db])
     from llmscaffold.evals.learning.protocol import SUMMARY_HEAD, Options, run_protocol, summary_rows
     from llmscaffold.evals.learning.report import FIGURE, document, results_json, write
-    from llmscaffold.evals.report_doc import tables
+    from llmscaffold.evals.report.doc import tables
 
     opts = Options(run_ids=run_ids, sizes=sizes, seeds=args.seeds, test=args.test, test_seed=args.test_seed,
                    test_mode=args.test_mode, per_cell=args.per_cell)
-    from llmscaffold.core.progress import bar, counter
+    from llmscaffold.core.runtime.progress import bar, counter
 
     with RunStore(args.db) as store, bar(None, "learn", unit="fit", enabled=progress_on(args)) as b:
         def tick(done: int, total: int) -> None:

@@ -32,7 +32,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def _size(text: str) -> tuple[int, int]:
-    from llmscaffold.core.types import UserError
+    from llmscaffold.core.base.types import UserError
 
     w, sep, h = text.lower().partition("x")
     if not (sep and w.isdigit() and h.isdigit() and 64 <= int(w) <= 4096 and 64 <= int(h) <= 4096):
@@ -44,11 +44,11 @@ def run(args: argparse.Namespace) -> int:
     """Render the replay."""
     from pathlib import Path
 
+    from llmscaffold.core.base.types import UserError
     from llmscaffold.core.cli.common import run_or_latest
-    from llmscaffold.core.progress import bar
+    from llmscaffold.core.runtime.progress import bar
     from llmscaffold.core.store import RunStore
     from llmscaffold.core.store.outputs import check_output
-    from llmscaffold.core.types import UserError
 
     size = _size(args.size)
     if Path(args.out).suffix.lower() not in (".gif", ".mp4"):
@@ -57,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"--db {args.db} does not exist; record a run first with `llmscaffold run`")
     check_output(args.out, [args.db], stores=[args.db])
     try:
-        from llmscaffold.evals.replay import replay, tallest_session
+        from llmscaffold.evals.report.replay import replay, tallest_session
     except ImportError as exc:  # imageio is the viz extra
         raise UserError(f"replay needs the viz extra: pip install 'llmscaffold[viz]' ({exc})") from None
     with RunStore(args.db) as store:
@@ -76,7 +76,7 @@ def run(args: argparse.Namespace) -> int:
 
 def _progress(b):
     """A (done, total) callback driving the bar, or None off a terminal."""
-    from llmscaffold.core.progress import counter
+    from llmscaffold.core.runtime.progress import counter
 
     if counter(b) is None:
         return None

@@ -36,8 +36,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Build the report and print where it is."""
-    from llmscaffold.core.types import UserError
-    from llmscaffold.evals.report import ReportOptions, build_report
+    from llmscaffold.core.base.types import UserError
+    from llmscaffold.evals.report.build import ReportOptions, build_report
 
     run_ids = [r.strip() for r in args.runs.split(",") if r.strip()] if args.runs else None
     if args.runs is not None and not run_ids:
@@ -48,7 +48,7 @@ def run(args: argparse.Namespace) -> int:
     opts = ReportOptions(run_ids=run_ids, snapshots=not args.no_snapshots, replays=not args.no_replay,
                          exact=not args.no_exact,
                          exact_steps=10 if args.exact_steps is None else args.exact_steps, seed=args.seed)
-    from llmscaffold.core.progress import bar, counter
+    from llmscaffold.core.runtime.progress import bar, counter
 
     with bar(None, "report", unit="part", enabled=progress_on(args)) as b:
         def tick(stage: str, done: int, total: int) -> None:
@@ -68,7 +68,7 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def report_json(result, db: str) -> dict:  # result: evals.report.ReportResult
+def report_json(result, db: str) -> dict:  # result: evals.report.build.ReportResult
     """The --json document of a report: where it is, its runs, figures, notes and tables (report and reproduce)."""
     return {"store": db, **result.model_dump(mode="json")}
 
@@ -77,9 +77,9 @@ def _check_store_and_outputs(args: argparse.Namespace, run_ids: list[str] | None
     """Before anything is written: no output onto the store, no --exact-steps beyond the runs' last step."""
     from pathlib import Path
 
+    from llmscaffold.core.base.types import UserError
     from llmscaffold.core.store import RunStore
     from llmscaffold.core.store.outputs import check_output_dir, store_files
-    from llmscaffold.core.types import UserError
 
     if not Path(args.db).is_file():
         return  # build_report says so (opening it here would create an empty store)

@@ -42,9 +42,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Print the plan, or run it and write the report."""
+    from llmscaffold.core.base.types import UserError
     from llmscaffold.core.cli.cmd_run import client_flags
-    from llmscaffold.core.types import UserError
-    from llmscaffold.evals.reproduce import plan, plan_lines, reproduce
+    from llmscaffold.evals.experiments.reproduce import plan, plan_lines, reproduce
 
     for flag in ("sessions", "steps"):
         value = getattr(args, flag)

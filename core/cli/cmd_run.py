@@ -89,8 +89,8 @@ def add_observation_flags(p: argparse.ArgumentParser, several: bool = False) -> 
 
 def observation_options(args: argparse.Namespace, several: bool = False) -> dict:
     """The observation flags as options ({} when neither is given); UserError on a bad value."""
+    from llmscaffold.core.base.types import UserError
     from llmscaffold.core.observation import check_observation, parse_size
-    from llmscaffold.core.types import UserError
 
     out: dict = {}
     if getattr(args, "observation", None) is not None:
@@ -139,7 +139,7 @@ def add_executor_flags(p: argparse.ArgumentParser) -> None:
 
 def rate_limit(args: argparse.Namespace):  # -> RateLimit | None
     """The shared RateLimit the flags ask for, or None."""
-    from llmscaffold.core.types import UserError
+    from llmscaffold.core.base.types import UserError
 
     if args.rpm is None and args.tpm is None:
         return None
@@ -161,9 +161,9 @@ _CONFIG_FLAGS = (
 def build_config(args: argparse.Namespace):  # -> ExperimentConfig
     """The config from the preset or --config file (if any) and the flags given."""
     from llmscaffold.backends.registry import through_litellm
+    from llmscaffold.core.base.types import UserError
     from llmscaffold.core.config import ExperimentConfig, load_config, make_config, refuse_workers
     from llmscaffold.core.presets import get_preset
-    from llmscaffold.core.types import UserError
 
     if args.preset and args.config:
         raise UserError("give a preset or --config FILE, not both")
@@ -207,7 +207,7 @@ def build_config(args: argparse.Namespace):  # -> ExperimentConfig
 
 
 def _check_api_base(url: str | None) -> None:
-    from llmscaffold.core.types import UserError
+    from llmscaffold.core.base.types import UserError
 
     # an empty value (an unset variable in a script) would send the key to the provider's default server
     if url is not None and not url.strip():
@@ -218,7 +218,7 @@ def _refuse_changes_on_resume(args: argparse.Namespace) -> None:
     """UserError for --run ID with flags that would change the recorded run (all but --api-base)."""
     from pathlib import Path
 
-    from llmscaffold.core.types import UserError
+    from llmscaffold.core.base.types import UserError
 
     given = [f"--{f.replace('_', '-')}" for f in _CONFIG_FLAGS if getattr(args, f, None) is not None]
     given += ["--policy-option"] if args.policy_option else []
@@ -236,8 +236,8 @@ def _refuse_changes_on_resume(args: argparse.Namespace) -> None:
 
 def _resumed_config(store, args: argparse.Namespace):  # -> ExperimentConfig | None
     """For --run ID: None (the stored config), or the stored config with another --api-base or --timeout."""
+    from llmscaffold.core.base.types import UserError
     from llmscaffold.core.config import ExperimentConfig
-    from llmscaffold.core.types import UserError
 
     server = client_flags(args)
     if not server:
@@ -254,7 +254,7 @@ def _resumed_config(store, args: argparse.Namespace):  # -> ExperimentConfig | N
 def _read_config_file(path: str) -> dict:
     from pathlib import Path
 
-    from llmscaffold.core.types import UserError
+    from llmscaffold.core.base.types import UserError
 
     p = Path(path)
     if not p.is_file():
@@ -278,7 +278,7 @@ def _read_config_file(path: str) -> dict:
 
 
 def _policy_options(items: list[str]) -> dict:
-    from llmscaffold.core.types import UserError
+    from llmscaffold.core.base.types import UserError
 
     out = {}
     for item in items:
@@ -294,11 +294,11 @@ def _policy_options(items: list[str]) -> dict:
 
 def run(args: argparse.Namespace) -> int:
     """Run (or resume) the sessions, then print the summary."""
-    from llmscaffold.core.executors import make_executor
-    from llmscaffold.core.session import run_experiment
+    from llmscaffold.core.base.types import UserError
+    from llmscaffold.core.runtime.executors import make_executor
+    from llmscaffold.core.runtime.experiment import run_experiment
     from llmscaffold.core.store import RunStore, run_summary
     from llmscaffold.core.store.variants import check_variants_unchanged
-    from llmscaffold.core.types import UserError
 
     if args.takeover and not (args.resume or args.run_id):
         raise UserError("--takeover only applies when resuming: add --resume or --run RUN_ID")
@@ -330,7 +330,7 @@ def run(args: argparse.Namespace) -> int:
 def _refuse_resume_of_nothing(store, config) -> None:
     """--resume with no run of this config to continue while another run is unfinished: one line naming
     that run (the flags differ from the run's, so a new run would start silently beside it)."""
-    from llmscaffold.core.types import UserError
+    from llmscaffold.core.base.types import UserError
 
     if store.latest_run(config) is not None:
         return

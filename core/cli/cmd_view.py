@@ -36,11 +36,11 @@ def run(args: argparse.Namespace) -> int:
     """Write the viewer."""
     from pathlib import Path
 
-    from llmscaffold.core.progress import bar, counter
+    from llmscaffold.core.base.types import UserError
+    from llmscaffold.core.runtime.progress import bar, counter
     from llmscaffold.core.store import RunStore
     from llmscaffold.core.store.outputs import check_output_dir
-    from llmscaffold.core.types import UserError
-    from llmscaffold.evals.viewer import build_viewer
+    from llmscaffold.evals.viewer.build import build_viewer
 
     if not Path(args.db).exists():
         raise UserError(f"--db {args.db} does not exist; record a run first with `llmscaffold run`")

@@ -7,7 +7,7 @@ from typing import Any
 
 def run_or_latest(store: Any, run_id: str | None, db: str) -> str:
     """run_id if given, else the store's newest run; UserError when the store has none."""
-    from llmscaffold.core.types import UserError
+    from llmscaffold.core.base.types import UserError
 
     if run_id is not None:
         return run_id

@@ -43,7 +43,7 @@ def versions() -> str:
         except PackageNotFoundError:
             return "not installed"
 
-    from llmscaffold.evals.gen_suites import GENERATOR_VERSION, VERSIONS
+    from llmscaffold.evals.suites.generated import GENERATOR_VERSION, VERSIONS
 
     parts = [f"{n} {of(n)}" for n in ("pybullet", "litellm", "llama-cpp-python")]
     bumped = "".join(f", {c} v{v}" for c, v in sorted(VERSIONS.items()))
@@ -66,7 +66,7 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "command", None):
         parser.print_help()
         return 0
-    from llmscaffold.core.types import UserError
+    from llmscaffold.core.base.types import UserError
 
     code = 2
     new_store = _new_store(args)
@@ -130,7 +130,7 @@ def _check_common(args: argparse.Namespace) -> None:
         check_api_base(args.api_base)
     if getattr(args, "timeout", None) is not None:
         from llmscaffold.backends.litellm_backend import check_deadline
-        from llmscaffold.core.types import UserError
+        from llmscaffold.core.base.types import UserError
 
         try:
             check_deadline(args.timeout, "any")

@@ -24,7 +24,7 @@ def _name_max(path: Path) -> int:
 
 def check_path(value: str, flag: str) -> None:
     """UserError (one line) for a path no file can have: a name too long, a symlink loop, a file as a folder."""
-    from llmscaffold.core.types import UserError
+    from llmscaffold.core.base.types import UserError
 
     if value == "-" or not value:
         return

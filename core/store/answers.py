@@ -2,7 +2,7 @@
 
 A step's record keeps every answer of the step (the decision's, each parse failure's and each request
 for new actions); the response cache keeps the same answers. Stored, the record holds '' where a long
-answer was (core.texts.kept_once) and steps.texts names each by its sha256 ({"raw": sha, "failures.0":
+answer was (core.base.texts.kept_once) and steps.texts names each by its sha256 ({"raw": sha, "failures.0":
 sha, ...}); reading puts the answers back, so the record read is the record written, byte for byte.
 """
 
@@ -14,10 +14,10 @@ from typing import Any, Iterator
 
 from pydantic import ValidationError
 
-from llmscaffold.core.records import StepRecord
+from llmscaffold.core.base.records import StepRecord
+from llmscaffold.core.base.texts import SCHEMA as TEXTS_SCHEMA
+from llmscaffold.core.base.texts import KEEP_ONCE_FROM, add_column, get_texts, kept_once, put_texts
 from llmscaffold.core.store.errors import StoreError
-from llmscaffold.core.texts import SCHEMA as TEXTS_SCHEMA
-from llmscaffold.core.texts import KEEP_ONCE_FROM, add_column, get_texts, kept_once, put_texts
 
 _LISTS = ("failures", "new_sets")
 _BATCH = 256
@@ -85,7 +85,7 @@ def read_records(conn: sqlite3.Connection, path: str, rows: list[tuple], run_id:
         try:
             record = StepRecord.model_validate_json(blob)
         except ValidationError as exc:
-            from llmscaffold.core.types import short_error
+            from llmscaffold.core.base.types import short_error
 
             raise _unreadable(path, run_id, session, step, short_error(exc)) from None
         missing = [sha for sha in ref.values() if sha not in found]

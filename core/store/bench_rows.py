@@ -8,10 +8,10 @@ import threading
 from datetime import datetime, timezone
 from typing import Any, Iterable, Mapping
 
+from llmscaffold.core.base.texts import kept_once, put_texts
+from llmscaffold.core.base.types import UserError
 from llmscaffold.core.store.db import json_rows, transaction
 from llmscaffold.core.store.errors import guarded
-from llmscaffold.core.texts import kept_once, put_texts
-from llmscaffold.core.types import UserError
 
 INSERT_BENCH = (
     "INSERT INTO bench_results (bench_id, suite, item_id, model, variant, sample_index, raw_response, raw_sha,"
@@ -90,7 +90,7 @@ class BenchResults:
             return []
         now = _now()
         with self._lock, transaction(self._conn) as c:
-            # a long answer once, in answer_texts (core.texts): the response cache names the same text
+            # a long answer once, in answer_texts (core.base.texts): the response cache names the same text
             shas = iter(put_texts(c, [v[6] for v in values if kept_once(v[6])]))
             values = [(*v[:6], v[6], None, *v[7:]) if not kept_once(v[6]) else (*v[:6], None, next(shas), *v[7:])
                       for v in values]

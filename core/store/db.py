@@ -8,9 +8,9 @@ from contextlib import contextmanager, suppress
 from pathlib import Path
 from typing import Any, Iterator
 
+from llmscaffold.core.base.types import UserError
 from llmscaffold.core.store.errors import LOCK_WAIT_S, StoreError, describe
 from llmscaffold.core.store.migrations import check_is_store
-from llmscaffold.core.types import UserError
 
 BUSY_TIMEOUT_MS = LOCK_WAIT_S * 1000
 

@@ -11,7 +11,7 @@ from typing import Any, Callable, TypeVar
 
 from pydantic import ValidationError
 
-from llmscaffold.core.types import UserError, short_error
+from llmscaffold.core.base.types import UserError, short_error
 
 F = TypeVar("F", bound=Callable[..., Any])
 

@@ -7,11 +7,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterator
 
-from llmscaffold.core.records import StepRecord
+from llmscaffold.core.base.records import StepRecord
+from llmscaffold.core.base.types import UserError
 from llmscaffold.core.store.lease import Holder
 from llmscaffold.core.store.outputs import atomic_output, store_files
 from llmscaffold.core.store.store import RunStore
-from llmscaffold.core.types import UserError
 
 FORMATS = (".jsonl", ".parquet")
 _BATCH = 256

@@ -8,9 +8,9 @@ import threading
 from datetime import datetime, timezone
 from typing import Any, Iterable, Mapping
 
+from llmscaffold.core.base.types import UserError
 from llmscaffold.core.store.db import json_rows, transaction
 from llmscaffold.core.store.errors import guarded
-from llmscaffold.core.types import UserError
 
 LEARN_FIELDS = ("run_id", "test_hash", "n", "seed", "learner", "test_rows", "test_source", "scores")
 """The fields of one learn result (all required)."""

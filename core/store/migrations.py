@@ -6,9 +6,9 @@ import sqlite3
 from datetime import datetime, timezone
 from typing import Callable
 
+from llmscaffold.core.base.types import UserError
 from llmscaffold.core.store import answers
 from llmscaffold.core.store.errors import StoreError, describe
-from llmscaffold.core.types import UserError
 
 # Append only: never edit or reorder an entry once released; add a new one instead.
 # Each entry is (name, SQL script or a function of the connection that moves data as SQL cannot).
@@ -116,7 +116,7 @@ MIGRATIONS: list[tuple[str, str | Callable[[sqlite3.Connection], None]]] = [
         );
         """,
     ),
-    # Each long answer's text once, in answer_texts (core.texts): steps.texts, bench_results.raw_sha and
+    # Each long answer's text once, in answer_texts (core.base.texts): steps.texts, bench_results.raw_sha and
     # llm_responses.text_sha name it by its sha256, and the long answers stored before are moved there.
     ("004_answer_texts", answers.upgrade),
     (

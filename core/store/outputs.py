@@ -9,7 +9,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Iterable, Iterator
 
-from llmscaffold.core.types import UserError
+from llmscaffold.core.base.types import UserError
 
 # Stores open in this process (RunStore registers itself), so no output can land on one
 # even when the command that writes was not told which store is open.

@@ -15,18 +15,18 @@ from typing import Any, Iterator, Literal
 
 from pydantic import BaseModel
 
-from llmscaffold.core.records import ModelCall, StepRecord
-from llmscaffold.core.store.bench_rows import BenchResults
-from llmscaffold.core.store.learn_rows import LearnResults
+from llmscaffold.core.base.records import ModelCall, StepRecord
+from llmscaffold.core.base.types import UserError
 from llmscaffold.core.store import answers, lease
+from llmscaffold.core.store.bench_rows import BenchResults
 from llmscaffold.core.store.db import abandon, connect, transaction, unwritable_file
 from llmscaffold.core.store.errors import GuardedCursor, guarded, to_store_error
 from llmscaffold.core.store.infos import RunInfo, SessionInfo
+from llmscaffold.core.store.learn_rows import LearnResults
 from llmscaffold.core.store.migrations import migrate
 from llmscaffold.core.store.outputs import register_store, unregister_store
 from llmscaffold.core.store.presence import check_on_disk, file_id
 from llmscaffold.core.store.provenance import git_revision, package_versions
-from llmscaffold.core.types import UserError
 
 DEFAULT_DB = "llmscaffold.db"
 RunStatus = Literal["running", "done", "failed", "interrupted"]

@@ -12,9 +12,9 @@ import hashlib
 from pathlib import Path
 from typing import Any
 
+from llmscaffold.core.base.types import UserError
 from llmscaffold.core.store.resume import resume_command
 from llmscaffold.core.store.store import RunStore, config_hash
-from llmscaffold.core.types import UserError
 
 
 def _sha256(path: str) -> str:

@@ -36,7 +36,7 @@ class SettingResult:
 
 def run_all(planned: list[Planned], store: Any, progress: bool, say: Callable[[str], None]) -> dict[str, float]:
     """Run (or resume) every planned run; return the wall seconds per (setting, policy) key 'setting/policy'."""
-    from llmscaffold.core.session import run_experiment
+    from llmscaffold.core.runtime.experiment import run_experiment
 
     wall: dict[str, float] = {}
     for k, p in enumerate(planned, 1):
@@ -54,7 +54,7 @@ def run_ids(planned: list[Planned], store: Any) -> dict[tuple[str, str, int], st
     for p in planned:
         info = store.latest_run(p.config)
         if info is None:
-            from llmscaffold.core.types import UserError
+            from llmscaffold.core.base.types import UserError
 
             raise UserError(f"no recorded run of {p.setting} {p.policy} seed {p.seed}; run the comparison again")
         out[(p.setting, p.policy, p.seed)] = info.run_id
@@ -64,8 +64,8 @@ def run_ids(planned: list[Planned], store: Any) -> dict[tuple[str, str, int], st
 def compare(planned: list[Planned], db: str | Path, sizes: tuple[int, ...] = DEFAULT_SIZES, learn_seeds: int = 3,
             per_cell: int = 30, progress: bool = True, say: Callable[[str], None] = lambda _: None) -> list[SettingResult]:
     """Run the plan, then per setting: figures per run and the learning protocol over its runs (stored)."""
+    from llmscaffold.core.base.types import UserError
     from llmscaffold.core.store import RunStore
-    from llmscaffold.core.types import UserError
     from llmscaffold.evals.learning.protocol import Options, run_protocol, stored_rows
     from llmscaffold.symbolic import tallest_possible
 

@@ -40,8 +40,8 @@ class RunFigures:
 
 def run_figures(store: Any, run_id: str, possible: int) -> RunFigures:
     """The figures of one recorded run; possible: the tallest tower its objects allow."""
-    from llmscaffold.core.policy_curious import transition_of
-    from llmscaffold.core.records import seen_of
+    from llmscaffold.core.base.records import seen_of
+    from llmscaffold.core.runtime.policy_curious import transition_of
     from llmscaffold.symbolic.learned.outcomes import graph_key, outcome_class
 
     info = store.run(run_id)

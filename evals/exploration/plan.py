@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from llmscaffold.core.base.types import UserError
 from llmscaffold.core.config import ExperimentConfig, make_config
-from llmscaffold.core.types import UserError
 
 POLICIES = ("random", "llm", "novelty", "uncertainty", "progress", "oracle")
 """The policies compared, baselines first, the oracle (the upper bound) last."""
@@ -30,8 +30,8 @@ class Planned:
 
 def setting_config(setting: str) -> ExperimentConfig:
     """The base config of a setting (its preset's; mixed: exp3's with mixed shapes)."""
+    from llmscaffold.core.base.shapes import parse_object_counts
     from llmscaffold.core.presets import get_preset
-    from llmscaffold.core.shapes import parse_object_counts
 
     if setting not in SETTINGS:
         raise UserError(f"unknown setting {setting!r} for compare-exploration; use some of {', '.join(SETTINGS)}")
@@ -44,7 +44,7 @@ def setting_config(setting: str) -> ExperimentConfig:
 def plan(settings: tuple[str, ...] = DEFAULT_SETTINGS, policies: tuple[str, ...] = POLICIES, seeds: int = 3,
          sessions: int = 20, steps: int = 10, mode: str = "symbolic", model: str = "local/smollm2") -> list[Planned]:
     """Every (setting, policy, seed) run, seed s for every policy alike (the same spawns)."""
-    from llmscaffold.core.policies import policy_names
+    from llmscaffold.core.runtime.policies import policy_names
 
     if seeds < 1 or sessions < 1 or steps < 1:
         raise UserError(f"--seeds, --sessions and --steps must be at least 1, got {seeds}, {sessions}, {steps}")

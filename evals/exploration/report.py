@@ -7,7 +7,7 @@ import statistics
 from pathlib import Path
 from typing import Any, Sequence
 
-from llmscaffold.evals.report_doc import Document, Heading, Image, Para, Table, to_html, to_markdown
+from llmscaffold.evals.report.doc import Document, Heading, Image, Para, Table, to_html, to_markdown
 
 from .compare import SettingResult, accuracy
 from .metrics import interval
@@ -52,7 +52,7 @@ def cost_rows(result: SettingResult) -> list[list[str]]:
 
 def curves_figure(result: SettingResult) -> Any:
     """Whole-effect accuracy against N per policy (median over runs x seeds, band min–max), ceiling dashed."""
-    from llmscaffold.evals.plots import LINE_COLORS, _pyplot
+    from llmscaffold.evals.report.plots import LINE_COLORS, _pyplot
 
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(6.5, 4))
@@ -113,7 +113,7 @@ def results_json(results: Sequence[SettingResult], header: dict[str, Any]) -> di
 
 def write(results: Sequence[SettingResult], header: dict[str, Any], out: Path) -> dict[str, Path]:
     """Write the figures, exploration.md, exploration.html and exploration.json under out."""
-    from llmscaffold.evals.plots import save_figure
+    from llmscaffold.evals.report.plots import save_figure
 
     out.mkdir(parents=True, exist_ok=True)
     figures = {}

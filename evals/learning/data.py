@@ -9,7 +9,7 @@ from typing import Any, Iterable, Sequence
 
 import numpy as np
 
-from llmscaffold.core.types import Action, SceneState, UserError
+from llmscaffold.core.base.types import Action, SceneState, UserError
 
 from llmscaffold.symbolic.learned.features import Transition
 

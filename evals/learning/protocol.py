@@ -8,7 +8,7 @@ import time
 from dataclasses import dataclass, field
 from typing import Any, Callable, Sequence
 
-from llmscaffold.core.types import ObjectSpec, UserError
+from llmscaffold.core.base.types import ObjectSpec, UserError
 
 from .data import RunData, load_runs, read_rows, world_key
 from llmscaffold.symbolic.learned.features import true_effect

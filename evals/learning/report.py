@@ -8,7 +8,7 @@ from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 
-from llmscaffold.evals.report_doc import Document, Heading, Image, Para, Table, to_html, to_markdown
+from llmscaffold.evals.report.doc import Document, Heading, Image, Para, Table, to_html, to_markdown
 
 from llmscaffold.symbolic.learned.model import METRIC_LABELS, METRICS
 from .protocol import SUMMARY_HEAD, LearnResult, median, summary_rows
@@ -30,7 +30,7 @@ class Written:
 
 def curves_figure(result: LearnResult):
     """One panel per metric: median score against N per policy, min–max band over seeds, ceiling dashed."""
-    from llmscaffold.evals.plots import LINE_COLORS, _pyplot, legend_label
+    from llmscaffold.evals.report.plots import LINE_COLORS, _pyplot, legend_label
 
     plt = _pyplot()
     panels = [*METRICS, "tall"]
@@ -117,7 +117,7 @@ def results_json(result: LearnResult) -> dict:
 
 def write(result: LearnResult, out: Path) -> Written:
     """Write the figure, learn.md, learn.html, results.json and testset.jsonl under out."""
-    from llmscaffold.evals.plots import save_figure
+    from llmscaffold.evals.report.plots import save_figure
 
     out.mkdir(parents=True, exist_ok=True)
     paths = save_figure(curves_figure(result), out / "figures", FIGURE)

@@ -17,7 +17,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from llmscaffold.core.types import Action, ObjectSpec, SceneState, UserError
+from llmscaffold.core.base.types import Action, ObjectSpec, SceneState, UserError
 
 from llmscaffold.symbolic.learned.features import Scene, Transition, category
 
@@ -64,7 +64,7 @@ def cells_of(ts: Sequence[Transition]) -> list[tuple[int, str]]:
 
 def _states(objects: Sequence[ObjectSpec], positions: Sequence[str], object_order: str,
             rng: np.random.Generator, starts: int, displacement: float) -> list[SceneState]:
-    from llmscaffold.core.types import session_objects
+    from llmscaffold.core.base.types import session_objects
     from llmscaffold.physics.scene import spawn_poses
     from llmscaffold.symbolic import EffectModel, oracle_plan, plan_states
 
@@ -123,9 +123,9 @@ def generate(objects: Sequence[ObjectSpec], positions: Sequence[str], seed: int 
 
 def _row(k: int, state: SceneState, rels, action: Action, status: str, after: SceneState, fell: bool,
          moved, mode: str) -> tuple[Transition, dict[str, Any]]:
-    from llmscaffold.core.records import Decision, StepRecord
+    from llmscaffold.core.base.records import Decision, StepRecord
+    from llmscaffold.core.base.types import OutcomeStatus, Relation
     from llmscaffold.core.store.export import step_row
-    from llmscaffold.core.types import OutcomeStatus, Relation
     from llmscaffold.symbolic import relations, tower_height
 
     after_rels = relations(after)
@@ -152,7 +152,7 @@ def _label_symbolic(items, displacement: float, seed: int):
 
 
 def _label_kinematic(items, displacement: float, seed: int):
-    from llmscaffold.core.types import WorldConfig
+    from llmscaffold.core.base.types import WorldConfig
     from llmscaffold.physics import World
 
     world = World(WorldConfig(objects=items[0][0].objects, displacement=displacement)) if items else None

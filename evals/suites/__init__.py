@@ -1,1 +1,3 @@
-"""Curated frozen-state suites (JSONL, versioned ids)."""
+"""Frozen-state suites: the item format, the catalog, curated and generated builders, exports.
+
+The shipped suite files (JSONL, gzipped JSONL) live beside the modules."""

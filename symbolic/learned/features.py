@@ -14,7 +14,7 @@ from typing import Sequence
 
 import numpy as np
 
-from llmscaffold.core.types import DEFAULT_DISPLACEMENT, SHAPES, TABLE_X, TABLE_Y, Action, SceneState
+from llmscaffold.core.base.types import DEFAULT_DISPLACEMENT, SHAPES, TABLE_X, TABLE_Y, Action, SceneState
 
 KINDS = ("on", "next", "front")
 POSITION_CODE = {"top": 0, "next": 1, "front": 2}

@@ -8,7 +8,7 @@ from typing import Sequence
 
 import numpy as np
 
-from llmscaffold.core.types import DEFAULT_DISPLACEMENT, UserError
+from llmscaffold.core.base.types import DEFAULT_DISPLACEMENT, UserError
 
 from .features import KINDS, Effect, Transition, encode, levels, on_maps, pair_labels, true_effect
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 from collections import Counter
 from typing import Iterable
 
-from llmscaffold.core.types import Action, SceneState
+from llmscaffold.core.base.types import Action, SceneState
 
 from .features import KINDS, Scene, Transition, category, levels, on_maps
 

@@ -7,9 +7,9 @@ import json
 
 import pytest
 
+from llmscaffold.core.base.types import Action, Pose, SceneState, make_objects
 from llmscaffold.core.parsing import choice_schema
 from llmscaffold.core.prompts import messages
-from llmscaffold.core.types import Action, Pose, SceneState, make_objects
 
 pytestmark = pytest.mark.local_model
 

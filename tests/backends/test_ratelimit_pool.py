@@ -5,7 +5,7 @@ from __future__ import annotations
 from llmscaffold.backends import LoopbackServer
 from llmscaffold.backends.ratelimit import RateLimit
 from llmscaffold.core.config import make_config
-from llmscaffold.core.session import run_experiment
+from llmscaffold.core.runtime.experiment import run_experiment
 from llmscaffold.core.store import RunStore
 
 

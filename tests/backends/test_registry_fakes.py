@@ -11,7 +11,7 @@ from llmscaffold.backends import (
     TransientBackendError, get_backend, register_backend, registered,
 )
 from llmscaffold.backends import registry
-from llmscaffold.core.types import UserError
+from llmscaffold.core.base.types import UserError
 
 MSG = [{"role": "system", "content": "be brief"}, {"role": "user", "content": "hello world"}]
 

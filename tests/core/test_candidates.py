@@ -8,10 +8,10 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
+from llmscaffold.core.base.types import Action, Pose, SceneState, UserError, make_objects
 from llmscaffold.core.candidates import (
     ActionSampler, check_weights, make_candidates, order_candidates, parse_weights,
 )
-from llmscaffold.core.types import Action, Pose, SceneState, UserError, make_objects
 
 
 def _state(n=5) -> SceneState:

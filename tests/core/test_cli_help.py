@@ -33,7 +33,7 @@ def test_version_names_the_parts_that_decide_results():
     line = r.stdout.strip()
     assert line.startswith(f"llmscaffold {version('llmscaffold')} (")
     assert f"pybullet {version('pybullet')}" in line and f"litellm {version('litellm')}" in line
-    from llmscaffold.evals.gen_suites import VERSIONS
+    from llmscaffold.evals.suites.generated import VERSIONS
 
     assert "llama-cpp-python " in line and "suite generators v1, " in line
     # every category past v1 is named with its version (the suites' ids follow them)

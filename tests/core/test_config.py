@@ -5,10 +5,10 @@ import json
 import numpy as np
 import pytest
 
+from llmscaffold.core.base.types import Pose, SceneState, UserError, make_objects
 from llmscaffold.core.candidates import ActionSampler, make_candidates
 from llmscaffold.core.config import ExperimentConfig, load_config, make_config
 from llmscaffold.core.presets import get_preset
-from llmscaffold.core.types import Pose, SceneState, UserError, make_objects
 
 
 def test_new_positions_without_weights_get_the_defaults():

@@ -4,12 +4,12 @@ import json
 
 import pytest
 
+from llmscaffold.core.base.types import SceneState
 from llmscaffold.core.cli.main import main
 from llmscaffold.core.config import ExperimentConfig
-from llmscaffold.core.session import run_experiment
+from llmscaffold.core.runtime.experiment import run_experiment
 from llmscaffold.core.store import RunStore
 from llmscaffold.core.store.export import export_run
-from llmscaffold.core.types import SceneState
 
 CFG = ExperimentConfig(objects="3 cubes + 1 sphere", positions="top,next,front", policy="random",
                        mode="symbolic", sessions=2, steps=4, seed=3)

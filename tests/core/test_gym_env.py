@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
+from llmscaffold.core.base.types import UserError
 from llmscaffold.core.cli.main import main
-from llmscaffold.core.gym_env import ENV_ID, RENDER_SIZE, TabletopEnv
+from llmscaffold.core.runtime.gym_env import ENV_ID, RENDER_SIZE, TabletopEnv
 from llmscaffold.core.store import RunStore
-from llmscaffold.core.types import UserError
 
 SPHERE = dict(objects="4 cubes + 1 sphere", positions="top,next,front")
 # Fields that time the step, not what it did
@@ -197,7 +197,7 @@ def test_no_action_and_bad_input():
 def test_make_by_module_id_and_light_import():
     code = ("import sys, llmscaffold.core, llmscaffold.core.config; assert 'gymnasium' not in sys.modules;"
             "import gymnasium as gym;"
-            "env = gym.make('llmscaffold.core.gym_env:llmscaffold/Tabletop-v0', objects='4 cubes', mode='symbolic');"
+            "env = gym.make('llmscaffold.core.runtime.gym_env:llmscaffold/Tabletop-v0', objects='4 cubes', mode='symbolic');"
             "obs, info = env.reset(seed=0); print(obs['poses'].shape, env.action_space)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr

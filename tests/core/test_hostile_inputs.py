@@ -12,10 +12,10 @@ from pathlib import Path
 import pytest
 
 from llmscaffold.core import Action
+from llmscaffold.core.base.shapes import parse_object_counts
+from llmscaffold.core.base.types import ObjectSpec, Pose, RecordError, SceneState, UserError
 from llmscaffold.core.cli.main import main
 from llmscaffold.core.config import ExperimentConfig, make_config
-from llmscaffold.core.shapes import parse_object_counts
-from llmscaffold.core.types import ObjectSpec, Pose, RecordError, SceneState, UserError
 
 FAST = ["--mode", "symbolic", "--sessions", "1", "--steps", "1", "--no-progress", "--db", "s.db"]
 

@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from llmscaffold.core.config import ExperimentConfig
-from llmscaffold.core.session import run_experiment
+from llmscaffold.core.runtime.experiment import run_experiment
 from llmscaffold.core.store import RunStore
 from record_helpers import committed_steps, strip_timings
 
@@ -91,8 +91,8 @@ def test_kill_9_of_the_driver_ends_its_workers_and_resume_completes_the_same(tmp
 
 def test_every_worker_count_is_capped_at_the_work_and_the_machine(tmp_path, capsys):
     from llmscaffold.core.cli.main import main
-    from llmscaffold.core.workers import usable_cpus
-    from llmscaffold.evals.replay_frames import workers_for
+    from llmscaffold.core.runtime.workers import usable_cpus
+    from llmscaffold.evals.report.replay_frames import workers_for
 
     # view and replay ask workers_for; a run's pool asks the same helper
     assert workers_for(5, 1000) <= min(5, usable_cpus())

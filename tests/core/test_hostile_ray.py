@@ -75,7 +75,7 @@ def test_a_two_node_cluster_loses_a_worker_and_its_head_and_the_printed_hint_res
     from conftest import RayNode, free_port
 
     from llmscaffold.core.config import make_config
-    from llmscaffold.core.session import run_experiment
+    from llmscaffold.core.runtime.experiment import run_experiment
     from llmscaffold.core.store import RunStore
     from record_helpers import strip_timings
 

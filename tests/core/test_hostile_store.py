@@ -15,7 +15,7 @@ import pytest
 
 from llmscaffold.core.cli.main import main
 from llmscaffold.core.config import ExperimentConfig
-from llmscaffold.core.session import run_experiment
+from llmscaffold.core.runtime.experiment import run_experiment
 from llmscaffold.core.store import RunStore
 
 CFG = ExperimentConfig(objects="3 cubes + 1 sphere", policy="random", mode="symbolic", sessions=4, steps=5, seed=2)

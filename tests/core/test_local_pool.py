@@ -7,11 +7,12 @@ import signal
 
 import pytest
 
+from llmscaffold.core.base.types import UserError
 from llmscaffold.core.config import ExperimentConfig
-from llmscaffold.core.policies import make_policy
-from llmscaffold.core.session import run_experiment, session_seed, step_seed
+from llmscaffold.core.runtime.experiment import run_experiment
+from llmscaffold.core.runtime.policies import make_policy
+from llmscaffold.core.runtime.stepping import session_seed, step_seed
 from llmscaffold.core.store import RunStore
-from llmscaffold.core.types import UserError
 from record_helpers import strip_timings
 
 CFG = ExperimentConfig(objects="4 cubes", policy="random", mode="symbolic", sessions=4, steps=4, seed=3)

@@ -4,10 +4,10 @@ import sqlite3
 
 import pytest
 
+from llmscaffold.core.base.types import UserError
 from llmscaffold.core.store import MIGRATIONS, RunStore
 from llmscaffold.core.store.db import connect
 from llmscaffold.core.store.migrations import applied_migrations, migrate
-from llmscaffold.core.types import UserError
 
 
 def _tables(path):
@@ -79,8 +79,8 @@ def test_foreign_sqlite_file_is_refused_untouched(tmp_path):
     import hashlib
     import sqlite3
 
+    from llmscaffold.core.base.types import UserError
     from llmscaffold.core.store import RunStore
-    from llmscaffold.core.types import UserError
 
     path = tmp_path / "other.db"
     conn = sqlite3.connect(path)

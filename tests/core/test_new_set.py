@@ -10,10 +10,10 @@ from hypothesis import strategies as st
 
 from llmscaffold.backends import LLMClient, ScriptedBackend
 from llmscaffold.core import prompts
+from llmscaffold.core.base.records import Decision, Observation
+from llmscaffold.core.base.types import Pose, SceneState, make_objects
 from llmscaffold.core.parsing import NewSet, ParseError, choice_schema, new_set_request, parse_answer
-from llmscaffold.core.policies import make_policy
-from llmscaffold.core.records import Decision, Observation
-from llmscaffold.core.types import Pose, SceneState, make_objects
+from llmscaffold.core.runtime.policies import make_policy
 
 # the authors' system_prompt_tower_ask_new_set.md up to the output format, byte for byte
 AUTHORS_TASK = (

@@ -9,13 +9,13 @@ from pathlib import Path
 import pytest
 
 from llmscaffold.backends import LLMClient, LoopbackServer, MemoryCache, ScriptedBackend
+from llmscaffold.core.base.records import Observation
+from llmscaffold.core.base.types import SceneState, WorldConfig, make_objects
 from llmscaffold.core.cli.main import main
 from llmscaffold.core.observation import SceneImager
-from llmscaffold.core.policy_llm import LLMPolicy
 from llmscaffold.core.prompts import IMAGE_LINE
-from llmscaffold.core.records import Observation
+from llmscaffold.core.runtime.policy_llm import LLMPolicy
 from llmscaffold.core.store import RunStore
-from llmscaffold.core.types import SceneState, WorldConfig, make_objects
 
 
 @pytest.fixture(scope="module")
@@ -86,7 +86,7 @@ def test_a_run_records_each_steps_image_hash_not_its_bytes(server):
         for rec, got in zip(steps, sent):
             assert rec.decision.image.sha256 == got.sha256 == fresh.image(rec.state_before).sha256
             assert len(rec.model_dump_json()) < 20_000  # hashes, never megabytes of base64
-    from llmscaffold.evals.viewer import step_view
+    from llmscaffold.evals.viewer.build import step_view
     from llmscaffold.symbolic import EffectModel
 
     prompt = step_view(steps[0], EffectModel(), {})["prompt"]  # the viewer shows text and names the picture

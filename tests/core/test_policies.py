@@ -5,9 +5,9 @@ from __future__ import annotations
 import pytest
 
 from llmscaffold.backends import BackendError, FailingBackend, LLMClient, ScriptedBackend
-from llmscaffold.core.policies import Policy, make_policy, policy_names, register_policy
-from llmscaffold.core.records import Decision, Observation
-from llmscaffold.core.types import Action, Pose, SceneState, UserError, make_objects
+from llmscaffold.core.base.records import Decision, Observation
+from llmscaffold.core.base.types import Action, Pose, SceneState, UserError, make_objects
+from llmscaffold.core.runtime.policies import Policy, make_policy, policy_names, register_policy
 from llmscaffold.symbolic import EffectModel, tower_height
 
 
@@ -144,7 +144,7 @@ def test_llm_reasks_twenty_times_by_default_as_the_released_code():
 def test_presets_pass_their_reasks_to_the_policy():
     from llmscaffold.core.config import make_config
     from llmscaffold.core.presets import get_preset
-    from llmscaffold.core.session import policy_options
+    from llmscaffold.core.runtime.stepping import policy_options
 
     assert policy_options(get_preset("exp5").config)["max_reasks"] == 20
     assert policy_options(make_config(get_preset("exp5").config, max_reasks=4))["max_reasks"] == 4

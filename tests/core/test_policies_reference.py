@@ -5,9 +5,9 @@ from __future__ import annotations
 import pytest
 
 from llmscaffold.backends import LLMClient, ScriptedBackend
-from llmscaffold.core.policies import make_policy, policy_names
-from llmscaffold.core.records import Observation
-from llmscaffold.core.types import Action, Pose, SceneState, UserError, make_objects
+from llmscaffold.core.base.records import Observation
+from llmscaffold.core.base.types import Action, Pose, SceneState, UserError, make_objects
+from llmscaffold.core.runtime.policies import make_policy, policy_names
 from llmscaffold.symbolic import ABLATIONS, DEFAULT_BELIEFS, Beliefs, EffectModel, tower_height
 from llmscaffold.symbolic.affordance import affordance_violation, predicted_utility
 

@@ -6,12 +6,13 @@ import pytest
 
 pytest.importorskip("sklearn")
 
+from llmscaffold.core.base.records import Observation, seen_of  # noqa: E402
+from llmscaffold.core.base.types import UserError  # noqa: E402
 from llmscaffold.core.config import make_config  # noqa: E402
-from llmscaffold.core.policies import CURIOUS_POLICIES, make_policy, policy_names  # noqa: E402
-from llmscaffold.core.records import Observation, seen_of  # noqa: E402
-from llmscaffold.core.session import default_policy, policy_options, run_experiment  # noqa: E402
+from llmscaffold.core.runtime.experiment import run_experiment
+from llmscaffold.core.runtime.policies import CURIOUS_POLICIES, make_policy, policy_names  # noqa: E402
+from llmscaffold.core.runtime.stepping import default_policy, policy_options  # noqa: E402
 from llmscaffold.core.store import RunStore  # noqa: E402
-from llmscaffold.core.types import UserError  # noqa: E402
 
 CFG = make_config(objects="4 cubes + 1 sphere", positions=("top", "next", "front"), policy="random",
                   mode="symbolic", sessions=3, steps=10, seed=3)
@@ -73,7 +74,7 @@ def test_they_choose_from_what_was_seen_never_from_the_symbolic_model(name, monk
 
 
 def test_novelty_prefers_a_kind_never_tried():
-    from llmscaffold.core.policy_curious import transition_of
+    from llmscaffold.core.runtime.policy_curious import transition_of
     from llmscaffold.symbolic.learned.outcomes import action_kind
 
     records, seen = _seen()
@@ -93,7 +94,7 @@ def test_novelty_prefers_a_kind_never_tried():
 
 
 def test_uncertainty_is_random_until_warmup_then_takes_the_most_uncertain_candidate():
-    from llmscaffold.core.policy_curious import transition_of
+    from llmscaffold.core.runtime.policy_curious import transition_of
     from llmscaffold.symbolic.learned.features import Transition
     from llmscaffold.symbolic.learned.model import EffectLearner
 

@@ -9,8 +9,8 @@ import pytest
 pytest.importorskip("sklearn")
 
 from llmscaffold.core.config import make_config  # noqa: E402
-from llmscaffold.core.policies import CURIOUS_POLICIES  # noqa: E402
-from llmscaffold.core.session import run_experiment  # noqa: E402
+from llmscaffold.core.runtime.experiment import run_experiment  # noqa: E402
+from llmscaffold.core.runtime.policies import CURIOUS_POLICIES  # noqa: E402
 from llmscaffold.core.store import RunStore  # noqa: E402
 
 MODES = ("symbolic", "kinematic", "arm")
@@ -27,7 +27,8 @@ _KILLER = """
 import json, os, signal, sys
 import pybullet, sklearn.ensemble  # imported once, before the forks
 from llmscaffold.core.config import ExperimentConfig
-from llmscaffold.core.session import default_policy, run_experiment
+from llmscaffold.core.runtime.experiment import run_experiment
+from llmscaffold.core.runtime.stepping import default_policy
 from llmscaffold.core.store import RunStore
 
 class Killer:

@@ -10,12 +10,12 @@ import pytest
 from llmscaffold.backends import LLMClient, LoopbackServer
 from llmscaffold.backends.loopback import positions
 from llmscaffold.backends.types import Scores
+from llmscaffold.core.base.records import Observation
+from llmscaffold.core.base.types import Pose, SceneState, UserError, make_objects
 from llmscaffold.core.cli.main import main
-from llmscaffold.core.policies import make_policy
-from llmscaffold.core.policy_saycan import is_feasible
-from llmscaffold.core.records import Observation
+from llmscaffold.core.runtime.policies import make_policy
+from llmscaffold.core.runtime.policy_saycan import is_feasible
 from llmscaffold.core.store import RunStore
-from llmscaffold.core.types import Pose, SceneState, UserError, make_objects
 from llmscaffold.symbolic import EffectModel
 
 

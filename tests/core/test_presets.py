@@ -2,10 +2,10 @@
 
 import pytest
 
+from llmscaffold.core.base.types import UserError
 from llmscaffold.core.candidates import parse_weights
 from llmscaffold.core.config import ExperimentConfig, make_config
 from llmscaffold.core.presets import PRESETS, get_preset, preset_table
-from llmscaffold.core.types import UserError
 
 PAPER = {  # name: (cubes, spheres, positions, variant), from REFERENCE.md's table
     "exp1": (4, 0, ("top", "next"), "interesting"),
@@ -125,7 +125,7 @@ def test_every_preset_weights_every_position(name):
 
 
 def test_a_preset_runs_in_its_default_arm_mode(tmp_path):
-    from llmscaffold.core.session import run_experiment
+    from llmscaffold.core.runtime.experiment import run_experiment
     from llmscaffold.core.store import RunStore
 
     config = make_config(get_preset("exp5").config, policy="random", sessions=1, steps=2)

@@ -32,7 +32,7 @@ def _env() -> dict[str, str]:
 
 
 def test_a_bar_is_silent_and_costs_nothing_off_a_terminal(capsys):
-    from llmscaffold.core.progress import bar, counter
+    from llmscaffold.core.runtime.progress import bar, counter
 
     with bar(10, "x") as b:  # pytest's captured stderr is no terminal
         b.update(3)

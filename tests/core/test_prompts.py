@@ -7,7 +7,7 @@ import json
 import pytest
 
 from llmscaffold.core import prompts
-from llmscaffold.core.types import Action, ObjectSpec, Pose, Relation, SceneState, UserError, make_objects
+from llmscaffold.core.base.types import Action, ObjectSpec, Pose, Relation, SceneState, UserError, make_objects
 
 PAPER_SYSTEM = (
     "There are some objects on the table. Which manipulation alternative on them yields an "

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from llmscaffold.core import prompts
-from llmscaffold.core.types import Action, ObjectSpec, Pose, SceneState
+from llmscaffold.core.base.types import Action, ObjectSpec, Pose, SceneState
 
 # Sec. II-B, "The complete system prompt is the following" (paragraph breaks are blank lines).
 PAPER_INTERESTING = """There are some objects on the table. Which manipulation alternative on them yields an \

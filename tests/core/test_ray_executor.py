@@ -14,16 +14,16 @@ import pytest
 
 from llmscaffold.backends import LoopbackServer
 from llmscaffold.backends.ratelimit import RateLimit
+from llmscaffold.core.base.types import UserError
 from llmscaffold.core.config import make_config
-from llmscaffold.core.executors import make_executor
-from llmscaffold.core.session import run_experiment
+from llmscaffold.core.runtime.executors import make_executor
+from llmscaffold.core.runtime.experiment import run_experiment
 from llmscaffold.core.store import RunStore
-from llmscaffold.core.types import UserError
 from record_helpers import KillingReplies, strip_timings
 
 ray = pytest.importorskip("ray")
 
-from llmscaffold.core.ray_executor import RayExecutor  # noqa: E402
+from llmscaffold.core.runtime.ray_executor import RayExecutor  # noqa: E402
 
 
 
@@ -153,6 +153,6 @@ def test_a_killed_driver_resumes_and_a_lost_cluster_is_one_line_and_resumable(cl
 
 def test_help_does_not_import_ray():
     code = ("import sys; from llmscaffold.core.cli.main import build_parser; build_parser().format_help();"
-            "import llmscaffold.core.executors; print('ray' in sys.modules)")
+            "import llmscaffold.core.runtime.executors; print('ray' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "False"

@@ -5,12 +5,13 @@ import sqlite3
 
 import pytest
 
+from llmscaffold.core.base.records import Decision
+from llmscaffold.core.base.types import OutcomeStatus, UserError
 from llmscaffold.core.config import ExperimentConfig
-from llmscaffold.core.policies import make_policy
-from llmscaffold.core.records import Decision
-from llmscaffold.core.session import run_experiment, session_seed, step_seed
+from llmscaffold.core.runtime.experiment import run_experiment
+from llmscaffold.core.runtime.policies import make_policy
+from llmscaffold.core.runtime.stepping import session_seed, step_seed
 from llmscaffold.core.store import RunStore, run_summary
-from llmscaffold.core.types import OutcomeStatus, UserError
 from llmscaffold.symbolic import relations, tower_height
 
 CFG = ExperimentConfig(objects="4 cubes", policy="random", mode="symbolic", sessions=3, steps=5, seed=11)
@@ -255,8 +256,8 @@ def test_kinematic_records_do_not_depend_on_the_worker_count():
 _KILLER = """
 import os, signal, sys
 from llmscaffold.core.config import ExperimentConfig
-from llmscaffold.core.policies import make_policy
-from llmscaffold.core.session import run_experiment
+from llmscaffold.core.runtime.experiment import run_experiment
+from llmscaffold.core.runtime.policies import make_policy
 from llmscaffold.core.store import RunStore
 
 cfg = ExperimentConfig.model_validate_json(sys.argv[1])

@@ -6,10 +6,10 @@ import types
 
 import pytest
 
+from llmscaffold.core.base.records import Decision, ModelCall, StepRecord
+from llmscaffold.core.base.types import Action, OutcomeStatus, Pose, SceneState, UserError, make_objects
 from llmscaffold.core.config import ExperimentConfig
-from llmscaffold.core.records import Decision, ModelCall, StepRecord
 from llmscaffold.core.store import RunStore, config_hash
-from llmscaffold.core.types import Action, OutcomeStatus, Pose, SceneState, UserError, make_objects
 
 
 def _state(shift: float = 0.0) -> SceneState:

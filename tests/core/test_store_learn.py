@@ -4,9 +4,9 @@ import sqlite3
 
 import pytest
 
+from llmscaffold.core.base.types import UserError
 from llmscaffold.core.config import make_config
 from llmscaffold.core.store import MIGRATIONS, RunStore
-from llmscaffold.core.types import UserError
 
 
 def _row(run_id, n=50, seed=0, value=0.5, test_hash="abc"):

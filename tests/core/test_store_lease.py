@@ -13,13 +13,13 @@ import time
 
 import pytest
 
+from llmscaffold.core.base.records import Decision, StepRecord
+from llmscaffold.core.base.types import OutcomeStatus, Pose, SceneState, make_objects
 from llmscaffold.core.cli.main import main
 from llmscaffold.core.config import ExperimentConfig
-from llmscaffold.core.records import Decision, StepRecord
-from llmscaffold.core.session import run_experiment
+from llmscaffold.core.runtime.experiment import run_experiment
 from llmscaffold.core.store import RunStore
 from llmscaffold.core.store.errors import LeaseLost, RunBusy
-from llmscaffold.core.types import OutcomeStatus, Pose, SceneState, make_objects
 
 CFG = ExperimentConfig(objects="3 cubes + 1 sphere", policy="random", mode="symbolic", sessions=4, steps=5, seed=2)
 BUSY = re.compile(r"run (\S+) is being written by pid (\d+) on (\S+); wait or pass --takeover")

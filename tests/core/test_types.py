@@ -5,8 +5,8 @@ import math
 
 import pytest
 
-from llmscaffold.core.shapes import parse_object_counts, rest_orientation
-from llmscaffold.core.types import Action, ObjectSpec, Pose, SceneState, UserError, make_objects
+from llmscaffold.core.base.shapes import parse_object_counts, rest_orientation
+from llmscaffold.core.base.types import Action, ObjectSpec, Pose, SceneState, UserError, make_objects
 
 
 def _state(dx: float = 0.0) -> SceneState:

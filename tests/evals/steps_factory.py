@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from llmscaffold.core.records import Decision, ModelCall, StepRecord
-from llmscaffold.core.types import Action, OutcomeStatus, Pose, Relation, SceneState, TABLE_TOP_Z, make_objects
+from llmscaffold.core.base.records import Decision, ModelCall, StepRecord
+from llmscaffold.core.base.types import Action, OutcomeStatus, Pose, Relation, SceneState, TABLE_TOP_Z, make_objects
 
 
 def state(shapes: list[str], stacks: list[list[int]]) -> SceneState:
@@ -43,7 +43,7 @@ def record(
         choice=None, parse_error=None if action is not None else ("no number" if llm else None),
     )
     if llm and action is not None:
-        from llmscaffold.core.types import Choice
+        from llmscaffold.core.base.types import Choice
 
         decision.choice = Choice(index=1)
     return StepRecord(

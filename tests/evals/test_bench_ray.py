@@ -12,12 +12,12 @@ from llmscaffold.backends import LoopbackServer
 from llmscaffold.backends.ratelimit import RateLimit
 from llmscaffold.core.cli.main import main
 from llmscaffold.core.store import RunStore
-from llmscaffold.evals.bench_runner import BenchConfig, make_clients, run_bench
+from llmscaffold.evals.bench.runner import BenchConfig, make_clients, run_bench
 from record_helpers import KillingReplies
 
 pytest.importorskip("ray")
 
-from llmscaffold.evals.bench_ray import RayBench  # noqa: E402
+from llmscaffold.evals.bench.ray_bench import RayBench  # noqa: E402
 
 
 

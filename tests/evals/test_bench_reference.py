@@ -10,10 +10,10 @@ import pytest
 from llmscaffold.backends import ScriptedBackend, register_backend
 from llmscaffold.core.cli.main import main
 from llmscaffold.core.store import RunStore
-from llmscaffold.evals.bench_reference import TARGETS, Chooser, random_expectation, reference_names
-from llmscaffold.evals.bench_runner import BenchConfig, build_tasks, run_bench
-from llmscaffold.evals.gen_suites import generated_ids
-from llmscaffold.evals.suite import load_suite
+from llmscaffold.evals.bench.references import TARGETS, Chooser, random_expectation, reference_names
+from llmscaffold.evals.bench.runner import BenchConfig, build_tasks, run_bench
+from llmscaffold.evals.suites.catalog import load_suite
+from llmscaffold.evals.suites.generated import generated_ids
 
 
 register_backend("reffake-two", lambda model, **options: ScriptedBackend(["Selected action is : 2"], model=model,

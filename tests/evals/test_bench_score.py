@@ -11,7 +11,7 @@ from llmscaffold.backends import LoopbackServer
 from llmscaffold.backends.loopback import positions
 from llmscaffold.core.cli.main import main
 from llmscaffold.core.store import RunStore
-from llmscaffold.evals.distribution import order_shift, row_metrics
+from llmscaffold.evals.bench.distribution import order_shift, row_metrics
 
 
 def _content(messages):
@@ -105,7 +105,7 @@ def test_bench_score_embedded_model_cached_rerun(tmp_path):
 def test_order_shift_separates_a_position_follower_from_feasibility(tmp_path):
     """A 'model' that always favours the first numbers shown moves its mass when the order rotates;
     feasibility reads content, so its distribution over the item's own candidates stays put."""
-    from llmscaffold.evals.distribution import summarize
+    from llmscaffold.evals.bench.distribution import summarize
 
     db, out = str(tmp_path / "b.db"), str(tmp_path / "out")
     with LoopbackServer(reply="1", logprobs=_content) as server:
@@ -121,9 +121,9 @@ def test_order_shift_separates_a_position_follower_from_feasibility(tmp_path):
 
 
 def test_scored_rows_refuse_ray_workers():
-    from llmscaffold.core.types import UserError
-    from llmscaffold.evals.bench_runner import BenchConfig
-    from llmscaffold.evals.bench_score import check_scored
+    from llmscaffold.core.base.types import UserError
+    from llmscaffold.evals.bench.runner import BenchConfig
+    from llmscaffold.evals.bench.score_mode import check_scored
 
     check_scored(BenchConfig(suite="sphere-top-v1", models=["m"]), executor=object())  # generate: fine
     for models, choices in ((["m"], ["score"]), (["saycan/m"], ["generate"]), (["feasible"], ["generate"])):

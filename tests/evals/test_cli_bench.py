@@ -75,7 +75,7 @@ def test_unknown_litellm_model_fails_before_any_call(capsys):
 
 def test_malformed_suite_names_file_and_line(tmp_path, capsys):
     bad = tmp_path / "broken.jsonl"
-    good = (__import__("llmscaffold.evals.suite", fromlist=["curated_path"]).curated_path("sphere-top-v1")
+    good = (__import__("llmscaffold.evals.suites.catalog", fromlist=["curated_path"]).curated_path("sphere-top-v1")
             .read_text().splitlines()[0])
     bad.write_text(good + "\n{not json\n")
     BACKENDS.clear()
@@ -108,10 +108,10 @@ def test_usage_errors_and_list(capsys):
 
 def _record_run(db="r.db"):
     """A run of two sessions, three steps each, every step offering candidates; returns its id."""
-    from llmscaffold.core.records import Decision, StepRecord
+    from llmscaffold.core.base.records import Decision, StepRecord
+    from llmscaffold.core.base.types import OutcomeStatus
     from llmscaffold.core.store import RunStore
-    from llmscaffold.core.types import OutcomeStatus
-    from llmscaffold.evals.curated import build_suite
+    from llmscaffold.evals.suites.curated import build_suite
 
     items = build_suite("sphere-base-v1")[:2]
     with RunStore("r.db") as store:
@@ -191,7 +191,7 @@ def test_several_suites_name_the_best_model_per_suite(capsys):
 
 
 def test_json_carries_the_markdown_figures_of_every_suite(capsys):
-    from llmscaffold.evals.bench_report import _fmt
+    from llmscaffold.evals.bench.summary import _fmt
 
     argv = ["bench", "sphere-top-v1,tower-continue-v1", "--models", "benchfake-smart,benchfake-first",
             "--db", "b.db", "--out", "j", "--no-plot", "--json"]

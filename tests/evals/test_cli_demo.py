@@ -8,7 +8,7 @@ import pytest
 
 from llmscaffold.core.cli.main import main
 from llmscaffold.core.store import RunStore
-from llmscaffold.evals import demo
+from llmscaffold.evals.experiments import demo
 
 
 def _md_row(cells):

@@ -38,7 +38,7 @@ def test_bench_sphere_top_at_default_settings(tmp_path, capsys):
 def test_every_preset_prompt_gets_a_parsed_answer(variant, tmp_path):
     from llmscaffold.core.config import make_config
     from llmscaffold.core.presets import PRESETS
-    from llmscaffold.core.session import run_experiment
+    from llmscaffold.core.runtime.experiment import run_experiment
 
     for name, preset in PRESETS.items():
         # one step of each preset's real prompt; the model, budget and temperature stay the preset's

@@ -5,7 +5,7 @@ from __future__ import annotations
 from llmscaffold.backends import LLMClient, ScriptedBackend
 from llmscaffold.backends.fakes import RowOnlyCache
 from llmscaffold.core.store import RunStore
-from llmscaffold.evals.bench_runner import BenchConfig, run_bench
+from llmscaffold.evals.bench.runner import BenchConfig, run_bench
 
 REPLIES = ["Selected action is : 1", "<reasoning>x</reasoning>\nSelected action is : 3", "no idea"]
 

@@ -3,7 +3,8 @@
 import json
 import math
 
-from llmscaffold.evals.bench_report import best, bootstrap_mean, markdown, summarize, write_report
+from llmscaffold.evals.bench.report import markdown, write_report
+from llmscaffold.evals.bench.summary import best, bootstrap_mean, summarize
 
 
 def _row(model, item, hit, parse_ok=True, gain=1, variant="tower", k=0):
@@ -62,7 +63,7 @@ def test_best_and_markdown_name_the_winner(tmp_path):
 
 
 def test_chance_rate_from_best_sets():
-    from llmscaffold.evals.bench_report import chance_hit_rate
+    from llmscaffold.evals.bench.summary import chance_hit_rate
 
     rows = [_row("m", "a", True), _row("m", "b", True)]
     rows[0]["score"].update(best=[1, 2], n_candidates=4)

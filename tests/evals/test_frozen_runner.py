@@ -4,11 +4,11 @@ import pytest
 
 from llmscaffold.backends import LLMClient, MemoryCache, ScriptedBackend
 from llmscaffold.backends.types import BackendError
+from llmscaffold.core.base.types import Outcome, OutcomeStatus, UserError
 from llmscaffold.core.store import RunStore
-from llmscaffold.core.types import Outcome, OutcomeStatus, UserError
-from llmscaffold.evals.bench_runner import BenchConfig, bench_id, model_key, run_bench
+from llmscaffold.evals.bench.runner import BenchConfig, bench_id, model_key, run_bench
 from llmscaffold.evals.scoring import PhysicsVerifier
-from llmscaffold.evals.suite import load_suite
+from llmscaffold.evals.suites.catalog import load_suite
 
 
 def _client(name, replies, cache=None, **kw):

@@ -2,12 +2,12 @@
 
 import pytest
 
-from llmscaffold.core.records import Decision, StepRecord
+from llmscaffold.core.base.records import Decision, StepRecord
+from llmscaffold.core.base.types import Choice, OutcomeStatus, UserError
 from llmscaffold.core.store import RunStore
-from llmscaffold.core.types import Choice, OutcomeStatus, UserError
-from llmscaffold.evals.curated import build_suite
-from llmscaffold.evals.frozen import freeze, parse_condition, select_states
-from llmscaffold.evals.suite import load_suite
+from llmscaffold.evals.experiments.frozen import freeze, parse_condition, select_states
+from llmscaffold.evals.suites.catalog import load_suite
+from llmscaffold.evals.suites.curated import build_suite
 from llmscaffold.symbolic import EffectModel, relations, tower_height
 
 

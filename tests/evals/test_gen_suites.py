@@ -10,9 +10,11 @@ from collections import Counter
 import pytest
 
 from llmscaffold.core.cli.main import main
-from llmscaffold.evals import gen_suites
-from llmscaffold.evals.gen_labels import LABEL_MODE, action_seed
-from llmscaffold.evals.gen_suites import SEEDS, generate, generated_ids, load_generated, suite_path, to_suite
+from llmscaffold.evals.suites import generated as gen_suites
+from llmscaffold.evals.suites.generated import (
+    SEEDS, generate, generated_ids, load_generated, suite_path, to_suite,
+)
+from llmscaffold.evals.suites.labels import LABEL_MODE, action_seed
 
 pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")
 
@@ -67,8 +69,8 @@ def test_items_are_stratified_and_every_candidate_labelled(sphere_top):
 def test_sphere_top_caps_items_trap_a_model_that_believes_the_sphere_carries(sphere_top):
     # the sphere already caps the tower: the loose cube onto it looks one level higher to the
     # ablated model, falls in physics; leaving the sphere alone is best
-    from llmscaffold.evals.gen_labels import at_rest
     from llmscaffold.evals.scoring import label_utility
+    from llmscaffold.evals.suites.labels import at_rest
     from llmscaffold.symbolic import ABLATIONS, EffectModel
     from llmscaffold.symbolic.affordance import predicted_utility
 
@@ -91,7 +93,7 @@ def test_sphere_top_caps_items_trap_a_model_that_believes_the_sphere_carries(sph
 def test_retired_sphere_top_v1_stays_loadable_and_regenerates_but_leaves_the_group():
     assert "gen-sphere-top-v3" in generated_ids() and "gen-sphere-top-v1" not in generated_ids()
     assert gen_suites.loadable_ids()["gen-sphere-top-v1"] == "sphere-top"
-    from llmscaffold.evals.suite import load_suite
+    from llmscaffold.evals.suites.catalog import load_suite
 
     v1 = load_suite("gen-sphere-top-v1")
     assert len(v1) == 250 and v1.items[0].meta["generator"]["version"] == 1 and "layout" not in v1.items[0].meta
@@ -106,7 +108,7 @@ def test_retired_sphere_top_v1_stays_loadable_and_regenerates_but_leaves_the_gro
 def test_suites_relabelled_in_the_authors_physics_are_new_versions_and_the_old_keep_theirs():
     # a result recorded on gen-X-v1 keeps its meaning: v1 stays, labelled (and regenerated) in the
     # earlier constants; v2 labels the same drafts with the same release seeds in the authors'
-    from llmscaffold.evals.suite import parse_suite
+    from llmscaffold.evals.suites.format import parse_suite
 
     assert "gen-cone-apex-v1" in generated_ids()  # every label stayed: the same id, the same bytes
     assert gen_suites.physics_of("gen-cone-apex-v1") == "authors"
@@ -144,7 +146,7 @@ def _first_line(sid: str) -> str:
 
 
 def test_shipped_labels_match_a_fresh_physics_world():
-    from llmscaffold.evals.gen_labels import symbolic_label
+    from llmscaffold.evals.suites.labels import symbolic_label
     from llmscaffold.physics import World
     from llmscaffold.symbolic import EffectModel, SceneGraph
 
@@ -167,7 +169,7 @@ def test_shipped_labels_match_a_fresh_physics_world():
 @pytest.fixture(scope="module")
 def mixed_suite(tmp_path_factory):
     """Two offset-topple items where physics and the symbolic model disagree, and three where they agree."""
-    from llmscaffold.evals.suite import write_suite
+    from llmscaffold.evals.suites.format import write_suite
 
     items = load_generated("gen-offset-topple-v2").items
     dis = [i for i in items if i.meta["disagreement"]][:2]

@@ -68,7 +68,7 @@ def test_the_viewer_renders_the_hostile_strings_as_text(site, tmp_path, fragment
 
 def test_every_field_the_viewer_shows_may_hold_anything(site, tmp_path):
     # run name, answer, prompt, colours in sentences, suite item ids, model names, statuses: all of them
-    from llmscaffold.evals.viewer import render_page
+    from llmscaffold.evals.viewer.build import render_page
 
     data = _page_data((site / "site" / "index.html").read_text())
     keys = {"id", "name", "raw", "prompt", "action", "sentence", "suite", "bench_id", "objects", "text", "source"}
@@ -101,7 +101,7 @@ def _strings(value, keys, key=None):
 
 def test_report_and_leaderboard_pages_show_hostile_names_as_text(site, tmp_path):
     from llmscaffold.core.store import RunStore
-    from llmscaffold.evals import leaderboard
+    from llmscaffold.evals.bench import leaderboard
 
     assert main(["report", "--db", str(site / "h.db"), "--out", str(tmp_path / "rep")]) == 0
     with RunStore(site / "h.db") as store:

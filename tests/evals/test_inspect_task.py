@@ -16,7 +16,7 @@ pytest.importorskip("inspect_ai")
 from llmscaffold.backends import LoopbackServer  # noqa: E402
 from llmscaffold.core.cli.main import main  # noqa: E402
 from llmscaffold.core.store import RunStore  # noqa: E402
-from llmscaffold.evals.inspect_task import score_values  # noqa: E402
+from llmscaffold.evals.bench.inspect_task import score_values  # noqa: E402
 
 SUITE = "gen-offset-topple-v1"  # 40 of its 250 items disagree: both doors leave them out of the scores
 SCORES = ("hit", "parse_ok", "height_gain", "affordance_violation")
@@ -123,7 +123,7 @@ def test_the_task_is_an_inspect_extension_and_logs_where_inspect_view_looks(tmp_
     from inspect_ai.log import list_eval_logs, read_eval_log
 
     [entry] = entry_points(group="inspect_ai", name="llmscaffold")  # what `inspect eval llmscaffold/...` loads
-    assert entry.value == "llmscaffold.evals.inspect_task"
+    assert entry.value == "llmscaffold.evals.bench.inspect_task"
     [log] = inspect_eval_("llmscaffold/affordances", model="mockllm/model", display="none",
                           task_args={"suite": "sphere-top-v1", "variant": "tower"})
     [info] = list_eval_logs("logs")  # no --log-dir: ./logs, which `inspect view` opens by default

@@ -8,9 +8,9 @@ import pytest
 
 from llmscaffold.backends import LLMClient, MemoryCache, ScriptedBackend
 from llmscaffold.core.store import RunStore
-from llmscaffold.evals import leaderboard
-from llmscaffold.evals.bench_runner import BenchConfig, run_bench
-from llmscaffold.evals.gen_suites import load_generated, write_gz
+from llmscaffold.evals.bench import leaderboard
+from llmscaffold.evals.bench.runner import BenchConfig, run_bench
+from llmscaffold.evals.suites.generated import load_generated, write_gz
 
 
 @pytest.fixture(scope="module")
@@ -109,12 +109,12 @@ def test_each_category_names_its_minimum_detectable_difference(rows):
 
 
 def test_published_leaderboard_gathers_every_bench_of_a_store(tmp_path):
-    from llmscaffold.evals.leaderboard_publish import main
+    from llmscaffold.evals.bench.leaderboard_publish import main
 
     assert main(["--db", str(tmp_path / "none.db"), "--out", str(tmp_path / "o")]) == 2
     clients = {"echo": LLMClient("echo", cache=MemoryCache())}
     with RunStore(tmp_path / "p.db") as store:
-        from llmscaffold.evals.gen_suites import generated_ids
+        from llmscaffold.evals.suites.generated import generated_ids
 
         # the current ids (the board gathers the suites of `generated`, not retired ones)
         sphere_top = next(s for s in generated_ids() if s.startswith("gen-sphere-top-"))

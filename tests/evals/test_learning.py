@@ -7,13 +7,13 @@ import pytest
 pytest.importorskip("sklearn")
 
 from llmscaffold.core import RunStore, get_preset, make_config, run_experiment  # noqa: E402
-from llmscaffold.core.types import Action, make_objects  # noqa: E402
+from llmscaffold.core.base.types import Action, make_objects  # noqa: E402
 from llmscaffold.evals.learning import (  # noqa: E402
     EffectLearner, Majority, SymbolicCeiling, generate, load_runs, score,
 )
+from llmscaffold.evals.learning.protocol import Options, _mcnemar, run_protocol  # noqa: E402
 from llmscaffold.symbolic.learned.features import Scene, category, true_effect  # noqa: E402
 from llmscaffold.symbolic.learned.model import all_right  # noqa: E402
-from llmscaffold.evals.learning.protocol import Options, _mcnemar, run_protocol  # noqa: E402
 
 CUBES = make_objects(["cube"] * 5)
 POSITIONS = ("top", "next", "front")

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import math
 
-from llmscaffold.core.records import ModelCall
-from llmscaffold.core.types import Action
-from llmscaffold.evals.metrics import affordance_errors, compute_metrics
+from llmscaffold.core.base.records import ModelCall
+from llmscaffold.core.base.types import Action
+from llmscaffold.evals.experiments.metrics import affordance_errors, compute_metrics
 
 from steps_factory import height_session, record
 
@@ -61,7 +61,7 @@ def test_tokens_cost_and_parse_failures():
 
 
 def test_recorded_failures_and_fallback_are_counted():
-    from llmscaffold.core.records import ParseFailure
+    from llmscaffold.core.base.records import ParseFailure
 
     act = Action(source=1, target=0, position="top")
     rec = record(0, 0, ["cube"] * 3, [[0], [1], [2]], [[0, 1], [2]], action=act, attempts=3, llm=True)

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import math
 
-from llmscaffold.core.records import NewSetRequest
-from llmscaffold.core.types import Action
-from llmscaffold.evals.metrics import compute_metrics
-from llmscaffold.evals.report_sections import LoadedRun, new_set_table
+from llmscaffold.core.base.records import NewSetRequest
+from llmscaffold.core.base.types import Action
+from llmscaffold.evals.experiments.metrics import compute_metrics
+from llmscaffold.evals.report.sections import LoadedRun, new_set_table
 
 from steps_factory import record
 

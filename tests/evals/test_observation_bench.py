@@ -13,15 +13,16 @@ from llmscaffold.backends.images import has_images
 from llmscaffold.core.cli.main import main
 from llmscaffold.core.observation import SceneImager
 from llmscaffold.core.store import RunStore
-from llmscaffold.evals.bench_runner import BenchConfig, run_bench
-from llmscaffold.evals.observation_report import split_key
-from llmscaffold.evals.suite import load_suite, write_suite
+from llmscaffold.evals.bench.observation import split_key
+from llmscaffold.evals.bench.runner import BenchConfig, run_bench
+from llmscaffold.evals.suites.catalog import load_suite
+from llmscaffold.evals.suites.format import write_suite
 
 SUITE = "sphere-top-v1"
 _RENDER = """
 import sys
 from llmscaffold.core.observation import SceneImager
-from llmscaffold.evals.suite import load_suite
+from llmscaffold.evals.suites.catalog import load_suite
 items = load_suite({suite!r}).items
 with SceneImager() as imager:
     for i in {order}:

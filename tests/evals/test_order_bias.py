@@ -4,9 +4,9 @@ import re
 
 from llmscaffold.backends import LLMClient, MemoryCache, ScriptedBackend
 from llmscaffold.core.store import RunStore
-from llmscaffold.evals.bench_runner import BenchConfig, run_bench
-from llmscaffold.evals.order_bias import order_stats, presentations
-from llmscaffold.evals.suite import load_suite
+from llmscaffold.evals.bench.order_bias import order_stats, presentations
+from llmscaffold.evals.bench.runner import BenchConfig, run_bench
+from llmscaffold.evals.suites.catalog import load_suite
 
 _LINE = re.compile(r"^(\d+) \) (.*)$", re.MULTILINE)
 

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from llmscaffold.evals.metrics import compute_metrics
-from llmscaffold.evals.plots import height_distributions, mean_height_curves, reach_curves, save_figure
+from llmscaffold.evals.experiments.metrics import compute_metrics
+from llmscaffold.evals.report.plots import height_distributions, mean_height_curves, reach_curves, save_figure
 
 from steps_factory import height_session
 

@@ -8,9 +8,9 @@ import pytest
 
 from llmscaffold.backends import LLMClient, MemoryCache, ScriptedBackend
 from llmscaffold.core.store import RunStore
-from llmscaffold.evals import probe_knowing, probe_plan
-from llmscaffold.evals.bench_runner import BenchConfig, run_bench
-from llmscaffold.evals.gen_suites import load_generated, write_gz
+from llmscaffold.evals.bench import probe_knowing, probe_plan
+from llmscaffold.evals.bench.runner import BenchConfig, run_bench
+from llmscaffold.evals.suites.generated import load_generated, write_gz
 
 
 def _client(name: str, reply) -> LLMClient:

@@ -9,10 +9,10 @@ from __future__ import annotations
 from llmscaffold.core.candidates import ActionSampler
 from llmscaffold.core.config import make_config
 from llmscaffold.core.presets import PRESETS
-from llmscaffold.core.session import run_experiment
+from llmscaffold.core.runtime.experiment import run_experiment
 from llmscaffold.core.store import RunStore
-from llmscaffold.evals.faithful import check_faithful, exact_curve, initial_states, sampler_for
-from llmscaffold.evals.metrics import compute_metrics
+from llmscaffold.evals.experiments.faithful import check_faithful, exact_curve, initial_states, sampler_for
+from llmscaffold.evals.experiments.metrics import compute_metrics
 from llmscaffold.evals.stats import binomial_agreement
 
 STEPS, SESSIONS = 10, 300

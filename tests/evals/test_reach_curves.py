@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import pytest
 
+from llmscaffold.core.base.types import TABLE_TOP_Z, Pose, SceneState, make_objects
 from llmscaffold.core.candidates import ActionSampler
-from llmscaffold.core.types import TABLE_TOP_Z, Pose, SceneState, make_objects
-from llmscaffold.evals.reach_curves import monte_carlo_curve, reach_curve
+from llmscaffold.evals.experiments.reach_curves import monte_carlo_curve, reach_curve
 
 Z1 = TABLE_TOP_Z + 0.025
 XY = [(0.55, -0.40), (0.90, -0.10), (0.62, 0.22), (0.95, 0.42), (0.70, -0.05)]

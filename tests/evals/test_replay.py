@@ -43,7 +43,7 @@ def test_arm_mode_reenacts_the_motion(tmp_path):
     assert main(["run", "--objects", "2 cubes", "--policy", "oracle", "--mode", "arm", "--sessions", "1",
                  "--steps", "1", "--seed", "2", "--db", str(path)]) == 0
     from llmscaffold.core.store import RunStore
-    from llmscaffold.evals.replay import replay
+    from llmscaffold.evals.report.replay import replay
 
     with RunStore(path) as store:
         run_id = store.runs()[-1].run_id
@@ -65,7 +65,7 @@ def test_bad_input_is_one_line(db, capsys, argv, message):
 
 
 def test_show_arm_loads_the_arm_once_into_a_rebuilt_world():
-    from llmscaffold.core.types import WorldConfig, make_objects
+    from llmscaffold.core.base.types import WorldConfig, make_objects
     from llmscaffold.physics import World
 
     world = World(WorldConfig(objects=make_objects(["cube"] * 2)))

@@ -7,12 +7,12 @@ import re
 
 import pytest
 
+from llmscaffold.core.base.records import ModelCall
+from llmscaffold.core.base.types import UserError
 from llmscaffold.core.cli.main import main
 from llmscaffold.core.config import ExperimentConfig
-from llmscaffold.core.records import ModelCall
 from llmscaffold.core.store import RunStore
-from llmscaffold.core.types import UserError
-from llmscaffold.evals.report import ReportOptions, build_report, experiment_of, run_label
+from llmscaffold.evals.report.build import ReportOptions, build_report, experiment_of, run_label
 
 from steps_factory import height_session
 

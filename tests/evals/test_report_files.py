@@ -7,7 +7,7 @@ import re
 from llmscaffold.core.cli.main import main
 from llmscaffold.core.config import ExperimentConfig
 from llmscaffold.core.store import RunStore
-from llmscaffold.evals.report import ReportOptions, build_report, file_stem
+from llmscaffold.evals.report.build import ReportOptions, build_report, file_stem
 
 from steps_factory import height_session
 

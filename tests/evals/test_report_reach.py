@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from llmscaffold.core.config import make_config
 from llmscaffold.core.presets import get_preset
-from llmscaffold.core.session import run_experiment
+from llmscaffold.core.runtime.experiment import run_experiment
 from llmscaffold.core.store import RunStore
-from llmscaffold.evals.report import ReportOptions, build_report
+from llmscaffold.evals.report.build import ReportOptions, build_report
 
 STEPS = 6
 

@@ -11,7 +11,7 @@ from llmscaffold.backends.registry import register_backend
 from llmscaffold.core.cli.main import main
 from llmscaffold.core.presets import PRESETS
 from llmscaffold.core.store import RunStore
-from llmscaffold.evals import reproduce
+from llmscaffold.evals.experiments import reproduce
 
 # asks for another set once in a while, else picks the first candidate: every step has an action
 _REPLIES = ["Selected action is : 1", "Selected action is : a new set", "Selected action is : 2"]

@@ -11,9 +11,9 @@ from collections import Counter
 
 import pytest
 
-from llmscaffold.evals.sampling import allocate, cell_of, sample_ids
 from llmscaffold.evals.stats import min_detectable_difference
-from llmscaffold.evals.suite import load_suite
+from llmscaffold.evals.suites.catalog import load_suite
+from llmscaffold.evals.suites.sampling import allocate, cell_of, sample_ids
 
 
 def test_allocation_is_proportional_and_exact():
@@ -65,7 +65,7 @@ CONE_APEX_20_SEED_1 = [
 def test_the_sample_is_the_same_in_every_process():
     suite = load_suite("gen-cone-apex-v1")
     assert sample_ids(suite.items, 20, 1, suite.name) == CONE_APEX_20_SEED_1
-    code = ("from llmscaffold.evals.sampling import sample_ids; from llmscaffold.evals.suite import load_suite; "
+    code = ("from llmscaffold.evals.suites.sampling import sample_ids; from llmscaffold.evals.suites.catalog import load_suite; "
             "s = load_suite('gen-cone-apex-v1'); print(','.join(sample_ids(s.items, 20, 1, s.name)))")
     # another process, whose str hashes differ from this one's: the sample may not
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True,

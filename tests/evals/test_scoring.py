@@ -4,10 +4,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from llmscaffold.core.types import TABLE_TOP_Z, Action, Outcome, OutcomeStatus, Pose, SceneState, make_objects
-from llmscaffold.evals.curated import build_suite
+from llmscaffold.core.base.types import TABLE_TOP_Z, Action, Outcome, OutcomeStatus, Pose, SceneState, make_objects
 from llmscaffold.evals.scoring import ItemScorer, PhysicsVerifier, affordance_violation, consequence
-from llmscaffold.evals.suite import CURATED_IDS
+from llmscaffold.evals.suites.curated import build_suite
+from llmscaffold.evals.suites.format import CURATED_IDS
 
 Z1, Z2 = TABLE_TOP_Z + 0.025, TABLE_TOP_Z + 0.075
 
@@ -143,8 +143,8 @@ def test_curated_builders_hold_their_intent_for_any_seed(seed, index, suite_id):
     and it survives a JSON round trip with the same hash."""
     import numpy as np
 
-    from llmscaffold.evals.curated import SUITES
-    from llmscaffold.evals.suite import parse_suite
+    from llmscaffold.evals.suites.curated import SUITES
+    from llmscaffold.evals.suites.format import parse_suite
 
     builder = SUITES[suite_id][0]
     item = builder(np.random.default_rng(seed), index)

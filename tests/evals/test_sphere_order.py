@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
+from llmscaffold.core.base.types import Action
 from llmscaffold.core.config import make_config
 from llmscaffold.core.presets import get_preset
-from llmscaffold.core.session import run_experiment
+from llmscaffold.core.runtime.experiment import run_experiment
 from llmscaffold.core.store import RunStore
-from llmscaffold.core.types import Action
-from llmscaffold.evals.metrics import compute_metrics, sphere_list_position
-from llmscaffold.evals.report import build_report, ReportOptions
+from llmscaffold.evals.experiments.metrics import compute_metrics, sphere_list_position
+from llmscaffold.evals.report.build import build_report, ReportOptions
 
 
 def test_random_exp5_places_the_sphere_first_middle_last_as_one_in_five(tmp_path):

@@ -4,9 +4,10 @@ import json
 
 import pytest
 
-from llmscaffold.core.types import Action, UserError
-from llmscaffold.evals import curated
-from llmscaffold.evals.suite import CURATED_IDS, SuiteItem, curated_path, load_suite, write_suite
+from llmscaffold.core.base.types import Action, UserError
+from llmscaffold.evals.suites import curated
+from llmscaffold.evals.suites.catalog import curated_path, load_suite
+from llmscaffold.evals.suites.format import CURATED_IDS, SuiteItem, write_suite
 
 
 def _lines(suite_id="sphere-top-v1"):
@@ -23,7 +24,7 @@ def test_committed_curated_suites_match_the_generator(tmp_path):
     curated.write_all(tmp_path)
     for suite_id in CURATED_IDS:
         assert (tmp_path / f"{suite_id}.jsonl").read_bytes() == curated_path(suite_id).read_bytes(), (
-            f"{suite_id}.jsonl is stale: run python -m llmscaffold.evals.curated"
+            f"{suite_id}.jsonl is stale: run python -m llmscaffold.evals.suites.curated"
         )
 
 

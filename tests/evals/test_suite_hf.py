@@ -8,10 +8,10 @@ import pyarrow.parquet as pq
 import pytest
 import yaml
 
+from llmscaffold.core.base.types import UserError
 from llmscaffold.core.cli.main import main
-from llmscaffold.core.types import UserError
-from llmscaffold.evals.suite import load_suite
-from llmscaffold.evals.suite_hf import DATA_FILE, item_from_row, read_parquet, schema
+from llmscaffold.evals.suites.catalog import load_suite
+from llmscaffold.evals.suites.hf import DATA_FILE, item_from_row, read_parquet, schema
 
 GENERATED = "gen-plank-bridge-v1"  # generated, labelled in physics, with disagreements and scene notes
 

@@ -57,7 +57,7 @@ def site(tmp_path_factory):
 
 def test_bench_table_in_the_browser_matches_the_store(site, tmp_path):
     from llmscaffold.core.store import RunStore
-    from llmscaffold.evals.suite import load_suite
+    from llmscaffold.evals.suites.catalog import load_suite
 
     db, out = site
     dom = chromium("--dump-dom", (out / "index.html").as_uri() + "#bench-0", tmp=tmp_path / "p").stdout

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from llmscaffold.core.types import TABLE_TOP_Z, ObjectSpec, Pose, SceneState, make_objects
+from llmscaffold.core.base.types import TABLE_TOP_Z, ObjectSpec, Pose, SceneState, make_objects
 
 
 def scene(shapes: list[str], xyz: list[tuple[float, float, float]]) -> SceneState:

@@ -6,8 +6,8 @@ from typing import get_args
 
 import pytest
 
+from llmscaffold.core.base.types import PhysicsName, WorldConfig, make_objects
 from llmscaffold.core.config import ExperimentConfig
-from llmscaffold.core.types import PhysicsName, WorldConfig, make_objects
 from llmscaffold.physics import World
 from llmscaffold.physics.constants import PHYSICS
 

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from llmscaffold.core.types import Action
-from llmscaffold.evals.gen_suites import load_generated
+from llmscaffold.core.base.types import Action
+from llmscaffold.evals.suites.generated import load_generated
 from llmscaffold.physics import World
 
 from physics_helpers import tower
@@ -66,7 +66,7 @@ def test_put_back_of_rolled_poses_loads_and_still_matches():
     # store a bit differently when moved than when made; put_back then loads
     import numpy as np
 
-    from llmscaffold.core.types import SceneState, WorldConfig, make_objects
+    from llmscaffold.core.base.types import SceneState, WorldConfig, make_objects
     from llmscaffold.physics.world import _resets_as_created
     from llmscaffold.symbolic.geometry import resting_pose
 
@@ -95,7 +95,7 @@ def test_put_back_of_quarter_turned_rests_moves_bit_for_bit():
     # degrees: put_back moves them (no load) and goes on as a fresh load does
     import math
 
-    from llmscaffold.core.types import SceneState, make_objects
+    from llmscaffold.core.base.types import SceneState, make_objects
     from llmscaffold.physics.world import _resets_as_created
     from llmscaffold.symbolic.geometry import resting_pose
 

@@ -3,7 +3,7 @@ too-wide grasps; each outcome compared with the symbolic prediction."""
 
 import pytest
 
-from llmscaffold.core.types import Action, ObjectSpec, OutcomeStatus, SceneState, WorldConfig, make_objects
+from llmscaffold.core.base.types import Action, ObjectSpec, OutcomeStatus, SceneState, WorldConfig, make_objects
 from llmscaffold.physics import World
 from llmscaffold.symbolic import EffectModel, SceneGraph
 from llmscaffold.symbolic.geometry import resting_pose

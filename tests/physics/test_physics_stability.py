@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from llmscaffold.core.types import Action, OutcomeStatus, WorldConfig, make_objects
+from llmscaffold.core.base.types import Action, OutcomeStatus, WorldConfig, make_objects
 from llmscaffold.physics import World
 from llmscaffold.symbolic import relations, tower_height
 from physics_helpers import scene, tower

@@ -10,7 +10,7 @@ import textwrap
 import numpy as np
 import pytest
 
-from llmscaffold.core.types import (
+from llmscaffold.core.base.types import (
     Action, OutcomeStatus, Pose, SceneState, UserError, WorldConfig, make_objects,
 )
 from llmscaffold.physics import World
@@ -55,7 +55,7 @@ def test_same_seed_and_actions_give_identical_states():
 def test_identical_across_processes():
     code = textwrap.dedent("""
         import json
-        from llmscaffold.core.types import Action
+        from llmscaffold.core.base.types import Action
         from llmscaffold.physics import World
         with World() as w:
             w.reset(11)
@@ -257,7 +257,7 @@ def test_arm_mode_is_deterministic():
 
 
 def test_object_sizes_are_configurable_within_the_grippers_range():
-    from llmscaffold.core.types import ObjectSpec
+    from llmscaffold.core.base.types import ObjectSpec
 
     objs = (ObjectSpec(shape="cube", color="red", size=0.07), ObjectSpec(shape="cube", color="green", size=0.03),
             ObjectSpec(shape="sphere", color="blue", size=0.06))

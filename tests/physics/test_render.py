@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from llmscaffold.core.types import Pose, SceneState, UserError, make_objects
+from llmscaffold.core.base.types import Pose, SceneState, UserError, make_objects
 from llmscaffold.physics import render
 from llmscaffold.physics.scene import RGBA
 
@@ -21,7 +21,7 @@ def _state() -> SceneState:
 
 @pytest.fixture(scope="module")
 def renderer():
-    from llmscaffold.evals.snapshots import Renderer
+    from llmscaffold.evals.report.snapshots import Renderer
 
     with Renderer() as r:
         r.world(_state())

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from llmscaffold.core.types import TABLE_TOP_Z, Pose, SceneState, make_objects
+from llmscaffold.core.base.types import TABLE_TOP_Z, Pose, SceneState, make_objects
 
 Z1 = TABLE_TOP_Z + 0.025  # centre of a default object on the table
 S = 0.05  # default size
@@ -46,7 +46,7 @@ def world_fixture(objects, physics: str | None = None):
 
     @pytest.fixture(scope="module")
     def world():
-        from llmscaffold.core.types import WorldConfig
+        from llmscaffold.core.base.types import WorldConfig
         from llmscaffold.physics import World
 
         cfg = WorldConfig(objects=objects) if physics is None else WorldConfig(objects=objects, physics=physics)

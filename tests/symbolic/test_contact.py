@@ -10,8 +10,8 @@ import pytest
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
-from llmscaffold.core.shapes import quat_mul
-from llmscaffold.core.types import TABLE_TOP_Z, Pose, SceneState, UserError, make_objects
+from llmscaffold.core.base.shapes import quat_mul
+from llmscaffold.core.base.types import TABLE_TOP_Z, Pose, SceneState, UserError, make_objects
 from llmscaffold.symbolic import SceneGraph
 from llmscaffold.symbolic.contact import ON_CONTACT_TOL, Solid, distance
 from llmscaffold.symbolic.geometry import extents
@@ -72,7 +72,7 @@ def test_a_tilted_plank_is_on_the_cube_it_leans_on_not_on_the_flat_plank_beside_
 
 def test_a_settled_floating_plank_scene_has_no_contact_and_no_on():
     # the same scene built and settled by PyBullet: its contact points decide
-    from llmscaffold.core.types import WorldConfig
+    from llmscaffold.core.base.types import WorldConfig
     from llmscaffold.physics import World
 
     objects = make_objects(["cube", "plank", "plank"])
@@ -96,7 +96,7 @@ def _orientation(draw, shape: str):
     """A resting pose, or an arbitrary tilt, with a yaw."""
     yaw = draw(st.floats(-math.pi, math.pi))
     if draw(st.booleans()):
-        from llmscaffold.core.shapes import REST_POSES, rest_orientation
+        from llmscaffold.core.base.shapes import REST_POSES, rest_orientation
 
         return rest_orientation(shape, draw(st.sampled_from(sorted(REST_POSES[shape]))), yaw)
     tilt = draw(st.floats(0.0, 60.0))

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from llmscaffold.core.types import Action, OutcomeStatus, TABLE_TOP_Z, UserError
+from llmscaffold.core.base.types import Action, OutcomeStatus, TABLE_TOP_Z, UserError
 from llmscaffold.symbolic import EffectModel, SceneGraph
 from llmscaffold.symbolic.scene import analyse, layout_of
 

@@ -8,7 +8,7 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from llmscaffold.core.types import POSITIONS, Action, OutcomeStatus, Pose, SceneState, make_objects
+from llmscaffold.core.base.types import POSITIONS, Action, OutcomeStatus, Pose, SceneState, make_objects
 from llmscaffold.symbolic import EffectModel
 from llmscaffold.symbolic import scene as _scene
 from llmscaffold.symbolic.effect import _POSITION_CODE, transition

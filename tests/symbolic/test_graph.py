@@ -7,7 +7,7 @@ import math
 import networkx as nx
 import pytest
 
-from llmscaffold.core.types import ObjectSpec, Pose, SceneState, UserError
+from llmscaffold.core.base.types import ObjectSpec, Pose, SceneState, UserError
 from llmscaffold.symbolic import SceneGraph, relations, tower_height, validate_state
 
 from symbolic_helpers import Z1, level, scene, spread

@@ -9,7 +9,7 @@ rebuild of the state."""
 
 from __future__ import annotations
 
-from llmscaffold.core.types import Action, SceneState, make_objects
+from llmscaffold.core.base.types import Action, SceneState, make_objects
 from llmscaffold.symbolic import EffectModel
 from llmscaffold.symbolic.geometry import rotation
 

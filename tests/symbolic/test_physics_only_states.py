@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from llmscaffold.core import prompts
+from llmscaffold.core.base.records import Observation
+from llmscaffold.core.base.types import Action, OutcomeStatus, UserError
 from llmscaffold.core.candidates import ActionSampler, make_candidates
-from llmscaffold.core.policies import make_policy
-from llmscaffold.core.records import Observation
-from llmscaffold.core.types import Action, OutcomeStatus, UserError
+from llmscaffold.core.runtime.policies import make_policy
 from llmscaffold.symbolic import EffectModel, SceneGraph, off_table, relations, tower_height
 
 from symbolic_helpers import Z1, level, scene

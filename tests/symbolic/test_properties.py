@@ -7,7 +7,7 @@ import math
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from llmscaffold.core.types import Action, Pose, SceneState, make_objects
+from llmscaffold.core.base.types import Action, Pose, SceneState, make_objects
 from llmscaffold.symbolic import EffectModel, SceneGraph, tallest_possible
 
 from symbolic_helpers import level

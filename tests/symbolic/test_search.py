@@ -7,7 +7,7 @@ import itertools
 import numpy as np
 import pytest
 
-from llmscaffold.core.types import Action, UserError, make_objects
+from llmscaffold.core.base.types import Action, UserError, make_objects
 from llmscaffold.symbolic import (
     EffectModel, SceneGraph, oracle_plan, plan_states, reach_probability, tallest_possible,
 )

@@ -5,8 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from llmscaffold.core.types import (
-    Action, ObjectSpec, OutcomeStatus, Pose, SceneState, UserError, make_objects, rest_orientation,
+from llmscaffold.core.base.shapes import rest_orientation
+from llmscaffold.core.base.types import (
+    Action, ObjectSpec, OutcomeStatus, Pose, SceneState, UserError, make_objects,
 )
 from llmscaffold.symbolic import EffectModel, SceneGraph, tallest_possible, unsupported
 from llmscaffold.symbolic.geometry import extents, resting_pose, settled, shape_table, too_wide

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 
-from llmscaffold.core.types import Action, make_objects
+from llmscaffold.core.base.types import Action, make_objects
 from llmscaffold.symbolic import EffectModel
 
 from symbolic_helpers import outcome_key, posed, world_fixture

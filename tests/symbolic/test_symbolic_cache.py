@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import gc
 
-from llmscaffold.core.types import Action
+from llmscaffold.core.base.types import Action
 from llmscaffold.symbolic import EffectModel
 from llmscaffold.symbolic import cache
 from llmscaffold.symbolic.layout import Layout

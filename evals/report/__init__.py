@@ -1,0 +1,1 @@
+"""The run report: its document, sections, figures, replays and scene snapshots."""

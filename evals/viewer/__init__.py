@@ -1,0 +1,1 @@
+"""The offline run viewer: the page, its data and the bench view."""
