@@ -66,7 +66,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--workers", type=int, default=1,
                    help="with --executor ray: worker actors, each asking --concurrency requests at once")
     p.add_argument("--items", type=int, metavar="N",
-                   help="ask a stratified sample of N items per suite (over its difficulty cells), the same for "
+                   help="ask a stratified sample of N items per suite (over its difficulty cells, among the items "
+                        "whose physics and symbolic labels agree: those headline scores count), the same for "
                         "the same --seed on every machine; a later full run reuses its answers. With --freeze: "
                         "at most N states (as --limit)")
     add_shared(p, "seed", "db", "out", "json", "no_progress", "quiet")

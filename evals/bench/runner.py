@@ -289,9 +289,10 @@ def run_bench(
         and (asked is None or r["item_id"] in asked)
     ]
     if config.items is not None:
-        from llmscaffold.evals.suites.sampling import describe
+        from llmscaffold.evals.suites.sampling import counted, describe
 
-        result.sample = describe(len({t.item.id for t in run.tasks}), len(suite.items), config.sample_seed)
+        result.sample = describe(len({t.item.id for t in run.tasks}), len(suite.items), config.sample_seed,
+                                 len(counted(suite.items)))
     # a reference answers the text observation only (it reads no picture)
     shown = sum(("text" in config.observations) if is_reference(m) else len(config.observations) for m in config.models)
     result.expected = len(run.tasks) * len(config.variants) * config.samples * shown

@@ -1,5 +1,7 @@
 """A stratified sample of a suite's items (`bench --items N --seed S`), the same on every machine.
 
+The sample is drawn from the items headline scores count: those whose physics and symbolic labels
+agree (a generated item records `meta.disagreement` otherwise), so N asked items are N scored ones.
 Items are grouped by the difficulty cell they record (`meta.difficulty`, e.g. tower height and
 object count; one cell for a suite that records none). Each cell gets its share of N by largest
 remainder, and its items are drawn without replacement by a Generator seeded from (seed, suite
@@ -39,10 +41,16 @@ def allocate(sizes: dict[str, int], n: int) -> dict[str, int]:
     return share
 
 
+def counted(items: Any) -> list[Any]:
+    """The items headline scores count: all but those whose physics and symbolic labels disagree."""
+    return [item for item in items if not item.meta.get("disagreement")]
+
+
 def sample_ids(items: Any, n: int, seed: int, suite_name: str) -> list[str]:
-    """The ids of a stratified sample of n items (all of them when n >= len(items)), in suite order."""
+    """The ids of a stratified sample of n counted items (all of them when n >= their number), in suite order."""
     if n < 1:
         raise ValueError(f"a sample needs at least 1 item, got {n}")
+    items = counted(items)
     cells: dict[str, list[int]] = defaultdict(list)
     for i, item in enumerate(items):
         cells[cell_of(item.meta)].append(i)
@@ -56,8 +64,12 @@ def sample_ids(items: Any, n: int, seed: int, suite_name: str) -> list[str]:
     return [items[i].id for i in sorted(chosen)]
 
 
-def describe(n_sampled: int, n_items: int, seed: int) -> str:
-    """How a sample is named in reports: 'stratified sample of 100 of 250 items (seed 0)'."""
+def describe(n_sampled: int, n_items: int, seed: int, n_counted: int | None = None) -> str:
+    """How a sample is named in reports: 'stratified sample of 100 of 250 items (seed 0)', or, where
+    some items' labels disagree, 'stratified sample of 100 of the 210 items whose labels agree (250 in all; seed 0)'."""
     if n_sampled >= n_items:
         return f"all {n_items} items"
+    if n_counted is not None and n_counted < n_items:
+        return (f"stratified sample of {n_sampled} of the {n_counted} items whose labels agree "
+                f"({n_items} in all; seed {seed})")
     return f"stratified sample of {n_sampled} of {n_items} items (seed {seed})"

@@ -13,7 +13,7 @@ import pytest
 
 from llmscaffold.evals.stats import min_detectable_difference
 from llmscaffold.evals.suites.catalog import load_suite
-from llmscaffold.evals.suites.sampling import allocate, cell_of, sample_ids
+from llmscaffold.evals.suites.sampling import allocate, cell_of, describe, sample_ids
 
 
 def test_allocation_is_proportional_and_exact():
@@ -45,6 +45,21 @@ def test_sample_of_a_known_seed_is_pinned():
     ids = sample_ids(suite.items, 5, 0, suite.name)
     assert ids == sample_ids(list(suite.items), 5, 0, suite.name)
     assert len(ids) == 5
+
+
+def test_sample_is_drawn_from_the_items_headline_scores_count():
+    # offset-topple-v2 has 40 items whose physics and symbolic labels disagree: a sample of 100
+    # is 100 scored items, none of them left out of the headline
+    suite = load_suite("gen-offset-topple-v2")
+    agree = [i for i in suite.items if not i.meta.get("disagreement")]
+    assert 0 < len(suite.items) - len(agree) < 100
+    ids = sample_ids(suite.items, 100, 0, suite.name)
+    by_id = {i.id: i for i in suite.items}
+    assert len(ids) == 100 and not any(by_id[i].meta.get("disagreement") for i in ids)
+    assert set(sample_ids(suite.items, len(suite.items) - 1, 0, suite.name)) == {i.id for i in agree}
+    assert describe(100, 250, 0, len(agree)) == (
+        f"stratified sample of 100 of the {len(agree)} items whose labels agree (250 in all; seed 0)")
+    assert describe(100, 250, 0, 250) == "stratified sample of 100 of 250 items (seed 0)"
 
 
 def test_min_detectable_difference():
