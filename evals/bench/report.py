@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import Any, Iterable
 
 from llmscaffold.core.store.outputs import atomic_output, write_text_atomic
-from llmscaffold.evals.bench.summary import (  # noqa: F401 - the summary names, beside the files they fill
+from llmscaffold.evals.bench.summary import (
     METRICS, PRIMARY, _fmt, best, chance_hit_rate, excluded_line, headline_rows, summarize,
 )
 
